@@ -1,0 +1,236 @@
+"""MessagePack codec for the bus messages: encoding, and decoding that validates.
+
+A message is a frozen dataclass; each field may carry a `spec(...)` in its metadata
+(unit, range, array dtype and shape). On the wire a message is a MessagePack map
+``{"type": <name>, "v": <schema version>, <field>: <value>, ...}``; numpy arrays are
+maps ``{"dtype": "<u1", "shape": [...], "data": <bytes>}``.
+
+Evolution rules (after msgspec's): fields added later must have defaults, decoders skip
+fields they do not know, and a payload of a newer *major* version is rejected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+import numpy as np
+
+
+class DecodeError(ValueError):
+    """A payload that is not a valid message; `field` names the part at fault."""
+
+    def __init__(self, message_type: str, field_path: str, reason: str):
+        self.message_type = message_type
+        self.field = field_path
+        self.reason = reason
+        super().__init__(f"{message_type}.{field_path}: {reason}" if field_path else f"{message_type}: {reason}")
+
+
+@dataclass(frozen=True)
+class Spec:
+    unit: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    dtype: str | None = None  # numpy dtype of an array field
+    shape: tuple[int | None, ...] | None = None  # None entries: any length
+    choices: tuple[str, ...] | None = None
+    doc: str = ""
+
+
+def spec(default: Any = dataclasses.MISSING, *, factory: Any = dataclasses.MISSING, **kw: Any) -> Any:
+    """A dataclass field with validation metadata."""
+    meta = {"spec": Spec(**kw)}
+    if factory is not dataclasses.MISSING:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# --- encoding --------------------------------------------------------------------------
+
+
+def _to_wire(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        arr = np.ascontiguousarray(value)
+        return {"dtype": arr.dtype.str, "shape": list(arr.shape), "data": arr.tobytes()}
+    if dataclasses.is_dataclass(value):
+        return {f.name: _to_wire(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, (list, tuple)):
+        return [_to_wire(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _to_wire(v) for k, v in value.items()}
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def encode(msg: Any) -> bytes:
+    cls = type(msg)
+    body = _to_wire(msg)
+    body["type"] = cls.__name__
+    body["v"] = cls.SCHEMA_VERSION
+    return msgpack.packb(body, use_bin_type=True)
+
+
+# --- decoding --------------------------------------------------------------------------
+
+
+def _check_range(name: str, path: str, x: float, s: Spec) -> None:
+    if s.lo is not None and x < s.lo:
+        raise DecodeError(name, path, f"{x} is below the minimum {s.lo}{s.unit and ' ' + s.unit}")
+    if s.hi is not None and x > s.hi:
+        raise DecodeError(name, path, f"{x} is above the maximum {s.hi}{s.unit and ' ' + s.unit}")
+
+
+def _decode_array(name: str, path: str, raw: Any, s: Spec) -> np.ndarray:
+    if not isinstance(raw, dict) or set(raw) != {"dtype", "shape", "data"}:
+        raise DecodeError(name, path, "expected an array map {dtype, shape, data}")
+    try:
+        dtype = np.dtype(raw["dtype"])
+    except (TypeError, ValueError):
+        raise DecodeError(name, path, f"unknown dtype {raw['dtype']!r}") from None
+    if s.dtype is not None and dtype != np.dtype(s.dtype):
+        raise DecodeError(name, path, f"dtype {dtype} where {np.dtype(s.dtype)} is required")
+    shape = raw["shape"]
+    if not isinstance(shape, list) or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape):
+        raise DecodeError(name, path, f"bad shape {shape!r}")
+    if s.shape is not None:
+        if len(shape) != len(s.shape) or any(w is not None and w != n for w, n in zip(s.shape, shape)):
+            want = "×".join("N" if w is None else str(w) for w in s.shape)
+            raise DecodeError(name, path, f"shape {tuple(shape)} where {want} is required")
+    data = raw["data"]
+    if not isinstance(data, bytes) or len(data) != dtype.itemsize * math.prod(shape):
+        raise DecodeError(name, path, f"data of {len(data) if isinstance(data, bytes) else type(data).__name__} bytes does not fit shape {tuple(shape)} of {dtype}")
+    arr = np.frombuffer(data, dtype=dtype).reshape(shape)
+    if dtype.kind == "f":
+        if not np.all(np.isfinite(arr)):
+            raise DecodeError(name, path, "contains NaN or infinity")
+    if arr.size and (s.lo is not None or s.hi is not None):
+        lo, hi = arr.min(), arr.max()
+        _check_range(name, path, float(lo), s)
+        _check_range(name, path, float(hi), s)
+    return arr
+
+
+def _decode_value(name: str, path: str, tp: Any, raw: Any, s: Spec) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if raw is None:
+            return None
+        return _decode_value(name, path, args[0], raw, s)
+    if tp is float:
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise DecodeError(name, path, f"expected a number, got {type(raw).__name__}")
+        x = float(raw)
+        if not math.isfinite(x):
+            raise DecodeError(name, path, "is NaN or infinite")
+        _check_range(name, path, x, s)
+        return x
+    if tp is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise DecodeError(name, path, f"expected an integer, got {type(raw).__name__}")
+        _check_range(name, path, raw, s)
+        return raw
+    if tp is bool:
+        if not isinstance(raw, bool):
+            raise DecodeError(name, path, f"expected true/false, got {type(raw).__name__}")
+        return raw
+    if tp is str:
+        if not isinstance(raw, str):
+            raise DecodeError(name, path, f"expected a string, got {type(raw).__name__}")
+        if s.choices is not None and raw not in s.choices:
+            raise DecodeError(name, path, f"{raw!r} is not one of {', '.join(s.choices)}")
+        return raw
+    if tp is np.ndarray:
+        return _decode_array(name, path, raw, s)
+    if origin in (list, tuple):
+        (item_tp, *_rest) = typing.get_args(tp)
+        if not isinstance(raw, list):
+            raise DecodeError(name, path, f"expected a list, got {type(raw).__name__}")
+        items = [_decode_value(name, f"{path}[{i}]", item_tp, v, Spec()) for i, v in enumerate(raw)]
+        return tuple(items) if origin is tuple else items
+    if origin is dict:
+        key_tp, val_tp = typing.get_args(tp)
+        if not isinstance(raw, dict):
+            raise DecodeError(name, path, f"expected a map, got {type(raw).__name__}")
+        return {
+            _decode_value(name, f"{path}<key>", key_tp, k, Spec()): _decode_value(name, f"{path}[{k!r}]", val_tp, v, s)
+            for k, v in raw.items()
+        }
+    if dataclasses.is_dataclass(tp):
+        return _decode_fields(tp, raw, prefix=f"{path}.", message_name=name)
+    raise TypeError(f"codec cannot decode field type {tp!r}")  # a bug in a message definition
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
+
+
+def _decode_fields(cls: type, raw: Any, prefix: str = "", message_name: str | None = None) -> Any:
+    name = message_name or cls.__name__
+    if not isinstance(raw, dict):
+        raise DecodeError(name, prefix.rstrip("."), f"expected a map, got {type(raw).__name__}")
+    hints = _hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        path = f"{prefix}{f.name}"
+        if f.name not in raw:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise DecodeError(name, path, "is missing")
+            continue
+        kwargs[f.name] = _decode_value(name, path, hints[f.name], raw[f.name], f.metadata.get("spec", Spec()))
+    try:
+        obj = cls(**kwargs)
+    except (ValueError, TypeError) as exc:  # __post_init__ cross-field checks
+        raise DecodeError(name, prefix.rstrip("."), str(exc)) from None
+    return obj
+
+
+def decode(cls: type, payload: bytes) -> Any:
+    """Decode and validate `payload` as a `cls` message; raises DecodeError."""
+    name = cls.__name__
+    try:
+        raw = msgpack.unpackb(payload, raw=False, strict_map_key=False)
+    except Exception as exc:  # msgpack raises several types for corrupt input
+        raise DecodeError(name, "", f"not valid MessagePack ({type(exc).__name__})") from None
+    if not isinstance(raw, dict):
+        raise DecodeError(name, "", f"expected a map, got {type(raw).__name__}")
+    if raw.get("type") != name:
+        raise DecodeError(name, "type", f"is {raw.get('type')!r}, expected {name!r}")
+    v = raw.get("v")
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise DecodeError(name, "v", "schema version is missing or not an integer")
+    if v > cls.SCHEMA_VERSION:
+        raise DecodeError(name, "v", f"schema version {v} is newer than this decoder's {cls.SCHEMA_VERSION}")
+    return _decode_fields(cls, raw)
+
+
+def describe(cls: type) -> list[tuple[str, str, str]]:
+    """(field, type, unit/range) rows, for --interface and the docs."""
+    rows = []
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        s: Spec = f.metadata.get("spec", Spec())
+        tp = getattr(hints[f.name], "__name__", str(hints[f.name]))
+        extra = []
+        if s.dtype:
+            extra.append(f"{s.dtype} {'×'.join('N' if n is None else str(n) for n in s.shape or ())}")
+        if s.unit:
+            extra.append(s.unit)
+        if s.lo is not None or s.hi is not None:
+            extra.append(f"[{s.lo}, {s.hi}]")
+        if s.choices:
+            extra.append("|".join(s.choices))
+        rows.append((f.name, tp, " ".join(extra) + (f" — {s.doc}" if s.doc else "")))
+    return rows

@@ -1,0 +1,276 @@
+"""Every message on the sonarnav bus, defined once.
+
+Conventions (all messages):
+- `stamp_s`: seconds on the system clock — simulated seconds in a simulation, UNIX time
+  on a boat. Every message carries the stamp of the data it describes.
+- World frame: X east, Y north, metres, origin at the mission's start (the paper's §3 frame).
+- Headings and bearings: radians, compass convention — measured from +Y (north), clockwise
+  positive, wrapped to [-pi, pi). The paper measures counter-clockwise; see
+  services/geometry.py for how its equations (2)-(6) read in this convention.
+- Vehicle frame (the sonar view): x to starboard, y forward, metres, origin at the sonar.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .codec import spec
+
+PI = math.pi
+STAMP = dict(unit="s", lo=0.0)
+METRES = dict(unit="m", lo=-1e7, hi=1e7)
+ANGLE = dict(unit="rad", lo=-2 * PI, hi=2 * PI)
+
+
+# --- instruments ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class SonarPing:
+    """One multi-beam forward-looking sonar ping: the content of marine_acoustic_msgs'
+    ProjectedSonarImage and of the Imagenex DeltaT's 83B record."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    ping_number: int = spec(lo=0, doc="increments by one per ping; gaps mean lost pings")
+    intensities: np.ndarray = spec(dtype="u1", shape=(None, None), doc="beams × range bins, echo intensity 0-255")
+    beam_angles_rad: np.ndarray = spec(dtype="<f4", shape=(None,), lo=-PI / 2, hi=PI / 2, unit="rad",
+                                       doc="bearing of each beam, positive to starboard, ascending")
+    range_resolution_m: float = spec(unit="m", lo=1e-4, hi=10.0, doc="range bin size")
+    sound_speed_m_s: float = spec(unit="m/s", lo=1300.0, hi=1700.0)
+    start_range_m: float = spec(0.0, unit="m", lo=0.0, hi=1000.0, doc="range of the first bin")
+    frequency_hz: float = spec(260e3, unit="Hz", lo=0.0, hi=1e7)
+
+    def __post_init__(self):
+        n_beams = self.intensities.shape[0]
+        if self.beam_angles_rad.shape[0] != n_beams:
+            raise ValueError(f"{self.beam_angles_rad.shape[0]} beam angles for {n_beams} beams")
+        if n_beams < 2 or self.intensities.shape[1] < 2:
+            raise ValueError(f"a ping needs at least 2 beams and 2 bins, got {self.intensities.shape}")
+        if np.any(np.diff(self.beam_angles_rad) <= 0):
+            raise ValueError("beam angles must be strictly ascending")
+
+    @property
+    def max_range_m(self) -> float:
+        return self.start_range_m + self.range_resolution_m * self.intensities.shape[1]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Heading:
+    """AHRS heading (the paper's psi_b source)."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    heading_rad: float = spec(**ANGLE)
+
+
+@dataclass(frozen=True, kw_only=True)
+class GpsFix:
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    latitude_deg: float = spec(unit="deg", lo=-90.0, hi=90.0)
+    longitude_deg: float = spec(unit="deg", lo=-180.0, hi=180.0)
+    fix_quality: int = spec(1, lo=0, hi=9, doc="NMEA GGA quality: 0 none, 1 GPS, 2 DGPS, 4 RTK fixed")
+    hdop: float = spec(1.0, lo=0.0, hi=100.0)
+
+
+# --- perception ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class Obstacle:
+    """A segmented obstacle in the vehicle frame of its ping, with its protection zone.
+    Circles have semi_axes_m == (r, r); ellipses are (major, minor) at orientation_rad
+    (angle of the major axis from +y, clockwise)."""
+
+    SCHEMA_VERSION = 1
+    shape: str = spec(choices=("circle", "ellipse"))
+    center_m: tuple[float, ...] = spec(unit="m")
+    semi_axes_m: tuple[float, ...] = spec(unit="m")
+    protection_semi_axes_m: tuple[float, ...] = spec(unit="m")
+    orientation_rad: float = spec(0.0, **ANGLE)
+    area_px: int = spec(0, lo=0)
+    mean_intensity: float = spec(0.0, lo=0.0, hi=255.0)
+
+    def __post_init__(self):
+        for name in ("center_m", "semi_axes_m", "protection_semi_axes_m"):
+            v = getattr(self, name)
+            if len(v) != 2 or not all(math.isfinite(x) for x in v):
+                raise ValueError(f"{name} must be two finite numbers, got {v}")
+        if min(self.semi_axes_m) < 0 or min(self.protection_semi_axes_m) < 0:
+            raise ValueError("semi-axes must not be negative")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Obstacles:
+    """Segmentation output for one ping."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    ping_number: int = spec(lo=0)
+    obstacles: list[Obstacle] = spec(factory=list)
+    threshold: int = spec(0, lo=0, hi=255)
+    process_time_ms: float = spec(0.0, unit="ms", lo=0.0)
+
+
+# --- navigation -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoseEstimate:
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    x_m: float = spec(**METRES)
+    y_m: float = spec(**METRES)
+    heading_rad: float = spec(**ANGLE)
+    source: str = spec(choices=("dead_reckoning", "gps"))
+    gps_age_s: float = spec(-1.0, unit="s", lo=-1.0, doc="-1 while no fix has been used")
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Path:
+    """A planner result. `waypoints_world_m` are the waypoints to track; when no path was
+    found they are the previous waypoints, re-published (paper §3 steps 12.4.1-12.4.2)."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP, doc="stamp of the ping planned on")
+    ping_number: int = spec(lo=0)
+    plan_id: int = spec(lo=0, doc="id of the plan whose waypoints these are")
+    path_found: bool = spec()
+    reason: str = spec("", doc="why no path was found: start_blocked, goal_blocked, unreachable")
+    sonar_path_px: np.ndarray = spec(dtype="<i4", shape=(None, 2), lo=0, hi=100000,
+                                     doc="A* path in the sonar view, (row, col) pixels; empty when no path")
+    waypoints_world_m: np.ndarray = spec(dtype="<f8", shape=(None, 2), lo=-1e7, hi=1e7, unit="m")
+    goal_view_px: tuple[int, ...] = spec((0, 0), doc="the goal as planned for, (row, col)")
+    pose_x_m: float = spec(0.0, **METRES, doc="pose the view was carried to the world with (eq. 5)")
+    pose_y_m: float = spec(0.0, **METRES)
+    pose_heading_rad: float = spec(0.0, **ANGLE)
+    path_length_m: float = spec(0.0, unit="m", lo=0.0)
+    plan_time_ms: float = spec(0.0, unit="ms", lo=0.0)
+    expanded: int = spec(0, lo=0, doc="A* node expansions")
+
+
+# --- control --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class GuidanceCommand:
+    """Surge and heading references (paper eq. 7 and 9) with the angles they came from."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    surge_ref: int = spec(lo=-100, hi=100)
+    head_ref: int = spec(lo=-100, hi=100, doc="positive turns to starboard")
+    state: str = spec(choices=("waiting", "tracking", "arrived", "stale_pose", "stale_waypoints", "stopped"))
+    psi_rad: float = spec(0.0, **ANGLE, doc="eq. 2 deviation, bearing minus heading")
+    psi_r_rad: float = spec(0.0, **ANGLE, doc="bearing of the active waypoint")
+    heading_rad: float = spec(0.0, **ANGLE, doc="psi_b used")
+    active_waypoint: int = spec(-1, lo=-1)
+    waypoint_m: tuple[float, ...] = spec((0.0, 0.0), unit="m")
+    distance_to_goal_m: float = spec(-1.0, lo=-1.0, unit="m")
+    ping_number: int = spec(-1, lo=-1, doc="ping of the plan being followed (latency tracing)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ThrustCommand:
+    """Left/right thruster commands 0-255; 127 and 128 stop the propeller (paper §6.3)."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    left: int = spec(lo=0, hi=255)
+    right: int = spec(lo=0, hi=255)
+    neutral_reason: str = spec("", doc="why thrust is neutral: stale, shutdown, stopped; empty when driving")
+    ping_number: int = spec(-1, lo=-1)
+
+
+# --- mission and supervision ------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mission:
+    SCHEMA_VERSION = 1
+    mission_id: str = spec()
+    start_m: tuple[float, ...] = spec(unit="m")
+    goal_m: tuple[float, ...] = spec(unit="m")
+    surge_ref: int = spec(22, lo=-100, hi=100, doc="constant surge reference (eq. 7)")
+    protection_radius_m: float = spec(3.5, unit="m", lo=0.0, hi=30.0)
+    vehicle_radius_m: float = spec(0.5, unit="m", lo=0.0, hi=10.0)
+    waypoint_spacing_m: float = spec(1.3, unit="m", lo=0.06, hi=30.0, doc="C of Fig. 3")
+    waypoint_radius_m: float = spec(0.5, unit="m", lo=0.01, hi=30.0)
+    replan_period_s: float = spec(1.6, unit="s", lo=0.0, hi=60.0, doc="0 re-plans on every ping")
+    origin_lat_deg: float = spec(0.0, unit="deg", lo=-90.0, hi=90.0)
+    origin_lon_deg: float = spec(0.0, unit="deg", lo=-180.0, hi=180.0)
+
+    def __post_init__(self):
+        for name in ("start_m", "goal_m"):
+            v = getattr(self, name)
+            if len(v) != 2 or not all(math.isfinite(x) for x in v):
+                raise ValueError(f"{name} must be two finite numbers, got {v}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Status:
+    """Heartbeat of a service: what it has seen and rejected."""
+
+    SCHEMA_VERSION = 1
+    service: str = spec()
+    stamp_s: float = spec(**STAMP)
+    state: str = spec(choices=("starting", "running", "stopping"))
+    mission_id: str = spec("")
+    received: dict[str, int] = spec(factory=dict, doc="messages decoded, by key")
+    rejected: dict[str, int] = spec(factory=dict, doc="malformed payloads dropped, by key")
+    overwritten: dict[str, int] = spec(factory=dict, doc="messages replaced by a newer one before use (latest-only)")
+    published: int = spec(0, lo=0)
+    last_error: str = spec("")
+    detail: dict[str, float] = spec(factory=dict, doc="service-specific counters")
+
+
+# --- simulation only (never read by a control service) --------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimClock:
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    running: bool = spec(True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TruthObstacle:
+    SCHEMA_VERSION = 1
+    x_m: float = spec(**METRES)
+    y_m: float = spec(**METRES)
+    radius_m: float = spec(unit="m", lo=0.0, hi=100.0)
+    vx_m_s: float = spec(0.0, unit="m/s", lo=-100.0, hi=100.0)
+    vy_m_s: float = spec(0.0, unit="m/s", lo=-100.0, hi=100.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Truth:
+    """Ground truth of the simulated world: read by the simulated sonar and by evaluation."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    x_m: float = spec(**METRES)
+    y_m: float = spec(**METRES)
+    heading_rad: float = spec(**ANGLE)
+    surge_m_s: float = spec(unit="m/s", lo=-100.0, hi=100.0)
+    yaw_rate_rad_s: float = spec(unit="rad/s", lo=-100.0, hi=100.0)
+    vehicle_radius_m: float = spec(unit="m", lo=0.0, hi=10.0)
+    obstacles: list[TruthObstacle] = spec(factory=list)
+    thrust_left: int = spec(128, lo=0, hi=255)
+    thrust_right: int = spec(128, lo=0, hi=255)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimControl:
+    SCHEMA_VERSION = 1
+    command: str = spec(choices=("start",))
+    mission_id: str = spec("")
+
+
+ALL_MESSAGES = (SonarPing, Heading, GpsFix, Obstacles, PoseEstimate, Path, GuidanceCommand,
+                ThrustCommand, Mission, Status, SimClock, Truth, SimControl)

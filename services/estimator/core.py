@@ -1,0 +1,71 @@
+"""Position estimation (paper §6.4): dead reckoning, eq. (24)-(25), and GPS fixes.
+
+    X(t + dt) = X(t) + k * SurgeRef * sin(psi_b) * dt
+    Y(t + dt) = Y(t) + k * SurgeRef * cos(psi_b) * dt
+
+The paper prints HeadRef inside the sine and cosine; its text says the heading is the
+AHRS's, which is what the equations need to integrate a velocity, so psi_b is used here.
+GPS fixes are projected to local X/Y (an equirectangular projection about the mission
+origin: well under a centimetre of error over the few hundred metres of a mission) and
+blended into the estimate with a gain (1 = take the fix as it is).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+EARTH_RADIUS_M = 6_371_008.8  # mean radius (IUGG)
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    mode: str = "gps"  # "gps": dead reckoning corrected by fixes; "dead_reckoning": fixes ignored
+    k_m_s_per_unit: float = 0.01  # k of eq. 24-25: speed per unit of SurgeRef
+    dt_s: float = 0.2  # the paper's integration step
+    gps_gain: float = 0.5
+    gps_timeout_s: float = 2.0  # an older fix is not used
+
+
+@dataclass
+class EstimatorState:
+    x_m: float
+    y_m: float
+    gps_used_at_s: float = -1.0
+
+
+def latlon_to_local(lat_deg: float, lon_deg: float, origin_lat_deg: float, origin_lon_deg: float) -> tuple[float, float]:
+    """(X east, Y north) in metres of a fix relative to the origin."""
+    lat0 = math.radians(origin_lat_deg)
+    x = math.radians(lon_deg - origin_lon_deg) * EARTH_RADIUS_M * math.cos(lat0)
+    y = math.radians(lat_deg - origin_lat_deg) * EARTH_RADIUS_M
+    return x, y
+
+
+def local_to_latlon(x_m: float, y_m: float, origin_lat_deg: float, origin_lon_deg: float) -> tuple[float, float]:
+    lat0 = math.radians(origin_lat_deg)
+    lat = origin_lat_deg + math.degrees(y_m / EARTH_RADIUS_M)
+    lon = origin_lon_deg + math.degrees(x_m / (EARTH_RADIUS_M * math.cos(lat0)))
+    return lat, lon
+
+
+def dead_reckon(x_m: float, y_m: float, surge_ref: float, heading_rad: float, k: float, dt_s: float) -> tuple[float, float]:
+    """Eq. (24)-(25)."""
+    return (x_m + k * surge_ref * math.sin(heading_rad) * dt_s,
+            y_m + k * surge_ref * math.cos(heading_rad) * dt_s)
+
+
+def step(state: EstimatorState, params: EstimatorParams, now: float, *, surge_ref: float, heading_rad: float,
+         fix_xy: tuple[float, float] | None, fix_at_s: float) -> str:
+    """Advance the estimate by one dt; returns the source of this estimate."""
+    state.x_m, state.y_m = dead_reckon(state.x_m, state.y_m, surge_ref, heading_rad, params.k_m_s_per_unit,
+                                       params.dt_s)
+    if params.mode == "gps" and fix_xy is not None and now - fix_at_s <= params.gps_timeout_s \
+            and fix_at_s > state.gps_used_at_s:
+        g = params.gps_gain
+        state.x_m += g * (fix_xy[0] - state.x_m)
+        state.y_m += g * (fix_xy[1] - state.y_m)
+        state.gps_used_at_s = fix_at_s
+    if params.mode == "gps" and state.gps_used_at_s >= 0 and now - state.gps_used_at_s <= params.gps_timeout_s:
+        return "gps"
+    return "dead_reckoning"

@@ -1,0 +1,52 @@
+"""estimator: pose estimate from dead reckoning (eq. 24-25) and GPS fixes."""
+
+from __future__ import annotations
+
+import math
+
+from ...schemas import messages as m
+from ..runtime import Service
+from . import core
+
+
+class Estimator(Service):
+    name = "estimator"
+    Params = core.EstimatorParams
+    subscribes = ("sensors/ahrs/heading", "sensors/gps/fix", "control/guidance", "mission/current")
+    publishes = ("nav/pose",)
+
+    def __init__(self, params: core.EstimatorParams, bus):
+        super().__init__(params, bus)
+        if params.mode not in ("gps", "dead_reckoning"):
+            raise ValueError(f"mode must be 'gps' or 'dead_reckoning', not {params.mode!r}")
+        self.period_s = params.dt_s
+        self.state: core.EstimatorState | None = None
+        self.heading = None
+        self.surge_ref = 0
+        self.surge_at = -math.inf
+        self.fix_xy = None
+        self.fix_at = -math.inf
+
+    def on_message(self, suffix, msg, now):
+        if suffix == "mission/current":
+            if self.take_mission(msg):
+                self.state = core.EstimatorState(*msg.start_m)
+        elif suffix == "sensors/ahrs/heading":
+            self.heading = msg.heading_rad
+        elif suffix == "control/guidance":
+            self.surge_ref, self.surge_at = msg.surge_ref, now
+        elif suffix == "sensors/gps/fix" and self.mission is not None:
+            self.fix_xy = core.latlon_to_local(msg.latitude_deg, msg.longitude_deg, self.mission.origin_lat_deg,
+                                               self.mission.origin_lon_deg)
+            self.fix_at = msg.stamp_s
+
+    def iterate(self, now):
+        if self.state is None or self.heading is None:
+            return
+        surge = self.surge_ref if now - self.surge_at <= 1.0 else 0  # no command: the vehicle is not driven
+        source = core.step(self.state, self.params, now, surge_ref=surge, heading_rad=self.heading,
+                           fix_xy=self.fix_xy, fix_at_s=self.fix_at)
+        gps_age = now - self.state.gps_used_at_s if self.state.gps_used_at_s >= 0 else -1.0
+        self.bus.publish("nav/pose", m.PoseEstimate(stamp_s=max(0.0, now), x_m=self.state.x_m, y_m=self.state.y_m,
+                                                    heading_rad=self.heading, source=source,
+                                                    gps_age_s=max(-1.0, gps_age)))

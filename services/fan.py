@@ -1,0 +1,112 @@
+"""The sonar view: a fan-shaped image in the vehicle frame (paper §3 steps 7-8).
+
+500 rows (30 m at 6 cm) by 866 columns (2 * 500 * sin 60 deg); the sonar sits at the
+middle of the bottom edge, looking up the image. Pixel (row, col) has its centre at
+x = (col + 0.5 - cols/2) * res (starboard), y = (rows - row - 0.5) * res (forward).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FanGeometry:
+    max_range_m: float = 30.0
+    half_angle_rad: float = math.radians(60.0)
+    resolution_m: float = 0.06
+
+    @property
+    def rows(self) -> int:
+        return int(round(self.max_range_m / self.resolution_m))
+
+    @property
+    def cols(self) -> int:
+        return int(2 * self.rows * math.sin(self.half_angle_rad))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.rows, self.cols)
+
+    @property
+    def origin_px(self) -> tuple[int, int]:
+        """The pixel holding the sonar (start of every plan)."""
+        return (self.rows - 1, self.cols // 2)
+
+    def pixel_to_vehicle(self, rc: np.ndarray) -> np.ndarray:
+        rc = np.asarray(rc, dtype=float)
+        x = (rc[..., 1] + 0.5 - self.cols / 2) * self.resolution_m
+        y = (self.rows - rc[..., 0] - 0.5) * self.resolution_m
+        return np.stack([x, y], axis=-1)
+
+    def vehicle_to_pixel(self, xy: np.ndarray) -> np.ndarray:
+        """Continuous (row, col) image coordinates of vehicle-frame points."""
+        xy = np.asarray(xy, dtype=float)
+        col = xy[..., 0] / self.resolution_m + self.cols / 2 - 0.5
+        row = self.rows - 0.5 - xy[..., 1] / self.resolution_m
+        return np.stack([row, col], axis=-1)
+
+    def contains(self, xy) -> bool:
+        x, y = float(xy[0]), float(xy[1])
+        return math.hypot(x, y) <= self.max_range_m and abs(math.atan2(x, y)) <= self.half_angle_rad
+
+    def clamp_into_view(self, xy, margin_m: float = 0.1) -> np.ndarray:
+        """A point outside the fan is brought to its edge along its bearing (the bearing
+        itself limited to the sector), `margin_m` inside the border."""
+        x, y = float(xy[0]), float(xy[1])
+        rng = math.hypot(x, y)
+        brg = math.atan2(x, y)
+        if rng <= self.max_range_m - margin_m and abs(brg) <= self.half_angle_rad:
+            return np.array([x, y])
+        inner = self.half_angle_rad - margin_m / max(min(rng, self.max_range_m), 1.0)
+        brg = max(-inner, min(inner, brg))
+        rng = min(rng, self.max_range_m - margin_m)
+        return np.array([rng * math.sin(brg), rng * math.cos(brg)])
+
+    @cached_property
+    def _centres(self) -> tuple[np.ndarray, np.ndarray]:
+        rows, cols = np.mgrid[0:self.rows, 0:self.cols]
+        xy = self.pixel_to_vehicle(np.stack([rows, cols], axis=-1))
+        return np.hypot(xy[..., 0], xy[..., 1]), np.arctan2(xy[..., 0], xy[..., 1])
+
+    @cached_property
+    def mask(self) -> np.ndarray:
+        """uint8 1 inside the fan (range and sector), 0 outside."""
+        rng, brg = self._centres
+        m = ((rng <= self.max_range_m) & (np.abs(brg) <= self.half_angle_rad)).astype(np.uint8)
+        m[self.origin_px] = 1
+        return m
+
+    def remap_tables(self, beam_angles_rad: np.ndarray, start_range_m: float, range_resolution_m: float,
+                     n_bins: int) -> tuple[np.ndarray, np.ndarray]:
+        """cv2.remap maps from fan pixels to (bin, beam) coordinates of a ping."""
+        rng, brg = self._centres
+        beam = np.interp(brg, beam_angles_rad, np.arange(len(beam_angles_rad)), left=-10.0, right=-10.0)
+        bin_ = (rng - start_range_m) / range_resolution_m - 0.5
+        bin_[bin_ > n_bins - 0.5] = -10.0
+        return bin_.astype(np.float32), beam.astype(np.float32)
+
+
+class ScanConverter:
+    """Polar ping (beams × bins) to the Cartesian fan image, with cached remap tables."""
+
+    def __init__(self, geometry: FanGeometry):
+        self.geometry = geometry
+        self._key = None
+        self._maps = None
+
+    def __call__(self, intensities: np.ndarray, beam_angles_rad: np.ndarray, start_range_m: float,
+                 range_resolution_m: float) -> np.ndarray:
+        key = (beam_angles_rad.tobytes(), start_range_m, range_resolution_m, intensities.shape)
+        if key != self._key:
+            self._maps = self.geometry.remap_tables(beam_angles_rad, start_range_m, range_resolution_m,
+                                                    intensities.shape[1])
+            self._key = key
+        map_x, map_y = self._maps
+        return cv2.remap(intensities, map_x, map_y, interpolation=cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)

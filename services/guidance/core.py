@@ -1,0 +1,101 @@
+"""Waypoint tracking (paper §4.2): constant surge (eq. 7) and a P heading controller
+(eq. 2 and 9) toward the active waypoint, with a hit radius around each waypoint.
+
+Beyond the paper: a waypoint also counts as reached when the vehicle has passed the line
+through it square to the leg (MOOS-IvP's capture line), so an overshoot never makes the
+vehicle turn back; and the controller stops when its inputs go stale.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry import bearing, heading_deviation
+
+
+@dataclass(frozen=True)
+class GuidanceParams:
+    kh_per_deg: float = 2.0  # Kh of eq. 9: HeadRef per degree of psi
+    head_ref_limit: int = 100
+    pose_timeout_s: float = 1.0  # no pose (or heading) for this long: stop
+    waypoints_timeout_s: float = 10.0  # no path message for this long: stop
+
+
+@dataclass(frozen=True)
+class Output:
+    surge_ref: int
+    head_ref: int
+    state: str
+    psi_rad: float = 0.0
+    psi_r_rad: float = 0.0
+    heading_rad: float = 0.0
+    active_waypoint: int = -1
+    waypoint_m: tuple[float, float] = (0.0, 0.0)
+    distance_to_goal_m: float = -1.0
+
+
+@dataclass
+class GuidanceState:
+    waypoints: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    plan_id: int = -1
+    active: int = 0
+    waypoints_stamp_s: float = -math.inf
+    arrived: bool = False
+
+
+def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
+    """Eq. (9), HeadRef = Kh * psi, as the integer the thrust mapping takes, limited."""
+    return int(max(-limit, min(limit, round(kh_per_deg * math.degrees(psi_rad)))))
+
+
+def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float) -> None:
+    """A new plan restarts at its first waypoint; the same plan re-published (no path
+    found) keeps the waypoint being tracked."""
+    state.waypoints_stamp_s = stamp_s
+    if plan_id == state.plan_id and len(waypoints) == len(state.waypoints):
+        return
+    state.waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+    state.plan_id = plan_id
+    state.active = 0
+
+
+def _advance(state: GuidanceState, position: np.ndarray, hit_radius_m: float) -> None:
+    wps = state.waypoints
+    while state.active < len(wps) - 1:
+        p = wps[state.active]
+        if np.hypot(*(position - p)) <= hit_radius_m:
+            state.active += 1
+            continue
+        prev = wps[state.active - 1] if state.active > 0 else None
+        leg = p - prev if prev is not None else wps[state.active + 1] - p
+        if prev is not None and np.dot(position - p, leg) > 0:
+            state.active += 1  # passed the capture line
+            continue
+        break
+
+
+def update(state: GuidanceState, params: GuidanceParams, now: float, *, position: np.ndarray | None,
+           pose_stamp_s: float, heading_rad: float | None, heading_stamp_s: float,
+           goal_m: np.ndarray | None, surge_ref: int, hit_radius_m: float) -> Output:
+    """One control step."""
+    if goal_m is None or position is None or heading_rad is None:
+        return Output(0, 0, "waiting")
+    if now - pose_stamp_s > params.pose_timeout_s or now - heading_stamp_s > params.pose_timeout_s:
+        return Output(0, 0, "stale_pose", heading_rad=heading_rad)
+    dist_goal = float(np.hypot(*(position - goal_m)))
+    if state.arrived or dist_goal <= hit_radius_m:
+        state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
+        return Output(0, 0, "arrived", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
+    if len(state.waypoints) == 0:
+        return Output(0, 0, "waiting", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
+    if now - state.waypoints_stamp_s > params.waypoints_timeout_s:
+        return Output(0, 0, "stale_waypoints", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
+    _advance(state, position, hit_radius_m)
+    wp = state.waypoints[state.active]
+    psi_r = bearing(position, wp)
+    psi = heading_deviation(heading_rad, psi_r)
+    return Output(int(surge_ref), head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
+                  psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal)

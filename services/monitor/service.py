@@ -1,0 +1,214 @@
+"""monitor: subscribes to the bus and logs every frame to Rerun — the sonar fan with the
+segmented obstacles, protection zones and A* path; the world map; time series of heading,
+psi_r, HeadRef, thrust and the inoffensive distance (eq. 12, from the simulator's truth).
+Writes an .rrd file, streams to a Rerun viewer, or both. Timelines use message stamps."""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...schemas import keys as K
+from ...schemas import messages as m
+from ..evaluation import inoffensive_distance
+from ..fan import FanGeometry, ScanConverter
+from ..runtime import Service
+
+log = logging.getLogger("sonarnav")
+
+TIMELINE = "sim_time"
+CURRENT_WP = (255, 220, 0)
+PREVIOUS_WP = (255, 0, 255)
+OBSTACLE = (230, 40, 40)
+PROTECTION = (120, 230, 120)
+VEHICLE = (40, 120, 255)
+ESTIMATE = (0, 200, 200)
+
+
+@dataclass(frozen=True)
+class MonitorParams:
+    recording_path: str = ""  # .rrd file to write; empty: none
+    viewer_url: str = ""  # e.g. rerun+http://127.0.0.1:9876/proxy; empty: none
+    application_id: str = "sonarnav"
+    recording_id: str = ""
+    jpeg_quality: int = 80
+    truth_rate_hz: float = 10.0  # truth arrives every simulation step; log it at this rate
+    trajectory_every_s: float = 1.0
+    wall_clock_stamps: bool = False  # stamps are UNIX time (a boat) rather than simulated seconds
+
+    def __post_init__(self):
+        if not (self.recording_path or self.viewer_url):
+            raise ValueError("set recording_path, viewer_url or both")
+        if not (1 <= self.jpeg_quality <= 100):
+            raise ValueError("jpeg_quality must be in 1..100")
+
+
+def ellipse_outline(center, axes, orientation_rad, n=48) -> np.ndarray:
+    """Outline of an ellipse in the vehicle frame (x starboard, y forward)."""
+    t = np.linspace(0, 2 * math.pi, n)
+    a, b = axes
+    # major axis along (sin o, cos o)
+    ux, uy = math.sin(orientation_rad), math.cos(orientation_rad)
+    vx, vy = uy, -ux
+    return np.column_stack([center[0] + a * np.cos(t) * ux + b * np.sin(t) * vx,
+                            center[1] + a * np.cos(t) * uy + b * np.sin(t) * vy])
+
+
+class Monitor(Service):
+    name = "monitor"
+    Params = MonitorParams
+    subscribes = tuple(s for s in K.TOPICS if s not in ("sim/clock", "sim/control"))
+    publishes = ()
+
+    def __init__(self, params: MonitorParams, bus):
+        super().__init__(params, bus)
+        import rerun as rr
+
+        self.rr = rr
+        self.rec = rr.RecordingStream(params.application_id, recording_id=params.recording_id or None)
+        sinks = []
+        if params.recording_path:
+            sinks.append(rr.FileSink(params.recording_path))
+        if params.viewer_url:
+            sinks.append(rr.GrpcSink(params.viewer_url))
+        self.rec.set_sinks(*sinks)
+        self.geometry = FanGeometry()
+        self.scan = ScanConverter(self.geometry)
+        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self.truth_every = 1.0 / params.truth_rate_hz
+        self.last_truth = -math.inf
+        self.trail_truth: list[tuple[float, float]] = []
+        self.trail_estimate: list[tuple[float, float]] = []
+        self.last_trail = -math.inf
+        self.logged = 0
+        self.last_stamp = -math.inf
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _time(self, stamp_s: float) -> None:
+        if self.params.wall_clock_stamps:
+            self.rec.set_time(TIMELINE, timestamp=stamp_s)
+        else:
+            self.rec.set_time(TIMELINE, duration=stamp_s)
+        self.last_stamp = max(self.last_stamp, stamp_s)
+
+    def _px(self, xy_vehicle: np.ndarray) -> np.ndarray:
+        """Vehicle-frame points to Rerun image coordinates (x = column, y = row, continuous)."""
+        rc = self.geometry.vehicle_to_pixel(xy_vehicle) + 0.5
+        return rc[..., ::-1]
+
+    def _w(self, xy) -> np.ndarray:
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        return np.column_stack([xy, np.zeros(len(xy))])
+
+    def on_message(self, suffix, msg, now):
+        handler = getattr(self, "_log_" + suffix.replace("/", "_"), None)
+        if handler is None:
+            return
+        try:
+            handler(msg)
+            self.logged += 1
+        except Exception as exc:  # a logging failure must never stop the monitor
+            log.warning("monitor: could not log %s: %s", suffix, exc)
+
+    # -- the sonar view ------------------------------------------------------------------------
+    def _log_sensors_sonar_ping(self, msg: m.SonarPing):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        fan = self.scan(msg.intensities, msg.beam_angles_rad, msg.start_range_m, msg.range_resolution_m)
+        self.rec.log("sonar/fan", rr.Image(fan, color_model="L").compress(jpeg_quality=self.params.jpeg_quality))
+        self.rec.log("sonar/ping_number", rr.Scalars(float(msg.ping_number)))
+
+    def _log_perception_obstacles(self, msg: m.Obstacles):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        obstacles = [self._px(ellipse_outline(o.center_m, o.semi_axes_m, o.orientation_rad)) for o in msg.obstacles]
+        zones = [self._px(ellipse_outline(o.center_m, o.protection_semi_axes_m, o.orientation_rad))
+                 for o in msg.obstacles]
+        self.rec.log("sonar/fan/obstacles", rr.LineStrips2D(obstacles, colors=OBSTACLE, radii=1.5))
+        self.rec.log("sonar/fan/protection", rr.LineStrips2D(zones, colors=PROTECTION, radii=1.5))
+        self.rec.log("plots/segmentation/obstacles", rr.Scalars(float(len(msg.obstacles))))
+        self.rec.log("plots/segmentation/time_ms", rr.Scalars(msg.process_time_ms))
+
+    def _log_planning_path(self, msg: m.Path):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        if msg.path_found:
+            self.rec.log("sonar/fan/path", rr.LineStrips2D([msg.sonar_path_px[:, ::-1] + 0.5], colors=CURRENT_WP,
+                                                           radii=1.5))
+            self.rec.log("world/waypoints/current", rr.Points3D(self._w(msg.waypoints_world_m), colors=CURRENT_WP,
+                                                                radii=0.15))
+            self.rec.log("world/waypoints/previous", rr.Clear(recursive=False))
+        else:
+            self.rec.log("sonar/fan/path", rr.Clear(recursive=False))
+            self.rec.log("world/waypoints/previous", rr.Points3D(self._w(msg.waypoints_world_m), colors=PREVIOUS_WP,
+                                                                 radii=0.2))
+        goal = np.array(msg.goal_view_px, dtype=float)[::-1] + 0.5
+        self.rec.log("sonar/fan/goal", rr.Points2D([goal], colors=(0, 255, 0), radii=4))
+        self.rec.log("plots/planner/path_found", rr.Scalars(1.0 if msg.path_found else 0.0))
+        self.rec.log("plots/planner/time_ms", rr.Scalars(msg.plan_time_ms))
+        self.rec.log("plots/planner/path_length_m", rr.Scalars(msg.path_length_m))
+
+    # -- the world -----------------------------------------------------------------------------
+    def _log_mission_current(self, msg: m.Mission):
+        rr = self.rr
+        self.rec.log("world/goal", rr.Points3D(self._w(msg.goal_m), colors=(0, 255, 0), radii=msg.waypoint_radius_m,
+                                              labels=["goal"]), static=True)
+        self.rec.log("world/start", rr.Points3D(self._w(msg.start_m), colors=(200, 200, 200), radii=0.2,
+                                               labels=["start"]), static=True)
+
+    def _log_sim_truth(self, msg: m.Truth):
+        rr = self.rr
+        if msg.stamp_s - self.last_truth < self.truth_every - 1e-9:
+            return
+        self.last_truth = msg.stamp_s
+        self._time(msg.stamp_s)
+        pos = (msg.x_m, msg.y_m)
+        self.rec.log("world/vehicle/truth", rr.Points3D(self._w(pos), colors=VEHICLE, radii=msg.vehicle_radius_m))
+        circles = [self._w(ellipse_outline((o.x_m, o.y_m), (o.radius_m, o.radius_m), 0.0)) for o in msg.obstacles]
+        self.rec.log("world/obstacles", rr.LineStrips3D(circles, colors=OBSTACLE, radii=0.03))
+        if msg.obstacles:
+            ids = [inoffensive_distance(pos, msg.vehicle_radius_m, (o.x_m, o.y_m), o.radius_m) for o in msg.obstacles]
+            self.rec.log("plots/inoffensive_distance_m", rr.Scalars(min(ids)))
+        self.rec.log("plots/heading/truth_deg", rr.Scalars(math.degrees(msg.heading_rad)))
+        self.rec.log("plots/speed_m_s", rr.Scalars(msg.surge_m_s))
+        self.trail_truth.append(pos)
+        if msg.stamp_s - self.last_trail >= self.params.trajectory_every_s:
+            self.last_trail = msg.stamp_s
+            self.rec.log("world/trajectory/truth", rr.LineStrips3D([self._w(self.trail_truth)], colors=VEHICLE,
+                                                                    radii=0.04))
+            if self.trail_estimate:
+                self.rec.log("world/trajectory/estimate", rr.LineStrips3D([self._w(self.trail_estimate)],
+                                                                          colors=ESTIMATE, radii=0.03))
+
+    def _log_nav_pose(self, msg: m.PoseEstimate):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        self.rec.log("world/vehicle/estimate", rr.Points3D(self._w((msg.x_m, msg.y_m)), colors=ESTIMATE, radii=0.1))
+        self.trail_estimate.append((msg.x_m, msg.y_m))
+
+    def _log_control_guidance(self, msg: m.GuidanceCommand):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        self.rec.log("plots/heading/psi_b_deg", rr.Scalars(math.degrees(msg.heading_rad)))
+        self.rec.log("plots/heading/psi_r_deg", rr.Scalars(math.degrees(msg.psi_r_rad)))
+        self.rec.log("plots/guidance/head_ref", rr.Scalars(float(msg.head_ref)))
+        self.rec.log("plots/guidance/surge_ref", rr.Scalars(float(msg.surge_ref)))
+        if msg.active_waypoint >= 0:
+            self.rec.log("world/waypoints/active", rr.Points3D(self._w(msg.waypoint_m), colors=(255, 128, 0),
+                                                               radii=0.25))
+
+    def _log_control_thrust(self, msg: m.ThrustCommand):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        self.rec.log("plots/thrust/left", rr.Scalars(float(msg.left)))
+        self.rec.log("plots/thrust/right", rr.Scalars(float(msg.right)))
+
+    def shutdown(self, now):
+        self.rec.flush()
+        self.rec.disconnect()
+
+    def detail(self):
+        return {"logged": self.logged}

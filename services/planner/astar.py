@@ -1,0 +1,256 @@
+"""A* on an occupancy grid (paper eq. 1, F = G + H), compiled with numba.
+
+Step costs are the paper's: 1.0 for a horizontal or vertical move, 1.4 for a diagonal
+(the "4-geometry", 8 neighbours at 45 degrees). The heuristic is the octile distance with
+those same costs, which is exact on an empty grid and so admissible and consistent. Costs
+are held as integers (units of 0.2 px), so the search is exact and needs no float
+tie-break tricks; the open list is a bucket queue.
+
+`astar_reference` is the same search in plain Python with heapq: the benchmark's
+reference and the tests' cross-check.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+# Costs in integer units of 0.2 px, so that every G, H and F is exact: 1.0 px = 5, 1.4 px = 7.
+UNITS_PER_PX = 5
+STRAIGHT_UNITS = 5
+DIAGONAL_UNITS = 7
+STRAIGHT_COST = STRAIGHT_UNITS / UNITS_PER_PX
+DIAGONAL_COST = DIAGONAL_UNITS / UNITS_PER_PX
+NEIGHBOURS_8 = (  # (d_row, d_col, units)
+    (-1, 0, STRAIGHT_UNITS), (1, 0, STRAIGHT_UNITS), (0, -1, STRAIGHT_UNITS), (0, 1, STRAIGHT_UNITS),
+    (-1, -1, DIAGONAL_UNITS), (-1, 1, DIAGONAL_UNITS), (1, -1, DIAGONAL_UNITS), (1, 1, DIAGONAL_UNITS),
+)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    path_rc: np.ndarray  # (N, 2) int32, start first; empty when not found
+    cost_px: float  # G(goal) in pixels; inf when not found
+    expanded: int
+
+    @property
+    def found(self) -> bool:
+        return len(self.path_rc) > 0
+
+
+@njit(cache=True)
+def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, max_units):
+    """A* with a bucket queue (Dial): with integer costs and a consistent heuristic, F of a
+    new entry lies within [F, F + 2 * max_units] of the entry being expanded, so a ring of
+    2 * max_units + 1 LIFO buckets orders the open list in O(1). `padded` has a border of
+    blocked cells, so neighbours need no bounds checks."""
+    rows, cols = padded.shape
+    free = padded.ravel()
+    n_nb = d_row.shape[0]
+    offsets = d_row * cols + d_col
+    big = np.iinfo(np.int32).max
+    g = np.full(rows * cols, big, dtype=np.int32)
+    parent = np.full(rows * cols, -1, dtype=np.int32)
+    closed = np.zeros(rows * cols, dtype=np.uint8)
+    n_buckets = 2 * max_units + 1
+    head = np.full(n_buckets, -1, dtype=np.int64)
+    cap = 1 << 15
+    entry_cell = np.empty(cap, dtype=np.int32)
+    entry_next = np.empty(cap, dtype=np.int64)
+    sr += 1
+    sc += 1
+    gr += 1
+    gc += 1
+    start = sr * cols + sc
+    goal = gr * cols + gc
+    g[start] = 0
+    f = _octile(sr, sc, gr, gc)
+    entry_cell[0] = start
+    entry_next[0] = -1
+    head[f % n_buckets] = 0
+    used = 1
+    pending = 1
+    expanded = 0
+    found = False
+    while pending > 0:
+        b = f % n_buckets
+        k = head[b]
+        if k < 0:
+            f += 1
+            continue
+        head[b] = entry_next[k]
+        pending -= 1
+        u = entry_cell[k]
+        if closed[u]:
+            continue  # a stale entry: u was reached more cheaply since
+        closed[u] = 1
+        expanded += 1
+        if u == goal:
+            found = True
+            break
+        gu = g[u]
+        for i in range(n_nb):
+            v = u + offsets[i]
+            if free[v] == 0 or closed[v]:
+                continue
+            ng = gu + units[i]
+            if ng < g[v]:
+                g[v] = ng
+                parent[v] = u
+                if used == cap:
+                    cap *= 2
+                    grown_cell = np.empty(cap, dtype=np.int32)
+                    grown_cell[:used] = entry_cell[:used]
+                    entry_cell = grown_cell
+                    grown_next = np.empty(cap, dtype=np.int64)
+                    grown_next[:used] = entry_next[:used]
+                    entry_next = grown_next
+                vr = v // cols
+                fv = ng + _octile(vr, v - vr * cols, gr, gc)
+                bb = fv % n_buckets
+                entry_cell[used] = v
+                entry_next[used] = head[bb]
+                head[bb] = used
+                used += 1
+                pending += 1
+    if not found:
+        return np.empty((0, 2), dtype=np.int32), -1, expanded
+    length = 1
+    v = goal
+    while v != start:
+        v = parent[v]
+        length += 1
+    path = np.empty((length, 2), dtype=np.int32)
+    v = goal
+    for k in range(length - 1, -1, -1):
+        path[k, 0] = v // cols - 1
+        path[k, 1] = v % cols - 1
+        v = parent[v]
+    return path, g[goal], expanded
+
+
+@njit(cache=True, inline="always")
+def _octile(r, c, gr, gc):
+    dr = abs(r - gr)
+    dc = abs(c - gc)
+    lo = min(dr, dc)
+    return STRAIGHT_UNITS * (max(dr, dc) - lo) + DIAGONAL_UNITS * lo
+
+
+_D_ROW = np.array([m[0] for m in NEIGHBOURS_8], dtype=np.int64)
+_D_COL = np.array([m[1] for m in NEIGHBOURS_8], dtype=np.int64)
+_UNITS = np.array([m[2] for m in NEIGHBOURS_8], dtype=np.int64)
+
+
+def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> SearchResult:
+    """Shortest 8-neighbour path over cells where `free` is non-zero."""
+    _check_cells(free, start_rc, goal_rc)
+    padded = np.pad(np.asarray(free, dtype=np.uint8), 1)
+    path, g, expanded = _astar(padded, int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1]),
+                               _D_ROW, _D_COL, _UNITS, int(_UNITS.max()))
+    cost = g / UNITS_PER_PX if g >= 0 else math.inf
+    return SearchResult(path, cost, int(expanded))
+
+
+def warm_up() -> None:
+    """Compile (or load the cached compilation) before the first real plan."""
+    astar(np.ones((4, 4), np.uint8), (0, 0), (3, 3))
+
+
+def _check_cells(free: np.ndarray, start_rc, goal_rc) -> None:
+    rows, cols = free.shape
+    for name, (r, c) in (("start", start_rc), ("goal", goal_rc)):
+        if not (0 <= r < rows and 0 <= c < cols):
+            raise ValueError(f"{name} cell {(r, c)} is outside the {rows}×{cols} grid")
+
+
+def astar_reference(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> SearchResult:
+    """The same search in plain Python with heapq (benchmark reference, test oracle)."""
+    _check_cells(free, start_rc, goal_rc)
+    rows, cols = free.shape
+    free_list = free.astype(bool).tolist()
+    gr, gc = goal_rc
+
+    def h(r, c):
+        dr, dc = abs(r - gr), abs(c - gc)
+        lo = min(dr, dc)
+        return STRAIGHT_UNITS * (max(dr, dc) - lo) + DIAGONAL_UNITS * lo
+
+    g = {tuple(start_rc): 0}
+    parent = {}
+    closed = set()
+    heap = [(h(*start_rc), h(*start_rc), tuple(start_rc))]
+    expanded = 0
+    goal = tuple(goal_rc)
+    while heap:
+        _, _, u = heapq.heappop(heap)
+        if u in closed:
+            continue
+        closed.add(u)
+        expanded += 1
+        if u == goal:
+            path = [u]
+            while u in parent:
+                u = parent[u]
+                path.append(u)
+            return SearchResult(np.array(path[::-1], dtype=np.int32), g[goal] / UNITS_PER_PX, expanded)
+        ur, uc = u
+        gu = g[u]
+        for dr, dc, k in NEIGHBOURS_8:
+            vr, vc = ur + dr, uc + dc
+            if 0 <= vr < rows and 0 <= vc < cols and free_list[vr][vc]:
+                v = (vr, vc)
+                if v in closed:
+                    continue
+                ng = gu + k
+                if ng < g.get(v, math.inf):
+                    g[v] = ng
+                    parent[v] = u
+                    hv = h(vr, vc)
+                    heapq.heappush(heap, (ng + hv, hv, v))
+    return SearchResult(np.empty((0, 2), dtype=np.int32), math.inf, expanded)
+
+
+@njit(cache=True)
+def _line_free(free, r0, c0, r1, c1):
+    """True when every cell the segment between two cell centres passes is free (sampled
+    every quarter cell, so corners are not cut)."""
+    n = int(max(abs(r1 - r0), abs(c1 - c0)) * 4) + 1
+    for k in range(n + 1):
+        t = k / n
+        r = int(np.floor(r0 + (r1 - r0) * t + 0.5))
+        c = int(np.floor(c0 + (c1 - c0) * t + 0.5))
+        if free[r, c] == 0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _smooth(free, path):
+    n = path.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    keep[0] = True
+    keep[n - 1] = True
+    anchor = 0
+    j = 1
+    while j < n - 1:
+        if _line_free(free, path[anchor, 0], path[anchor, 1], path[j + 1, 0], path[j + 1, 1]):
+            j += 1
+        else:
+            keep[j] = True
+            anchor = j
+            j += 1
+    return path[keep]
+
+
+def smooth_path(free: np.ndarray, path_rc: np.ndarray) -> np.ndarray:
+    """Line-of-sight shortening of a grid path (greedy string pulling): the corners of the
+    8-neighbour path that free straight lines can skip are dropped, which brings it within
+    a fraction of a per cent of the true any-angle shortest path."""
+    if len(path_rc) < 3:
+        return path_rc
+    return _smooth(np.ascontiguousarray(free, dtype=np.uint8), np.ascontiguousarray(path_rc, dtype=np.int32))

@@ -1,0 +1,208 @@
+"""The re-planner of paper §3 (steps 7-12) as a pure function of its inputs plus the
+previous waypoints it must fall back to.
+
+Inputs: the segmented obstacles of one ping (vehicle frame of that ping), the pose the
+vehicle had at that ping, the world goal. Output: the A* path in the sonar view and its
+waypoints every C metres carried to the world frame (eq. 5-6), or, when no path exists,
+the previous waypoints again (steps 12.4.1-12.4.2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from ..fan import FanGeometry
+from ..geometry import vehicle_to_world, world_to_vehicle
+from .astar import astar, smooth_path
+
+# Reasons a plan fails; also published in the Path message.
+START_BLOCKED = "start_blocked"  # the vehicle is inside a protection zone (paper Fig. 4c)
+GOAL_BLOCKED = "goal_blocked"  # the goal (or its projection onto the view) is inside a zone
+UNREACHABLE = "unreachable"  # zones wall the goal off from the vehicle
+
+
+@dataclass(frozen=True)
+class Zone:
+    """A protection zone in the vehicle frame: an ellipse (a circle when a == b)."""
+
+    center_m: tuple[float, float]
+    semi_axes_m: tuple[float, float]
+    orientation_rad: float = 0.0  # major axis from +y, clockwise
+
+
+@dataclass(frozen=True)
+class Pose:
+    x_m: float
+    y_m: float
+    heading_rad: float
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.array([self.x_m, self.y_m])
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    found: bool
+    reason: str
+    path_px: np.ndarray  # (N, 2) int32 (row, col); empty when not found
+    waypoints_world_m: np.ndarray  # (M, 2); the previous waypoints when not found
+    goal_px: tuple[int, int]
+    path_length_m: float
+    expanded: int
+    plan_id: int  # id of the plan the waypoints belong to
+
+
+@dataclass
+class PlannerState:
+    previous_waypoints: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    previous_plan_id: int = 0
+    plans: int = 0
+    no_path: int = 0
+
+
+def free_space(geometry: FanGeometry, zones: list[Zone]) -> np.ndarray:
+    """Step 7-8: the fan as the search region, protection zones blocked (uint8, 1 = free)."""
+    free = geometry.mask.copy()
+    shift = 4  # sub-pixel drawing: coordinates in 1/16 px
+    scale = 1 << shift
+    for z in zones:
+        row, col = geometry.vehicle_to_pixel(np.asarray(z.center_m))
+        # cv2 draws around integer pixel centres; +0.5 px keeps every cell whose centre
+        # is inside the zone blocked.
+        a = z.semi_axes_m[0] / geometry.resolution_m + 0.5
+        b = z.semi_axes_m[1] / geometry.resolution_m + 0.5
+        if not (math.isfinite(row) and math.isfinite(col)) or max(abs(row), abs(col)) > 1e5:
+            continue
+        cv2.ellipse(free, (int(round(col * scale)), int(round(row * scale))),
+                    (int(round(a * scale)), int(round(b * scale))),
+                    math.degrees(z.orientation_rad) - 90.0, 0, 360, 0, thickness=-1, lineType=cv2.LINE_8,
+                    shift=shift)
+    return free
+
+
+def resample_path(points_m: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Waypoints every `spacing_m` of arc length along a polyline (C of Fig. 3), the
+    polyline's end always included; the start is not a waypoint."""
+    if len(points_m) < 2:
+        return points_m[-1:].copy()
+    seg = np.diff(points_m, axis=0)
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    total = arc[-1]
+    marks = np.arange(spacing_m, total, spacing_m)
+    if len(marks) and total - marks[-1] < 0.5 * spacing_m:
+        marks = marks[:-1]  # the end follows closely: let it stand in for the last mark
+    xs = np.interp(marks, arc, points_m[:, 0])
+    ys = np.interp(marks, arc, points_m[:, 1])
+    return np.vstack([np.column_stack([xs, ys]), points_m[-1:]])
+
+
+def goal_in_view(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose) -> tuple[np.ndarray, bool]:
+    """Eq. (3)-(4): the goal in the vehicle frame; brought to the fan's edge along its
+    bearing when outside the view. Returns (point, was_clamped)."""
+    gv = world_to_vehicle(goal_world, pose.position, pose.heading_rad)
+    inside = geometry.contains(gv) and math.hypot(*gv) <= geometry.max_range_m - 0.1
+    return (gv, False) if inside else (geometry.clamp_into_view(gv), True)
+
+
+def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Pose,
+         goal_world: np.ndarray, spacing_m: float, smooth: bool = True) -> Plan:
+    """Steps 9-12. Updates `state` (previous waypoints, counters). With `smooth`, the A*
+    path is shortened by line of sight before the waypoints are placed on it (beyond the
+    paper: its 45-degree steps otherwise put the first waypoints off the true course)."""
+    state.plans += 1
+    free = free_space(geometry, zones)
+    start = geometry.origin_px
+    goal_v, _ = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
+    g_row, g_col = np.floor(geometry.vehicle_to_pixel(goal_v) + 0.5).astype(int)
+    g_row = int(min(max(g_row, 0), geometry.rows - 1))
+    g_col = int(min(max(g_col, 0), geometry.cols - 1))
+    goal = (g_row, g_col)
+
+    reason = ""
+    result = None
+    if not free[start]:
+        reason = START_BLOCKED
+    elif not free[goal]:
+        reason = GOAL_BLOCKED
+    else:
+        # A reachability check answers "no path" in about a millisecond, where a failing
+        # A* would first exhaust the whole reachable view.
+        _, labels = cv2.connectedComponents(free, connectivity=8)
+        if labels[start] != labels[goal]:
+            reason = UNREACHABLE
+        else:
+            result = astar(free, start, goal)
+            if not result.found:  # cannot happen after the reachability check; kept honest
+                reason = UNREACHABLE
+
+    if result is None or not result.found:
+        state.no_path += 1
+        return Plan(False, reason, np.empty((0, 2), np.int32), state.previous_waypoints.copy(), goal, 0.0,
+                    result.expanded if result else 0, state.previous_plan_id)
+
+    corners = smooth_path(free, result.path_rc) if smooth else result.path_rc
+    path_v = geometry.pixel_to_vehicle(corners)
+    path_v[0] = 0.0  # the path starts at the sonar itself, not at its pixel's centre
+    waypoints_v = resample_path(path_v, spacing_m)
+    waypoints_w = vehicle_to_world(waypoints_v, pose.position, pose.heading_rad)
+    state.previous_waypoints = waypoints_w
+    state.previous_plan_id = state.plans
+    seg = np.diff(path_v, axis=0)
+    length = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
+    return Plan(True, "", result.path_rc, waypoints_w, goal, length, result.expanded, state.plans)
+
+
+@dataclass
+class RememberedZone:
+    center_w: np.ndarray  # world frame
+    semi_axes_m: tuple[float, float]
+    orientation_w_rad: float  # major axis from north, clockwise
+    seen_s: float
+
+
+class ObstacleMemory:
+    """Protection zones kept in the world frame once they leave the sonar's sector.
+
+    The paper draws its obstacles into the sonar view from their known world positions,
+    so a zone stays in the plan after the vehicle has turned away from it. Obstacles that
+    come from the sonar image vanish as soon as they leave the 120 degree sector — usually
+    while the vehicle is rounding them — and the next plan would cut straight through.
+    Where the sonar looks, its current frame is the truth; outside its view, zones seen
+    within the last `keep_s` seconds are kept."""
+
+    def __init__(self, geometry: FanGeometry, keep_s: float, view_margin_m: float = 0.5):
+        self.geometry = geometry
+        self.keep_s = keep_s
+        self.view_margin_m = view_margin_m
+        self.zones: list[RememberedZone] = []
+
+    def _in_view(self, center_v: np.ndarray) -> bool:
+        g = self.geometry
+        rng = math.hypot(center_v[0], center_v[1])
+        return rng <= g.max_range_m - self.view_margin_m and abs(math.atan2(center_v[0], center_v[1])) \
+            <= g.half_angle_rad - self.view_margin_m / max(rng, 1.0)
+
+    def update(self, detected: list[Zone], pose: Pose, now: float) -> list[Zone]:
+        """Merge one frame's zones (vehicle frame of `pose`); returns every zone to plan with,
+        in that same frame."""
+        if self.keep_s <= 0:
+            return list(detected)
+        kept = []
+        for z in self.zones:
+            cv = world_to_vehicle(z.center_w, pose.position, pose.heading_rad)
+            if now - z.seen_s <= self.keep_s and not self._in_view(cv):
+                kept.append(z)
+        for d in detected:
+            kept.append(RememberedZone(vehicle_to_world(np.asarray(d.center_m), pose.position, pose.heading_rad),
+                                       d.semi_axes_m, d.orientation_rad + pose.heading_rad, now))
+        self.zones = kept
+        out = list(detected)
+        for z in kept[:len(kept) - len(detected)]:
+            cv = world_to_vehicle(z.center_w, pose.position, pose.heading_rad)
+            out.append(Zone((float(cv[0]), float(cv[1])), z.semi_axes_m, z.orientation_w_rad - pose.heading_rad))
+        return out

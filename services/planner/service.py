@@ -1,0 +1,111 @@
+"""planner: re-plans with A* in the sonar view as obstacle frames arrive (paper §3),
+every `replan_period_s` of the mission (1.6 s, the paper's) or on every frame (0)."""
+
+from __future__ import annotations
+
+import bisect
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...schemas import messages as m
+from ..fan import FanGeometry
+from ..runtime import Service
+from . import astar, core
+
+
+@dataclass(frozen=True)
+class PlannerServiceParams:
+    pose_history_s: float = 5.0  # poses kept to find the one each ping was taken at
+    max_pose_gap_s: float = 1.0  # no pose within this of a ping: do not plan on it
+    smooth_path: bool = True  # line-of-sight shortening of the A* path before placing waypoints
+    obstacle_memory_s: float = 60.0  # zones outside the sonar's sector are kept this long; 0: the current frame only
+
+
+class PoseHistory:
+    """Pose estimates by stamp, to carry each ping's view to the world with the pose the
+    vehicle had when the ping was taken (eq. 5), not the one it has when planning ends."""
+
+    def __init__(self, keep_s: float):
+        self.keep_s = keep_s
+        self.stamps: deque[float] = deque()
+        self.poses: deque[core.Pose] = deque()
+
+    def add(self, msg: m.PoseEstimate) -> None:
+        if self.stamps and msg.stamp_s < self.stamps[-1]:
+            self.stamps.clear()  # time went backwards: a new simulation
+            self.poses.clear()
+        self.stamps.append(msg.stamp_s)
+        self.poses.append(core.Pose(msg.x_m, msg.y_m, msg.heading_rad))
+        while self.stamps and self.stamps[0] < msg.stamp_s - self.keep_s:
+            self.stamps.popleft()
+            self.poses.popleft()
+
+    def at(self, stamp_s: float, max_gap_s: float) -> core.Pose | None:
+        if not self.stamps:
+            return None
+        i = bisect.bisect_left(self.stamps, stamp_s)
+        best = min((j for j in (i - 1, i) if 0 <= j < len(self.stamps)), key=lambda j: abs(self.stamps[j] - stamp_s))
+        return self.poses[best] if abs(self.stamps[best] - stamp_s) <= max_gap_s else None
+
+
+class Planner(Service):
+    name = "planner"
+    Params = PlannerServiceParams
+    subscribes = ("perception/obstacles", "nav/pose", "mission/current")
+    publishes = ("planning/path",)
+
+    def __init__(self, params: PlannerServiceParams, bus):
+        super().__init__(params, bus)
+        astar.warm_up()
+        astar.smooth_path(np.ones((3, 3), np.uint8), np.array([[0, 0], [1, 1], [2, 2]], np.int32))
+        self.geometry = FanGeometry()
+        self.state = core.PlannerState()
+        self.poses = PoseHistory(params.pose_history_s)
+        self.memory = core.ObstacleMemory(self.geometry, params.obstacle_memory_s)
+        self.last_plan_stamp: float | None = None
+        self.skipped_no_pose = 0
+        self.last_ms = 0.0
+
+    def on_message(self, suffix, msg, now):
+        if suffix == "mission/current":
+            if self.take_mission(msg):
+                self.state = core.PlannerState()
+                self.memory = core.ObstacleMemory(self.geometry, self.params.obstacle_memory_s)
+                self.last_plan_stamp = None
+        elif suffix == "nav/pose":
+            self.poses.add(msg)
+        elif suffix == "perception/obstacles":
+            self._on_obstacles(msg)
+
+    def _on_obstacles(self, msg: m.Obstacles) -> None:
+        mission = self.mission
+        if mission is None:
+            return
+        if self.last_plan_stamp is not None and msg.stamp_s < self.last_plan_stamp:
+            self.last_plan_stamp = None  # the clock restarted
+        if self.last_plan_stamp is not None and msg.stamp_s - self.last_plan_stamp < mission.replan_period_s - 1e-6:
+            return
+        pose = self.poses.at(msg.stamp_s, self.params.max_pose_gap_s)
+        if pose is None:
+            self.skipped_no_pose += 1
+            return
+        t0 = time.perf_counter()
+        zones = self.memory.update([core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad)
+                                    for o in msg.obstacles], pose, msg.stamp_s)
+        result = core.plan(self.geometry, self.state, zones, pose, np.array(mission.goal_m),
+                           mission.waypoint_spacing_m, smooth=self.params.smooth_path)
+        self.last_ms = (time.perf_counter() - t0) * 1e3
+        self.last_plan_stamp = msg.stamp_s
+        self.bus.publish("planning/path", m.Path(
+            stamp_s=msg.stamp_s, ping_number=msg.ping_number, plan_id=result.plan_id, path_found=result.found,
+            reason=result.reason, sonar_path_px=result.path_px.astype("<i4"),
+            waypoints_world_m=np.asarray(result.waypoints_world_m, dtype="<f8").reshape(-1, 2),
+            goal_view_px=result.goal_px, pose_x_m=pose.x_m, pose_y_m=pose.y_m, pose_heading_rad=pose.heading_rad,
+            path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded))
+
+    def detail(self):
+        return {"plans": self.state.plans, "no_path": self.state.no_path, "skipped_no_pose": self.skipped_no_pose,
+                "last_ms": self.last_ms}

@@ -1,0 +1,118 @@
+"""The simulated world: the vehicle's dynamics, the obstacles, and the instruments.
+
+The vehicle is driven by its two thrusters only. A command c (0-255) gives a drive
+T(c) = sign * ((c - 128) / 12.8)^2 (zero for 127/128): the inverse of the thrust mapping of
+eq. (13)-(14), so the sum of the two drives is the SurgeRef and their difference the
+HeadRef that were asked for, as the quadratic thrust curve of Fig. 13 makes it. Then
+
+    du/dt = (k_u * (T_L + T_R) - u) / tau_u      surge speed, k_u = 0.01 m/s per unit
+    dr/dt = (k_r * (T_L - T_R) - r) / tau_r      yaw rate (starboard positive)
+
+so SurgeRef = 22 settles at 0.22 m/s, the paper's speed. Obstacles are discs, static or
+moving on a straight line (optionally stopping at an end point).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..actuator.core import thrust_to_drive
+from ..estimator.core import local_to_latlon
+from ..geometry import wrap_angle
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    k_u_m_s_per_unit: float = 0.01
+    tau_u_s: float = 2.0
+    k_r_rad_s_per_unit: float = 0.005  # HeadRef 100 settles at 0.5 rad/s (29 deg/s)
+    tau_r_s: float = 0.8
+    radius_m: float = 0.5
+    thruster_timeout_s: float = 1.0  # the thruster box's own failsafe: no command, propellers stop
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    x_m: float
+    y_m: float
+    radius_m: float
+    vx_m_s: float = 0.0
+    vy_m_s: float = 0.0
+    stop_x_m: float | None = None  # a moving obstacle stops here
+    stop_y_m: float | None = None
+
+    def position(self, t: float) -> tuple[float, float, float, float]:
+        """(x, y, vx, vy) at time t."""
+        x, y = self.x_m + self.vx_m_s * t, self.y_m + self.vy_m_s * t
+        if self.stop_x_m is not None and self.stop_y_m is not None:
+            speed = math.hypot(self.vx_m_s, self.vy_m_s)
+            total = math.hypot(self.stop_x_m - self.x_m, self.stop_y_m - self.y_m)
+            if speed > 0 and speed * t >= total:
+                return self.stop_x_m, self.stop_y_m, 0.0, 0.0
+        return x, y, self.vx_m_s, self.vy_m_s
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    heading_noise_rad: float = 0.0
+    gps_noise_m: float = 0.0
+    origin_lat_deg: float = 0.0
+    origin_lon_deg: float = 0.0
+
+
+@dataclass
+class VehicleState:
+    x_m: float = 0.0
+    y_m: float = 0.0
+    heading_rad: float = 0.0
+    surge_m_s: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+
+
+@dataclass
+class World:
+    vehicle: VehicleParams
+    obstacles: tuple[ObstacleSpec, ...]
+    sensors: SensorParams
+    state: VehicleState = field(default_factory=VehicleState)
+    t: float = 0.0
+    thrust: tuple[int, int] = (128, 128)
+    thrust_at_s: float = -math.inf
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+
+    def command(self, left: int, right: int, now: float) -> None:
+        self.thrust = (int(left), int(right))
+        self.thrust_at_s = now
+
+    def step(self, dt: float) -> None:
+        """Advance by dt (semi-implicit Euler; dt well below the time constants)."""
+        p, s = self.vehicle, self.state
+        left, right = self.thrust if self.t - self.thrust_at_s <= p.thruster_timeout_s else (128, 128)
+        tl, tr = thrust_to_drive(left), thrust_to_drive(right)
+        s.surge_m_s += dt * (p.k_u_m_s_per_unit * (tl + tr) - s.surge_m_s) / p.tau_u_s
+        s.yaw_rate_rad_s += dt * (p.k_r_rad_s_per_unit * (tl - tr) - s.yaw_rate_rad_s) / p.tau_r_s
+        s.heading_rad = wrap_angle(s.heading_rad + s.yaw_rate_rad_s * dt)
+        s.x_m += s.surge_m_s * math.sin(s.heading_rad) * dt
+        s.y_m += s.surge_m_s * math.cos(s.heading_rad) * dt
+        self.t += dt
+
+    def obstacles_now(self) -> list[tuple[float, float, float, float, float]]:
+        """(x, y, radius, vx, vy) of every obstacle at the current time."""
+        out = []
+        for o in self.obstacles:
+            x, y, vx, vy = o.position(self.t)
+            out.append((x, y, o.radius_m, vx, vy))
+        return out
+
+    def ahrs_heading(self) -> float:
+        n = self.sensors.heading_noise_rad
+        return wrap_angle(self.state.heading_rad + (self.rng.normal(0.0, n) if n > 0 else 0.0))
+
+    def gps_fix(self) -> tuple[float, float]:
+        n = self.sensors.gps_noise_m
+        x = self.state.x_m + (self.rng.normal(0.0, n) if n > 0 else 0.0)
+        y = self.state.y_m + (self.rng.normal(0.0, n) if n > 0 else 0.0)
+        return local_to_latlon(x, y, self.sensors.origin_lat_deg, self.sensors.origin_lon_deg)

@@ -1,0 +1,91 @@
+"""plant (simulation only): the vehicle, the obstacles and the instruments; owns the
+simulated clock. Publishes the AHRS heading and GPS fixes as real instruments would, and
+the ground truth on a stream no control service reads."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...schemas import messages as m
+from ..runtime import Service
+from .core import ObstacleSpec, SensorParams, VehicleParams, VehicleState, World
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    speed: float = 1.0  # simulated seconds per wall second
+    dt_s: float = 0.02  # integration step
+    start_m: tuple[float, float] = (0.0, 0.0)
+    start_heading_deg: float = 0.0
+    heading_rate_hz: float = 20.0
+    gps_rate_hz: float = 5.0
+    seed: int = 1
+    autostart: bool = False  # start the clock at once instead of waiting for sim/control "start"
+    vehicle: VehicleParams = VehicleParams()
+    sensors: SensorParams = SensorParams()
+    obstacles: tuple[ObstacleSpec, ...] = ()
+
+    def __post_init__(self):
+        if not (0 < self.speed <= 1000):
+            raise ValueError(f"speed must be in (0, 1000], got {self.speed}")
+        if not (0 < self.dt_s <= 0.1):
+            raise ValueError(f"dt_s must be in (0, 0.1] s, got {self.dt_s}")
+        for name in ("heading_rate_hz", "gps_rate_hz"):
+            if not (0 < getattr(self, name) <= 1 / self.dt_s):
+                raise ValueError(f"{name} must be in (0, {1 / self.dt_s:g}] (one per step at most)")
+
+
+class Plant(Service):
+    name = "plant"
+    Params = PlantParams
+    subscribes = ("control/thrust", "sim/control")
+    publishes = ("sim/clock", "sim/truth", "sensors/ahrs/heading", "sensors/gps/fix")
+
+    def __init__(self, params: PlantParams, bus):
+        super().__init__(params, bus)
+        self.period_s = params.dt_s / params.speed  # wall seconds per step
+        state = VehicleState(x_m=params.start_m[0], y_m=params.start_m[1],
+                             heading_rad=math.radians(params.start_heading_deg))
+        self.world = World(params.vehicle, tuple(params.obstacles), params.sensors, state,
+                           rng=np.random.default_rng(params.seed))
+        self.started = params.autostart
+        self.steps = 0
+        self._heading_every = max(1, round(1 / (params.heading_rate_hz * params.dt_s)))
+        self._gps_every = max(1, round(1 / (params.gps_rate_hz * params.dt_s)))
+        self._idle_ticks = 0
+
+    def on_message(self, suffix, msg, now):
+        if suffix == "control/thrust":
+            self.world.command(msg.left, msg.right, self.world.t)
+        elif suffix == "sim/control" and msg.command == "start":
+            self.started = True
+
+    def iterate(self, now):
+        if not self.started:
+            self._idle_ticks += 1
+            if self._idle_ticks % max(1, round(0.1 / self.period_s)) == 0:
+                self.bus.publish("sim/clock", m.SimClock(stamp_s=0.0, running=False))
+            return
+        w = self.world
+        w.step(self.params.dt_s)
+        self.steps += 1
+        t = w.t
+        self.bus.publish("sim/clock", m.SimClock(stamp_s=t))
+        s = w.state
+        self.bus.publish("sim/truth", m.Truth(
+            stamp_s=t, x_m=s.x_m, y_m=s.y_m, heading_rad=s.heading_rad, surge_m_s=s.surge_m_s,
+            yaw_rate_rad_s=s.yaw_rate_rad_s, vehicle_radius_m=w.vehicle.radius_m,
+            obstacles=[m.TruthObstacle(x_m=x, y_m=y, radius_m=r, vx_m_s=vx, vy_m_s=vy)
+                       for x, y, r, vx, vy in w.obstacles_now()],
+            thrust_left=w.thrust[0], thrust_right=w.thrust[1]))
+        if self.steps % self._heading_every == 0:
+            self.bus.publish("sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=w.ahrs_heading()))
+        if self.steps % self._gps_every == 0:
+            lat, lon = w.gps_fix()
+            self.bus.publish("sensors/gps/fix", m.GpsFix(stamp_s=t, latitude_deg=lat, longitude_deg=lon))
+
+    def detail(self):
+        return {"sim_time_s": self.world.t, "steps": self.steps}

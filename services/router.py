@@ -1,0 +1,39 @@
+"""A Zenoh router in a Python process (eclipse-zenoh ships no zenohd binary on PyPI)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+
+from .runtime import StopFlag
+
+log = logging.getLogger("sonarnav")
+
+
+def run_router(listen: list[str], connect: list[str] | None = None, config_file: str = "",
+               stop: StopFlag | None = None) -> int:
+    import zenoh
+
+    stop = stop or StopFlag()
+    conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    conf.insert_json5("mode", '"router"')
+    if listen or not config_file:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    if connect or not config_file:
+        conf.insert_json5("connect/endpoints", json.dumps(connect or []))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    with zenoh.open(conf):
+        log.info("router: listening on %s", ", ".join(listen) or "(config file endpoints)")
+        print("router ready", flush=True)
+        while not stop.event.wait(0.2):
+            pass
+    log.info("router: stopped")
+    return 0
+
+
+def main(listen: list[str], connect: list[str], config_file: str) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", stream=sys.stderr)
+    stop = StopFlag()
+    stop.install_signal_handlers()
+    return run_router(listen, connect, config_file, stop)

@@ -1,0 +1,348 @@
+"""The shell every service runs in: configuration, the Zenoh session, decoding with
+validation, a latest-only mailbox, the clock, liveliness, status heartbeats and a clean
+stop on SIGTERM/SIGINT.
+
+The MOOS cadence: Zenoh callbacks only decode and store the newest message per key
+(`on_message` runs later, in the main thread); `iterate(now)` runs at a fixed period of
+the service's clock. With `clock = "sim"` the clock is the simulation's (the `sim/clock`
+key), so a simulation can run faster than real time; on a boat it is the system clock.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from ..schemas import DecodeError, decode, encode
+from ..schemas import keys as K
+from ..schemas import messages as m
+from .config import ConfigError, from_dict, load_toml, to_dict, to_toml
+
+log = logging.getLogger("sonarnav")
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    mode: str = "client"  # "client" (through a router), "peer" or "router"
+    connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    listen: tuple[str, ...] = ()
+    config_file: str = ""  # a Zenoh JSON5 file applied first (TLS, credentials); keys above override it
+
+    def __post_init__(self):
+        if self.mode not in ("client", "peer", "router"):
+            raise ValueError(f"zenoh.mode must be client, peer or router, not {self.mode!r}")
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    vehicle: str = "asv1"
+    clock: str = "wall"  # "wall": the system clock; "sim": simulated time from sim/clock
+    status_period_s: float = 1.0  # wall seconds between status heartbeats
+    log_level: str = "info"
+
+    def __post_init__(self):
+        K.check_vehicle(self.vehicle)
+        if self.clock not in ("wall", "sim"):
+            raise ValueError(f"runtime.clock must be 'wall' or 'sim', not {self.clock!r}")
+        if self.status_period_s <= 0:
+            raise ValueError("runtime.status_period_s must be positive")
+
+
+def zenoh_config(zc: ZenohConfig):
+    import zenoh
+
+    conf = zenoh.Config.from_file(zc.config_file) if zc.config_file else zenoh.Config()
+    conf.insert_json5("mode", json.dumps(zc.mode))
+    if zc.connect or not zc.config_file:
+        conf.insert_json5("connect/endpoints", json.dumps(list(zc.connect)))
+    if zc.listen or not zc.config_file:
+        conf.insert_json5("listen/endpoints", json.dumps(list(zc.listen)))
+    # Explicit endpoints only: no multicast discovery of strangers' sessions.
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    return conf
+
+
+class Bus:
+    """What a service may do with the world: publish messages. The Zenoh shell and the
+    in-process test bus both implement it."""
+
+    def publish(self, suffix: str, msg: Any) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class Service:
+    """Base of every service shell. Subclasses set the class attributes and override the
+    hooks; they never touch Zenoh themselves."""
+
+    name: str = ""
+    Params: type = object
+    subscribes: tuple[str, ...] = ()
+    publishes: tuple[str, ...] = ()
+    period_s: float | None = None  # iterate() cadence in clock seconds; None: never
+
+    def __init__(self, params: Any, bus: Bus):
+        self.params = params
+        self.bus = bus
+        self.mission: m.Mission | None = None
+
+    @property
+    def mission_id(self) -> str:
+        return self.mission.mission_id if self.mission else ""
+
+    def take_mission(self, msg: m.Mission) -> bool:
+        """Store a mission; True when it is a new one (state should restart)."""
+        new = self.mission is None or msg.mission_id != self.mission.mission_id
+        self.mission = msg
+        return new
+
+    def on_message(self, suffix: str, msg: Any, now: float) -> None:
+        pass
+
+    def iterate(self, now: float) -> None:
+        pass
+
+    def shutdown(self, now: float | None) -> None:
+        """Last words before the session closes (the actuator sends neutral thrust)."""
+
+    def detail(self) -> dict[str, float]:
+        return {}
+
+
+def config_class(service_cls: type[Service]) -> type:
+    """The configuration file's schema for a service: [zenoh], [runtime], [params]."""
+    return dataclasses.make_dataclass(
+        f"{service_cls.__name__}Config",
+        [("zenoh", ZenohConfig, field(default_factory=ZenohConfig)),
+         ("runtime", RuntimeConfig, field(default_factory=RuntimeConfig)),
+         ("params", service_cls.Params, field(default_factory=service_cls.Params))],
+        frozen=True)
+
+
+def example_config(service_cls: type[Service]) -> str:
+    cfg = config_class(service_cls)()
+    return f"# sonarnav {service_cls.name} service\n" + to_toml(to_dict(cfg))
+
+
+def interface(service_cls: type[Service], vehicle: str = "<vehicle>") -> str:
+    def full(s):
+        return f"{K.PREFIX}/{vehicle}/{s}"
+
+    lines = [f"{service_cls.name}:", "  subscribes:"]
+    lines += [f"    {full(s)}  ({K.TOPICS[s].message.__name__})" for s in service_cls.subscribes] or ["    (nothing)"]
+    lines += ["  publishes:"]
+    lines += [f"    {full(s)}  ({K.TOPICS[s].message.__name__})" for s in service_cls.publishes]
+    lines += [f"    {K.PREFIX}/{vehicle}/{K.STATUS}/{service_cls.name}  (Status)",
+              f"  liveliness token: {K.PREFIX}/{vehicle}/{K.ALIVE}/{service_cls.name}"]
+    return "\n".join(lines)
+
+
+class Mailbox:
+    """Latest-only storage between Zenoh's threads and the service's main thread."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._latest: dict[str, tuple[int, Any]] = {}
+        self._seq = 0
+        self.wake = threading.Event()
+        self.received: dict[str, int] = {}
+        self.rejected: dict[str, int] = {}
+        self.overwritten: dict[str, int] = {}
+        self.last_error = ""
+
+    def put(self, suffix: str, msg: Any) -> None:
+        with self._lock:
+            self._seq += 1
+            if suffix in self._latest:
+                self.overwritten[suffix] = self.overwritten.get(suffix, 0) + 1
+            self._latest[suffix] = (self._seq, msg)
+            self.received[suffix] = self.received.get(suffix, 0) + 1
+        self.wake.set()
+
+    def reject(self, suffix: str, error: str) -> int:
+        with self._lock:
+            self.rejected[suffix] = self.rejected.get(suffix, 0) + 1
+            self.last_error = error
+            return self.rejected[suffix]
+
+    def drain(self) -> list[tuple[str, Any]]:
+        with self._lock:
+            items = sorted(self._latest.items(), key=lambda kv: kv[1][0])
+            self._latest.clear()
+        return [(s, msg) for s, (_, msg) in items]
+
+
+class SimClockSource:
+    def __init__(self):
+        self.now: float | None = None
+
+    def update(self, msg: m.SimClock) -> None:
+        self.now = msg.stamp_s
+
+
+class StopFlag:
+    """Set by SIGTERM/SIGINT (or by a caller); the main loop checks it."""
+
+    def __init__(self):
+        self.event = threading.Event()
+
+    def install_signal_handlers(self) -> None:
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda signum, frame: self.event.set())
+
+
+class ZenohBus(Bus):
+    def __init__(self, session, vehicle: str, publishes: tuple[str, ...]):
+        import zenoh
+
+        self.published = 0
+        self._pubs = {}
+        for s in publishes:
+            cc = zenoh.CongestionControl.BLOCK if K.TOPICS[s].reliable else zenoh.CongestionControl.DROP
+            self._pubs[s] = session.declare_publisher(K.key(vehicle, s), congestion_control=cc)
+
+    def publish(self, suffix: str, msg: Any) -> None:
+        pub = self._pubs.get(suffix)
+        if pub is None:
+            raise KeyError(f"{suffix!r} is not among this service's publications")
+        pub.put(encode(msg))
+        self.published += 1
+
+
+def _rate_limited(count: int) -> bool:
+    return count <= 5 or count % 100 == 0
+
+
+def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
+        on_ready: Callable[[], None] | None = None) -> int:
+    """Run a service until stopped; returns the process exit code."""
+    import zenoh
+
+    stop = stop or StopFlag()
+    rt: RuntimeConfig = cfg.runtime
+    vehicle = rt.vehicle
+    mailbox = Mailbox()
+    clock = SimClockSource() if rt.clock == "sim" else None
+
+    def now() -> float | None:
+        return clock.now if clock is not None else time.time()
+
+    def make_callback(suffix: str):
+        msg_type = K.TOPICS[suffix].message
+
+        def callback(sample) -> None:
+            try:
+                msg = decode(msg_type, sample.payload.to_bytes())
+            except DecodeError as exc:
+                n = mailbox.reject(suffix, str(exc))
+                if _rate_limited(n):
+                    log.warning("%s: rejected a payload on %s (%d so far): %s", service_cls.name, suffix, n, exc)
+                return
+            mailbox.put(suffix, msg)
+
+        return callback
+
+    with zenoh.open(zenoh_config(cfg.zenoh)) as session:
+        bus = ZenohBus(session, vehicle, service_cls.publishes)
+        service = service_cls(cfg.params, bus)
+        status_pub = session.declare_publisher(K.status_key(vehicle, service_cls.name),
+                                               congestion_control=zenoh.CongestionControl.BLOCK)
+        subscribers = [session.declare_subscriber(K.key(vehicle, s), make_callback(s)) for s in service_cls.subscribes]
+        if clock is not None:
+            def on_clock(sample) -> None:
+                try:
+                    clock.update(decode(m.SimClock, sample.payload.to_bytes()))
+                except DecodeError as exc:
+                    mailbox.reject("sim/clock", str(exc))
+                    return
+                mailbox.wake.set()
+
+            subscribers.append(session.declare_subscriber(K.key(vehicle, "sim/clock"), on_clock))
+        token = session.liveliness().declare_token(K.alive_key(vehicle, service_cls.name))
+
+        def publish_status(state: str, t: float | None) -> None:
+            st = m.Status(service=service_cls.name, stamp_s=max(0.0, t or 0.0), state=state,
+                          mission_id=service.mission_id, received=dict(mailbox.received),
+                          rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),
+                          published=bus.published, last_error=mailbox.last_error[:500],
+                          detail={k: float(v) for k, v in service.detail().items()})
+            status_pub.put(encode(st))
+
+        log.info("%s: running (vehicle %s, clock %s)", service_cls.name, vehicle, rt.clock)
+        if on_ready:
+            on_ready()
+        next_tick: float | None = None
+        next_status = 0.0
+        exit_code = 0
+        try:
+            while not stop.event.is_set():
+                t = now()
+                timeout = 0.05
+                if clock is None and service.period_s and next_tick is not None:
+                    timeout = min(timeout, max(0.0, next_tick - t))
+                mailbox.wake.wait(timeout)
+                mailbox.wake.clear()
+                t = now()
+                if t is None:
+                    continue  # no simulated time yet
+                for suffix, msg in mailbox.drain():
+                    service.on_message(suffix, msg, t)
+                period = service.period_s
+                if period:
+                    if next_tick is None or t - next_tick > 5 * period or t < next_tick - 5 * period:
+                        next_tick = t  # first tick, fallen far behind, or the clock jumped: start afresh
+                    if t >= next_tick:
+                        service.iterate(t)
+                        next_tick += period
+                wall = time.monotonic()
+                if wall >= next_status:
+                    publish_status("running", t)
+                    next_status = wall + rt.status_period_s
+        except Exception:
+            log.exception("%s: failed", service_cls.name)
+            exit_code = 1
+        finally:
+            try:
+                service.shutdown(now())
+                publish_status("stopping", now())
+            except Exception:
+                log.exception("%s: shutdown failed", service_cls.name)
+                exit_code = 1
+            token.undeclare()
+            for sub in subscribers:
+                sub.undeclare()
+    log.info("%s: stopped", service_cls.name)
+    return exit_code
+
+
+def load_service_config(service_cls: type[Service], path: str | None, overrides: dict | None = None) -> Any:
+    cls = config_class(service_cls)
+    if path:
+        cfg = load_toml(cls, path)
+    else:
+        cfg = cls()
+    if overrides:
+        data = to_dict(cfg)
+        for section, values in overrides.items():
+            data.setdefault(section, {}).update(values)
+        cfg = from_dict(cls, data)
+    return cfg
+
+
+def main_for(service_cls: type[Service], config_path: str | None, overrides: dict | None = None) -> int:
+    try:
+        cfg = load_service_config(service_cls, config_path, overrides)
+    except ConfigError as exc:
+        print(f"sonarnav {service_cls.name}: configuration error: {exc}", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=getattr(logging, cfg.runtime.log_level.upper(), logging.INFO),
+                        format=f"%(asctime)s %(levelname)s %(message)s", stream=sys.stderr)
+    stop = StopFlag()
+    stop.install_signal_handlers()
+    return run(service_cls, cfg, stop)

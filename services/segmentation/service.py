@@ -1,0 +1,51 @@
+"""segmentation: sonar ping -> obstacles with protection zones, per ping."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from ...schemas import messages as m
+from ..fan import FanGeometry
+from ..runtime import Service
+from .core import SegmentationParams, Segmenter
+
+
+@dataclass(frozen=True)
+class SegmentationServiceParams:
+    default_protection_radius_m: float = 3.5  # until a mission says otherwise
+    segmentation: SegmentationParams = SegmentationParams()
+
+
+class Segmentation(Service):
+    name = "segmentation"
+    Params = SegmentationServiceParams
+    subscribes = ("sensors/sonar/ping", "mission/current")
+    publishes = ("perception/obstacles",)
+
+    def __init__(self, params: SegmentationServiceParams, bus):
+        super().__init__(params, bus)
+        self.segmenter = Segmenter(FanGeometry(), params.segmentation)
+        self.pings = 0
+        self.last_ms = 0.0
+
+    def on_message(self, suffix, msg, now):
+        if suffix == "mission/current":
+            self.take_mission(msg)
+            return
+        t0 = time.perf_counter()
+        fan = self.segmenter.fan_image(msg.intensities, msg.beam_angles_rad, msg.start_range_m,
+                                       msg.range_resolution_m)
+        r_pro = self.mission.protection_radius_m if self.mission else self.params.default_protection_radius_m
+        detections, _ = self.segmenter.segment(fan, r_pro)
+        self.last_ms = (time.perf_counter() - t0) * 1e3
+        self.pings += 1
+        self.bus.publish("perception/obstacles", m.Obstacles(
+            stamp_s=msg.stamp_s, ping_number=msg.ping_number, threshold=self.params.segmentation.threshold,
+            process_time_ms=self.last_ms,
+            obstacles=[m.Obstacle(shape=d.shape, center_m=d.center_m, semi_axes_m=d.semi_axes_m,
+                                  orientation_rad=d.orientation_rad, protection_semi_axes_m=d.protection_semi_axes_m,
+                                  area_px=d.area_px, mean_intensity=d.mean_intensity) for d in detections]))
+
+    def detail(self):
+        return {"pings": self.pings, "last_ms": self.last_ms}

@@ -1,0 +1,1 @@
+"""Command-line tools: the simulation launcher, studies, benchmarks."""

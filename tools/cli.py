@@ -1,0 +1,131 @@
+"""The `sonarnav` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+EPILOG = """examples:
+  sonarnav sim paper-static --out runs/static      run the paper's static-obstacle scenario
+  sonarnav scenario list                          the built-in scenarios
+  sonarnav scenario show paper-static             a complete scenario file to start from
+  sonarnav service planner --example              an example configuration of a service
+  sonarnav service planner --config planner.toml  run one service (as systemd does)
+  sonarnav bench --json bench.json                benchmarks
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    from ..services.registry import SERVICES
+
+    p = argparse.ArgumentParser(prog="sonarnav", description="Forward-looking-sonar obstacle avoidance for an "
+                                "autonomous surface vehicle: services over Eclipse Zenoh, Rerun for debugging.",
+                                epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("sim", help="run a scenario with every service as its own process over Zenoh",
+                       description="Starts a Zenoh router on loopback and every service as its own process, runs "
+                       "the scenario until the goal is reached or its time limit, stops everything, prints a summary "
+                       "and writes OUT/result.json, OUT/recording.rrd (open with: rerun OUT/recording.rrd), "
+                       "OUT/trajectory.csv, OUT/logs/ and OUT/config/.")
+    s.add_argument("scenario", help="a built-in scenario name (see: sonarnav scenario list) or a scenario file")
+    s.add_argument("--out", required=True, help="output directory (created if missing)")
+    s.add_argument("--speed", type=float, default=5.0,
+                   help="simulated seconds per wall second (default 5; the 2-core reference machine keeps up to ~8)")
+    s.add_argument("--vehicle", default="asv1", help="vehicle name in the key expressions (default asv1)")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.add_argument("--json", action="store_true", help="print result.json instead of the summary")
+
+    sv = sub.add_parser("service", help="run one service (what a systemd unit runs)",
+                        description="Runs one service until SIGTERM/SIGINT.")
+    sv.add_argument("name", choices=sorted(SERVICES), metavar="NAME", help=", ".join(sorted(SERVICES)))
+    sv.add_argument("--config", help="TOML configuration file (see --example); defaults apply without one")
+    sv.add_argument("--example", action="store_true", help="print an example configuration and exit")
+    sv.add_argument("--interface", action="store_true", help="print the keys it subscribes and publishes and exit")
+    sv.add_argument("--vehicle", help="override runtime.vehicle")
+
+    r = sub.add_parser("router", help="run a Zenoh router", description="A Zenoh router in a Python process.")
+    r.add_argument("--listen", action="append", default=[], help="endpoint to listen on, e.g. tcp/127.0.0.1:7447")
+    r.add_argument("--connect", action="append", default=[], help="endpoint of another router to connect to")
+    r.add_argument("--config", default="", help="a Zenoh JSON5 configuration file (TLS, access control)")
+
+    scn = sub.add_parser("scenario", help="list or show the built-in scenarios")
+    scn_sub = scn.add_subparsers(dest="action", required=True, metavar="ACTION")
+    scn_sub.add_parser("list", help="the built-in scenarios")
+    show = scn_sub.add_parser("show", help="print a built-in scenario file")
+    show.add_argument("name")
+    check = scn_sub.add_parser("check", help="validate a scenario file")
+    check.add_argument("path")
+
+    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, pipeline latency over Zenoh",
+                       description="Prints medians and p95 of each benchmark, with a reference measured in the same "
+                       "run, and their ratio.")
+    b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    b.add_argument("--repeat", type=int, default=50, help="repetitions of the planner benchmarks (default 50)")
+    b.add_argument("--pings", type=int, default=200, help="pings sent in the latency benchmark (default 200)")
+    b.add_argument("--only", choices=["astar", "no-path", "latency"], action="append",
+                   help="run only these benchmarks")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "sim":
+        from . import sim
+        from ..services.config import ConfigError
+
+        try:
+            result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet)
+        except ConfigError as exc:
+            print(f"sonarnav sim: {exc}", file=sys.stderr)
+            return 2
+        print(json.dumps(result, indent=2) if args.json else sim.summary_text(result))
+        return 0 if not result.get("error") and result.get("reached_goal") is not None else 1
+    if args.command == "service":
+        from ..services import runtime
+        from ..services.registry import service_class
+
+        cls = service_class(args.name)
+        if args.example:
+            print(runtime.example_config(cls), end="")
+            return 0
+        if args.interface:
+            print(runtime.interface(cls, args.vehicle or "<vehicle>"))
+            return 0
+        return runtime.main_for(cls, args.config, {"runtime": {"vehicle": args.vehicle}} if args.vehicle else None)
+    if args.command == "router":
+        from ..services.router import main as router_main
+
+        return router_main(args.listen or ["tcp/127.0.0.1:7447"], args.connect, args.config)
+    if args.command == "scenario":
+        from . import scenario
+        from ..services.config import ConfigError
+
+        if args.action == "list":
+            for name in scenario.builtin_names():
+                print(f"{name:24s} {scenario.load(name).description}")
+            return 0
+        if args.action == "show":
+            if args.name not in scenario.builtin_names():
+                print(f"sonarnav scenario: no built-in scenario {args.name!r}; built-in: "
+                      f"{', '.join(scenario.builtin_names())}", file=sys.stderr)
+                return 2
+            print(scenario.builtin_text(args.name), end="")
+            return 0
+        try:
+            sc = scenario.load(args.path)
+        except ConfigError as exc:
+            print(f"sonarnav scenario: {exc}", file=sys.stderr)
+            return 2
+        print(f"{args.path}: valid scenario {sc.name!r}")
+        return 0
+    if args.command == "bench":
+        from . import bench
+
+        return bench.main(args)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,107 @@
+"""Scenario files: one TOML file describes a simulated run — the mission, the obstacles,
+the vehicle, the instruments and the tuning of each service. Every table maps onto the
+parameters of the service that uses it, so a key that is misspelt or unknown is an error
+that names it. `sonarnav scenario show paper-static` prints a complete example."""
+
+from __future__ import annotations
+
+import tomllib
+import uuid
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+
+from ..schemas import messages as m
+from ..services.actuator.core import ActuatorParams
+from ..services.config import ConfigError, from_dict
+from ..services.estimator.core import EstimatorParams
+from ..services.guidance.core import GuidanceParams
+from ..services.plant.core import ObstacleSpec, SensorParams, VehicleParams
+from ..services.planner.service import PlannerServiceParams
+from ..services.segmentation.core import SegmentationParams
+from ..services.sonar.core import SonarParams
+
+
+@dataclass(frozen=True)
+class MissionSpec:
+    start_m: tuple[float, float] = (0.0, 0.0)
+    goal_m: tuple[float, float] = (0.0, 20.0)
+    surge_ref: int = 22
+    protection_radius_m: float = 3.5
+    waypoint_spacing_m: float = 1.3
+    waypoint_radius_m: float = 0.5
+    replan_period_s: float = 1.6
+    origin_lat_deg: float = 7.2  # Songkhla, where the paper comes from
+    origin_lon_deg: float = 100.6
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str = ""
+    time_limit_s: float = 300.0  # simulated seconds
+    seed: int = 1  # every random generator of the run is seeded from it
+    start_heading_deg: float = 0.0
+    sonar_rate_hz: float = 10.0
+    mission: MissionSpec = MissionSpec()
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    vehicle: VehicleParams = VehicleParams()
+    sensors: SensorParams = SensorParams()
+    sonar: SonarParams = SonarParams()
+    segmentation: SegmentationParams = SegmentationParams()
+    planner: PlannerServiceParams = PlannerServiceParams()
+    guidance: GuidanceParams = GuidanceParams()
+    estimator: EstimatorParams = EstimatorParams()
+    actuator: ActuatorParams = ActuatorParams()
+
+    def __post_init__(self):
+        if self.time_limit_s <= 0:
+            raise ValueError("time_limit_s must be positive")
+        for o in self.obstacles:
+            if o.radius_m <= 0:
+                raise ValueError(f"obstacle at ({o.x_m}, {o.y_m}) needs a positive radius_m")
+
+    def mission_message(self, mission_id: str | None = None) -> m.Mission:
+        ms = self.mission
+        return m.Mission(mission_id=mission_id or f"{self.name}-{uuid.uuid4().hex[:8]}", start_m=ms.start_m,
+                         goal_m=ms.goal_m, surge_ref=ms.surge_ref, protection_radius_m=ms.protection_radius_m,
+                         vehicle_radius_m=self.vehicle.radius_m, waypoint_spacing_m=ms.waypoint_spacing_m,
+                         waypoint_radius_m=ms.waypoint_radius_m, replan_period_s=ms.replan_period_s,
+                         origin_lat_deg=ms.origin_lat_deg, origin_lon_deg=ms.origin_lon_deg)
+
+    def sensors_with_origin(self) -> SensorParams:
+        return replace(self.sensors, origin_lat_deg=self.mission.origin_lat_deg,
+                       origin_lon_deg=self.mission.origin_lon_deg)
+
+
+def builtin_names() -> list[str]:
+    root = resources.files("sonarnav.tools.scenarios")
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    return (resources.files("sonarnav.tools.scenarios") / f"{name}.toml").read_text()
+
+
+def parse(text: str, origin: str) -> Scenario:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{origin}: not valid TOML: {exc}") from None
+    try:
+        return from_dict(Scenario, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
+
+
+def load(name_or_path: str) -> Scenario:
+    """A built-in scenario by name, or a scenario file by path."""
+    if name_or_path in builtin_names():
+        return parse(builtin_text(name_or_path), f"built-in scenario {name_or_path}")
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        if not p.exists():
+            raise ConfigError(f"{p}: no such scenario file")
+        return parse(p.read_text(), str(p))
+    raise ConfigError(f"unknown scenario {name_or_path!r}: not a built-in ({', '.join(builtin_names())}) "
+                      f"nor a file")

@@ -1,0 +1,416 @@
+"""`sonarnav sim`: a Zenoh router on loopback and every service as its own process, a
+scenario run to its end, everything stopped, a summary, result.json and recording.rrd.
+
+The launcher itself is a bus client like a shore station: it publishes the mission,
+starts the simulated clock and evaluates the run from the simulator's truth stream.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..schemas import DecodeError, decode, encode
+from ..schemas import keys as K
+from ..schemas import messages as m
+from ..services.config import to_dict, to_toml
+from ..services.evaluation import inoffensive_distance
+from ..services.registry import SERVICES, service_class
+from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
+from . import scenario as scenario_mod
+
+MISSION_SERVICES = ("segmentation", "planner", "guidance", "estimator")
+STOP_TIMEOUT_S = 2.0
+SETTLE_S = 3.0  # simulated seconds run on after arrival, so the recording shows the vehicle at rest
+
+
+class SimError(RuntimeError):
+    pass
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def service_configs(sc: scenario_mod.Scenario, vehicle: str, endpoint: str, speed: float, out: Path,
+                    recording_id: str) -> dict[str, Any]:
+    """The configuration of every service for a scenario, as `sonarnav service` reads it."""
+    from ..services.actuator.service import ActuatorServiceParams
+    from ..services.monitor.service import MonitorParams
+    from ..services.plant.service import PlantParams
+    from ..services.segmentation.service import SegmentationServiceParams
+    from ..services.sonar.service import SonarServiceParams
+
+    params = {
+        "plant": PlantParams(speed=speed, start_m=sc.mission.start_m, start_heading_deg=sc.start_heading_deg,
+                             seed=sc.seed, vehicle=sc.vehicle, sensors=sc.sensors_with_origin(),
+                             obstacles=sc.obstacles),
+        "sonar": SonarServiceParams(rate_hz=sc.sonar_rate_hz, seed=sc.seed + 1000, sonar=sc.sonar),
+        "segmentation": SegmentationServiceParams(default_protection_radius_m=sc.mission.protection_radius_m,
+                                                  segmentation=sc.segmentation),
+        "planner": sc.planner,
+        "guidance": sc.guidance,
+        "actuator": ActuatorServiceParams(actuator=sc.actuator),
+        "estimator": sc.estimator,
+        "monitor": MonitorParams(recording_path=str(out / "recording.rrd"), recording_id=recording_id),
+    }
+    configs = {}
+    for name, p in params.items():
+        cls = config_class(service_class(name))
+        rt = {"vehicle": vehicle, "clock": "wall" if name in ("plant", "monitor") else "sim"}
+        configs[name] = cls(zenoh=ZenohConfig(connect=(endpoint,)), runtime=RuntimeConfig(**rt), params=p)
+    return configs
+
+
+@dataclass
+class Evaluation:
+    """What the launcher learns from the bus while the scenario runs."""
+
+    vehicle_radius_m: float = 0.5
+    sim_time_s: float = 0.0
+    running: bool = False
+    position: tuple[float, float] = (0.0, 0.0)
+    heading_rad: float = 0.0
+    min_id_m: float = math.inf
+    min_id_time_s: float = -1.0
+    collided: bool = False
+    collision_time_s: float = -1.0
+    max_abs_heading_deg: float = 0.0
+    replans: int = 0
+    no_path_replans: int = 0
+    no_path_reasons: dict[str, int] = field(default_factory=dict)
+    first_no_path_s: float = -1.0
+    arrived_at_s: float | None = None
+    guidance_state: str = ""
+    estimate: tuple[float, float] | None = None
+    statuses: dict[str, m.Status] = field(default_factory=dict)
+    trace: list[tuple] = field(default_factory=list)
+    last_trace_s: float = -math.inf
+
+    def on_truth(self, t: m.Truth) -> None:
+        self.sim_time_s = max(self.sim_time_s, t.stamp_s)
+        self.position = (t.x_m, t.y_m)
+        self.heading_rad = t.heading_rad
+        self.max_abs_heading_deg = max(self.max_abs_heading_deg, abs(math.degrees(t.heading_rad)))
+        ids = [inoffensive_distance(self.position, t.vehicle_radius_m, (o.x_m, o.y_m), o.radius_m)
+               for o in t.obstacles]
+        d = min(ids) if ids else math.inf
+        if d < self.min_id_m:
+            self.min_id_m, self.min_id_time_s = d, t.stamp_s
+        if d < 0 and not self.collided:
+            self.collided, self.collision_time_s = True, t.stamp_s
+        if t.stamp_s - self.last_trace_s >= 0.1 - 1e-9:
+            self.last_trace_s = t.stamp_s
+            est = self.estimate or (math.nan, math.nan)
+            self.trace.append((round(t.stamp_s, 3), t.x_m, t.y_m, math.degrees(t.heading_rad), est[0], est[1],
+                               d if math.isfinite(d) else math.nan, t.thrust_left, t.thrust_right))
+
+    def on_path(self, p: m.Path) -> None:
+        self.replans += 1
+        if not p.path_found:
+            self.no_path_replans += 1
+            self.no_path_reasons[p.reason] = self.no_path_reasons.get(p.reason, 0) + 1
+            if self.first_no_path_s < 0:
+                self.first_no_path_s = p.stamp_s
+
+    def on_guidance(self, g: m.GuidanceCommand) -> None:
+        self.guidance_state = g.state
+        if g.state == "arrived" and self.arrived_at_s is None:
+            self.arrived_at_s = g.stamp_s
+
+
+class Launcher:
+    """Starts and stops the processes of one run."""
+
+    def __init__(self, out: Path, quiet: bool = False):
+        self.out = out
+        self.quiet = quiet
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Any] = {}
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        (out / "config").mkdir(parents=True, exist_ok=True)
+
+    def _spawn(self, name: str, args: list[str]) -> None:
+        log = open(self.out / "logs" / f"{name}.log", "wb")
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.procs[name] = subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", *args], stdout=log,
+                                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+        self.logs[name] = log
+
+    def start_router(self, endpoint: str) -> None:
+        self._spawn("router", ["router", "--listen", endpoint])
+        host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            if self.procs["router"].poll() is not None:
+                raise SimError(f"the router exited at start; see {self.out / 'logs' / 'router.log'}")
+            try:
+                with socket.create_connection((host, int(port)), timeout=0.2):
+                    return
+            except OSError:
+                time.sleep(0.05)
+        raise SimError(f"the router did not listen on {endpoint} within 20 s")
+
+    def start_service(self, name: str, cfg: Any) -> None:
+        path = self.out / "config" / f"{name}.toml"
+        path.write_text(f"# written by sonarnav sim\n" + to_toml(to_dict(cfg)))
+        self._spawn(name, ["service", name, "--config", str(path)])
+
+    def dead(self) -> dict[str, int]:
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def stop(self, names: list[str]) -> dict[str, dict]:
+        """SIGTERM, then SIGKILL after STOP_TIMEOUT_S; reports how each one ended."""
+        report = {}
+        t0 = time.monotonic()
+        for n in names:
+            p = self.procs.get(n)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for n in names:
+            p = self.procs.get(n)
+            if p is None:
+                continue
+            clean = True
+            try:
+                p.wait(timeout=max(0.05, STOP_TIMEOUT_S - (time.monotonic() - t0)))
+            except subprocess.TimeoutExpired:
+                clean = False
+                p.kill()
+                p.wait()
+            report[n] = {"exit_code": p.returncode, "stopped_within_s": round(time.monotonic() - t0, 3),
+                         "clean": clean}
+            self.logs[n].close()
+        return report
+
+    def stop_all(self) -> dict[str, dict]:
+        services = [n for n in self.procs if n != "router"]
+        report = self.stop(services)
+        report.update(self.stop(["router"]))
+        return report
+
+
+def _say(quiet: bool, text: str) -> None:
+    if not quiet:
+        print(text, file=sys.stderr, flush=True)
+
+
+def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
+        startup_timeout_s: float = 120.0) -> dict:
+    import zenoh
+
+    sc = scenario_mod.load(scenario_name)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    mission = sc.mission_message()
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    configs = service_configs(sc, vehicle, endpoint, speed, out, recording_id=mission.mission_id)
+    launcher = Launcher(out, quiet)
+    ev = Evaluation(vehicle_radius_m=sc.vehicle.radius_m)
+    lock = threading.Lock()
+    alive: set[str] = set()
+    wall0 = time.monotonic()
+    result: dict[str, Any] = {"scenario": sc.name, "mission_id": mission.mission_id, "speed": speed}
+    error = ""
+    try:
+        _say(quiet, f"sonarnav sim {sc.name}: router on {endpoint}, {len(SERVICES)} services, speed ×{speed:g}")
+        launcher.start_router(endpoint)
+        for name, cfg in configs.items():
+            launcher.start_service(name, cfg)
+        with zenoh.open(zenoh_config(ZenohConfig(connect=(endpoint,)))) as session:
+            def sub(suffix, handler):
+                cls = K.TOPICS[suffix].message
+
+                def cb(sample):
+                    try:
+                        msg = decode(cls, sample.payload.to_bytes())
+                    except DecodeError:
+                        return
+                    with lock:
+                        handler(msg)
+
+                return session.declare_subscriber(K.key(vehicle, suffix), cb)
+
+            def on_status(sample):
+                try:
+                    st = decode(m.Status, sample.payload.to_bytes())
+                except DecodeError:
+                    return
+                with lock:
+                    ev.statuses[st.service] = st
+
+            def on_alive(sample):
+                name = str(sample.key_expr).rsplit("/", 1)[-1]
+                with lock:
+                    (alive.add if sample.kind == zenoh.SampleKind.PUT else alive.discard)(name)
+
+            def on_clock(msg):
+                ev.running = msg.running
+                ev.sim_time_s = max(ev.sim_time_s, msg.stamp_s)
+
+            def on_pose(msg):
+                ev.estimate = (msg.x_m, msg.y_m)
+
+            subs = [sub("sim/truth", ev.on_truth), sub("planning/path", ev.on_path),
+                    sub("control/guidance", ev.on_guidance), sub("sim/clock", on_clock), sub("nav/pose", on_pose),
+                    session.declare_subscriber(f"{K.PREFIX}/{vehicle}/{K.STATUS}/*", on_status),
+                    session.liveliness().declare_subscriber(f"{K.PREFIX}/{vehicle}/{K.ALIVE}/*", on_alive,
+                                                            history=True)]
+            mission_pub = session.declare_publisher(K.key(vehicle, "mission/current"),
+                                                    congestion_control=zenoh.CongestionControl.BLOCK)
+            control_pub = session.declare_publisher(K.key(vehicle, "sim/control"),
+                                                    congestion_control=zenoh.CongestionControl.BLOCK)
+
+            # 1. every service up (liveliness), 2. every one has the mission, 3. start the clock.
+            deadline = time.monotonic() + startup_timeout_s
+            while True:
+                with lock:
+                    missing = sorted(set(SERVICES) - alive)
+                if not missing:
+                    break
+                if launcher.dead():
+                    raise SimError(_died(launcher, out))
+                if time.monotonic() > deadline:
+                    raise SimError(f"services not up after {startup_timeout_s:.0f} s: {', '.join(missing)}")
+                time.sleep(0.05)
+            _say(quiet, f"  all services up after {time.monotonic() - wall0:.1f} s; sending the mission")
+            payload = encode(mission)
+            while True:
+                mission_pub.put(payload)
+                with lock:
+                    waiting = [s for s in MISSION_SERVICES
+                               if s not in ev.statuses or ev.statuses[s].mission_id != mission.mission_id]
+                if not waiting:
+                    break
+                if launcher.dead():
+                    raise SimError(_died(launcher, out))
+                if time.monotonic() > deadline:
+                    raise SimError(f"services did not take the mission: {', '.join(waiting)}")
+                time.sleep(0.2)
+            start_wall = time.monotonic()
+            next_mission = next_progress = start_wall
+            wall_limit = start_wall + sc.time_limit_s / speed * 4 + 60
+            outcome = "time_limit"
+            while True:
+                now = time.monotonic()
+                with lock:
+                    running, t, arrived = ev.running, ev.sim_time_s, ev.arrived_at_s
+                    snapshot = (ev.position, ev.replans, ev.no_path_replans, ev.min_id_m)
+                if not running:
+                    control_pub.put(encode(m.SimControl(command="start", mission_id=mission.mission_id)))
+                if now >= next_mission:  # re-sent for services that restart mid-run
+                    mission_pub.put(payload)
+                    next_mission = now + 1.0
+                if now >= next_progress:
+                    pos, replans, no_path, min_id = snapshot
+                    gx, gy = sc.mission.goal_m
+                    _say(quiet, f"  t = {t:6.1f} s  position ({pos[0]:6.2f}, {pos[1]:6.2f}) m  "
+                                f"to goal {math.hypot(gx - pos[0], gy - pos[1]):5.2f} m  "
+                                f"replans {replans} (no path {no_path})  min ID {min_id:.2f} m")
+                    next_progress = now + 2.0
+                if arrived is not None and t >= arrived + SETTLE_S:
+                    outcome = "arrived"
+                    break
+                if t >= sc.time_limit_s:
+                    break
+                if launcher.dead():
+                    raise SimError(_died(launcher, out))
+                if now > wall_limit:
+                    raise SimError(f"the simulation stalled: {t:.1f} s simulated after "
+                                   f"{now - start_wall:.0f} s of wall time")
+                time.sleep(0.05)
+            wall_run = time.monotonic() - start_wall
+            with lock:
+                statuses = dict(ev.statuses)
+                result.update(_summarise(sc, ev, outcome, wall_run))
+            for s in subs:
+                s.undeclare()
+        result["rejected_messages"] = {n: sum(s.rejected.values()) for n, s in statuses.items()}
+    except SimError as exc:
+        error = str(exc)
+    finally:
+        result["shutdown"] = launcher.stop_all()
+    result["wall_time_total_s"] = round(time.monotonic() - wall0, 2)
+    result["error"] = error
+    result["recording"] = str(out / "recording.rrd")
+    (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    if ev.trace:
+        with open(out / "trajectory.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["t_s", "x_m", "y_m", "heading_deg", "est_x_m", "est_y_m", "min_id_m", "thrust_left",
+                        "thrust_right"])
+            w.writerows(ev.trace)
+    return result
+
+
+def _died(launcher: Launcher, out: Path) -> str:
+    dead = launcher.dead()
+    parts = []
+    for name, code in dead.items():
+        tail = (out / "logs" / f"{name}.log").read_text(errors="replace").strip().splitlines()[-3:]
+        parts.append(f"{name} exited with code {code}: " + " | ".join(tail))
+    return "; ".join(parts)
+
+
+def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run_s: float) -> dict:
+    gx, gy = sc.mission.goal_m
+    err = math.hypot(ev.position[0] - gx, ev.position[1] - gy)
+    heading_26 = next((row[3] for row in ev.trace if row[0] >= 26.0), math.nan)
+    return {
+        "outcome": outcome,
+        "reached_goal": outcome == "arrived" and err <= sc.mission.waypoint_radius_m,
+        "final_position_m": [round(ev.position[0], 3), round(ev.position[1], 3)],
+        "final_position_error_m": round(err, 3),
+        "time_to_goal_s": round(ev.arrived_at_s, 2) if ev.arrived_at_s is not None else None,
+        "min_inoffensive_distance_m": round(ev.min_id_m, 3) if math.isfinite(ev.min_id_m) else None,
+        "min_inoffensive_distance_time_s": round(ev.min_id_time_s, 2),
+        "collided": ev.collided,
+        "collision_time_s": ev.collision_time_s if ev.collided else None,
+        "sim_time_s": round(ev.sim_time_s, 2),
+        "wall_time_s": round(wall_run_s, 2),
+        "replans": ev.replans,
+        "no_path_replans": ev.no_path_replans,
+        "no_path_reasons": ev.no_path_reasons,
+        "first_no_path_s": round(ev.first_no_path_s, 2) if ev.first_no_path_s >= 0 else None,
+        "max_abs_heading_deg": round(ev.max_abs_heading_deg, 2),
+        "heading_at_26s_deg": round(heading_26, 2) if math.isfinite(heading_26) else None,
+    }
+
+
+def summary_text(result: dict) -> str:
+    if result.get("error") and "outcome" not in result:
+        return f"sonarnav sim {result['scenario']}: FAILED: {result['error']}"
+    lines = [f"sonarnav sim {result['scenario']}: {result['outcome']}"]
+    lines.append(f"  reached goal           {'yes' if result['reached_goal'] else 'NO'}  "
+                 f"(final position ({result['final_position_m'][0]:.2f}, {result['final_position_m'][1]:.2f}) m, "
+                 f"error {result['final_position_error_m']:.2f} m)")
+    if result["time_to_goal_s"] is not None:
+        lines.append(f"  time to goal           {result['time_to_goal_s']:.1f} s simulated")
+    mid = result["min_inoffensive_distance_m"]
+    lines.append(f"  min inoffensive dist.  {'n/a' if mid is None else f'{mid:.2f} m'}"
+                 f"{'  COLLISION at %.1f s' % result['collision_time_s'] if result['collided'] else '  no collision'}")
+    lines.append(f"  replans                {result['replans']} ({result['no_path_replans']} without a path"
+                 + (f", first at {result['first_no_path_s']:.1f} s" if result['first_no_path_s'] is not None else "")
+                 + ")")
+    lines.append(f"  max |heading|          {result['max_abs_heading_deg']:.1f} deg")
+    lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
+    unclean = [n for n, r in result.get("shutdown", {}).items() if not r["clean"]]
+    if unclean:
+        lines.append(f"  UNCLEAN SHUTDOWN       {', '.join(unclean)} needed SIGKILL")
+    if result.get("error"):
+        lines.append(f"  ERROR                  {result['error']}")
+    return "\n".join(lines)
