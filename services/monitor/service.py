@@ -30,7 +30,7 @@ ESTIMATE = (0, 200, 200)
 
 @dataclass(frozen=True)
 class MonitorParams:
-    recording_path: str = ""  # .rrd file to write; empty: none
+    recording_path: str = "recording.rrd"  # .rrd file to write; empty: none (then viewer_url is needed)
     viewer_url: str = ""  # e.g. rerun+http://127.0.0.1:9876/proxy; empty: none
     application_id: str = "sonarnav"
     recording_id: str = ""

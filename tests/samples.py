@@ -1,0 +1,30 @@
+"""One valid example of every bus message (tests and golden fixtures)."""
+
+import numpy as np
+
+from sonarnav.schemas import messages as m
+
+
+def samples() -> dict[str, object]:
+    ping = np.arange(120 * 500, dtype=np.uint32).reshape(120, 500).astype(np.uint8)
+    return {
+        "SonarPing": m.SonarPing(stamp_s=12.5, ping_number=125, intensities=ping,
+                                 beam_angles_rad=np.linspace(-1.0385, 1.0385, 120).astype("<f4"),
+                                 range_resolution_m=0.06, sound_speed_m_s=1500.0),
+        "Heading": m.Heading(stamp_s=1.0, heading_rad=0.25),
+        "GpsFix": m.GpsFix(stamp_s=1.0, latitude_deg=7.2, longitude_deg=100.6),
+        "Obstacles": m.Obstacles(stamp_s=2.0, ping_number=20, obstacles=[m.Obstacle(
+            shape="circle", center_m=(0.1, 9.9), semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(3.5, 3.5))]),
+        "PoseEstimate": m.PoseEstimate(stamp_s=3.0, x_m=1.0, y_m=2.0, heading_rad=0.1, source="gps"),
+        "Path": m.Path(stamp_s=4.0, ping_number=40, plan_id=3, path_found=True,
+                       sonar_path_px=np.array([[499, 433], [498, 433]], dtype="<i4"),
+                       waypoints_world_m=np.array([[0.0, 1.3], [0.0, 2.6]])),
+        "GuidanceCommand": m.GuidanceCommand(stamp_s=5.0, surge_ref=22, head_ref=-30, state="tracking"),
+        "ThrustCommand": m.ThrustCommand(stamp_s=6.0, left=150, right=190),
+        "Mission": m.Mission(mission_id="m1", start_m=(0.0, 0.0), goal_m=(0.0, 20.0)),
+        "Status": m.Status(service="planner", stamp_s=7.0, state="running", received={"nav/pose": 3}),
+        "SimClock": m.SimClock(stamp_s=8.0),
+        "Truth": m.Truth(stamp_s=9.0, x_m=0.0, y_m=1.0, heading_rad=0.0, surge_m_s=0.2, yaw_rate_rad_s=0.0,
+                         vehicle_radius_m=0.5, obstacles=[m.TruthObstacle(x_m=0.0, y_m=10.0, radius_m=0.5)]),
+        "SimControl": m.SimControl(command="start"),
+    }

@@ -1,0 +1,67 @@
+"""Waypoint tracking: eq. (2), (7), (9), the hit radius, arrival and staleness."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sonarnav.services.guidance import core
+
+
+def step(state, now=10.0, position=(0.0, 0.0), heading=0.0, goal=(0.0, 20.0), **kw):
+    args = dict(position=None if position is None else np.array(position), pose_stamp_s=now, heading_rad=heading, heading_stamp_s=now,
+                goal_m=np.array(goal), surge_ref=22, hit_radius_m=0.5)
+    args.update(kw)
+    return core.update(state, core.GuidanceParams(), now, **args)
+
+
+@pytest.mark.parametrize("psi_deg, expected", [(0, 0), (10, 20), (-10, -20), (45, 90), (60, 100), (-80, -100)])
+def test_eq9_headref(psi_deg, expected):
+    assert core.head_ref(math.radians(psi_deg), 2.0, 100) == expected
+
+
+def test_tracks_toward_waypoint_with_constant_surge():
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[1.0, 1.0], [0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    out = step(s)
+    assert out.state == "tracking" and out.surge_ref == 22
+    assert math.degrees(out.psi_r_rad) == pytest.approx(45.0)
+    assert out.head_ref == 90  # 2 per degree of psi = 45 deg
+
+
+def test_hit_radius_advances_and_same_plan_keeps_index():
+    s = core.GuidanceState()
+    wps = np.array([[0.0, 1.3], [0.0, 2.6], [0.0, 3.9]])
+    core.set_waypoints(s, wps, plan_id=7, stamp_s=10.0)
+    out = step(s, position=(0.0, 0.9))
+    assert out.active_waypoint == 1
+    core.set_waypoints(s, wps, plan_id=7, stamp_s=11.0)  # no path: the previous waypoints again
+    assert step(s, now=11.0, position=(0.0, 1.0)).active_waypoint == 1
+    core.set_waypoints(s, wps + 0.1, plan_id=8, stamp_s=12.0)  # a new plan restarts at its first
+    assert s.active == 0
+
+
+def test_passing_a_waypoint_outside_its_radius_does_not_turn_back():
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 0.0], [0.0, 2.0], [0.0, 4.0]]), plan_id=1, stamp_s=10.0)
+    s.active = 1
+    out = step(s, position=(0.8, 2.3))  # beyond the capture line of waypoint 1, 0.85 m off it
+    assert out.active_waypoint == 2
+
+
+def test_arrival_holds():
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    out = step(s, position=(0.1, 19.6))
+    assert (out.state, out.surge_ref, out.head_ref) == ("arrived", 0, 0)
+    assert step(s, position=(0.0, 18.0)).state == "arrived"  # latched
+
+
+def test_stale_pose_and_waypoints_stop():
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 5.0]]), plan_id=1, stamp_s=0.0)
+    out = step(s, now=20.0, pose_stamp_s=18.5)
+    assert (out.state, out.surge_ref) == ("stale_pose", 0)
+    out = step(s, now=20.0)  # waypoints 20 s old
+    assert (out.state, out.surge_ref) == ("stale_waypoints", 0)
+    assert step(core.GuidanceState(), position=None).state == "waiting"

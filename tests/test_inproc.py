@@ -1,0 +1,56 @@
+"""Scenarios through the deterministic single-process runner (the same service shells and
+cores, an in-memory bus, one simulated clock)."""
+
+import math
+
+import pytest
+
+from sonarnav.tools import inproc, scenario
+
+
+@pytest.fixture(scope="module")
+def static_run():
+    return inproc.run("paper-static")
+
+
+def test_paper_static_reaches_the_goal_without_collision(static_run):
+    r = static_run.result
+    assert r["reached_goal"] and r["final_position_error_m"] < 0.5
+    assert not r["collided"] and r["min_inoffensive_distance_m"] > 2.0  # 3.5 m zone - 1 m of radii - cut-in
+    assert 80 < r["time_to_goal_s"] < 120  # the paper: about 95 s
+    assert 15 < r["max_abs_heading_deg"] < 40  # the paper: 27.3 deg while avoiding
+
+
+def test_paper_static_exercises_the_no_path_branch(static_run):
+    """Inside the protection circle (Fig. 4c) the planner finds no path and re-publishes the
+    previous waypoints, which guidance keeps following."""
+    r = static_run.result
+    assert r["no_path_replans"] >= 1 and set(r["no_path_reasons"]) == {"start_blocked"}
+    paths = static_run.paths
+    for before, after in zip(paths, paths[1:]):
+        if not after.path_found:
+            assert after.plan_id == (before.plan_id)
+            assert (after.waypoints_world_m == before.waypoints_world_m).all()
+
+
+def test_deterministic():
+    a = inproc.run("paper-static", time_limit_s=30.0).evaluation.trace
+    b = inproc.run("paper-static", time_limit_s=30.0).evaluation.trace
+    assert a == b
+
+
+def test_start_inside_a_protection_zone_follows_previous_waypoints():
+    """A second obstacle appears 2 m ahead once the vehicle is under way: it starts inside
+    that zone, finds no path, carries on along the previous waypoints, and gets out."""
+    base = scenario.load("paper-static")
+    from dataclasses import replace
+    from sonarnav.services.plant.core import ObstacleSpec
+
+    # an obstacle that moves into place 2.5 m ahead of the vehicle's route and stays there
+    popup = ObstacleSpec(x_m=12.0, y_m=8.0, radius_m=0.3, vx_m_s=-1.0, stop_x_m=1.0, stop_y_m=8.0)
+    sc = replace(base, obstacles=(popup,), mission=replace(base.mission, goal_m=(0.0, 20.0)))
+    run = inproc.run(sc)
+    r = run.result
+    assert r["no_path_replans"] >= 1
+    assert not r["collided"]
+    assert r["reached_goal"]

@@ -1,0 +1,105 @@
+"""The re-planner (paper §3 steps 7-12) on the 500×866 sonar view."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sonarnav.services.fan import FanGeometry
+from sonarnav.services.planner import core
+
+GEOM = FanGeometry()
+PAPER_ZONE = core.Zone((0.0, 10.0), (3.5, 3.5))  # the obstacle of §4.4, 10 m ahead, r_pro 3.5 m
+
+
+def test_view_shape_and_origin():
+    assert GEOM.shape == (500, 866)
+    assert GEOM.origin_px == (499, 433)
+    xy = GEOM.pixel_to_vehicle(np.array([0, 433]))
+    assert xy[1] == pytest.approx(29.97)
+    np.testing.assert_allclose(GEOM.vehicle_to_pixel(GEOM.pixel_to_vehicle(np.array([123, 456]))), [123, 456])
+
+
+def test_fan_mask_is_the_sector():
+    m = GEOM.mask
+    assert m[499, 433] and m[0, 433]  # the sonar and the far end of the centre line
+    assert not m[0, 0] and not m[499, 0]  # the corners are outside 30 m / 60 deg
+    area = m.sum() * GEOM.resolution_m ** 2
+    assert area == pytest.approx(math.pi * 30 ** 2 / 3, rel=0.01)  # a 120-degree sector
+
+
+def test_zone_is_blocked_to_its_radius():
+    free = core.free_space(GEOM, [PAPER_ZONE])
+    rows, cols = np.nonzero(free == 0)
+    xy = GEOM.pixel_to_vehicle(np.column_stack([rows, cols]))
+    inside_fan = GEOM.mask[rows, cols] == 1
+    d = np.hypot(xy[inside_fan, 0], xy[inside_fan, 1] - 10.0)
+    assert d.max() <= 3.5 + 1.5 * GEOM.resolution_m  # conservative by at most 1.5 px (rasterising)
+    cells = GEOM.pixel_to_vehicle(np.argwhere(GEOM.mask == 1))
+    within = np.hypot(cells[:, 0], cells[:, 1] - 10.0) <= 3.5
+    rc = np.argwhere(GEOM.mask == 1)[within]
+    assert not free[rc[:, 0], rc[:, 1]].any()  # every cell centre within 3.5 m is blocked
+
+
+def test_paper_static_first_plan_goes_around():
+    state = core.PlannerState()
+    p = core.plan(GEOM, state, [PAPER_ZONE], core.Pose(0, 0, 0), np.array([0.0, 20.0]), 1.3)
+    assert p.found and p.goal_px == (166, 433)
+    # Golden figures (Nav2 style) of the 8-neighbour search on this view; a change here is a
+    # change of the algorithm, to be explained.
+    assert p.expanded == pytest.approx(11890, rel=0.02)
+    pts = GEOM.pixel_to_vehicle(p.path_px)
+    clearance = np.hypot(pts[:, 0], pts[:, 1] - 10.0)
+    assert clearance.min() > 3.5
+    assert p.path_length_m == pytest.approx(21.25, abs=0.25)  # around a 3.5 m circle: 2*sqrt(10^2-3.5^2)... + arc
+    spacing = np.hypot(*np.diff(np.vstack([[0, 0], p.waypoints_world_m]), axis=0).T)
+    assert np.all(spacing[:-1] == pytest.approx(1.3, abs=0.15))
+    assert np.allclose(p.waypoints_world_m[-1], [0.0, 20.0], atol=0.07)  # the goal is the last waypoint
+
+
+def test_no_path_keeps_previous_waypoints():
+    state = core.PlannerState()
+    first = core.plan(GEOM, state, [PAPER_ZONE], core.Pose(0, 0, 0), np.array([0.0, 20.0]), 1.3)
+    inside = core.plan(GEOM, state, [core.Zone((0.5, 1.0), (3.5, 3.5))], core.Pose(0.2, 7.0, 0.3),
+                       np.array([0.0, 20.0]), 1.3)
+    assert not inside.found and inside.reason == core.START_BLOCKED
+    np.testing.assert_array_equal(inside.waypoints_world_m, first.waypoints_world_m)
+    assert inside.plan_id == first.plan_id
+    assert state.no_path == 1
+
+
+def test_goal_blocked_and_unreachable_answer_fast():
+    state = core.PlannerState()
+    p = core.plan(GEOM, state, [core.Zone((0.0, 20.0), (2.0, 2.0))], core.Pose(0, 0, 0), np.array([0, 20.0]), 1.3)
+    assert (p.found, p.reason, p.expanded) == (False, core.GOAL_BLOCKED, 0)
+    wall = [core.Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
+    p = core.plan(GEOM, state, wall, core.Pose(0, 0, 0), np.array([0, 20.0]), 1.3)
+    assert (p.found, p.reason, p.expanded) == (False, core.UNREACHABLE, 0)
+
+
+def test_goal_beyond_view_is_brought_to_the_edge_along_its_bearing():
+    gv, clamped = core.goal_in_view(GEOM, np.array([0.0, 100.0]), core.Pose(0, 0, 0))
+    assert clamped and gv == pytest.approx([0.0, 29.9])
+    gv, clamped = core.goal_in_view(GEOM, np.array([-50.0, 0.0]), core.Pose(0, 0, 0))  # abeam to port
+    assert clamped and math.degrees(math.atan2(gv[0], gv[1])) == pytest.approx(-60.0, abs=0.3)
+
+
+def test_resample_spacing():
+    line = np.array([[0.0, 0.0], [0.0, 10.0]])
+    wps = core.resample_path(line, 1.3)
+    assert len(wps) == 8 and wps[-1] == pytest.approx([0, 10])
+    np.testing.assert_allclose(wps[:7, 1], 1.3 * np.arange(1, 8))
+
+
+def test_memory_keeps_zones_that_left_the_sector():
+    mem = core.ObstacleMemory(GEOM, keep_s=30.0)
+    pose0 = core.Pose(0, 0, 0)
+    assert len(mem.update([PAPER_ZONE], pose0, 0.0)) == 1
+    abeam = core.Pose(-3.6, 10.0, 0.0)  # heading north, the obstacle 3.6 m to starboard: outside the sector
+    zones = mem.update([], abeam, 5.0)
+    assert len(zones) == 1
+    world = core.vehicle_to_world(np.array(zones[0].center_m), abeam.position, abeam.heading_rad)
+    np.testing.assert_allclose(world, [0.0, 10.0], atol=1e-9)
+    assert mem.update([], pose0, 5.0) == []  # back in view and not seen: gone
+    mem.update([PAPER_ZONE], pose0, 6.0)
+    assert mem.update([], abeam, 40.0) == []  # too old

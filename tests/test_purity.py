@@ -1,0 +1,31 @@
+"""The algorithm cores import no transport, no visualisation and no clock."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "services"
+CORES = sorted(ROOT.glob("*/core.py")) + [ROOT / "planner" / "astar.py", ROOT / "geometry.py", ROOT / "fan.py",
+                                           ROOT / "evaluation.py"]
+FORBIDDEN = {"zenoh", "rerun", "time", "datetime", "socket", "os", "threading", "subprocess", "asyncio"}
+
+
+@pytest.mark.parametrize("path", CORES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_core_imports(path):
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            names.add(node.module.split(".")[0])
+        elif isinstance(node, ast.ImportFrom) and node.level > 0 and node.module:
+            assert not node.module.startswith(("runtime", "registry", "router")), f"{path} imports the shell"
+    assert not names & FORBIDDEN, f"{path} imports {names & FORBIDDEN}"
+
+
+def test_every_service_has_a_core_or_is_a_shell_by_nature():
+    for d in ROOT.iterdir():
+        if d.is_dir() and (d / "service.py").exists() and d.name != "monitor":
+            assert (d / "core.py").exists(), f"{d.name} has no pure core"

@@ -1,0 +1,84 @@
+"""Simulated sonar -> fan image -> segmented obstacles, against the truth."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sonarnav.services.fan import FanGeometry
+from sonarnav.services.segmentation.core import SegmentationParams, Segmenter, protection_axes
+from sonarnav.services.sonar.core import SonarParams, render_ping
+
+GEOM = FanGeometry()
+SONAR = SonarParams()
+
+
+def segment(obstacles, params=SegmentationParams(), seed=0, sonar=SONAR, pose=((0.0, 0.0), 0.0)):
+    rng = np.random.default_rng(seed)
+    ping = render_ping(sonar, np.array(pose[0]), pose[1], obstacles, rng)
+    seg = Segmenter(GEOM, params)
+    fan = seg.fan_image(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m)
+    return seg.segment(fan, 3.5)[0], ping, fan
+
+
+def test_ping_geometry_is_the_deltat_s():
+    assert SONAR.beam_angles_rad.shape == (120,)
+    assert math.degrees(SONAR.beam_angles_rad[-1] - SONAR.beam_angles_rad[0]) == pytest.approx(119.0)
+    assert SONAR.range_resolution_m == pytest.approx(0.06)
+
+
+def test_fan_image_shape_and_empty_outside():
+    _, ping, fan = segment([])
+    assert ping.shape == (120, 500) and ping.dtype == np.uint8
+    assert fan.shape == (500, 866)
+    assert fan[GEOM.mask == 0].max() == 0
+
+
+@pytest.mark.parametrize("x, y, r", [(0.0, 10.0, 0.5), (-4.0, 15.0, 1.0), (6.0, 22.0, 0.5), (2.0, 5.0, 0.2)])
+def test_one_obstacle_found_where_it_is(x, y, r):
+    dets, _, _ = segment([(x, y, r)], seed=int(abs(10 * x) + y))
+    assert len(dets) == 1
+    d = dets[0]
+    assert math.hypot(d.center_m[0] - x, d.center_m[1] - y) < 0.15
+    assert d.semi_axes_m[0] == pytest.approx(r, abs=0.15)
+    assert d.protection_semi_axes_m == pytest.approx((3.5, 3.5))
+
+
+def test_noise_alone_gives_nothing():
+    for seed in range(5):
+        assert segment([], seed=seed)[0] == []
+
+
+def test_several_obstacles_and_seen_from_a_moved_vehicle():
+    truth = [(1.0, 12.0, 0.5), (-3.0, 8.0, 0.8), (4.0, 20.0, 1.2)]
+    pos, heading = (2.0, -1.0), math.radians(10)
+    dets, _, _ = segment(truth, pose=(pos, heading))
+    assert len(dets) == 3
+    from sonarnav.services.geometry import world_to_vehicle
+    expected = [world_to_vehicle(np.array(t[:2]), np.array(pos), heading) for t in truth]
+    for e in expected:
+        assert min(math.hypot(d.center_m[0] - e[0], d.center_m[1] - e[1]) for d in dets) < 0.2
+
+
+def test_ellipse_fit_of_a_wall():
+    # a row of touching discs across the view: a wide, shallow blob
+    wall = [(x, 12.0, 0.4) for x in np.arange(-2.0, 2.01, 0.4)]
+    dets, _, _ = segment(wall, params=SegmentationParams(shape="ellipse"))
+    assert len(dets) == 1
+    d = dets[0]
+    assert d.shape == "ellipse"
+    assert d.semi_axes_m[0] == pytest.approx(2.4, abs=0.35) and d.semi_axes_m[1] == pytest.approx(0.4, abs=0.2)
+    assert abs(abs(math.degrees(d.orientation_rad)) - 90) < 10  # major axis across the view (east-west)
+
+
+def test_protection_axes():
+    assert protection_axes(0.5, 0.5, 3.5) == (3.5, 3.5)
+    assert protection_axes(2.0, 0.5, 1.5) == (3.0, 1.5)
+    assert protection_axes(4.0, 2.0, 1.5) == (4.0, 2.0)
+
+
+def test_bad_parameters_are_refused():
+    with pytest.raises(ValueError, match="shape"):
+        Segmenter(GEOM, SegmentationParams(shape="blob"))
+    with pytest.raises(ValueError, match="odd"):
+        Segmenter(GEOM, SegmentationParams(median_kernel_px=4))
