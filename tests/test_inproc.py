@@ -18,19 +18,35 @@ def test_paper_static_reaches_the_goal_without_collision(static_run):
     assert r["reached_goal"] and r["final_position_error_m"] < 0.5
     assert not r["collided"] and r["min_inoffensive_distance_m"] > 2.0  # 3.5 m zone - 1 m of radii - cut-in
     assert 80 < r["time_to_goal_s"] < 120  # the paper: about 95 s
-    assert 15 < r["max_abs_heading_deg"] < 40  # the paper: 27.3 deg while avoiding
+    assert 20 < abs(r["heading_at_26s_deg"]) < 35  # the paper: 27.3 deg at 26 s, avoiding
+    assert r["max_abs_heading_deg"] < 60
 
 
 def test_paper_static_exercises_the_no_path_branch(static_run):
     """Inside the protection circle (Fig. 4c) the planner finds no path and re-publishes the
     previous waypoints, which guidance keeps following."""
     r = static_run.result
-    assert r["no_path_replans"] >= 1 and set(r["no_path_reasons"]) == {"start_blocked"}
+    assert r["no_path_replans"] >= 3 and set(r["no_path_reasons"]) == {"start_blocked"}
     paths = static_run.paths
     for before, after in zip(paths, paths[1:]):
         if not after.path_found:
             assert after.plan_id == (before.plan_id)
             assert (after.waypoints_world_m == before.waypoints_world_m).all()
+
+
+def test_line_of_sight_smoothing_steadies_the_heading(static_run):
+    """The paper's 45-degree steps are taken in the vehicle frame, so the first waypoints
+    swing with the vehicle's own heading; smoothing the path removes that swing and, with
+    it, most of the excursions into the protection circle."""
+    from dataclasses import replace
+
+    base = scenario.load("paper-static")
+    smooth = inproc.run(replace(base, planner=replace(base.planner, smooth_path=True))).result
+    raw = static_run.result
+    assert smooth["reached_goal"] and not smooth["collided"]
+    assert smooth["max_abs_heading_deg"] < raw["max_abs_heading_deg"] - 10
+    assert smooth["no_path_replans"] < raw["no_path_replans"]
+    assert smooth["time_to_goal_s"] < raw["time_to_goal_s"]
 
 
 def test_deterministic():

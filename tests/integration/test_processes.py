@@ -1,0 +1,104 @@
+"""Real processes over a real Zenoh router: shutdown on SIGTERM, liveliness on SIGKILL,
+the actuator's failsafe, and malformed payloads."""
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from conftest import Listener, put, wait_alive
+from sonarnav.schemas import messages as m
+from sonarnav.services.registry import SERVICES
+
+pytestmark = pytest.mark.integration
+
+
+def test_every_service_stops_on_sigterm_within_2s(cluster):
+    for name in SERVICES:
+        params = {"recording_path": str(cluster.tmp / "m.rrd")} if name == "monitor" else None
+        cluster.start_service(name, params)
+    with cluster.session() as s:
+        wait_alive(s, set(SERVICES))
+    for name in SERVICES:
+        p = cluster.procs[name]
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=5)
+        took = time.monotonic() - t0
+        assert took < 2.0, f"{name} took {took:.2f} s to stop"
+        assert p.returncode == 0, f"{name} exited with {p.returncode}:\n{cluster.log(name)}"
+        assert "stopped" in cluster.log(name)
+
+
+def feed_guidance(s, t, goal=(0.0, 20.0)):
+    put(s, "mission/current", m.Mission(mission_id="itest", start_m=(0.0, 0.0), goal_m=goal))
+    put(s, "nav/pose", m.PoseEstimate(stamp_s=t, x_m=0.0, y_m=1.0, heading_rad=0.0, source="gps"))
+    put(s, "sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=0.0))
+
+
+def test_sigkill_is_seen_and_the_actuator_goes_neutral(cluster):
+    cluster.start_service("guidance")
+    cluster.start_service("actuator")
+    with cluster.session() as s:
+        wait_alive(s, {"guidance", "actuator"})
+        thrust = Listener(s, "control/thrust")
+        commands = Listener(s, "control/guidance")
+        gone = []
+        s.liveliness().declare_subscriber("sonarnav/itest/alive/guidance",
+                                          lambda sample: gone.append(time.monotonic())
+                                          if str(sample.kind).endswith("DELETE") else None)
+        path = m.Path(stamp_s=time.time(), ping_number=1, plan_id=1, path_found=True,
+                      sonar_path_px=np.zeros((0, 2), "<i4"), waypoints_world_m=np.array([[2.0, 5.0], [0.0, 20.0]]))
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            feed_guidance(s, time.time())
+            put(s, "planning/path", path)
+            time.sleep(0.05)
+            if any(not msg.neutral_reason for _, msg in thrust.all()):
+                break
+        _, driving = thrust.wait_for(lambda msg: not msg.neutral_reason)
+        assert driving.left > driving.right  # waypoint to starboard: a starboard turn (eq. 13-14)
+
+        killed_at = time.monotonic()
+        cluster.procs["guidance"].send_signal(signal.SIGKILL)
+        cluster.procs["guidance"].wait()
+        for _ in range(20):  # the inputs keep coming; only guidance is gone
+            feed_guidance(s, time.time())
+            time.sleep(0.05)
+        assert gone and gone[0] - killed_at < 1.0, "liveliness did not report the killed service"
+        last_command = max(t for t, _ in commands.all())
+        neutral = [(t, msg) for t, msg in thrust.all() if t > last_command and msg.neutral_reason == "stale"]
+        assert neutral, "no neutral thrust after the command stream stopped"
+        assert (neutral[0][1].left, neutral[0][1].right) == (128, 128)
+        delay = neutral[0][0] - last_command
+        assert delay <= 0.5 + 0.1, f"neutral after {delay:.3f} s (timeout 0.5 s, refresh 0.05 s)"
+        assert not [msg for t, msg in thrust.all() if t > neutral[0][0] and not msg.neutral_reason]
+
+
+def test_malformed_payloads_are_counted_and_the_service_keeps_running(cluster):
+    cluster.start_service("planner")
+    with cluster.session() as s:
+        wait_alive(s, {"planner"})
+        status = Listener(s, "status/planner")
+        for payload in (b"\x00garbage", b"", b"\x81\xa4type\xa9Obstacles"):
+            s.put("sonarnav/itest/perception/obstacles", payload)
+        s.put("sonarnav/itest/mission/current", b"\x80")  # an empty map: every field missing
+        _, st = status.wait_for(lambda msg: sum(msg.rejected.values()) >= 4)
+        assert st.rejected == {"perception/obstacles": 3, "mission/current": 1}
+        assert "perception/obstacles" in st.last_error or "Mission" in st.last_error
+        # and it still works: a mission, a pose and an obstacle frame give a plan
+        paths = Listener(s, "planning/path")
+        deadline = time.monotonic() + 10
+        while not paths.all() and time.monotonic() < deadline:
+            t = time.time()
+            put(s, "mission/current", m.Mission(mission_id="x", start_m=(0.0, 0.0), goal_m=(0.0, 20.0)))
+            put(s, "nav/pose", m.PoseEstimate(stamp_s=t, x_m=0.0, y_m=0.0, heading_rad=0.0, source="gps"))
+            put(s, "perception/obstacles", m.Obstacles(stamp_s=t, ping_number=1, obstacles=[m.Obstacle(
+                shape="circle", center_m=(0.0, 10.0), semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(3.5, 3.5))]))
+            time.sleep(0.1)
+        _, path = paths.wait_for(lambda msg: True, timeout=1)
+        assert path.path_found and len(path.waypoints_world_m) > 10
+    assert cluster.procs["planner"].poll() is None
+    assert "rejected a payload" in cluster.log("planner")

@@ -1,0 +1,79 @@
+"""`sonarnav sim paper-static`: every service a process over a real router, the result,
+and the Rerun recording read back."""
+
+import json
+import subprocess
+import sys
+from collections import Counter
+
+import pytest
+
+from conftest import child_env
+
+pytestmark = pytest.mark.integration
+
+EXPECTED_ENTITIES = {
+    "/sonar/fan": "EncodedImage:blob",
+    "/sonar/fan/obstacles": "LineStrips2D:strips",
+    "/sonar/fan/protection": "LineStrips2D:strips",
+    "/sonar/fan/path": "LineStrips2D:strips",
+    "/world/vehicle/truth": "Points3D:positions",
+    "/world/vehicle/estimate": "Points3D:positions",
+    "/world/trajectory/truth": "LineStrips3D:strips",
+    "/world/obstacles": "LineStrips3D:strips",
+    "/world/waypoints/current": "Points3D:positions",
+    "/world/waypoints/previous": "Points3D:positions",
+    "/world/goal": "Points3D:positions",
+    "/plots/heading/psi_b_deg": "Scalars:scalars",
+    "/plots/heading/psi_r_deg": "Scalars:scalars",
+    "/plots/guidance/head_ref": "Scalars:scalars",
+    "/plots/thrust/left": "Scalars:scalars",
+    "/plots/thrust/right": "Scalars:scalars",
+    "/plots/inoffensive_distance_m": "Scalars:scalars",
+}
+
+
+@pytest.fixture(scope="module")
+def paper_static(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper-static")
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "sim", "paper-static", "--out", str(out),
+                           "--quiet", "--speed", "5"], capture_output=True, text=True, timeout=300,
+                          env=child_env(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out, json.loads((out / "result.json").read_text()), proc.stdout
+
+
+def test_reaches_the_goal(paper_static):
+    _, r, summary = paper_static
+    assert r["error"] == ""
+    assert r["reached_goal"] and r["final_position_error_m"] < 0.5
+    assert not r["collided"] and r["min_inoffensive_distance_m"] > 2.0
+    assert r["replans"] > 40
+    assert r["sim_time_s"] > 2 * r["wall_time_s"]  # faster than real time
+    assert "reached goal           yes" in summary
+
+
+def test_every_process_stopped_cleanly(paper_static):
+    _, r, _ = paper_static
+    assert set(r["shutdown"]) == {"router", "plant", "sonar", "segmentation", "planner", "guidance", "actuator",
+                                  "estimator", "monitor"}
+    for name, s in r["shutdown"].items():
+        assert s["clean"] and s["exit_code"] == 0, (name, s)
+    assert all(v == 0 for v in r["rejected_messages"].values())
+
+
+def test_recording_holds_every_view(paper_static):
+    from rerun.chunk import RrdReader
+
+    out, r, _ = paper_static
+    rows = Counter()
+    columns = {}
+    for chunk in RrdReader(out / "recording.rrd").store().stream():
+        rows[chunk.entity_path] += chunk.num_rows
+        columns.setdefault(chunk.entity_path, set()).update(chunk.to_record_batch().schema.names)
+    for entity, component in EXPECTED_ENTITIES.items():
+        assert rows[entity] > 0, f"{entity} missing from the recording"
+        assert any(component in c for c in columns[entity]), (entity, columns[entity])
+    pings = r["sim_time_s"] * 10
+    assert rows["/sonar/fan"] == pytest.approx(pings, rel=0.1)  # every ping's fan image
+    assert rows["/world/waypoints/previous"] >= r["no_path_replans"]
