@@ -1,0 +1,233 @@
+"""`sonarnav bench`: the planner's speed on the sonar view and one ping's trip through the
+pipeline over Zenoh, each with a reference measured in the same run.
+
+Benchmarks, not tests: they print medians and p95 and say whether the targets of the
+issue tracker are met on this machine; `--json FILE` keeps the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..services.fan import FanGeometry
+from ..services.planner import astar as A
+from ..services.planner import core
+
+GEOM = FanGeometry()
+PAPER_ZONE = core.Zone((0.0, 10.0), (3.5, 3.5))
+GOAL = np.array([0.0, 20.0])
+
+
+def stats(samples_s: list[float]) -> dict:
+    ms = sorted(x * 1e3 for x in samples_s)
+    p95 = ms[min(len(ms) - 1, math.ceil(0.95 * len(ms)) - 1)]
+    return {"n": len(ms), "median_ms": round(statistics.median(ms), 3), "p95_ms": round(p95, 3),
+            "min_ms": round(ms[0], 3), "max_ms": round(ms[-1], 3)}
+
+
+def timed(fn, repeat: int) -> list[float]:
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def bench_astar(repeat: int) -> dict:
+    A.warm_up()
+    free = core.free_space(GEOM, [PAPER_ZONE])
+    start = GEOM.origin_px
+    goal = (166, 433)
+    fast = A.astar(free, start, goal)
+    ref = A.astar_reference(free, start, goal)
+    assert math.isclose(fast.cost_px, ref.cost_px), "the compiled and reference searches disagree"
+    search = stats(timed(lambda: A.astar(free, start, goal), repeat))
+    full = stats(timed(lambda: core.plan(GEOM, core.PlannerState(), [PAPER_ZONE], core.Pose(0, 0, 0), GOAL, 1.3),
+                       repeat))
+    reference = stats(timed(lambda: A.astar_reference(free, start, goal), max(3, repeat // 10)))
+    return {
+        "what": "A* on the 500x866 paper-static view (obstacle 10 m ahead, 3.5 m zone, goal 20 m ahead)",
+        "astar": search, "plan": full, "reference_python_heapq": reference,
+        "expanded": fast.expanded, "path_cost_px": fast.cost_px,
+        "ratio_reference_over_astar": round(reference["median_ms"] / search["median_ms"], 1),
+        "target": "astar median <= 10 ms", "met": search["median_ms"] <= 10.0,
+    }
+
+
+def bench_no_path(repeat: int) -> dict:
+    wall = [core.Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
+    free = core.free_space(GEOM, wall)
+    goal = (166, 433)
+
+    def answer():
+        p = core.plan(GEOM, core.PlannerState(), wall, core.Pose(0, 0, 0), GOAL, 1.3)
+        assert not p.found and p.reason == core.UNREACHABLE
+
+    fast = stats(timed(answer, repeat))
+    compiled_search = stats(timed(lambda: A.astar(free, GEOM.origin_px, goal), max(3, repeat // 5)))
+    reference = stats(timed(lambda: A.astar_reference(free, GEOM.origin_px, goal), 3))
+    return {
+        "what": "unreachable goal (a wall of zones across the view): time to answer 'no path'",
+        "plan_no_path": fast, "compiled_astar_exhausting": compiled_search,
+        "reference_python_heapq_exhausting": reference,
+        "ratio_reference_over_plan": round(reference["median_ms"] / fast["median_ms"], 1),
+        "target": "median <= 5 ms", "met": fast["median_ms"] <= 5.0,
+    }
+
+
+def bench_latency(n_pings: int, rate_hz: float = 10.0) -> dict:
+    """Pings published at `rate_hz` into segmentation -> planner (re-planning every ping) ->
+    guidance -> actuator, each its own process, through a router on loopback; the latency
+    is from a ping's publication to the thrust command that answers it."""
+    import zenoh
+
+    from ..schemas import decode, encode
+    from ..schemas import keys as K
+    from ..schemas import messages as m
+    from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
+    from ..services.registry import service_class
+    from ..services.sonar.core import SonarParams, render_ping
+    from .sim import Launcher, free_port
+
+    vehicle = "bench"
+    out = Path(tempfile.mkdtemp(prefix="sonarnav-bench-"))
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    launcher = Launcher(out)
+    chain = ("segmentation", "planner", "guidance", "actuator")
+    sonar = SonarParams()
+    rng = np.random.default_rng(0)
+    pings = [render_ping(sonar, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], rng) for _ in range(10)]
+    sent: dict[int, float] = {}
+    answered: dict[int, float] = {}
+    echo: list[float] = []
+    lock = threading.Lock()
+    try:
+        launcher.start_router(endpoint)
+        for name in chain:
+            cls = config_class(service_class(name))
+            launcher.start_service(name, cls(zenoh=ZenohConfig(connect=(endpoint,)),
+                                             runtime=RuntimeConfig(vehicle=vehicle, clock="wall")))
+        with zenoh.open(zenoh_config(ZenohConfig(connect=(endpoint,)))) as s:
+            def on_thrust(sample):
+                t = time.perf_counter()
+                msg = decode(m.ThrustCommand, sample.payload.to_bytes())
+                with lock:
+                    if msg.ping_number >= 0 and msg.ping_number not in answered:
+                        answered[msg.ping_number] = t
+
+            def on_echo(sample):
+                echo.append(time.perf_counter() - float(sample.payload.to_bytes()[:32].decode()))
+
+            subs = [s.declare_subscriber(K.key(vehicle, "control/thrust"), on_thrust)]
+            pubs = {k: s.declare_publisher(K.key(vehicle, k), congestion_control=zenoh.CongestionControl.BLOCK)
+                    for k in ("sensors/sonar/ping", "nav/pose", "sensors/ahrs/heading", "mission/current")}
+            deadline = time.monotonic() + 120
+            while True:
+                alive = {str(r.ok.key_expr).rsplit("/", 1)[-1]
+                         for r in s.liveliness().get(f"{K.PREFIX}/{vehicle}/{K.ALIVE}/*", timeout=1.0) if r.ok}
+                if set(chain) <= alive:
+                    break
+                if time.monotonic() > deadline or launcher.dead():
+                    raise RuntimeError(f"bench services did not start: {sorted(set(chain) - alive)}")
+                time.sleep(0.1)
+            mission = m.Mission(mission_id="bench", start_m=(0.0, 0.0), goal_m=(0.0, 20.0), replan_period_s=0.0)
+
+            def nav(now):
+                pubs["nav/pose"].put(encode(m.PoseEstimate(stamp_s=now, x_m=0.0, y_m=0.0, heading_rad=0.0,
+                                                           source="gps")))
+                pubs["sensors/ahrs/heading"].put(encode(m.Heading(stamp_s=now, heading_rad=0.0)))
+
+            for _ in range(10):  # mission and pose in place before the first ping
+                pubs["mission/current"].put(encode(mission))
+                nav(time.time())
+                time.sleep(0.05)
+            warmup = 10
+            period = 1.0 / rate_hz
+            next_t = time.perf_counter()
+            for i in range(n_pings + warmup):
+                now = time.time()
+                nav(now)
+                ping = m.SonarPing(stamp_s=now, ping_number=i, intensities=pings[i % len(pings)],
+                                   beam_angles_rad=sonar.beam_angles_rad, range_resolution_m=sonar.range_resolution_m,
+                                   sound_speed_m_s=sonar.sound_speed_m_s)
+                payload = encode(ping)
+                t = time.perf_counter()
+                with lock:
+                    sent[i] = t
+                pubs["sensors/sonar/ping"].put(payload)
+                next_t += period
+                time.sleep(max(0.0, next_t - time.perf_counter()))
+            time.sleep(0.5)
+            # The reference: a payload of the same size from one session to another through
+            # the same router (one hop; the pipeline makes five).
+            with zenoh.open(zenoh_config(ZenohConfig(connect=(endpoint,)))) as s2:
+                back = s2.declare_subscriber(f"{K.PREFIX}/{vehicle}/bench/echo", on_echo)
+                echo_pub = s.declare_publisher(f"{K.PREFIX}/{vehicle}/bench/echo",
+                                               congestion_control=zenoh.CongestionControl.BLOCK)
+                time.sleep(0.3)
+                filler = bytes(len(payload) - 32)
+                for _ in range(200):
+                    echo_pub.put(f"{time.perf_counter():<32.9f}".encode() + filler)
+                    time.sleep(0.005)
+                time.sleep(0.3)
+                back.undeclare()
+            for sub in subs:
+                sub.undeclare()
+        with lock:
+            lat = [answered[i] - sent[i] for i in sent if i >= warmup and i in answered]
+            lost = [i for i in sent if i >= warmup and i not in answered]
+    finally:
+        launcher.stop_all()
+    if not lat:
+        raise RuntimeError(f"no ping was answered; see the logs in {out / 'logs'}")
+    pipeline = stats(lat)
+    transport = stats(echo) if echo else None
+    return {
+        "what": f"ping -> segmentation -> planner (every ping) -> guidance -> actuator over Zenoh at {rate_hz:g} Hz",
+        "pipeline": pipeline, "unanswered_pings": len(lost), "pings": n_pings,
+        "reference_zenoh_loopback_same_payload": transport,
+        "ratio_pipeline_over_transport": round(pipeline["median_ms"] / transport["median_ms"], 1) if transport else None,
+        "target": "p95 <= 50 ms", "met": pipeline["p95_ms"] <= 50.0,
+    }
+
+
+def _print(name: str, r: dict) -> None:
+    print(f"\n{name}: {r['what']}")
+    for k, v in r.items():
+        if isinstance(v, dict) and "median_ms" in v:
+            print(f"  {k:40s} median {v['median_ms']:9.3f} ms   p95 {v['p95_ms']:9.3f} ms   (n={v['n']})")
+    for k, v in r.items():
+        if k.startswith("ratio"):
+            print(f"  {k:40s} {v}×")
+    print(f"  target: {r['target']}  ->  {'met' if r['met'] else 'NOT met'}")
+
+
+def main(args) -> int:
+    only = set(args.only or ["astar", "no-path", "latency"])
+    report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
+                          "processor": platform.processor() or platform.machine()}}
+    print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
+    if "astar" in only:
+        report["astar"] = bench_astar(args.repeat)
+        _print("astar", report["astar"])
+    if "no-path" in only:
+        report["no_path"] = bench_no_path(args.repeat)
+        _print("no-path", report["no_path"])
+    if "latency" in only:
+        report["latency"] = bench_latency(args.pings)
+        _print("latency", report["latency"])
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        print(f"\nwrote {args.json}")
+    return 0
