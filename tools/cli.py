@@ -34,6 +34,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--speed", type=float, default=5.0,
                    help="simulated seconds per wall second (default 5; the 2-core reference machine keeps up to ~8)")
     s.add_argument("--vehicle", default="asv1", help="vehicle name in the key expressions (default asv1)")
+    s.add_argument("--viewer", default="", metavar="URL",
+                   help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy "
+                   "(start one with: rerun --bind 127.0.0.1)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--json", action="store_true", help="print result.json instead of the summary")
 
@@ -76,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         from ..services.config import ConfigError
 
         try:
-            result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet)
+            result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
+                             viewer_url=args.viewer)
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2

@@ -46,7 +46,7 @@ def free_port() -> int:
 
 
 def service_configs(sc: scenario_mod.Scenario, vehicle: str, endpoint: str, speed: float, out: Path,
-                    recording_id: str) -> dict[str, Any]:
+                    recording_id: str, viewer_url: str = "") -> dict[str, Any]:
     """The configuration of every service for a scenario, as `sonarnav service` reads it."""
     from ..services.actuator.service import ActuatorServiceParams
     from ..services.monitor.service import MonitorParams
@@ -65,7 +65,8 @@ def service_configs(sc: scenario_mod.Scenario, vehicle: str, endpoint: str, spee
         "guidance": sc.guidance,
         "actuator": ActuatorServiceParams(actuator=sc.actuator),
         "estimator": sc.estimator,
-        "monitor": MonitorParams(recording_path=str(out / "recording.rrd"), recording_id=recording_id),
+        "monitor": MonitorParams(recording_path=str(out / "recording.rrd"), recording_id=recording_id,
+                                 viewer_url=viewer_url),
     }
     configs = {}
     for name, p in params.items():
@@ -209,7 +210,7 @@ def _say(quiet: bool, text: str) -> None:
 
 
 def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
-        startup_timeout_s: float = 120.0) -> dict:
+        startup_timeout_s: float = 120.0, viewer_url: str = "") -> dict:
     import zenoh
 
     sc = scenario_mod.load(scenario_name)
@@ -218,7 +219,8 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
     mission = sc.mission_message()
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    configs = service_configs(sc, vehicle, endpoint, speed, out, recording_id=mission.mission_id)
+    configs = service_configs(sc, vehicle, endpoint, speed, out, recording_id=mission.mission_id,
+                              viewer_url=viewer_url)
     launcher = Launcher(out, quiet)
     ev = Evaluation(vehicle_radius_m=sc.vehicle.radius_m)
     lock = threading.Lock()

@@ -46,6 +46,24 @@ class MonitorParams:
             raise ValueError("jpeg_quality must be in 1..100")
 
 
+def blueprint():
+    """The default layout: the sonar view, the world map, and the time series."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Spatial2DView(origin="sonar/fan", name="sonar view"),
+                         rrb.Spatial3DView(origin="world", name="world (X east, Y north)")),
+            rrb.Vertical(rrb.TimeSeriesView(origin="plots/heading", name="heading ψ_b, ψ_r (deg)"),
+                         rrb.TimeSeriesView(origin="plots/guidance", name="HeadRef, SurgeRef"),
+                         rrb.TimeSeriesView(origin="plots/thrust", name="thrust commands"),
+                         rrb.TimeSeriesView(origin="plots", contents=["plots/inoffensive_distance_m"],
+                                            name="inoffensive distance (m)"),
+                         rrb.TimeSeriesView(origin="plots/planner", name="planner")),
+            column_shares=[3, 2]),
+        collapse_panels=False)
+
+
 def ellipse_outline(center, axes, orientation_rad, n=48) -> np.ndarray:
     """Outline of an ellipse in the vehicle frame (x starboard, y forward)."""
     t = np.linspace(0, 2 * math.pi, n)
@@ -75,6 +93,7 @@ class Monitor(Service):
         if params.viewer_url:
             sinks.append(rr.GrpcSink(params.viewer_url))
         self.rec.set_sinks(*sinks)
+        self.rec.send_blueprint(blueprint())
         self.geometry = FanGeometry()
         self.scan = ScanConverter(self.geometry)
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
