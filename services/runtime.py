@@ -168,7 +168,7 @@ class Mailbox:
     def reject(self, suffix: str, error: str) -> int:
         with self._lock:
             self.rejected[suffix] = self.rejected.get(suffix, 0) + 1
-            self.last_error = error
+            self.last_error = f"{suffix}: {error}"
             return self.rejected[suffix]
 
     def drain(self) -> list[tuple[str, Any]]:

@@ -87,7 +87,7 @@ def test_malformed_payloads_are_counted_and_the_service_keeps_running(cluster):
         s.put("sonarnav/itest/mission/current", b"\x80")  # an empty map: every field missing
         _, st = status.wait_for(lambda msg: sum(msg.rejected.values()) >= 4)
         assert st.rejected == {"perception/obstacles": 3, "mission/current": 1}
-        assert "perception/obstacles" in st.last_error or "Mission" in st.last_error
+        assert st.last_error.startswith(("perception/obstacles: Obstacles.", "mission/current: Mission."))
         # and it still works: a mission, a pose and an obstacle frame give a plan
         paths = Listener(s, "planning/path")
         deadline = time.monotonic() + 10
