@@ -140,7 +140,8 @@ class Path:
     ping_number: int = spec(lo=0)
     plan_id: int = spec(lo=0, doc="id of the plan whose waypoints these are")
     path_found: bool = spec()
-    reason: str = spec("", doc="why no path was found: start_blocked, goal_blocked, unreachable")
+    reason: str = spec("", doc="no path: start_blocked, goal_blocked, unreachable; a path that stops short of "
+                                "the goal: approach_goal_blocked, approach_unreachable; empty otherwise")
     sonar_path_px: np.ndarray = spec(dtype="<i4", shape=(None, 2), lo=0, hi=100000,
                                      doc="A* path in the sonar view, (row, col) pixels; empty when no path")
     waypoints_world_m: np.ndarray = spec(dtype="<f8", shape=(None, 2), lo=-1e7, hi=1e7, unit="m")
@@ -164,7 +165,8 @@ class GuidanceCommand:
     stamp_s: float = spec(**STAMP)
     surge_ref: int = spec(lo=-100, hi=100)
     head_ref: int = spec(lo=-100, hi=100, doc="positive turns to starboard")
-    state: str = spec(choices=("waiting", "tracking", "arrived", "stale_pose", "stale_waypoints", "stopped"))
+    state: str = spec(choices=("waiting", "tracking", "holding", "arrived", "stale_pose", "stale_waypoints",
+                               "stopped"), doc="holding: at the end of a path that stops short of the goal")
     psi_rad: float = spec(0.0, **ANGLE, doc="eq. 2 deviation, bearing minus heading")
     psi_r_rad: float = spec(0.0, **ANGLE, doc="bearing of the active waypoint")
     heading_rad: float = spec(0.0, **ANGLE, doc="psi_b used")

@@ -39,3 +39,13 @@ def test_gps_fix_blends_and_is_used_once():
     core.step(st, p, 1.2, surge_ref=0, heading_rad=0.0, fix_xy=(2.0, 4.0), fix_at_s=0.9)
     assert (st.x_m, st.y_m) == pytest.approx((1.0, 2.0))  # the same fix is not applied twice
     assert core.step(st, p, 5.0, surge_ref=0, heading_rad=0.0, fix_xy=(2.0, 4.0), fix_at_s=0.9) == "dead_reckoning"
+
+
+def test_surge_time_constant_models_the_acceleration():
+    p = core.EstimatorParams(mode="dead_reckoning", surge_time_constant_s=2.0)
+    st = core.EstimatorState(0.0, 0.0)
+    core.step(st, p, 0.0, surge_ref=22, heading_rad=0.0, fix_xy=None, fix_at_s=0.0)
+    assert st.speed_m_s == pytest.approx(0.22 * 0.1)  # one step of 0.2 s into a 2 s lag
+    for i in range(200):
+        core.step(st, p, 0.2 * i, surge_ref=22, heading_rad=0.0, fix_xy=None, fix_at_s=0.0)
+    assert st.speed_m_s == pytest.approx(0.22, rel=1e-3)

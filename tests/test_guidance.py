@@ -65,3 +65,11 @@ def test_stale_pose_and_waypoints_stop():
     out = step(s, now=20.0)  # waypoints 20 s old
     assert (out.state, out.surge_ref) == ("stale_waypoints", 0)
     assert step(core.GuidanceState(), position=None).state == "waiting"
+
+
+def test_holds_at_the_end_of_a_path_short_of_the_goal():
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 1.3], [0.0, 2.6]]), plan_id=1, stamp_s=10.0)
+    assert step(s, position=(0.0, 1.0)).state == "tracking"
+    out = step(s, position=(0.0, 2.3))
+    assert (out.state, out.surge_ref, out.head_ref) == ("holding", 0, 0)

@@ -70,3 +70,17 @@ def test_start_inside_a_protection_zone_follows_previous_waypoints():
     assert r["no_path_replans"] >= 1
     assert not r["collided"]
     assert r["reached_goal"]
+
+
+@pytest.mark.parametrize("name", [n for n in scenario.builtin_names() if n != "paper-static"])
+def test_every_builtin_scenario_ends_well(name):
+    run = inproc.run(name)
+    r = run.result
+    assert not r["collided"], f"{name}: collision at {r['collision_time_s']} s"
+    assert r["outcome"] == "arrived" and r["reached_goal"], r
+    if name.startswith("tank-"):
+        drift = max(math.hypot(t[1] - t[4], t[2] - t[5]) for t in run.evaluation.trace if not math.isnan(t[4]))
+        if name == "tank-straight":
+            assert drift < 0.1  # §6.5: the straight run did not drift
+        else:
+            assert drift > 0.15  # turning to avoid, the lift force drifts it off the estimate (Fig. 15)

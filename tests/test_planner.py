@@ -103,3 +103,16 @@ def test_memory_keeps_zones_that_left_the_sector():
     assert mem.update([], pose0, 5.0) == []  # back in view and not seen: gone
     mem.update([PAPER_ZONE], pose0, 6.0)
     assert mem.update([], abeam, 40.0) == []  # too old
+
+
+def test_blocked_goal_is_approached_as_near_as_the_zones_allow():
+    state = core.PlannerState()
+    zone = core.Zone((0.0, 20.0), (2.0, 2.0))
+    p = core.plan(GEOM, state, [zone], core.Pose(0, 0, 0), np.array([0, 20.0]), 1.3, approach=True)
+    assert p.found and p.reason == core.APPROACH_BLOCKED
+    end = p.waypoints_world_m[-1]
+    assert np.hypot(end[0], end[1] - 20.0) == pytest.approx(2.0, abs=0.1)  # at the zone's edge, nearest the goal
+    wall = [core.Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
+    p = core.plan(GEOM, state, wall, core.Pose(0, 0, 0), np.array([0, 20.0]), 1.3, approach=True)
+    assert p.found and p.reason == core.APPROACH_UNREACHABLE
+    assert p.waypoints_world_m[-1][1] == pytest.approx(12.0 - 1.2, abs=0.15)

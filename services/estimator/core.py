@@ -25,6 +25,10 @@ class EstimatorParams:
     dt_s: float = 0.2  # the paper's integration step
     gps_gain: float = 0.5
     gps_timeout_s: float = 2.0  # an older fix is not used
+    # Beyond eq. 24-25: the speed follows k * SurgeRef with this time constant instead of
+    # jumping to it (0: the paper's eq. as printed). A vehicle takes seconds to get going,
+    # and eq. 24-25 count those seconds at full speed.
+    surge_time_constant_s: float = 0.0
 
 
 @dataclass
@@ -32,6 +36,7 @@ class EstimatorState:
     x_m: float
     y_m: float
     gps_used_at_s: float = -1.0
+    speed_m_s: float = 0.0
 
 
 def latlon_to_local(lat_deg: float, lon_deg: float, origin_lat_deg: float, origin_lon_deg: float) -> tuple[float, float]:
@@ -50,7 +55,7 @@ def local_to_latlon(x_m: float, y_m: float, origin_lat_deg: float, origin_lon_de
 
 
 def dead_reckon(x_m: float, y_m: float, surge_ref: float, heading_rad: float, k: float, dt_s: float) -> tuple[float, float]:
-    """Eq. (24)-(25)."""
+    """Eq. (24)-(25); `k * surge_ref` is the speed."""
     return (x_m + k * surge_ref * math.sin(heading_rad) * dt_s,
             y_m + k * surge_ref * math.cos(heading_rad) * dt_s)
 
@@ -58,8 +63,10 @@ def dead_reckon(x_m: float, y_m: float, surge_ref: float, heading_rad: float, k:
 def step(state: EstimatorState, params: EstimatorParams, now: float, *, surge_ref: float, heading_rad: float,
          fix_xy: tuple[float, float] | None, fix_at_s: float) -> str:
     """Advance the estimate by one dt; returns the source of this estimate."""
-    state.x_m, state.y_m = dead_reckon(state.x_m, state.y_m, surge_ref, heading_rad, params.k_m_s_per_unit,
-                                       params.dt_s)
+    target = params.k_m_s_per_unit * surge_ref
+    tau = params.surge_time_constant_s
+    state.speed_m_s = target if tau <= 0 else state.speed_m_s + (target - state.speed_m_s) * min(1.0, params.dt_s / tau)
+    state.x_m, state.y_m = dead_reckon(state.x_m, state.y_m, state.speed_m_s, heading_rad, 1.0, params.dt_s)
     if params.mode == "gps" and fix_xy is not None and now - fix_at_s <= params.gps_timeout_s \
             and fix_at_s > state.gps_used_at_s:
         g = params.gps_gain

@@ -95,6 +95,10 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         return Output(0, 0, "stale_waypoints", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     _advance(state, position, hit_radius_m)
     wp = state.waypoints[state.active]
+    if state.active == len(state.waypoints) - 1 and np.hypot(*(position - wp)) <= hit_radius_m:
+        # the end of a path that stops short of the goal: wait there for a better plan
+        return Output(0, 0, "holding", heading_rad=heading_rad, active_waypoint=state.active,
+                      waypoint_m=(float(wp[0]), float(wp[1])), distance_to_goal_m=dist_goal)
     psi_r = bearing(position, wp)
     psi = heading_deviation(heading_rad, psi_r)
     return Output(int(surge_ref), head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",

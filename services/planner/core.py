@@ -23,6 +23,10 @@ from .astar import astar, smooth_path
 START_BLOCKED = "start_blocked"  # the vehicle is inside a protection zone (paper Fig. 4c)
 GOAL_BLOCKED = "goal_blocked"  # the goal (or its projection onto the view) is inside a zone
 UNREACHABLE = "unreachable"  # zones wall the goal off from the vehicle
+# Found paths that stop short of a blocked or walled-off goal, at the reachable free cell
+# nearest to it (beyond the paper, which keeps the previous waypoints or stops).
+APPROACH_BLOCKED = "approach_goal_blocked"
+APPROACH_UNREACHABLE = "approach_unreachable"
 
 
 @dataclass(frozen=True)
@@ -109,11 +113,22 @@ def goal_in_view(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose) -> t
     return (gv, False) if inside else (geometry.clamp_into_view(gv), True)
 
 
+def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, int],
+                      goal: tuple[int, int]) -> tuple[int, int] | None:
+    """The free cell connected to `start` that is nearest to `goal`."""
+    rows, cols = np.nonzero(labels == labels[start])
+    if len(rows) <= 1:
+        return None
+    i = int(np.argmin((rows - goal[0]) ** 2 + (cols - goal[1]) ** 2))
+    return int(rows[i]), int(cols[i])
+
+
 def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Pose,
-         goal_world: np.ndarray, spacing_m: float, smooth: bool = True) -> Plan:
+         goal_world: np.ndarray, spacing_m: float, smooth: bool = True, approach: bool = False) -> Plan:
     """Steps 9-12. Updates `state` (previous waypoints, counters). With `smooth`, the A*
     path is shortened by line of sight before the waypoints are placed on it (beyond the
-    paper: its 45-degree steps otherwise put the first waypoints off the true course)."""
+    paper: its 45-degree steps otherwise put the first waypoints off the true course). With
+    `approach`, a blocked or walled-off goal is approached as near as the zones allow."""
     state.plans += 1
     free = free_space(geometry, zones)
     start = geometry.origin_px
@@ -127,18 +142,20 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
     result = None
     if not free[start]:
         reason = START_BLOCKED
-    elif not free[goal]:
-        reason = GOAL_BLOCKED
     else:
         # A reachability check answers "no path" in about a millisecond, where a failing
         # A* would first exhaust the whole reachable view.
         _, labels = cv2.connectedComponents(free, connectivity=8)
-        if labels[start] != labels[goal]:
-            reason = UNREACHABLE
+        if not free[goal] or labels[start] != labels[goal]:
+            reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
+            target = nearest_reachable(free, labels, start, goal) if approach else None
+            if target is not None:
+                result = astar(free, start, target)
+                reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
         else:
             result = astar(free, start, goal)
-            if not result.found:  # cannot happen after the reachability check; kept honest
-                reason = UNREACHABLE
+        if result is not None and not result.found:  # cannot happen after the check; kept honest
+            reason = UNREACHABLE
 
     if result is None or not result.found:
         state.no_path += 1
@@ -154,7 +171,7 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
     state.previous_plan_id = state.plans
     seg = np.diff(path_v, axis=0)
     length = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
-    return Plan(True, "", result.path_rc, waypoints_w, goal, length, result.expanded, state.plans)
+    return Plan(True, reason, result.path_rc, waypoints_w, goal, length, result.expanded, state.plans)
 
 
 @dataclass

@@ -21,6 +21,7 @@ class PlannerServiceParams:
     pose_history_s: float = 5.0  # poses kept to find the one each ping was taken at
     max_pose_gap_s: float = 1.0  # no pose within this of a ping: do not plan on it
     smooth_path: bool = True  # line-of-sight shortening of the A* path before placing waypoints
+    approach_blocked_goal: bool = True  # a blocked or walled-off goal: go as near as is safe, then hold
     obstacle_memory_s: float = 60.0  # zones outside the sonar's sector are kept this long; 0: the current frame only
 
 
@@ -96,7 +97,8 @@ class Planner(Service):
         zones = self.memory.update([core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad)
                                     for o in msg.obstacles], pose, msg.stamp_s)
         result = core.plan(self.geometry, self.state, zones, pose, np.array(mission.goal_m),
-                           mission.waypoint_spacing_m, smooth=self.params.smooth_path)
+                           mission.waypoint_spacing_m, smooth=self.params.smooth_path,
+                           approach=self.params.approach_blocked_goal)
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
         self.bus.publish("planning/path", m.Path(

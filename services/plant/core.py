@@ -8,8 +8,9 @@ HeadRef that were asked for, as the quadratic thrust curve of Fig. 13 makes it. 
     du/dt = (k_u * (T_L + T_R) - u) / tau_u      surge speed, k_u = 0.01 m/s per unit
     dr/dt = (k_r * (T_L - T_R) - r) / tau_r      yaw rate (starboard positive)
 
-so SurgeRef = 22 settles at 0.22 m/s, the paper's speed. Obstacles are discs, static or
-moving on a straight line (optionally stopping at an end point).
+so SurgeRef = 22 settles at 0.22 m/s, the paper's speed. While turning, the hull may sway
+outward of the turn (`lift_drift_s`), which no dead reckoning of eq. (24)-(25) sees.
+Obstacles are discs, static or moving on a straight line (optionally stopping at an end).
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ class VehicleParams:
     tau_r_s: float = 0.8
     radius_m: float = 0.5
     thruster_timeout_s: float = 1.0  # the thruster box's own failsafe: no command, propellers stop
+    # Sway while turning, v = -lift_drift_s * u * r (outward of the turn): the lift force at
+    # the hull's angle of attack that the paper blames for its tank runs' drift (§6.5).
+    # 0 (no drift) except in the tank scenarios.
+    lift_drift_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -95,8 +100,10 @@ class World:
         s.surge_m_s += dt * (p.k_u_m_s_per_unit * (tl + tr) - s.surge_m_s) / p.tau_u_s
         s.yaw_rate_rad_s += dt * (p.k_r_rad_s_per_unit * (tl - tr) - s.yaw_rate_rad_s) / p.tau_r_s
         s.heading_rad = wrap_angle(s.heading_rad + s.yaw_rate_rad_s * dt)
-        s.x_m += s.surge_m_s * math.sin(s.heading_rad) * dt
-        s.y_m += s.surge_m_s * math.cos(s.heading_rad) * dt
+        sway = -p.lift_drift_s * s.surge_m_s * s.yaw_rate_rad_s  # starboard positive
+        sin_h, cos_h = math.sin(s.heading_rad), math.cos(s.heading_rad)
+        s.x_m += (s.surge_m_s * sin_h + sway * cos_h) * dt
+        s.y_m += (s.surge_m_s * cos_h - sway * sin_h) * dt
         self.t += dt
 
     def obstacles_now(self) -> list[tuple[float, float, float, float, float]]:

@@ -1,0 +1,52 @@
+"""The simulated vehicle: thrust to speed, turning, and the lift drift of §6.5."""
+
+import math
+
+import pytest
+
+from sonarnav.services.actuator.core import thrust_mapping
+from sonarnav.services.plant.core import ObstacleSpec, SensorParams, VehicleParams, World
+
+
+def drive(world, surge, head, seconds):
+    left, right = thrust_mapping(surge, head)
+    for _ in range(int(seconds / 0.02)):
+        world.command(left, right, world.t)
+        world.step(0.02)
+
+
+def test_surge_ref_22_settles_near_the_paper_s_speed():
+    w = World(VehicleParams(), (), SensorParams())
+    drive(w, 22, 0, 20.0)
+    assert w.state.surge_m_s == pytest.approx(0.2153, abs=0.002)  # 0.22 less the commands' truncation
+    assert w.state.heading_rad == pytest.approx(0.0)
+
+
+def test_positive_headref_turns_to_starboard():
+    w = World(VehicleParams(), (), SensorParams())
+    drive(w, 22, 40, 5.0)
+    assert w.state.yaw_rate_rad_s > 0 and w.state.heading_rad > 0 and w.state.x_m > 0
+
+
+def test_lift_drift_pushes_outward_of_the_turn():
+    plain = World(VehicleParams(), (), SensorParams())
+    drifting = World(VehicleParams(lift_drift_s=1.5), (), SensorParams())
+    for w in (plain, drifting):
+        drive(w, 22, 0, 10.0)
+        drive(w, 22, 40, 4.0)  # a starboard turn: outward is to port, west
+    assert drifting.state.x_m < plain.state.x_m - 0.05
+
+
+def test_thruster_box_stops_without_commands():
+    w = World(VehicleParams(thruster_timeout_s=1.0), (), SensorParams())
+    drive(w, 50, 0, 5.0)
+    v = w.state.surge_m_s
+    for _ in range(int(10 / 0.02)):
+        w.step(0.02)  # no more commands
+    assert v > 0.4 and w.state.surge_m_s < 0.05
+
+
+def test_moving_obstacle_stops_at_its_end():
+    o = ObstacleSpec(x_m=-0.25, y_m=6.5, radius_m=0.5, vy_m_s=-0.11, stop_x_m=-0.25, stop_y_m=0.0)
+    assert o.position(10.0)[:2] == pytest.approx((-0.25, 5.4))
+    assert o.position(100.0) == (-0.25, 0.0, 0.0, 0.0)
