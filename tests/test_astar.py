@@ -81,3 +81,54 @@ def test_smoothing_keeps_the_path_free_and_shortens_it():
     # the true shortest path around the block: via its two near corners
     true = 2 * math.hypot(5.5, 19.5) + 20  # roughly; the smoothed one is within 3 % of it
     assert smooth_len == pytest.approx(true, rel=0.03)
+
+
+def dijkstra_moves(free, start, goal, moves, units_per_px):
+    rows, cols = free.shape
+    dist = {start: 0}
+    heap = [(0, start)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        if u == goal:
+            return d / units_per_px
+        for dr, dc, k in moves:
+            v = (u[0] + dr, u[1] + dc)
+            if not (0 <= v[0] < rows and 0 <= v[1] < cols and free[v]):
+                continue
+            if max(abs(dr), abs(dc)) > 1 and not _line_free(np.pad(free, 2), u[0] + 2, u[1] + 2, v[0] + 2, v[1] + 2):
+                continue
+            if d + k < dist.get(v, math.inf):
+                dist[v] = d + k
+                heapq.heappush(heap, (d + k, v))
+    return math.inf
+
+
+@pytest.mark.parametrize("neighbours", [16, 24])
+@pytest.mark.parametrize("seed", range(15))
+def test_five_by_five_neighbourhoods_are_optimal_too(neighbours, seed):
+    from sonarnav.services.planner.astar import NEIGHBOURHOODS
+
+    rng = np.random.default_rng(100 + seed)
+    rows, cols = rng.integers(6, 25, 2)
+    free = (rng.random((rows, cols)) > rng.uniform(0.1, 0.35)).astype(np.uint8)
+    start = (int(rng.integers(rows)), int(rng.integers(cols)))
+    goal = (int(rng.integers(rows)), int(rng.integers(cols)))
+    free[start] = free[goal] = 1
+    nb = NEIGHBOURHOODS[neighbours]
+    want = dijkstra_moves(free, start, goal, nb.moves, nb.units_per_px)
+    got = astar(free, start, goal, neighbours=neighbours)
+    if math.isinf(want):
+        assert not got.found
+    else:
+        assert got.cost_px == pytest.approx(want, abs=1e-9)
+
+
+def test_eight_geometry_is_shorter_on_open_water():
+    free = np.ones((200, 200), np.uint8)
+    four = astar(free, (199, 0), (0, 99))
+    eight = astar(free, (199, 0), (0, 99), neighbours=16)
+    true = math.hypot(199, 99)
+    assert four.cost_px > eight.cost_px > true * 0.995
+    assert eight.cost_px / true < 1.01 < four.cost_px / true

@@ -43,11 +43,12 @@ class SearchResult:
 
 
 @njit(cache=True)
-def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, max_units):
+def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, octile, kappa):
     """A* with a bucket queue (Dial): with integer costs and a consistent heuristic, F of a
     new entry lies within [F, F + 2 * max_units] of the entry being expanded, so a ring of
     2 * max_units + 1 LIFO buckets orders the open list in O(1). `padded` has a border of
-    blocked cells, so neighbours need no bounds checks."""
+    blocked cells (two wide), so neighbours need no bounds checks. A move longer than one
+    cell also needs the cells it passes free."""
     rows, cols = padded.shape
     free = padded.ravel()
     n_nb = d_row.shape[0]
@@ -61,14 +62,14 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, max_units):
     cap = 1 << 15
     entry_cell = np.empty(cap, dtype=np.int32)
     entry_next = np.empty(cap, dtype=np.int64)
-    sr += 1
-    sc += 1
-    gr += 1
-    gc += 1
+    sr += PAD
+    sc += PAD
+    gr += PAD
+    gc += PAD
     start = sr * cols + sc
     goal = gr * cols + gc
     g[start] = 0
-    f = _octile(sr, sc, gr, gc)
+    f = _heuristic(sr, sc, gr, gc, octile, kappa)
     entry_cell[0] = start
     entry_next[0] = -1
     head[f % n_buckets] = 0
@@ -93,9 +94,13 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, max_units):
             found = True
             break
         gu = g[u]
+        ur = u // cols
+        uc = u - ur * cols
         for i in range(n_nb):
             v = u + offsets[i]
             if free[v] == 0 or closed[v]:
+                continue
+            if long_move[i] and not _line_free(padded, ur, uc, ur + d_row[i], uc + d_col[i]):
                 continue
             ng = gu + units[i]
             if ng < g[v]:
@@ -110,7 +115,7 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, max_units):
                     grown_next[:used] = entry_next[:used]
                     entry_next = grown_next
                 vr = v // cols
-                fv = ng + _octile(vr, v - vr * cols, gr, gc)
+                fv = ng + _heuristic(vr, v - vr * cols, gr, gc, octile, kappa)
                 bb = fv % n_buckets
                 entry_cell[used] = v
                 entry_next[used] = head[bb]
@@ -127,38 +132,84 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, max_units):
     path = np.empty((length, 2), dtype=np.int32)
     v = goal
     for k in range(length - 1, -1, -1):
-        path[k, 0] = v // cols - 1
-        path[k, 1] = v % cols - 1
+        path[k, 0] = v // cols - PAD
+        path[k, 1] = v % cols - PAD
         v = parent[v]
     return path, g[goal], expanded
 
 
 @njit(cache=True, inline="always")
-def _octile(r, c, gr, gc):
+def _heuristic(r, c, gr, gc, octile, kappa):
     dr = abs(r - gr)
     dc = abs(c - gc)
-    lo = min(dr, dc)
-    return STRAIGHT_UNITS * (max(dr, dc) - lo) + DIAGONAL_UNITS * lo
+    if octile:
+        lo = min(dr, dc)
+        return STRAIGHT_UNITS * (max(dr, dc) - lo) + DIAGONAL_UNITS * lo
+    return int(kappa * math.sqrt(dr * dr + dc * dc))
 
 
-_D_ROW = np.array([m[0] for m in NEIGHBOURS_8], dtype=np.int64)
-_D_COL = np.array([m[1] for m in NEIGHBOURS_8], dtype=np.int64)
-_UNITS = np.array([m[2] for m in NEIGHBOURS_8], dtype=np.int64)
+PAD = 2  # blocked border: the longest move is two cells
 
 
-def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int]) -> SearchResult:
-    """Shortest 8-neighbour path over cells where `free` is non-zero."""
+@dataclass(frozen=True)
+class Neighbourhood:
+    """Moves of the search: (d_row, d_col, cost in units), `units_per_px` units a pixel.
+    `octile`: the heuristic is the octile distance with the straight/diagonal costs (exact
+    for 8 neighbours); otherwise kappa * Euclidean distance with kappa the lowest cost per
+    pixel of any move, which is admissible and consistent for any move set."""
+
+    name: str
+    moves: tuple[tuple[int, int, int], ...]
+    units_per_px: int
+    octile: bool
+
+    def arrays(self):
+        d_row = np.array([m[0] for m in self.moves], dtype=np.int64)
+        d_col = np.array([m[1] for m in self.moves], dtype=np.int64)
+        units = np.array([m[2] for m in self.moves], dtype=np.int64)
+        long = np.array([max(abs(m[0]), abs(m[1])) > 1 for m in self.moves], dtype=np.bool_)
+        kappa = min(m[2] / math.hypot(m[0], m[1]) for m in self.moves) * (1 - 1e-9)
+        return d_row, d_col, units, long, kappa
+
+
+def _five_by_five(with_double_steps: bool) -> tuple[tuple[int, int, int], ...]:
+    # the paper's "8-geometry" (its ref. 16): the 5×5 neighbourhood, costs in 0.01 px,
+    # 1.0 and 1.4 as in the 4-geometry, sqrt(5) for the knight's moves
+    moves = [(sr * a, sc * b, 224) for sr in (-1, 1) for sc in (-1, 1) for a, b in ((1, 2), (2, 1))]
+    moves += [(r, c, m * 20) for r, c, m in NEIGHBOURS_8]
+    if with_double_steps:
+        moves += [(2 * r, 2 * c, 2 * m * 20) for r, c, m in NEIGHBOURS_8]
+    return tuple(moves)
+
+
+NEIGHBOURHOODS = {
+    8: Neighbourhood("4-geometry (8 neighbours, 45 degree steps)", NEIGHBOURS_8, UNITS_PER_PX, True),
+    16: Neighbourhood("8-geometry, 16 distinct directions of the 5×5 neighbourhood", _five_by_five(False), 100, False),
+    24: Neighbourhood("8-geometry, all 24 neighbours of the 5×5 neighbourhood", _five_by_five(True), 100, False),
+}
+_ARRAYS = {k: n.arrays() for k, n in NEIGHBOURHOODS.items()}
+
+
+def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
+          neighbours: int = 8) -> SearchResult:
+    """Shortest path over cells where `free` is non-zero; `neighbours` is 8 (the paper's
+    4-geometry), 16 or 24 (its 8-geometry)."""
     _check_cells(free, start_rc, goal_rc)
-    padded = np.pad(np.asarray(free, dtype=np.uint8), 1)
+    if neighbours not in NEIGHBOURHOODS:
+        raise ValueError(f"neighbours must be one of {sorted(NEIGHBOURHOODS)}, not {neighbours}")
+    nb = NEIGHBOURHOODS[neighbours]
+    d_row, d_col, units, long, kappa = _ARRAYS[neighbours]
+    padded = np.pad(np.asarray(free, dtype=np.uint8), PAD)
     path, g, expanded = _astar(padded, int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1]),
-                               _D_ROW, _D_COL, _UNITS, int(_UNITS.max()))
-    cost = g / UNITS_PER_PX if g >= 0 else math.inf
+                               d_row, d_col, units, long, int(units.max()), nb.octile, kappa)
+    cost = g / nb.units_per_px if g >= 0 else math.inf
     return SearchResult(path, cost, int(expanded))
 
 
 def warm_up() -> None:
     """Compile (or load the cached compilation) before the first real plan."""
     astar(np.ones((4, 4), np.uint8), (0, 0), (3, 3))
+    astar(np.ones((4, 4), np.uint8), (0, 0), (3, 3), neighbours=16)
 
 
 def _check_cells(free: np.ndarray, start_rc, goal_rc) -> None:

@@ -124,7 +124,8 @@ def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, in
 
 
 def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Pose,
-         goal_world: np.ndarray, spacing_m: float, smooth: bool = True, approach: bool = False) -> Plan:
+         goal_world: np.ndarray, spacing_m: float, smooth: bool = True, approach: bool = False,
+         neighbours: int = 8) -> Plan:
     """Steps 9-12. Updates `state` (previous waypoints, counters). With `smooth`, the A*
     path is shortened by line of sight before the waypoints are placed on it (beyond the
     paper: its 45-degree steps otherwise put the first waypoints off the true course). With
@@ -150,10 +151,10 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
             reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
             target = nearest_reachable(free, labels, start, goal) if approach else None
             if target is not None:
-                result = astar(free, start, target)
+                result = astar(free, start, target, neighbours)
                 reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
         else:
-            result = astar(free, start, goal)
+            result = astar(free, start, goal, neighbours)
         if result is not None and not result.found:  # cannot happen after the check; kept honest
             reason = UNREACHABLE
 

@@ -20,9 +20,14 @@ from . import astar, core
 class PlannerServiceParams:
     pose_history_s: float = 5.0  # poses kept to find the one each ping was taken at
     max_pose_gap_s: float = 1.0  # no pose within this of a ping: do not plan on it
+    neighbours: int = 8  # 8: the paper's 4-geometry; 16 or 24: its 8-geometry (the 5x5 neighbourhood)
     smooth_path: bool = True  # line-of-sight shortening of the A* path before placing waypoints
     approach_blocked_goal: bool = True  # a blocked or walled-off goal: go as near as is safe, then hold
     obstacle_memory_s: float = 60.0  # zones outside the sonar's sector are kept this long; 0: the current frame only
+
+    def __post_init__(self):
+        if self.neighbours not in astar.NEIGHBOURHOODS:
+            raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
 
 
 class PoseHistory:
@@ -98,7 +103,7 @@ class Planner(Service):
                                     for o in msg.obstacles], pose, msg.stamp_s)
         result = core.plan(self.geometry, self.state, zones, pose, np.array(mission.goal_m),
                            mission.waypoint_spacing_m, smooth=self.params.smooth_path,
-                           approach=self.params.approach_blocked_goal)
+                           approach=self.params.approach_blocked_goal, neighbours=self.params.neighbours)
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
         self.bus.publish("planning/path", m.Path(
