@@ -8,6 +8,7 @@ import sys
 
 EPILOG = """examples:
   sonarnav sim paper-static --out runs/static      run the paper's static-obstacle scenario
+  sonarnav study paper --out runs/paper           every scenario, plots and the comparison with the paper
   sonarnav scenario list                          the built-in scenarios
   sonarnav scenario show paper-static             a complete scenario file to start from
   sonarnav service planner --example              an example configuration of a service
@@ -60,6 +61,16 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("name")
     check = scn_sub.add_parser("check", help="validate a scenario file")
     check.add_argument("path")
+
+    st = sub.add_parser("study", help="sweeps of the paper's experiments, in parallel, with plots and a report",
+                        description="Runs a study on the deterministic in-process runner (the same service cores) in "
+                        "parallel, and writes OUT/results.csv, results.json, report.md, recording.rrd and PNG plots. "
+                        "radius: Fig. 7a; speed: Fig. 7b; geometry: 4- vs 8-geometry and line-of-sight smoothing; "
+                        "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper.")
+    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "paper"])
+    st.add_argument("--out", required=True, help="output directory")
+    st.add_argument("--workers", type=int, default=None, help="parallel runs (default: the number of cores)")
+    st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")
 
     b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, pipeline latency over Zenoh",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
@@ -123,6 +134,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sonarnav scenario: {exc}", file=sys.stderr)
             return 2
         print(f"{args.path}: valid scenario {sc.name!r}")
+        return 0
+    if args.command == "study":
+        from . import study
+
+        study.run_study(args.study, args.out, workers=args.workers, quick=args.quick)
         return 0
     if args.command == "bench":
         from . import bench

@@ -77,3 +77,27 @@ def test_recording_holds_every_view(paper_static):
     pings = r["sim_time_s"] * 10
     assert rows["/sonar/fan"] == pytest.approx(pings, rel=0.1)  # every ping's fan image
     assert rows["/world/waypoints/previous"] >= r["no_path_replans"]
+
+
+def test_agrees_with_the_in_process_runner(paper_static):
+    """The deterministic single-process runner stands in for the multi-process run in the
+    studies; on paper-static they agree within the stated tolerance (README)."""
+    from sonarnav.tools import inproc
+
+    _, r, _ = paper_static
+    ref = inproc.run("paper-static").result
+    assert r["reached_goal"] == ref["reached_goal"] and r["collided"] == ref["collided"]
+    assert r["time_to_goal_s"] == pytest.approx(ref["time_to_goal_s"], abs=6.0)
+    assert r["min_inoffensive_distance_m"] == pytest.approx(ref["min_inoffensive_distance_m"], abs=0.15)
+    assert r["final_position_error_m"] == pytest.approx(ref["final_position_error_m"], abs=0.15)
+    assert r["max_abs_heading_deg"] == pytest.approx(ref["max_abs_heading_deg"], abs=12.0)
+
+
+def test_paper_moving_over_zenoh(tmp_path):
+    out = tmp_path / "paper-moving"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "sim", "paper-moving", "--out", str(out),
+                           "--quiet"], capture_output=True, text=True, timeout=300, env=child_env(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads((out / "result.json").read_text())
+    assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 1.5
+    assert all(s["clean"] for s in r["shutdown"].values())
