@@ -153,7 +153,8 @@ def _decode_value(name: str, path: str, tp: Any, raw: Any, s: Spec) -> Any:
         (item_tp, *_rest) = typing.get_args(tp)
         if not isinstance(raw, list):
             raise DecodeError(name, path, f"expected a list, got {type(raw).__name__}")
-        items = [_decode_value(name, f"{path}[{i}]", item_tp, v, Spec()) for i, v in enumerate(raw)]
+        item_spec = Spec(unit=s.unit, lo=s.lo, hi=s.hi)  # a tuple field's range holds for each item
+        items = [_decode_value(name, f"{path}[{i}]", item_tp, v, item_spec) for i, v in enumerate(raw)]
         return tuple(items) if origin is tuple else items
     if origin is dict:
         key_tp, val_tp = typing.get_args(tp)

@@ -88,9 +88,9 @@ class Obstacle:
 
     SCHEMA_VERSION = 1
     shape: str = spec(choices=("circle", "ellipse"))
-    center_m: tuple[float, ...] = spec(unit="m")
-    semi_axes_m: tuple[float, ...] = spec(unit="m")
-    protection_semi_axes_m: tuple[float, ...] = spec(unit="m")
+    center_m: tuple[float, ...] = spec(unit="m", lo=-1000.0, hi=1000.0)
+    semi_axes_m: tuple[float, ...] = spec(unit="m", lo=0.0, hi=1000.0)
+    protection_semi_axes_m: tuple[float, ...] = spec(unit="m", lo=0.0, hi=1000.0)
     orientation_rad: float = spec(0.0, **ANGLE)
     area_px: int = spec(0, lo=0)
     mean_intensity: float = spec(0.0, lo=0.0, hi=255.0)
@@ -145,7 +145,7 @@ class Path:
     sonar_path_px: np.ndarray = spec(dtype="<i4", shape=(None, 2), lo=0, hi=100000,
                                      doc="A* path in the sonar view, (row, col) pixels; empty when no path")
     waypoints_world_m: np.ndarray = spec(dtype="<f8", shape=(None, 2), lo=-1e7, hi=1e7, unit="m")
-    goal_view_px: tuple[int, ...] = spec((0, 0), doc="the goal as planned for, (row, col)")
+    goal_view_px: tuple[int, ...] = spec((0, 0), lo=0, hi=100000, doc="the goal as planned for, (row, col)")
     pose_x_m: float = spec(0.0, **METRES, doc="pose the view was carried to the world with (eq. 5)")
     pose_y_m: float = spec(0.0, **METRES)
     pose_heading_rad: float = spec(0.0, **ANGLE)
@@ -171,7 +171,7 @@ class GuidanceCommand:
     psi_r_rad: float = spec(0.0, **ANGLE, doc="bearing of the active waypoint")
     heading_rad: float = spec(0.0, **ANGLE, doc="psi_b used")
     active_waypoint: int = spec(-1, lo=-1)
-    waypoint_m: tuple[float, ...] = spec((0.0, 0.0), unit="m")
+    waypoint_m: tuple[float, ...] = spec((0.0, 0.0), **METRES)
     distance_to_goal_m: float = spec(-1.0, lo=-1.0, unit="m")
     ping_number: int = spec(-1, lo=-1, doc="ping of the plan being followed (latency tracing)")
 
@@ -195,8 +195,8 @@ class ThrustCommand:
 class Mission:
     SCHEMA_VERSION = 1
     mission_id: str = spec()
-    start_m: tuple[float, ...] = spec(unit="m")
-    goal_m: tuple[float, ...] = spec(unit="m")
+    start_m: tuple[float, ...] = spec(**METRES)
+    goal_m: tuple[float, ...] = spec(**METRES)
     surge_ref: int = spec(22, lo=-100, hi=100, doc="constant surge reference (eq. 7)")
     protection_radius_m: float = spec(3.5, unit="m", lo=0.0, hi=30.0)
     vehicle_radius_m: float = spec(0.5, unit="m", lo=0.0, hi=10.0)

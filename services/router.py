@@ -7,6 +7,7 @@ import logging
 import sys
 
 from .runtime import StopFlag
+from .sdnotify import Notifier
 
 log = logging.getLogger("sonarnav")
 
@@ -25,9 +26,11 @@ def run_router(listen: list[str], connect: list[str] | None = None, config_file:
     conf.insert_json5("scouting/multicast/enabled", "false")
     with zenoh.open(conf):
         log.info("router: listening on %s", ", ".join(listen) or "(config file endpoints)")
-        print("router ready", flush=True)
-        while not stop.event.wait(0.2):
-            pass
+        notifier = Notifier()
+        notifier.ready("router running")
+        while not stop.event.wait(min(0.2, notifier.watchdog_period_s or 0.2)):
+            notifier.watchdog()
+        notifier.stopping()
     log.info("router: stopped")
     return 0
 

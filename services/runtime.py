@@ -24,6 +24,7 @@ from ..schemas import DecodeError, decode, encode
 from ..schemas import keys as K
 from ..schemas import messages as m
 from .config import ConfigError, from_dict, load_toml, to_dict, to_toml
+from .sdnotify import Notifier
 
 log = logging.getLogger("sonarnav")
 
@@ -275,10 +276,13 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
             status_pub.put(encode(st))
 
         log.info("%s: running (vehicle %s, clock %s)", service_cls.name, vehicle, rt.clock)
+        notifier = Notifier()
+        notifier.ready(f"{service_cls.name} running")
         if on_ready:
             on_ready()
         next_tick: float | None = None
         next_status = 0.0
+        next_watchdog = 0.0
         exit_code = 0
         try:
             while not stop.event.is_set():
@@ -288,6 +292,9 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
                     timeout = min(timeout, max(0.0, next_tick - t))
                 mailbox.wake.wait(timeout)
                 mailbox.wake.clear()
+                if notifier.watchdog_period_s and time.monotonic() >= next_watchdog:
+                    notifier.watchdog()  # from the main loop: a hung loop stops the pings
+                    next_watchdog = time.monotonic() + notifier.watchdog_period_s
                 t = now()
                 if t is None:
                     continue  # no simulated time yet
@@ -308,6 +315,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
             log.exception("%s: failed", service_cls.name)
             exit_code = 1
         finally:
+            notifier.stopping()
             try:
                 service.shutdown(now())
                 publish_status("stopping", now())
@@ -317,6 +325,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
             token.undeclare()
             for sub in subscribers:
                 sub.undeclare()
+            notifier.close()
     log.info("%s: stopped", service_cls.name)
     return exit_code
 

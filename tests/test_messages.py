@@ -61,6 +61,7 @@ def mutate(name, **changes):
     ("ThrustCommand", {"left": True}, "left", "expected an integer"),
     ("GuidanceCommand", {"state": "dancing"}, "state", "not one of"),
     ("Mission", {"goal_m": [1.0]}, "", "goal_m must be two"),
+    ("Mission", {"start_m": [0.0, 1e12]}, "start_m[1]", "above the maximum"),
     ("Heading", {"type": "GpsFix"}, "type", "expected 'Heading'"),
     ("Heading", {"v": 2}, "v", "newer"),
     ("PoseEstimate", {"x_m": None}, "x_m", "expected a number"),

@@ -38,6 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--viewer", default="", metavar="URL",
                    help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy "
                    "(start one with: rerun --bind 127.0.0.1)")
+    s.add_argument("--kill", action="append", default=[], metavar="SERVICE@T",
+                   help="fault drill: SIGKILL to SERVICE at simulated time T s (repeatable); the launcher restarts "
+                   "it as systemd would")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--json", action="store_true", help="print result.json instead of the summary")
 
@@ -89,9 +92,23 @@ def main(argv: list[str] | None = None) -> int:
         from . import sim
         from ..services.config import ConfigError
 
+        from ..services.registry import SERVICES
+
+        faults = []
+        for spec in args.kill:
+            name, _, at = spec.partition("@")
+            try:
+                faults.append((name, float(at)))
+            except ValueError:
+                print(f"sonarnav sim: --kill {spec!r}: expected SERVICE@SECONDS, e.g. planner@30", file=sys.stderr)
+                return 2
+            if name not in SERVICES:
+                print(f"sonarnav sim: --kill {spec!r}: no service {name!r}; the services are {', '.join(SERVICES)}",
+                      file=sys.stderr)
+                return 2
         try:
             result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
-                             viewer_url=args.viewer)
+                             viewer_url=args.viewer, faults=faults)
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2

@@ -32,6 +32,12 @@ from . import scenario as scenario_mod
 
 MISSION_SERVICES = ("segmentation", "planner", "guidance", "estimator")
 STOP_TIMEOUT_S = 2.0
+# The restart policy of the systemd units (deploy/): Restart=on-failure, RestartSec=0.5,
+# StartLimitBurst=5 within StartLimitIntervalSec=60.
+RESTART_SEC = 0.5
+START_LIMIT_BURST = 5
+START_LIMIT_INTERVAL_S = 60.0
+NOT_RESTARTED = ("plant",)  # the simulated world itself: restarting it would reset the world
 SETTLE_S = 3.0  # simulated seconds run on after arrival, so the recording shows the vehicle at rest
 
 
@@ -141,11 +147,15 @@ class Launcher:
         self.quiet = quiet
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Any] = {}
+        self.args: dict[str, list[str]] = {}
+        self.restarts: dict[str, list[float]] = {}
+        self.pending: dict[str, float] = {}  # name -> when to restart
         (out / "logs").mkdir(parents=True, exist_ok=True)
         (out / "config").mkdir(parents=True, exist_ok=True)
 
     def _spawn(self, name: str, args: list[str]) -> None:
-        log = open(self.out / "logs" / f"{name}.log", "wb")
+        self.args[name] = args
+        log = open(self.out / "logs" / f"{name}.log", "ab")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.procs[name] = subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", *args], stdout=log,
                                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
@@ -171,8 +181,32 @@ class Launcher:
         self._spawn(name, ["service", name, "--config", str(path)])
 
     def dead(self) -> dict[str, int]:
-        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None and n not in self.pending}
 
+    def supervise(self, say) -> None:
+        """Restart what failed, as systemd would (Restart=on-failure); raises SimError when a
+        process may not be restarted or has failed too often."""
+        now = time.monotonic()
+        for name, code in self.dead().items():
+            if code == 0 or name in NOT_RESTARTED:
+                raise SimError(_died(self, self.out))
+            recent = [t for t in self.restarts.get(name, []) if now - t < START_LIMIT_INTERVAL_S]
+            if len(recent) >= START_LIMIT_BURST:
+                raise SimError(f"{name} failed {len(recent)} times within {START_LIMIT_INTERVAL_S:.0f} s; "
+                               + _died(self, self.out))
+            self.logs[name].close()
+            self.pending[name] = now + RESTART_SEC
+            say(f"  {name} exited with code {code}; restarting in {RESTART_SEC} s")
+        for name, when in list(self.pending.items()):
+            if now >= when:
+                del self.pending[name]
+                self.restarts.setdefault(name, []).append(now)
+                self._spawn(name, self.args[name])
+
+    def kill(self, name: str) -> int:
+        p = self.procs[name]
+        p.send_signal(signal.SIGKILL)
+        return p.pid
     def stop(self, names: list[str]) -> dict[str, dict]:
         """SIGTERM, then SIGKILL after STOP_TIMEOUT_S; reports how each one ended."""
         report = {}
@@ -210,7 +244,9 @@ def _say(quiet: bool, text: str) -> None:
 
 
 def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
-        startup_timeout_s: float = 120.0, viewer_url: str = "") -> dict:
+        startup_timeout_s: float = 120.0, viewer_url: str = "", faults: list[tuple[str, float]] = ()) -> dict:
+    """Run a scenario; `faults` are (service, simulated time) pairs: that service gets a
+    SIGKILL then (a fault drill: the launcher restarts it as systemd would)."""
     import zenoh
 
     sc = scenario_mod.load(scenario_name)
@@ -307,6 +343,8 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             next_mission = next_progress = start_wall
             wall_limit = start_wall + sc.time_limit_s / speed * 4 + 60
             outcome = "time_limit"
+            todo_faults = sorted(faults, key=lambda f: f[1])
+            fault_log = []
             while True:
                 now = time.monotonic()
                 with lock:
@@ -329,8 +367,12 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                     break
                 if t >= sc.time_limit_s:
                     break
-                if launcher.dead():
-                    raise SimError(_died(launcher, out))
+                while todo_faults and t >= todo_faults[0][1]:
+                    name, _ = todo_faults.pop(0)
+                    pid = launcher.kill(name)
+                    fault_log.append({"service": name, "sim_time_s": round(t, 2), "pid": pid, "signal": "SIGKILL"})
+                    _say(quiet, f"  fault drill: SIGKILL to {name} (pid {pid}) at t = {t:.1f} s")
+                launcher.supervise(lambda text: _say(quiet, text))
                 if now > wall_limit:
                     raise SimError(f"the simulation stalled: {t:.1f} s simulated after "
                                    f"{now - start_wall:.0f} s of wall time")
@@ -339,6 +381,8 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             with lock:
                 statuses = dict(ev.statuses)
                 result.update(_summarise(sc, ev, outcome, wall_run))
+            result["faults"] = fault_log
+            result["restarts"] = {n: len(ts) for n, ts in launcher.restarts.items()}
             for s in subs:
                 s.undeclare()
         result["rejected_messages"] = {n: sum(s.rejected.values()) for n, s in statuses.items()}

@@ -29,6 +29,7 @@ class EstimatorParams:
     # jumping to it (0: the paper's eq. as printed). A vehicle takes seconds to get going,
     # and eq. 24-25 count those seconds at full speed.
     surge_time_constant_s: float = 0.0
+    max_fix_distance_m: float = 100_000.0  # a fix farther from the mission's origin is refused as implausible
 
 
 @dataclass

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 from ...schemas import messages as m
 from ..runtime import Service
 from . import core
+
+log = logging.getLogger("sonarnav")
 
 
 class Estimator(Service):
@@ -26,19 +29,34 @@ class Estimator(Service):
         self.surge_at = -math.inf
         self.fix_xy = None
         self.fix_at = -math.inf
+        self.fixed = False
+        self.implausible_fixes = 0
 
     def on_message(self, suffix, msg, now):
         if suffix == "mission/current":
             if self.take_mission(msg):
                 self.state = core.EstimatorState(*msg.start_m)
+                self.fixed = False
         elif suffix == "sensors/ahrs/heading":
             self.heading = msg.heading_rad
         elif suffix == "control/guidance":
             self.surge_ref, self.surge_at = msg.surge_ref, now
         elif suffix == "sensors/gps/fix" and self.mission is not None:
-            self.fix_xy = core.latlon_to_local(msg.latitude_deg, msg.longitude_deg, self.mission.origin_lat_deg,
-                                               self.mission.origin_lon_deg)
+            xy = core.latlon_to_local(msg.latitude_deg, msg.longitude_deg, self.mission.origin_lat_deg,
+                                      self.mission.origin_lon_deg)
+            if math.hypot(*xy) > self.params.max_fix_distance_m:
+                self.implausible_fixes += 1
+                if self.implausible_fixes <= 5 or self.implausible_fixes % 100 == 0:
+                    log.warning("estimator: fix (%.6f, %.6f) is %.0f km from the mission's origin: refused (%d so far)",
+                                msg.latitude_deg, msg.longitude_deg, math.hypot(*xy) / 1e3, self.implausible_fixes)
+                return
+            self.fix_xy = xy
             self.fix_at = msg.stamp_s
+            if self.params.mode == "gps" and not self.fixed:
+                # the first fix places the vehicle: after a restart mid-mission the estimate
+                # starts where the boat is, not at the mission's start
+                self.state.x_m, self.state.y_m = self.fix_xy
+                self.fixed = True
 
     def iterate(self, now):
         if self.state is None or self.heading is None:
@@ -50,3 +68,6 @@ class Estimator(Service):
         self.bus.publish("nav/pose", m.PoseEstimate(stamp_s=max(0.0, now), x_m=self.state.x_m, y_m=self.state.y_m,
                                                     heading_rad=self.heading, source=source,
                                                     gps_age_s=max(-1.0, gps_age)))
+
+    def detail(self):
+        return {"implausible_fixes": self.implausible_fixes}

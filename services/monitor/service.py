@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -44,6 +45,16 @@ class MonitorParams:
             raise ValueError("set recording_path, viewer_url or both")
         if not (1 <= self.jpeg_quality <= 100):
             raise ValueError("jpeg_quality must be in 1..100")
+
+
+def free_path(path: str) -> str:
+    """`path`, or path-1, path-2 ... if it exists: a restarted monitor keeps what came before."""
+    p = Path(path)
+    n = 0
+    while p.exists():
+        n += 1
+        p = Path(path).with_name(f"{Path(path).stem}-{n}{Path(path).suffix}")
+    return str(p)
 
 
 def blueprint():
@@ -89,7 +100,8 @@ class Monitor(Service):
         self.rec = rr.RecordingStream(params.application_id, recording_id=params.recording_id or None)
         sinks = []
         if params.recording_path:
-            sinks.append(rr.FileSink(params.recording_path))
+            self.recording_path = free_path(params.recording_path)
+            sinks.append(rr.FileSink(self.recording_path))
         if params.viewer_url:
             sinks.append(rr.GrpcSink(params.viewer_url))
         self.rec.set_sinks(*sinks)

@@ -1,0 +1,50 @@
+"""Fault drills over real Zenoh with real signals: services killed with SIGKILL mid-run
+are restarted (the systemd policy, applied by the launcher) and the others ride through."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import child_env
+
+pytestmark = pytest.mark.integration
+
+
+def drill(tmp_path, kills):
+    out = tmp_path / "drill"
+    args = [sys.executable, "-m", "sonarnav.tools.cli", "sim", "paper-static", "--out", str(out), "--quiet"]
+    for name, at in kills:
+        args += ["--kill", f"{name}@{at}"]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=400, env=child_env(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result = json.loads((out / "result.json").read_text())
+    with open(out / "trajectory.csv") as f:
+        trace = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    return out, result, trace
+
+
+@pytest.mark.parametrize("kills", [
+    (("planner", 25), ("segmentation", 45), ("sonar", 65)),
+    (("estimator", 25), ("guidance", 45), ("monitor", 65)),
+], ids=["perception-and-planning", "navigation-control-and-monitor"])
+def test_kill_minus_nine_in_turn(tmp_path, kills):
+    out, r, trace = drill(tmp_path, kills)
+    assert r["error"] == ""
+    assert [f["service"] for f in r["faults"]] == [k for k, _ in kills]
+    assert r["restarts"] == {k: 1 for k, _ in kills}, r["restarts"]
+    assert not r["collided"] and r["min_inoffensive_distance_m"] > 1.5
+    assert r["reached_goal"], r
+    for s in r["shutdown"].values():
+        assert s["clean"]
+    killed = {f["service"]: f["sim_time_s"] for f in r["faults"]}
+    if "guidance" in killed:
+        t0 = killed["guidance"]
+        neutral = [row["t_s"] for row in trace if t0 < row["t_s"] < t0 + 3 and
+                   (row["thrust_left"], row["thrust_right"]) == (128, 128)]
+        assert neutral, "thrust never went neutral after guidance died"
+        assert neutral[0] - t0 <= 0.5 + 0.2, f"neutral only {neutral[0] - t0:.2f} s after the kill"
+    if "monitor" in killed:
+        assert (out / "recording-1.rrd").exists()  # the restarted monitor keeps the first recording
