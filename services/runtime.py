@@ -35,6 +35,8 @@ class ZenohConfig:
     connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     listen: tuple[str, ...] = ()
     config_file: str = ""  # a Zenoh JSON5 file applied first (TLS, credentials); keys above override it
+    user: str = ""  # user/password authentication with the router (the boat's ACL subject)
+    password_file: str = ""  # the password, alone in a file readable only by the service's user
 
     def __post_init__(self):
         if self.mode not in ("client", "peer", "router"):
@@ -67,6 +69,12 @@ def zenoh_config(zc: ZenohConfig):
         conf.insert_json5("listen/endpoints", json.dumps(list(zc.listen)))
     # Explicit endpoints only: no multicast discovery of strangers' sessions.
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if zc.user:
+        try:
+            password = open(zc.password_file).read().strip() if zc.password_file else ""
+        except OSError as exc:
+            raise ConfigError(f"zenoh.password_file: {exc}") from None
+        conf.insert_json5("transport/auth/usrpwd", json.dumps({"user": zc.user, "password": password}))
     return conf
 
 

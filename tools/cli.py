@@ -129,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "router":
         from ..services.router import main as router_main
 
-        return router_main(args.listen or ["tcp/127.0.0.1:7447"], args.connect, args.config)
+        listen = args.listen or ([] if args.config else ["tcp/127.0.0.1:7447"])  # a config file names its own
+        return router_main(listen, args.connect, args.config)
     if args.command == "scenario":
         from . import scenario
         from ..services.config import ConfigError
