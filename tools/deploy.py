@@ -67,3 +67,146 @@ def init(out: str | Path, boat_address: str = "127.0.0.1", link_port: int = 7448
     shore_path.chmod(0o600)
     return Installation(root, root / "boat-router.json5", shore_path, pw_file, f"tcp/127.0.0.1:{local_port}",
                         f"tls/{boat_address}:{link_port}")
+
+
+# --- checking a deployment directory ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Deployment:
+    host: str
+    router: str = "router.json5"
+    services: tuple[str, ...] = ()
+    external: tuple[str, ...] = ()
+
+
+def check(directory: str | Path) -> tuple[list[str], list[str]]:
+    """(errors, notes) for a deployment directory: deployment.toml, config/NAME.toml for
+    each service, systemd/ units and target, and the router's configuration."""
+    import json
+
+    import zenoh
+
+    from ..schemas import keys as K
+    from ..services.config import ConfigError, load_toml
+    from ..services.registry import SERVICES, service_class
+    from ..services.runtime import config_class
+
+    d = Path(directory)
+    errors: list[str] = []
+    notes: list[str] = []
+    try:
+        dep = load_toml(Deployment, d / "deployment.toml")
+    except ConfigError as exc:
+        return [str(exc)], notes
+    unknown = [s for s in dep.services if s not in SERVICES]
+    if unknown:
+        errors.append(f"deployment.toml: unknown services {unknown}; the services are {', '.join(SERVICES)}")
+    vehicles = set()
+    publishes: dict[str, str] = {}
+    subscribes: dict[str, list[str]] = {}
+    for name in (s for s in dep.services if s in SERVICES):
+        cls = service_class(name)
+        path = d / "config" / f"{name}.toml"
+        try:
+            cfg = load_toml(config_class(cls), path)
+        except ConfigError as exc:
+            errors.append(str(exc))
+            continue
+        vehicles.add(cfg.runtime.vehicle)
+        for s in cls.publishes:
+            publishes[s] = name
+        for s in cls.subscribes:
+            subscribes.setdefault(s, []).append(name)
+        if cfg.runtime.clock == "sim":
+            subscribes.setdefault("sim/clock", []).append(name)
+    if len(vehicles) > 1:
+        errors.append(f"the services' configs name different vehicles: {sorted(vehicles)}")
+    vehicle = next(iter(vehicles), "asv1")
+    external = set(dep.external)
+    for suffix, users in sorted(subscribes.items()):
+        if suffix in publishes or suffix in external or "*" in external:
+            continue
+        if suffix == "mission/current" and "monitor" in users and len(users) == 1:
+            continue
+        errors.append(f"{suffix}: {', '.join(users)} subscribe{'s' if len(users) == 1 else ''} to it, but no service "
+                      f"of this deployment publishes it and deployment.toml does not list it as external")
+    for suffix in sorted(external - {"*"}):
+        if suffix in subscribes:
+            notes.append(f"{suffix}: expected from outside sonarnav's services (for {', '.join(subscribes[suffix])})")
+    # systemd: the target wants exactly these services and the router
+    target = next((d / "systemd").glob("*.target"), None) if (d / "systemd").exists() else None
+    if target is None:
+        errors.append("systemd/: no .target grouping the services")
+    else:
+        wants = set()
+        for line in target.read_text().splitlines():
+            if line.strip().startswith("Wants="):
+                wants |= set(line.split("=", 1)[1].split())
+        want_services = {w[len("sonarnav@"):-len(".service")] for w in wants if w.startswith("sonarnav@")}
+        if want_services != set(dep.services):
+            errors.append(f"{target.name} wants {sorted(want_services)} but deployment.toml runs {sorted(dep.services)}")
+        if "sonarnav-router.service" not in wants:
+            errors.append(f"{target.name} does not want sonarnav-router.service")
+        for unit in ("sonarnav-router.service", "sonarnav@.service"):
+            text = (d / "systemd" / unit).read_text() if (d / "systemd" / unit).exists() else ""
+            if not text:
+                errors.append(f"systemd/{unit} is missing")
+                continue
+            for needed in ("Type=notify", "WatchdogSec=", "Restart=on-failure", "User="):
+                if needed not in text:
+                    errors.append(f"systemd/{unit}: no {needed}")
+            if unit == "sonarnav@.service" and "After=sonarnav-router.service" not in text:
+                errors.append(f"systemd/{unit}: not ordered after the router")
+    # the router, and its access control
+    try:
+        conf = zenoh.Config.from_file(str(d / dep.router))
+    except Exception as exc:  # zenoh's own parser says what is wrong
+        errors.append(f"{dep.router}: {exc}")
+        return errors, notes
+    acl = json.loads(conf.get_json("access_control") or "null") or {}
+    if dep.host == "boat":
+        if not acl.get("enabled"):
+            errors.append(f"{dep.router}: access control is not enabled on the boat's router")
+        elif acl.get("default_permission") != "deny":
+            errors.append(f"{dep.router}: access control must deny by default")
+        else:
+            rules = {r["id"]: r for r in acl.get("rules", [])}
+            subjects = {s["id"]: s for s in acl.get("subjects", [])}
+            policy_of = {}
+            for p in acl.get("policies", []):
+                for s in p.get("subjects", []):
+                    policy_of.setdefault(s, []).extend(p.get("rules", []))
+            local = [s for s, v in subjects.items() if "usernames" in v and not v.get("cert_common_names")]
+            shore = [s for s, v in subjects.items() if v.get("cert_common_names")]
+
+            def covered(subject_ids, key, permission, message, flow):
+                for sid in subject_ids:
+                    for rid in policy_of.get(sid, []):
+                        r = rules.get(rid, {})
+                        if r.get("permission") == permission and message in r.get("messages", []) and \
+                                flow in r.get("flows", ["ingress", "egress"]) and \
+                                any(zenoh.KeyExpr(k).includes(zenoh.KeyExpr(key)) for k in r.get("key_exprs", [])):
+                            return True
+                return False
+
+            used = set(publishes) | set(subscribes)
+            for suffix in sorted(used):
+                key = K.key(vehicle, suffix)
+                if not covered(local, key, "allow", "put", "ingress"):
+                    errors.append(f"{dep.router}: the boat's services may not put {key}")
+                if not covered(local, key, "allow", "declare_subscriber", "ingress"):
+                    errors.append(f"{dep.router}: the boat's services may not subscribe to {key}")
+            for suffix in ("control/guidance", "control/thrust", "planning/path", "nav/pose"):
+                key = K.key(vehicle, suffix)
+                if not covered(shore, key, "deny", "put", "ingress"):
+                    errors.append(f"{dep.router}: nothing denies the shore a put to {key}")
+            if not covered(shore, K.key(vehicle, "sensors/sonar/ping"), "allow", "declare_subscriber", "ingress"):
+                notes.append(f"{dep.router}: the shore may not subscribe to the telemetry")
+    listen = json.loads(conf.get_json("listen/endpoints") or "[]")
+    if isinstance(listen, dict):
+        listen = listen.get("router", [])
+    for ep in listen:
+        if ep.startswith("tcp/") and not ep.startswith(("tcp/127.", "tcp/[::1]", "tcp/localhost")):
+            errors.append(f"{dep.router}: {ep} listens unencrypted beyond this host; the link must be tls/")
+    return errors, notes
