@@ -205,12 +205,34 @@ class Mission:
     replan_period_s: float = spec(1.6, unit="s", lo=0.0, hi=60.0, doc="0 re-plans on every ping")
     origin_lat_deg: float = spec(0.0, unit="deg", lo=-90.0, hi=90.0)
     origin_lon_deg: float = spec(0.0, unit="deg", lo=-180.0, hi=180.0)
+    active: bool = spec(True, doc="false: stopped by a mission command; guidance holds until resumed")
 
     def __post_init__(self):
         for name in ("start_m", "goal_m"):
             v = getattr(self, name)
             if len(v) != 2 or not all(math.isfinite(x) for x in v):
                 raise ValueError(f"{name} must be two finite numbers, got {v}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MissionCommand:
+    """From the shore (the only thing its access control lets it put): a new goal, stop,
+    resume."""
+
+    SCHEMA_VERSION = 1
+    command_id: str = spec(doc="echoed in the MissionAck")
+    command: str = spec(choices=("goal", "stop", "resume"))
+    goal_m: tuple[float, ...] = spec((), **METRES, doc="with command goal: the new goal, world frame")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MissionAck:
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    command_id: str = spec("", doc="empty when the command could not even be read")
+    accepted: bool = spec()
+    reason: str = spec("")
+    mission_id: str = spec("", doc="the mission in force after the command")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -275,4 +297,4 @@ class SimControl:
 
 
 ALL_MESSAGES = (SonarPing, Heading, GpsFix, Obstacles, PoseEstimate, Path, GuidanceCommand,
-                ThrustCommand, Mission, Status, SimClock, Truth, SimControl)
+                ThrustCommand, Mission, MissionCommand, MissionAck, Status, SimClock, Truth, SimControl)

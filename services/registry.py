@@ -16,7 +16,10 @@ SERVICES = {
     "actuator": "sonarnav.services.actuator.service:Actuator",
     "estimator": "sonarnav.services.estimator.service:Estimator",
     "monitor": "sonarnav.services.monitor.service:Monitor",
+    "mission": "sonarnav.services.mission.service:MissionManager",
 }
+# What `sonarnav sim` starts (the launcher itself plays the mission console there).
+SIM_SERVICES = ("plant", "sonar", "segmentation", "planner", "guidance", "actuator", "estimator", "monitor")
 
 
 def service_class(name: str) -> type[Service]:

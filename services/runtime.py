@@ -17,6 +17,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -95,6 +96,7 @@ class Service:
     subscribes: tuple[str, ...] = ()
     publishes: tuple[str, ...] = ()
     period_s: float | None = None  # iterate() cadence in clock seconds; None: never
+    keep_all: bool = False  # every message in order (a bounded queue) instead of the latest per key
 
     def __init__(self, params: Any, bus: Bus):
         self.params = params
@@ -122,6 +124,9 @@ class Service:
 
     def detail(self) -> dict[str, float]:
         return {}
+
+    def on_rejected(self, suffix: str, error: str, now: float) -> None:
+        """A payload on `suffix` failed validation (already logged and counted)."""
 
 
 def config_class(service_cls: type[Service]) -> type:
@@ -153,38 +158,62 @@ def interface(service_cls: type[Service], vehicle: str = "<vehicle>") -> str:
 
 
 class Mailbox:
-    """Latest-only storage between Zenoh's threads and the service's main thread."""
+    """Storage between Zenoh's threads and the service's main thread: the latest message
+    per key (a control service wants the freshest input, never a backlog), or, with
+    `keep_all`, every message in order up to `capacity` (the monitor records every frame)."""
 
-    def __init__(self):
+    def __init__(self, keep_all: bool = False, capacity: int = 2000):
         self._lock = threading.Lock()
         self._latest: dict[str, tuple[int, Any]] = {}
+        self._queue: deque[tuple[str, Any]] | None = deque() if keep_all else None
+        self._capacity = capacity
         self._seq = 0
         self.wake = threading.Event()
         self.received: dict[str, int] = {}
         self.rejected: dict[str, int] = {}
         self.overwritten: dict[str, int] = {}
         self.last_error = ""
+        self.rejections: list[tuple[str, str]] = []  # for the service's on_rejected, drained with the mail
 
     def put(self, suffix: str, msg: Any) -> None:
         with self._lock:
             self._seq += 1
+            self.received[suffix] = self.received.get(suffix, 0) + 1
+            if self._queue is not None:
+                if len(self._queue) >= self._capacity:
+                    dropped, _ = self._queue.popleft()
+                    self.overwritten[dropped] = self.overwritten.get(dropped, 0) + 1
+                self._queue.append((suffix, msg))
+                self.wake.set()
+                return
             if suffix in self._latest:
                 self.overwritten[suffix] = self.overwritten.get(suffix, 0) + 1
             self._latest[suffix] = (self._seq, msg)
-            self.received[suffix] = self.received.get(suffix, 0) + 1
         self.wake.set()
 
     def reject(self, suffix: str, error: str) -> int:
         with self._lock:
             self.rejected[suffix] = self.rejected.get(suffix, 0) + 1
             self.last_error = f"{suffix}: {error}"
+            if len(self.rejections) < 100:
+                self.rejections.append((suffix, error))
+            self.wake.set()
             return self.rejected[suffix]
 
     def drain(self) -> list[tuple[str, Any]]:
         with self._lock:
+            if self._queue is not None:
+                out = list(self._queue)
+                self._queue.clear()
+                return out
             items = sorted(self._latest.items(), key=lambda kv: kv[1][0])
             self._latest.clear()
         return [(s, msg) for s, (_, msg) in items]
+
+    def drain_rejections(self) -> list[tuple[str, str]]:
+        with self._lock:
+            out, self.rejections = self.rejections, []
+        return out
 
 
 class SimClockSource:
@@ -236,7 +265,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
     stop = stop or StopFlag()
     rt: RuntimeConfig = cfg.runtime
     vehicle = rt.vehicle
-    mailbox = Mailbox()
+    mailbox = Mailbox(keep_all=service_cls.keep_all)
     clock = SimClockSource() if rt.clock == "sim" else None
 
     def now() -> float | None:
@@ -306,6 +335,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
                 t = now()
                 if t is None:
                     continue  # no simulated time yet
+                for suffix, error in mailbox.drain_rejections():
+                    service.on_rejected(suffix, error, t)
                 for suffix, msg in mailbox.drain():
                     service.on_message(suffix, msg, t)
                 period = service.period_s

@@ -22,6 +22,8 @@ def samples() -> dict[str, object]:
         "GuidanceCommand": m.GuidanceCommand(stamp_s=5.0, surge_ref=22, head_ref=-30, state="tracking"),
         "ThrustCommand": m.ThrustCommand(stamp_s=6.0, left=150, right=190),
         "Mission": m.Mission(mission_id="m1", start_m=(0.0, 0.0), goal_m=(0.0, 20.0)),
+        "MissionCommand": m.MissionCommand(command_id="c7", command="goal", goal_m=(3.0, 25.0)),
+        "MissionAck": m.MissionAck(stamp_s=6.5, command_id="c7", accepted=True, mission_id="m1#1"),
         "Status": m.Status(service="planner", stamp_s=7.0, state="running", received={"nav/pose": 3}),
         "SimClock": m.SimClock(stamp_s=8.0),
         "Truth": m.Truth(stamp_s=9.0, x_m=0.0, y_m=1.0, heading_rad=0.0, surge_m_s=0.2, yaw_rate_rad_s=0.0,

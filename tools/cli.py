@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         from . import sim
         from ..services.config import ConfigError
 
-        from ..services.registry import SERVICES
+        from ..services.registry import SIM_SERVICES as SERVICES
 
         faults = []
         for spec in args.kill:

@@ -26,7 +26,7 @@ from ..schemas import keys as K
 from ..schemas import messages as m
 from ..services.config import to_dict, to_toml
 from ..services.evaluation import inoffensive_distance
-from ..services.registry import SERVICES, service_class
+from ..services.registry import SIM_SERVICES as SERVICES, service_class
 from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod
 

@@ -30,6 +30,7 @@ class EstimatorParams:
     # and eq. 24-25 count those seconds at full speed.
     surge_time_constant_s: float = 0.0
     max_fix_distance_m: float = 100_000.0  # a fix farther from the mission's origin is refused as implausible
+    reinit_distance_m: float = 2.0  # a first fix this far from the start re-places the estimate (a restart)
 
 
 @dataclass

@@ -53,10 +53,11 @@ class Estimator(Service):
             self.fix_xy = xy
             self.fix_at = msg.stamp_s
             if self.params.mode == "gps" and not self.fixed:
-                # the first fix places the vehicle: after a restart mid-mission the estimate
-                # starts where the boat is, not at the mission's start
-                self.state.x_m, self.state.y_m = self.fix_xy
+                # the first fix tells whether the boat is where the mission starts; if it is
+                # far from it (a restart mid-mission), the estimate starts at the fix instead
                 self.fixed = True
+                if math.hypot(xy[0] - self.state.x_m, xy[1] - self.state.y_m) > self.params.reinit_distance_m:
+                    self.state.x_m, self.state.y_m = xy
 
     def iterate(self, now):
         if self.state is None or self.heading is None:

@@ -79,8 +79,10 @@ def _advance(state: GuidanceState, position: np.ndarray, hit_radius_m: float) ->
 
 def update(state: GuidanceState, params: GuidanceParams, now: float, *, position: np.ndarray | None,
            pose_stamp_s: float, heading_rad: float | None, heading_stamp_s: float,
-           goal_m: np.ndarray | None, surge_ref: int, hit_radius_m: float) -> Output:
+           goal_m: np.ndarray | None, surge_ref: int, hit_radius_m: float, active: bool = True) -> Output:
     """One control step."""
+    if not active:
+        return Output(0, 0, "stopped", heading_rad=heading_rad or 0.0)
     if goal_m is None or position is None or heading_rad is None:
         return Output(0, 0, "waiting")
     if now - pose_stamp_s > params.pose_timeout_s or now - heading_stamp_s > params.pose_timeout_s:

@@ -50,7 +50,8 @@ class Guidance(Service):
                           heading_rad=self.heading, heading_stamp_s=self.heading_at,
                           goal_m=np.array(mission.goal_m) if mission else None,
                           surge_ref=mission.surge_ref if mission else 0,
-                          hit_radius_m=mission.waypoint_radius_m if mission else 0.5)
+                          hit_radius_m=mission.waypoint_radius_m if mission else 0.5,
+                          active=mission.active if mission else True)
         self.last_state = out.state
         self.bus.publish("control/guidance", m.GuidanceCommand(
             stamp_s=max(0.0, now), surge_ref=out.surge_ref, head_ref=out.head_ref, state=out.state,

@@ -91,6 +91,7 @@ class Monitor(Service):
     Params = MonitorParams
     subscribes = tuple(s for s in K.TOPICS if s not in ("sim/clock", "sim/control"))
     publishes = ()
+    keep_all = True  # every frame is recorded, not just the latest
 
     def __init__(self, params: MonitorParams, bus):
         super().__init__(params, bus)

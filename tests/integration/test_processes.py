@@ -102,3 +102,46 @@ def test_malformed_payloads_are_counted_and_the_service_keeps_running(cluster):
         assert path.path_found and len(path.waypoints_world_m) > 10
     assert cluster.procs["planner"].poll() is None
     assert "rejected a payload" in cluster.log("planner")
+
+
+def test_mission_commands_stop_resume_and_refuse(cluster):
+    """The shore's commands through the mission service: stop is honoured by guidance at
+    once, resume sets it going again, and a malformed command is answered and changes
+    nothing."""
+    cluster.start_service("mission", {"start_active": True, "goal_m": [0.0, 20.0]})
+    cluster.start_service("guidance")
+    with cluster.session() as s:
+        wait_alive(s, {"mission", "guidance"})
+        acks = Listener(s, "mission/ack")
+        commands = Listener(s, "control/guidance")
+        path = m.Path(stamp_s=time.time(), ping_number=1, plan_id=1, path_found=True,
+                      sonar_path_px=np.zeros((0, 2), "<i4"), waypoints_world_m=np.array([[0.0, 5.0], [0.0, 20.0]]))
+
+        def feed():
+            t = time.time()
+            put(s, "nav/pose", m.PoseEstimate(stamp_s=t, x_m=0.0, y_m=1.0, heading_rad=0.0, source="gps"))
+            put(s, "sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=0.0))
+            put(s, "planning/path", path)
+
+        def state_after(t0):
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline:
+                feed()
+                time.sleep(0.05)
+                late = [msg.state for t, msg in commands.all() if t > t0 + 0.3]
+                if late:
+                    return late[-1]
+            return None
+
+        assert state_after(time.monotonic()) == "tracking"
+        put(s, "mission/command", m.MissionCommand(command_id="stop-1", command="stop"))
+        _, ack = acks.wait_for(lambda a: a.command_id == "stop-1")
+        assert ack.accepted
+        assert state_after(time.monotonic()) == "stopped"
+        s.put("sonarnav/itest/mission/command", b"\x83\xa4type\xaeMissionCommand\xa1v\x01\xa7command\xa4warp")
+        _, bad = acks.wait_for(lambda a: not a.accepted)
+        assert bad.command_id == "" and "malformed" in bad.reason and "command" in bad.reason
+        assert state_after(time.monotonic()) == "stopped"  # nothing changed
+        put(s, "mission/command", m.MissionCommand(command_id="go-1", command="resume"))
+        acks.wait_for(lambda a: a.command_id == "go-1" and a.accepted)
+        assert state_after(time.monotonic()) == "tracking"

@@ -22,7 +22,6 @@ EXPECTED_ENTITIES = {
     "/world/trajectory/truth": "LineStrips3D:strips",
     "/world/obstacles": "LineStrips3D:strips",
     "/world/waypoints/current": "Points3D:positions",
-    "/world/waypoints/previous": "Points3D:positions",
     "/world/goal": "Points3D:positions",
     "/plots/heading/psi_b_deg": "Scalars:scalars",
     "/plots/heading/psi_r_deg": "Scalars:scalars",
@@ -76,7 +75,9 @@ def test_recording_holds_every_view(paper_static):
         assert any(component in c for c in columns[entity]), (entity, columns[entity])
     pings = r["sim_time_s"] * 10
     assert rows["/sonar/fan"] == pytest.approx(pings, rel=0.1)  # every ping's fan image
-    assert rows["/world/waypoints/previous"] >= r["no_path_replans"]
+    if r["no_path_replans"]:  # the previous waypoints, shown while no path is found (Fig. 5c)
+        assert any("Points3D:positions" in c for c in columns["/world/waypoints/previous"])
+        assert rows["/world/waypoints/previous"] >= r["no_path_replans"]
 
 
 def test_agrees_with_the_in_process_runner(paper_static):

@@ -1,0 +1,86 @@
+"""mission: holds the mission in force, publishes it (and again every second, for
+services that start later), and answers the shore's mission commands on mission/ack."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+from ...schemas import messages as m
+from ..runtime import Service
+from .core import MissionLimits, apply
+
+log = logging.getLogger("sonarnav")
+
+
+@dataclass(frozen=True)
+class MissionParams:
+    mission_id: str = "asv1-mission"
+    start_m: tuple[float, float] = (0.0, 0.0)
+    goal_m: tuple[float, float] = (0.0, 20.0)
+    surge_ref: int = 22
+    protection_radius_m: float = 3.5
+    vehicle_radius_m: float = 0.5
+    waypoint_spacing_m: float = 1.3
+    waypoint_radius_m: float = 0.5
+    replan_period_s: float = 1.6
+    origin_lat_deg: float = 0.0
+    origin_lon_deg: float = 0.0
+    start_active: bool = False  # on a boat, wait for the shore's "resume" before moving
+    limits: MissionLimits = MissionLimits()
+
+    def mission(self) -> m.Mission:
+        return m.Mission(mission_id=self.mission_id, start_m=self.start_m, goal_m=self.goal_m,
+                         surge_ref=self.surge_ref, protection_radius_m=self.protection_radius_m,
+                         vehicle_radius_m=self.vehicle_radius_m, waypoint_spacing_m=self.waypoint_spacing_m,
+                         waypoint_radius_m=self.waypoint_radius_m, replan_period_s=self.replan_period_s,
+                         origin_lat_deg=self.origin_lat_deg, origin_lon_deg=self.origin_lon_deg,
+                         active=self.start_active)
+
+
+class MissionManager(Service):
+    name = "mission"
+    Params = MissionParams
+    subscribes = ("mission/command", "nav/pose")
+    publishes = ("mission/current", "mission/ack")
+    period_s = 1.0
+
+    def __init__(self, params: MissionParams, bus):
+        super().__init__(params, bus)
+        self.mission = params.mission()  # validated here: a bad mission is a config error
+        self.position = None
+        self.revision = 0
+        self.commands = 0
+        self.refused = 0
+
+    def on_message(self, suffix, msg, now):
+        if suffix == "nav/pose":
+            self.position = (msg.x_m, msg.y_m)
+            return
+        self.commands += 1
+        new, accepted, reason = apply(self.mission, msg, self.position, self.params.limits, self.revision + 1)
+        if accepted:
+            if new.mission_id != self.mission.mission_id:
+                self.revision += 1
+            self.mission = new
+            log.info("mission: %s accepted (%s)", msg.command, new.mission_id)
+            self.iterate(now)
+        else:
+            self.refused += 1
+            log.warning("mission: %s refused: %s", msg.command, reason)
+        self._ack(now, msg.command_id, accepted, reason)
+
+    def on_rejected(self, suffix, error, now):
+        if suffix == "mission/command":
+            self.refused += 1
+            self._ack(now, "", False, f"malformed command: {error}")
+
+    def _ack(self, now, command_id, accepted, reason):
+        self.bus.publish("mission/ack", m.MissionAck(stamp_s=max(0.0, now), command_id=command_id, accepted=accepted,
+                                                     reason=reason[:500], mission_id=self.mission.mission_id))
+
+    def iterate(self, now):
+        self.bus.publish("mission/current", self.mission)
+
+    def detail(self):
+        return {"commands": self.commands, "refused": self.refused, "revision": self.revision}
