@@ -147,6 +147,10 @@ def _decode_value(name: str, path: str, tp: Any, raw: Any, s: Spec) -> Any:
         if s.choices is not None and raw not in s.choices:
             raise DecodeError(name, path, f"{raw!r} is not one of {', '.join(s.choices)}")
         return raw
+    if tp is bytes:
+        if not isinstance(raw, bytes):
+            raise DecodeError(name, path, f"expected bytes, got {type(raw).__name__}")
+        return raw
     if tp is np.ndarray:
         return _decode_array(name, path, raw, s)
     if origin in (list, tuple):

@@ -77,6 +77,17 @@ class GpsFix:
     hdop: float = spec(1.0, lo=0.0, hi=100.0)
 
 
+@dataclass(frozen=True, kw_only=True)
+class CompressedFan:
+    """The sonar fan image as JPEG: what crosses the radio to the shore instead of raw pings."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    ping_number: int = spec(lo=0)
+    jpeg: bytes = spec(doc="JPEG of the 500x866 fan image, 6 cm per pixel, sonar at the bottom centre")
+    resolution_m: float = spec(0.06, unit="m", lo=1e-4, hi=10.0)
+
+
 # --- perception ---------------------------------------------------------------------------
 
 
@@ -297,4 +308,4 @@ class SimControl:
 
 
 ALL_MESSAGES = (SonarPing, Heading, GpsFix, Obstacles, PoseEstimate, Path, GuidanceCommand,
-                ThrustCommand, Mission, MissionCommand, MissionAck, Status, SimClock, Truth, SimControl)
+                ThrustCommand, CompressedFan, Mission, MissionCommand, MissionAck, Status, SimClock, Truth, SimControl)

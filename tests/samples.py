@@ -22,6 +22,7 @@ def samples() -> dict[str, object]:
         "GuidanceCommand": m.GuidanceCommand(stamp_s=5.0, surge_ref=22, head_ref=-30, state="tracking"),
         "ThrustCommand": m.ThrustCommand(stamp_s=6.0, left=150, right=190),
         "Mission": m.Mission(mission_id="m1", start_m=(0.0, 0.0), goal_m=(0.0, 20.0)),
+        "CompressedFan": m.CompressedFan(stamp_s=2.5, ping_number=25, jpeg=b"\xff\xd8\xff\xe0fake"),
         "MissionCommand": m.MissionCommand(command_id="c7", command="goal", goal_m=(3.0, 25.0)),
         "MissionAck": m.MissionAck(stamp_s=6.5, command_id="c7", accepted=True, mission_id="m1#1"),
         "Status": m.Status(service="planner", stamp_s=7.0, state="running", received={"nav/pose": 3}),

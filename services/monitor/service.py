@@ -39,6 +39,11 @@ class MonitorParams:
     truth_rate_hz: float = 10.0  # truth arrives every simulation step; log it at this rate
     trajectory_every_s: float = 1.0
     wall_clock_stamps: bool = False  # stamps are UNIX time (a boat) rather than simulated seconds
+    # on the boat: also publish the fan as JPEG on telemetry/sonar/fan at this rate, for the
+    # shore across the radio (0: off)
+    fan_telemetry_hz: float = 0.0
+    # on the shore: show the boat's JPEG fan images (telemetry/sonar/fan), not raw pings
+    remote: bool = False
 
     def __post_init__(self):
         if not (self.recording_path or self.viewer_url):
@@ -90,7 +95,7 @@ class Monitor(Service):
     name = "monitor"
     Params = MonitorParams
     subscribes = tuple(s for s in K.TOPICS if s not in ("sim/clock", "sim/control"))
-    publishes = ()
+    publishes = ("telemetry/sonar/fan",)
     keep_all = True  # every frame is recorded, not just the latest
 
     def __init__(self, params: MonitorParams, bus):
@@ -117,6 +122,7 @@ class Monitor(Service):
         self.last_trail = -math.inf
         self.logged = 0
         self.last_stamp = -math.inf
+        self.last_fan_telemetry = -math.inf
 
     # -- helpers -----------------------------------------------------------------------------
     def _time(self, stamp_s: float) -> None:
@@ -147,11 +153,30 @@ class Monitor(Service):
 
     # -- the sonar view ------------------------------------------------------------------------
     def _log_sensors_sonar_ping(self, msg: m.SonarPing):
-        rr = self.rr
+        import cv2
+
+        if self.params.remote:
+            return  # the shore shows the boat's JPEG images
         self._time(msg.stamp_s)
         fan = self.scan(msg.intensities, msg.beam_angles_rad, msg.start_range_m, msg.range_resolution_m)
-        self.rec.log("sonar/fan", rr.Image(fan, color_model="L").compress(jpeg_quality=self.params.jpeg_quality))
-        self.rec.log("sonar/ping_number", rr.Scalars(float(msg.ping_number)))
+        ok, jpeg = cv2.imencode(".jpg", fan, [cv2.IMWRITE_JPEG_QUALITY, self.params.jpeg_quality])
+        jpeg = jpeg.tobytes()
+        self._log_fan(jpeg, msg.ping_number)
+        hz = self.params.fan_telemetry_hz
+        if hz > 0 and msg.stamp_s - self.last_fan_telemetry >= 1.0 / hz - 1e-9:
+            self.last_fan_telemetry = msg.stamp_s
+            self.bus.publish("telemetry/sonar/fan", m.CompressedFan(stamp_s=msg.stamp_s, ping_number=msg.ping_number,
+                                                                    jpeg=jpeg, resolution_m=self.geometry.resolution_m))
+
+    def _log_fan(self, jpeg: bytes, ping_number: int) -> None:
+        rr = self.rr
+        self.rec.log("sonar/fan", rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
+        self.rec.log("sonar/ping_number", rr.Scalars(float(ping_number)))
+
+    def _log_telemetry_sonar_fan(self, msg: m.CompressedFan):
+        if self.params.remote:
+            self._time(msg.stamp_s)
+            self._log_fan(msg.jpeg, msg.ping_number)
 
     def _log_perception_obstacles(self, msg: m.Obstacles):
         rr = self.rr

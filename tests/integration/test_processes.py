@@ -145,3 +145,24 @@ def test_mission_commands_stop_resume_and_refuse(cluster):
         put(s, "mission/command", m.MissionCommand(command_id="go-1", command="resume"))
         acks.wait_for(lambda a: a.command_id == "go-1" and a.accepted)
         assert state_after(time.monotonic()) == "tracking"
+
+
+def test_monitor_sends_jpeg_fans_for_the_shore(cluster):
+    import cv2
+
+    cluster.start_service("monitor", {"recording_path": str(cluster.tmp / "boat.rrd"), "fan_telemetry_hz": 5.0,
+                                      "wall_clock_stamps": True})
+    with cluster.session() as s:
+        wait_alive(s, {"monitor"})
+        fans = Listener(s, "telemetry/sonar/fan")
+        for i in range(30):
+            put(s, "sensors/sonar/ping", m.SonarPing(
+                stamp_s=time.time(), ping_number=i, intensities=np.full((120, 500), 90, np.uint8),
+                beam_angles_rad=np.linspace(-1.04, 1.04, 120).astype("<f4"), range_resolution_m=0.06,
+                sound_speed_m_s=1500.0))
+            time.sleep(0.05)
+        time.sleep(0.5)
+        got = fans.all()
+    assert 5 <= len(got) <= 12  # 1.5 s of pings at 20 Hz, sent on at 5 Hz
+    img = cv2.imdecode(np.frombuffer(got[0][1].jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+    assert img.shape == (500, 866) and len(got[0][1].jpeg) < 60_000

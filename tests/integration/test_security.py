@@ -10,6 +10,7 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pytest
 
 from conftest import free_port
@@ -40,15 +41,17 @@ SHORE = textwrap.dedent("""
     except Exception as exc:
         open(out, "w").write(json.dumps({"opened": False, "error": str(exc)}))
         sys.exit(0)
-    seen = []
+    seen, pings, fans = [], [], []
     sub = s.declare_subscriber("sonarnav/asv1/status/**", lambda smp: seen.append(str(smp.key_expr)))
+    sub2 = s.declare_subscriber("sonarnav/asv1/sensors/sonar/ping", lambda smp: pings.append(1))
+    sub3 = s.declare_subscriber("sonarnav/asv1/telemetry/sonar/fan", lambda smp: fans.append(1))
     guidance = bytes.fromhex(sys.argv[8])
     for _ in range(20):
         s.put("sonarnav/asv1/control/guidance", guidance)  # must never arrive
         s.put("sonarnav/asv1/mission/command", b"hello")   # allowed
         time.sleep(0.05)
     time.sleep(1.0)
-    open(out, "w").write(json.dumps({"opened": True, "telemetry": len(seen)}))
+    open(out, "w").write(json.dumps({"opened": True, "telemetry": len(seen), "pings": len(pings), "fans": len(fans)}))
     s.close()
 """)
 
@@ -112,15 +115,34 @@ def local_listener(inst, seconds, keys):
 
 
 def test_shore_gets_telemetry_and_puts_only_mission_commands(boat):
+    import threading
+
     inst, tmp = boat
     s, subs, got = local_listener(inst, 0, ["control/guidance", "mission/command"])
+    stop = threading.Event()
+
+    def boat_traffic():  # what the boat's sonar and monitor publish
+        ping = encode(m.SonarPing(stamp_s=1.0, ping_number=1, intensities=np.zeros((120, 500), np.uint8),
+                                  beam_angles_rad=np.linspace(-1, 1, 120).astype("<f4"), range_resolution_m=0.06,
+                                  sound_speed_m_s=1500.0))
+        fan = encode(m.CompressedFan(stamp_s=1.0, ping_number=1, jpeg=b"\xff\xd8"))
+        while not stop.is_set():
+            s.put("sonarnav/asv1/sensors/sonar/ping", ping)
+            s.put("sonarnav/asv1/telemetry/sonar/fan", fan)
+            time.sleep(0.05)
+
+    traffic = threading.Thread(target=boat_traffic)
+    traffic.start()
     try:
         time.sleep(1.0)
         r = shore(inst, tmp, "shore")
         time.sleep(0.5)
     finally:
+        stop.set()
+        traffic.join()
         s.close()
     assert r["opened"] and r["telemetry"] > 0  # the actuator's status crossed the link
+    assert r["fans"] > 10 and r["pings"] == 0  # JPEG fan images cross the radio; raw pings do not
     assert got["mission/command"] == 20  # the allowed command arrived
     assert got["control/guidance"] == 0  # the shore's put to the guidance key did not
     actuator = (tmp / "actuator.log").read_text()
