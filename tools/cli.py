@@ -41,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--kill", action="append", default=[], metavar="SERVICE@T",
                    help="fault drill: SIGKILL to SERVICE at simulated time T s (repeatable); the launcher restarts "
                    "it as systemd would")
+    s.add_argument("--link", action="append", default=[], metavar="ENDPOINT",
+                   help="also let the router listen here, for a shore station (e.g. tcp/10.0.0.1:7448)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--json", action="store_true", help="print result.json instead of the summary")
 
@@ -56,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--listen", action="append", default=[], help="endpoint to listen on, e.g. tcp/127.0.0.1:7447")
     r.add_argument("--connect", action="append", default=[], help="endpoint of another router to connect to")
     r.add_argument("--config", default="", help="a Zenoh JSON5 configuration file (TLS, access control)")
+    r.add_argument("--radio-interface", action="append", default=[], metavar="DEV",
+                   help="a network interface toward the shore: what leaves through it may be dropped under "
+                   "congestion instead of holding up the router")
 
     scn = sub.add_parser("scenario", help="list or show the built-in scenarios")
     scn_sub = scn.add_subparsers(dest="action", required=True, metavar="ACTION")
@@ -122,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
         try:
             result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
-                             viewer_url=args.viewer, faults=faults)
+                             viewer_url=args.viewer, faults=faults, link=tuple(args.link))
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2
@@ -144,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         from ..services.router import main as router_main
 
         listen = args.listen or ([] if args.config else ["tcp/127.0.0.1:7447"])  # a config file names its own
-        return router_main(listen, args.connect, args.config)
+        return router_main(listen, args.connect, args.config, args.radio_interface)
     if args.command == "scenario":
         from . import scenario
         from ..services.config import ConfigError

@@ -161,8 +161,14 @@ class Launcher:
                                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
         self.logs[name] = log
 
-    def start_router(self, endpoint: str) -> None:
-        self._spawn("router", ["router", "--listen", endpoint])
+    def start_router(self, endpoint: str, extra_listen: tuple[str, ...] = ()) -> None:
+        args = ["router", "--listen", endpoint]
+        for ep in extra_listen:
+            args += ["--listen", ep]
+        if extra_listen:  # a shore may connect: every interface but loopback is the radio
+            for dev in sorted(p.name for p in Path("/sys/class/net").iterdir() if p.name != "lo"):
+                args += ["--radio-interface", dev]
+        self._spawn("router", args)
         host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
@@ -244,9 +250,11 @@ def _say(quiet: bool, text: str) -> None:
 
 
 def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
-        startup_timeout_s: float = 120.0, viewer_url: str = "", faults: list[tuple[str, float]] = ()) -> dict:
+        startup_timeout_s: float = 120.0, viewer_url: str = "", faults: list[tuple[str, float]] = (),
+        link: tuple[str, ...] = ()) -> dict:
     """Run a scenario; `faults` are (service, simulated time) pairs: that service gets a
-    SIGKILL then (a fault drill: the launcher restarts it as systemd would)."""
+    SIGKILL then (a fault drill: the launcher restarts it as systemd would). `link`: more
+    endpoints for the router to listen on, for a shore station to connect to."""
     import zenoh
 
     sc = scenario_mod.load(scenario_name)
@@ -266,7 +274,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
     error = ""
     try:
         _say(quiet, f"sonarnav sim {sc.name}: router on {endpoint}, {len(SERVICES)} services, speed ×{speed:g}")
-        launcher.start_router(endpoint)
+        launcher.start_router(endpoint, tuple(link))
         for name, cfg in configs.items():
             launcher.start_service(name, cfg)
         with zenoh.open(zenoh_config(ZenohConfig(connect=(endpoint,)))) as session:

@@ -1,0 +1,120 @@
+"""The boat and the shore in two network namespaces joined by a veth pair (made here, with
+private addresses that exist only inside them): the radio is rate-limited, then cut for
+about 30 s of simulated time mid-run, then back. The boat carries on to its goal without
+waiting for the shore, and the shore's recording resumes when the link returns."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+from conftest import child_env
+from sonarnav.services import runtime
+from sonarnav.services.config import to_dict, to_toml
+from sonarnav.services.registry import service_class
+
+pytestmark = pytest.mark.integration
+BOAT_IP, SHORE_IP = "10.77.0.1", "10.77.0.2"
+
+
+def sh(*args, check=True):
+    return subprocess.run(args, capture_output=True, text=True, check=check)
+
+
+@pytest.fixture
+def namespaces():
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        pytest.skip("network namespaces need root and iproute2 (ip)")
+    tag = uuid.uuid4().hex[:6]
+    boat, shore = f"snb{tag}", f"sns{tag}"
+    probe = sh("ip", "netns", "add", boat, check=False)
+    if probe.returncode != 0:
+        pytest.skip(f"this machine forbids network namespaces: {probe.stderr.strip()}")
+    try:
+        sh("ip", "netns", "add", shore)
+        sh("ip", "link", "add", f"vb{tag}", "type", "veth", "peer", "name", f"vs{tag}")
+        sh("ip", "link", "set", f"vb{tag}", "netns", boat)
+        sh("ip", "link", "set", f"vs{tag}", "netns", shore)
+        for ns, dev, ip in ((boat, f"vb{tag}", BOAT_IP), (shore, f"vs{tag}", SHORE_IP)):
+            sh("ip", "-n", ns, "addr", "add", f"{ip}/24", "dev", dev)
+            sh("ip", "-n", ns, "link", "set", dev, "up")
+            sh("ip", "-n", ns, "link", "set", "lo", "up")
+            # the radio: 5 Mbit/s (tc netem is not in this kernel; tbf is)
+            sh("ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", dev, "root", "tbf", "rate", "5mbit",
+               "burst", "32kbit", "latency", "200ms")
+        yield boat, shore, f"vb{tag}"
+    finally:
+        sh("ip", "netns", "del", boat, check=False)
+        sh("ip", "netns", "del", shore, check=False)
+
+
+def test_link_cut_mid_run(namespaces, tmp_path):
+    boat, shore, boat_dev = namespaces
+    out = tmp_path / "boat"
+    env = child_env(tmp_path)
+    sim = subprocess.Popen(["ip", "netns", "exec", boat, sys.executable, "-m", "sonarnav.tools.cli", "sim",
+                            "paper-static", "--out", str(out), "--link", f"tcp/{BOAT_IP}:7448"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    cls = runtime.config_class(service_class("monitor"))
+    data = to_dict(cls())
+    data["zenoh"]["connect"] = [f"tcp/{BOAT_IP}:7448"]
+    data["params"].update(recording_path=str(tmp_path / "shore.rrd"))
+    cfg = tmp_path / "shore-monitor.toml"
+    cfg.write_text(to_toml(data))
+    shore_log = open(tmp_path / "shore-monitor.log", "wb")
+    monitor = None
+    cut_at = restored_at = None
+    lines = []
+    try:
+        for line in sim.stdout:
+            lines.append(line)
+            if "all services up" in line and monitor is None:
+                monitor = subprocess.Popen(["ip", "netns", "exec", shore, sys.executable, "-m", "sonarnav.tools.cli",
+                                            "service", "monitor", "--config", str(cfg)], stdout=shore_log,
+                                           stderr=subprocess.STDOUT, env=env)
+                started = time.monotonic()
+            if monitor is not None and cut_at is None and "t =   2" in line:  # about 20-30 s simulated
+                sh("ip", "-n", boat, "link", "set", boat_dev, "down")
+                cut_at = time.monotonic()
+            if cut_at is not None and restored_at is None and time.monotonic() - cut_at >= 6.0:  # x5: 30 s
+                sh("ip", "-n", boat, "link", "set", boat_dev, "up")
+                restored_at = time.monotonic()
+        sim.wait(timeout=300)
+    finally:
+        if sim.poll() is None:
+            sim.kill()
+        if monitor is not None:
+            monitor.terminate()
+            monitor.wait(timeout=10)
+    text = "".join(lines)
+    assert sim.returncode == 0, text
+    assert cut_at is not None and restored_at is not None, text
+    r = json.loads((out / "result.json").read_text())
+    assert r["reached_goal"] and not r["collided"], r
+    assert r["restarts"] == {}
+    # nothing on the boat waited for the shore: an uncut run reaches the goal at 105-107 s;
+    # without the router's radio-may-drop rule this run stalled to 163 s
+    assert r["time_to_goal_s"] < 120, f"the boat waited for the shore: goal at {r['time_to_goal_s']} s"
+    assert monitor.returncode == 0
+
+    from rerun.chunk import RrdReader
+    import pyarrow as pa
+
+    stamps = []
+    for chunk in RrdReader(tmp_path / "shore.rrd").store().stream():
+        if chunk.entity_path == "/world/vehicle/truth":
+            col = chunk.to_record_batch().column("sim_time")
+            stamps += [ns / 1e9 for ns in col.cast(pa.int64()).to_pylist()]  # durations, in ns
+    stamps.sort()
+    assert stamps, (tmp_path / "shore-monitor.log").read_text()
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert max(gaps) >= 15.0, f"no gap in the shore's recording (largest {max(gaps):.1f} s)"
+    assert stamps[-1] >= r["sim_time_s"] - 10.0, "the shore's recording did not resume after the cut"
+    print(f"boat: {r['sim_time_s']} s simulated in {r['wall_time_s']} s; shore: largest gap {max(gaps):.1f} s, "
+          f"last truth at {stamps[-1]:.1f} s")
