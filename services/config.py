@@ -92,18 +92,25 @@ def from_dict(cls: type, data: dict, path: str = "") -> Any:
         raise ConfigError(f"{path or cls.__name__}: {exc}") from None
 
 
-def load_toml(cls: type, file: str | Path) -> Any:
-    p = Path(file)
+def parse_toml(cls: type, text: str, origin: str) -> Any:
+    """Build `cls` from TOML text; errors start with `origin` (a file name, say)."""
     try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        raise ConfigError(f"{origin}: not valid TOML: {exc}") from None
     try:
         return from_dict(cls, data)
     except ConfigError as exc:
-        raise ConfigError(f"{p}: {exc}") from None
+        raise ConfigError(f"{origin}: {exc}") from None
+
+
+def load_toml(cls: type, file: str | Path) -> Any:
+    p = Path(file)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such file") from None
+    return parse_toml(cls, text, str(p))
 
 
 def to_dict(obj: Any) -> dict:

@@ -11,22 +11,8 @@ from sonarnav.services.planner.astar import (DIAGONAL_COST, NEIGHBOURS_8, STRAIG
 
 
 def dijkstra(free, start, goal):
-    """Plain Dijkstra over the same 8-neighbour moves: the oracle."""
-    rows, cols = free.shape
-    dist = {start: 0}
-    heap = [(0, start)]
-    while heap:
-        d, u = heapq.heappop(heap)
-        if d > dist[u]:
-            continue
-        if u == goal:
-            return d / UNITS_PER_PX
-        for dr, dc, k in NEIGHBOURS_8:
-            v = (u[0] + dr, u[1] + dc)
-            if 0 <= v[0] < rows and 0 <= v[1] < cols and free[v] and d + k < dist.get(v, math.inf):
-                dist[v] = d + k
-                heapq.heappush(heap, (d + k, v))
-    return math.inf
+    """Plain Dijkstra over the paper's 8-neighbour moves: the oracle."""
+    return dijkstra_moves(free, start, goal, NEIGHBOURS_8, UNITS_PER_PX)
 
 
 def path_cost(path):

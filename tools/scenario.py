@@ -5,7 +5,6 @@ that names it. `sonarnav scenario show paper-static` prints a complete example."
 
 from __future__ import annotations
 
-import tomllib
 import uuid
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -13,7 +12,7 @@ from pathlib import Path
 
 from ..schemas import messages as m
 from ..services.actuator.core import ActuatorParams
-from ..services.config import ConfigError, from_dict
+from ..services.config import ConfigError, parse_toml
 from ..services.estimator.core import EstimatorParams
 from ..services.guidance.core import GuidanceParams
 from ..services.plant.core import ObstacleSpec, SensorParams, VehicleParams
@@ -84,14 +83,7 @@ def builtin_text(name: str) -> str:
 
 
 def parse(text: str, origin: str) -> Scenario:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{origin}: not valid TOML: {exc}") from None
-    try:
-        return from_dict(Scenario, data)
-    except ConfigError as exc:
-        raise ConfigError(f"{origin}: {exc}") from None
+    return parse_toml(Scenario, text, origin)
 
 
 def load(name_or_path: str) -> Scenario:
