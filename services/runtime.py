@@ -50,9 +50,12 @@ class RuntimeConfig:
     clock: str = "wall"  # "wall": the system clock; "sim": simulated time from sim/clock
     status_period_s: float = 1.0  # wall seconds between status heartbeats
     log_level: str = "info"
+    instance: str = ""  # the name of its status key and liveliness token; default: the service's name
 
     def __post_init__(self):
         K.check_vehicle(self.vehicle)
+        if self.instance:
+            K.check_vehicle(self.instance)  # the same rule: one key chunk
         if self.clock not in ("wall", "sim"):
             raise ValueError(f"runtime.clock must be 'wall' or 'sim', not {self.clock!r}")
         if self.status_period_s <= 0:
@@ -97,6 +100,7 @@ class Service:
     publishes: tuple[str, ...] = ()
     period_s: float | None = None  # iterate() cadence in clock seconds; None: never
     keep_all: bool = False  # every message in order (a bounded queue) instead of the latest per key
+    watch_alive: str | None = None  # liveliness tokens to follow (a key-expression chunk: "shore-$*")
 
     def __init__(self, params: Any, bus: Bus):
         self.params = params
@@ -127,6 +131,9 @@ class Service:
 
     def on_rejected(self, suffix: str, error: str, now: float) -> None:
         """A payload on `suffix` failed validation (already logged and counted)."""
+
+    def on_alive(self, name: str, alive: bool, now: float) -> None:
+        """A liveliness token matching `watch_alive` appeared or went."""
 
 
 def config_class(service_cls: type[Service]) -> type:
@@ -174,6 +181,7 @@ class Mailbox:
         self.overwritten: dict[str, int] = {}
         self.last_error = ""
         self.rejections: list[tuple[str, str]] = []  # for the service's on_rejected, drained with the mail
+        self.alive_events: list[tuple[str, bool]] = []
 
     def put(self, suffix: str, msg: Any) -> None:
         with self._lock:
@@ -213,6 +221,16 @@ class Mailbox:
     def drain_rejections(self) -> list[tuple[str, str]]:
         with self._lock:
             out, self.rejections = self.rejections, []
+        return out
+
+    def alive(self, name: str, up: bool) -> None:
+        with self._lock:
+            self.alive_events.append((name, up))
+        self.wake.set()
+
+    def drain_alive(self) -> list[tuple[str, bool]]:
+        with self._lock:
+            out, self.alive_events = self.alive_events, []
         return out
 
 
@@ -289,7 +307,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
     with zenoh.open(zenoh_config(cfg.zenoh)) as session:
         bus = ZenohBus(session, vehicle, service_cls.publishes)
         service = service_cls(cfg.params, bus)
-        status_pub = session.declare_publisher(K.status_key(vehicle, service_cls.name),
+        status_pub = session.declare_publisher(K.status_key(vehicle, rt.instance or service_cls.name),
                                                congestion_control=zenoh.CongestionControl.BLOCK)
         subscribers = [session.declare_subscriber(K.key(vehicle, s), make_callback(s)) for s in service_cls.subscribes]
         if clock is not None:
@@ -302,7 +320,13 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
                 mailbox.wake.set()
 
             subscribers.append(session.declare_subscriber(K.key(vehicle, "sim/clock"), on_clock))
-        token = session.liveliness().declare_token(K.alive_key(vehicle, service_cls.name))
+        if service_cls.watch_alive:
+            def on_token(sample) -> None:
+                mailbox.alive(str(sample.key_expr).rsplit("/", 1)[-1], sample.kind == zenoh.SampleKind.PUT)
+
+            subscribers.append(session.liveliness().declare_subscriber(
+                K.alive_key(vehicle, service_cls.watch_alive), on_token, history=True))
+        token = session.liveliness().declare_token(K.alive_key(vehicle, rt.instance or service_cls.name))
 
         def publish_status(state: str, t: float | None) -> None:
             st = m.Status(service=service_cls.name, stamp_s=max(0.0, t or 0.0), state=state,
@@ -335,6 +359,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
                 t = now()
                 if t is None:
                     continue  # no simulated time yet
+                for name, up in mailbox.drain_alive():
+                    service.on_alive(name, up, t)
                 for suffix, error in mailbox.drain_rejections():
                     service.on_rejected(suffix, error, t)
                 for suffix, msg in mailbox.drain():

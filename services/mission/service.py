@@ -44,6 +44,7 @@ class MissionManager(Service):
     subscribes = ("mission/command", "nav/pose")
     publishes = ("mission/current", "mission/ack")
     period_s = 1.0
+    watch_alive = "shore-$*"  # the shore station's liveliness: the state of the radio link
 
     def __init__(self, params: MissionParams, bus):
         super().__init__(params, bus)
@@ -52,6 +53,9 @@ class MissionManager(Service):
         self.revision = 0
         self.commands = 0
         self.refused = 0
+        self.shore: set[str] = set()
+        self.link_changes = 0
+        self.link_since = 0.0
 
     def on_message(self, suffix, msg, now):
         if suffix == "nav/pose":
@@ -70,6 +74,18 @@ class MissionManager(Service):
             log.warning("mission: %s refused: %s", msg.command, reason)
         self._ack(now, msg.command_id, accepted, reason)
 
+    def on_alive(self, name, alive, now):
+        was_up = bool(self.shore)
+        (self.shore.add if alive else self.shore.discard)(name)
+        if bool(self.shore) != was_up:
+            self.link_changes += 1
+            if was_up:
+                log.warning("mission: shore link lost (%s gone); carrying on with %s", name, self.mission.mission_id)
+            else:
+                down = f" after {now - self.link_since:.1f} s" if self.link_changes > 1 else ""
+                log.info("mission: shore link up (%s)%s", name, down)
+            self.link_since = now
+
     def on_rejected(self, suffix, error, now):
         if suffix == "mission/command":
             self.refused += 1
@@ -83,4 +99,5 @@ class MissionManager(Service):
         self.bus.publish("mission/current", self.mission)
 
     def detail(self):
-        return {"commands": self.commands, "refused": self.refused, "revision": self.revision}
+        return {"commands": self.commands, "refused": self.refused, "revision": self.revision,
+                "shore_link_up": 1.0 if self.shore else 0.0, "shore_link_changes": self.link_changes}

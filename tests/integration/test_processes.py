@@ -2,6 +2,7 @@
 the actuator's failsafe, and malformed payloads."""
 
 import math
+import os
 import signal
 import time
 
@@ -166,3 +167,59 @@ def test_monitor_sends_jpeg_fans_for_the_shore(cluster):
     assert 5 <= len(got) <= 12  # 1.5 s of pings at 20 Hz, sent on at 5 Hz
     img = cv2.imdecode(np.frombuffer(got[0][1].jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
     assert img.shape == (500, 866) and len(got[0][1].jpeg) < 60_000
+
+
+def listening_ports(pids: set[int]) -> set[tuple[str, int]]:
+    """(address, port) of every TCP/UDP socket these processes listen on, from /proc."""
+    inodes = {}
+    for pid in pids:
+        try:
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                link = os.readlink(f"/proc/{pid}/fd/{fd}")
+                if link.startswith("socket:["):
+                    inodes[link[8:-1]] = pid
+        except OSError:
+            pass
+    found = set()
+    for table, listen_state in (("tcp", "0A"), ("tcp6", "0A"), ("udp", "07"), ("udp6", "07")):
+        for line in open(f"/proc/net/{table}").read().splitlines()[1:]:
+            parts = line.split()
+            if parts[3] == listen_state and parts[9] in inodes:
+                addr, port = parts[1].split(":")
+                if len(addr) == 8:
+                    ip = ".".join(str(int(addr[i:i + 2], 16)) for i in (6, 4, 2, 0))
+                else:
+                    ip = "::" if set(addr) == {"0"} else addr
+                found.add((ip, int(port, 16)))
+    return found
+
+
+def test_nothing_listens_beyond_what_the_config_names(cluster):
+    """Services are clients: only the router listens, and only where it is told."""
+    names = ["segmentation", "planner", "guidance", "actuator", "estimator", "monitor", "mission"]
+    for name in names:
+        params = {"recording_path": str(cluster.tmp / "m.rrd")} if name == "monitor" else None
+        cluster.start_service(name, params)
+    with cluster.session() as s:
+        wait_alive(s, set(names))
+    router_port = int(cluster.endpoint.rsplit(":", 1)[1])
+    assert listening_ports({cluster.procs["router"].pid}) == {("127.0.0.1", router_port)}
+    assert listening_ports({cluster.procs[n].pid for n in names}) == set()
+
+
+def test_the_boat_follows_the_shore_link(cluster):
+    """The mission service sees the shore station's liveliness come and go, logs it, and
+    reports it in its status, which the shore reads when the link returns."""
+    cluster.start_service("mission")
+    with cluster.session() as s:
+        wait_alive(s, {"mission"})
+        status = Listener(s, "status/mission")
+        token = s.liveliness().declare_token("sonarnav/itest/alive/shore-monitor")
+        status.wait_for(lambda st: st.detail.get("shore_link_up") == 1.0)
+        token.undeclare()
+        _, st = status.wait_for(lambda st: st.detail.get("shore_link_up") == 0.0 and
+                                st.detail.get("shore_link_changes") == 2)
+        token = s.liveliness().declare_token("sonarnav/itest/alive/shore-monitor")
+        status.wait_for(lambda st: st.detail.get("shore_link_up") == 1.0 and st.detail.get("shore_link_changes") == 3)
+    log = cluster.log("mission")
+    assert "shore link lost" in log and "shore link up" in log
