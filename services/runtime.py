@@ -419,4 +419,15 @@ def main_for(service_cls: type[Service], config_path: str | None, overrides: dic
                         format=f"%(asctime)s %(levelname)s %(message)s", stream=sys.stderr)
     stop = StopFlag()
     stop.install_signal_handlers()
-    return run(service_cls, cfg, stop)
+    try:
+        return run(service_cls, cfg, stop)
+    except ConfigError as exc:
+        print(f"sonarnav {service_cls.name}: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if type(exc).__name__ != "ZError":
+            raise
+        # no router reachable at start: say so plainly; systemd (Restart=on-failure) tries again
+        print(f"sonarnav {service_cls.name}: cannot open a Zenoh session to {', '.join(cfg.zenoh.connect)}: {exc}",
+              file=sys.stderr)
+        return 3

@@ -1,7 +1,9 @@
 """The boat and the shore in two network namespaces joined by a veth pair (made here, with
-private addresses that exist only inside them): the radio is rate-limited, then cut for
-about 30 s of simulated time mid-run, then back. The boat carries on to its goal without
-waiting for the shore, and the shore's recording resumes when the link returns."""
+private addresses that exist only inside them). The radio: 5 Mbit/s (tc tbf), 5 % random
+loss each way (nftables, where installed), 50 ms of delay each way (a user-space proxy:
+this kernel has no tc netem); cut for about 30 s of simulated time mid-run, then back. The
+boat carries on to its goal without waiting for the shore, and the shore's recording
+resumes when the link returns."""
 
 import json
 import os
@@ -48,22 +50,33 @@ def namespaces():
             # the radio: 5 Mbit/s (tc netem is not in this kernel; tbf is)
             sh("ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", dev, "root", "tbf", "rate", "5mbit",
                "burst", "32kbit", "latency", "200ms")
-        yield boat, shore, f"vb{tag}"
+        lossy = shutil.which("nft") is not None
+        if lossy:  # 5 % of packets lost each way: meta random is uniform over 32 bits
+            dev = f"vb{tag}"
+            sh("ip", "netns", "exec", boat, "nft", "add", "table", "inet", "radio")
+            for chain, hook, side in (("in", "input", "iifname"), ("out", "output", "oifname")):
+                sh("ip", "netns", "exec", boat, "nft", "add", "chain", "inet", "radio", chain,
+                   f"{{ type filter hook {hook} priority 0; }}")
+                sh("ip", "netns", "exec", boat, "nft", "add", "rule", "inet", "radio", chain, side, dev, "meta",
+                   "random", "<", str(int(0.05 * 2 ** 32)), "drop")
+        yield boat, shore, f"vb{tag}", lossy
     finally:
         sh("ip", "netns", "del", boat, check=False)
         sh("ip", "netns", "del", shore, check=False)
 
 
 def test_link_cut_mid_run(namespaces, tmp_path):
-    boat, shore, boat_dev = namespaces
+    boat, shore, boat_dev, lossy = namespaces
     out = tmp_path / "boat"
     env = child_env(tmp_path)
+    proxy = subprocess.Popen(["ip", "netns", "exec", boat, sys.executable, str(Path(__file__).with_name("delay_proxy.py")),
+                              f"{BOAT_IP}:7449", f"{BOAT_IP}:7448", "0.05"], env=env)
     sim = subprocess.Popen(["ip", "netns", "exec", boat, sys.executable, "-m", "sonarnav.tools.cli", "sim",
                             "paper-static", "--out", str(out), "--link", f"tcp/{BOAT_IP}:7448"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     cls = runtime.config_class(service_class("monitor"))
     data = to_dict(cls())
-    data["zenoh"]["connect"] = [f"tcp/{BOAT_IP}:7448"]
+    data["zenoh"]["connect"] = [f"tcp/{BOAT_IP}:7449"]  # through the delaying proxy
     data["params"].update(recording_path=str(tmp_path / "shore.rrd"))
     cfg = tmp_path / "shore-monitor.toml"
     cfg.write_text(to_toml(data))
@@ -92,6 +105,8 @@ def test_link_cut_mid_run(namespaces, tmp_path):
         if monitor is not None:
             monitor.terminate()
             monitor.wait(timeout=10)
+        proxy.kill()
+        proxy.wait()
     text = "".join(lines)
     assert sim.returncode == 0, text
     assert cut_at is not None and restored_at is not None, text
@@ -116,5 +131,6 @@ def test_link_cut_mid_run(namespaces, tmp_path):
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
     assert max(gaps) >= 15.0, f"no gap in the shore's recording (largest {max(gaps):.1f} s)"
     assert stamps[-1] >= r["sim_time_s"] - 10.0, "the shore's recording did not resume after the cut"
-    print(f"boat: {r['sim_time_s']} s simulated in {r['wall_time_s']} s; shore: largest gap {max(gaps):.1f} s, "
-          f"last truth at {stamps[-1]:.1f} s")
+    print(f"boat: {r['sim_time_s']} s simulated in {r['wall_time_s']} s, goal at {r['time_to_goal_s']} s; shore: "
+          f"largest gap {max(gaps):.1f} s, last truth at {stamps[-1]:.1f} s, {len(stamps)} truth frames; "
+          f"loss {'5 %' if lossy else 'none (no nft)'}, delay 50 ms")
