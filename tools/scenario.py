@@ -15,23 +15,11 @@ from ..services.actuator.core import ActuatorParams
 from ..services.config import ConfigError, parse_toml
 from ..services.estimator.core import EstimatorParams
 from ..services.guidance.core import GuidanceParams
+from ..services.mission.core import MissionPlan
 from ..services.plant.core import ObstacleSpec, SensorParams, VehicleParams
 from ..services.planner.service import PlannerServiceParams
 from ..services.segmentation.core import SegmentationParams
 from ..services.sonar.core import SonarParams
-
-
-@dataclass(frozen=True)
-class MissionSpec:
-    start_m: tuple[float, float] = (0.0, 0.0)
-    goal_m: tuple[float, float] = (0.0, 20.0)
-    surge_ref: int = 22
-    protection_radius_m: float = 3.5
-    waypoint_spacing_m: float = 1.3
-    waypoint_radius_m: float = 0.5
-    replan_period_s: float = 1.6
-    origin_lat_deg: float = 7.2  # Songkhla, where the paper comes from
-    origin_lon_deg: float = 100.6
 
 
 @dataclass(frozen=True)
@@ -42,7 +30,7 @@ class Scenario:
     seed: int = 1  # every random generator of the run is seeded from it
     start_heading_deg: float = 0.0
     sonar_rate_hz: float = 10.0
-    mission: MissionSpec = MissionSpec()
+    mission: MissionPlan = MissionPlan()
     obstacles: tuple[ObstacleSpec, ...] = ()
     vehicle: VehicleParams = VehicleParams()
     sensors: SensorParams = SensorParams()
@@ -61,12 +49,7 @@ class Scenario:
                 raise ValueError(f"obstacle at ({o.x_m}, {o.y_m}) needs a positive radius_m")
 
     def mission_message(self, mission_id: str | None = None) -> m.Mission:
-        ms = self.mission
-        return m.Mission(mission_id=mission_id or f"{self.name}-{uuid.uuid4().hex[:8]}", start_m=ms.start_m,
-                         goal_m=ms.goal_m, surge_ref=ms.surge_ref, protection_radius_m=ms.protection_radius_m,
-                         vehicle_radius_m=self.vehicle.radius_m, waypoint_spacing_m=ms.waypoint_spacing_m,
-                         waypoint_radius_m=ms.waypoint_radius_m, replan_period_s=ms.replan_period_s,
-                         origin_lat_deg=ms.origin_lat_deg, origin_lon_deg=ms.origin_lon_deg)
+        return self.mission.message(mission_id or f"{self.name}-{uuid.uuid4().hex[:8]}", self.vehicle.radius_m)
 
     def sensors_with_origin(self) -> SensorParams:
         return replace(self.sensors, origin_lat_deg=self.mission.origin_lat_deg,

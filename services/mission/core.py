@@ -13,6 +13,29 @@ from ...schemas import messages as m
 
 
 @dataclass(frozen=True)
+class MissionPlan:
+    """What a mission asks of the vehicle (a scenario's [mission] table, the mission service's
+    [params.plan]); `message` makes the Mission the services receive."""
+
+    start_m: tuple[float, float] = (0.0, 0.0)
+    goal_m: tuple[float, float] = (0.0, 20.0)
+    surge_ref: int = 22
+    protection_radius_m: float = 3.5
+    waypoint_spacing_m: float = 1.3
+    waypoint_radius_m: float = 0.5
+    replan_period_s: float = 1.6
+    origin_lat_deg: float = 7.2  # Songkhla, where the paper comes from
+    origin_lon_deg: float = 100.6
+
+    def message(self, mission_id: str, vehicle_radius_m: float, active: bool = True) -> m.Mission:
+        return m.Mission(mission_id=mission_id, start_m=self.start_m, goal_m=self.goal_m, surge_ref=self.surge_ref,
+                         protection_radius_m=self.protection_radius_m, vehicle_radius_m=vehicle_radius_m,
+                         waypoint_spacing_m=self.waypoint_spacing_m, waypoint_radius_m=self.waypoint_radius_m,
+                         replan_period_s=self.replan_period_s, origin_lat_deg=self.origin_lat_deg,
+                         origin_lon_deg=self.origin_lon_deg, active=active)
+
+
+@dataclass(frozen=True)
 class MissionLimits:
     max_goal_distance_m: float = 5000.0  # a goal farther from the origin than this is refused
 

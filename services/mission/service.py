@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from ...schemas import messages as m
 from ..runtime import Service
-from .core import MissionLimits, apply
+from .core import MissionLimits, MissionPlan, apply
 
 log = logging.getLogger("sonarnav")
 
@@ -16,26 +16,10 @@ log = logging.getLogger("sonarnav")
 @dataclass(frozen=True)
 class MissionParams:
     mission_id: str = "asv1-mission"
-    start_m: tuple[float, float] = (0.0, 0.0)
-    goal_m: tuple[float, float] = (0.0, 20.0)
-    surge_ref: int = 22
-    protection_radius_m: float = 3.5
     vehicle_radius_m: float = 0.5
-    waypoint_spacing_m: float = 1.3
-    waypoint_radius_m: float = 0.5
-    replan_period_s: float = 1.6
-    origin_lat_deg: float = 0.0
-    origin_lon_deg: float = 0.0
     start_active: bool = False  # on a boat, wait for the shore's "resume" before moving
+    plan: MissionPlan = MissionPlan()
     limits: MissionLimits = MissionLimits()
-
-    def mission(self) -> m.Mission:
-        return m.Mission(mission_id=self.mission_id, start_m=self.start_m, goal_m=self.goal_m,
-                         surge_ref=self.surge_ref, protection_radius_m=self.protection_radius_m,
-                         vehicle_radius_m=self.vehicle_radius_m, waypoint_spacing_m=self.waypoint_spacing_m,
-                         waypoint_radius_m=self.waypoint_radius_m, replan_period_s=self.replan_period_s,
-                         origin_lat_deg=self.origin_lat_deg, origin_lon_deg=self.origin_lon_deg,
-                         active=self.start_active)
 
 
 class MissionManager(Service):
@@ -48,7 +32,8 @@ class MissionManager(Service):
 
     def __init__(self, params: MissionParams, bus):
         super().__init__(params, bus)
-        self.mission = params.mission()  # validated here: a bad mission is a config error
+        # validated here: a bad mission is a configuration error
+        self.mission = params.plan.message(params.mission_id, params.vehicle_radius_m, params.start_active)
         self.position = None
         self.revision = 0
         self.commands = 0

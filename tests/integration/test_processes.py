@@ -109,7 +109,7 @@ def test_mission_commands_stop_resume_and_refuse(cluster):
     """The shore's commands through the mission service: stop is honoured by guidance at
     once, resume sets it going again, and a malformed command is answered and changes
     nothing."""
-    cluster.start_service("mission", {"start_active": True, "goal_m": [0.0, 20.0]})
+    cluster.start_service("mission", {"start_active": True, "plan": {"goal_m": [0.0, 20.0]}})
     cluster.start_service("guidance")
     with cluster.session() as s:
         wait_alive(s, {"mission", "guidance"})
