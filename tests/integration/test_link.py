@@ -129,7 +129,11 @@ def test_link_cut_mid_run(namespaces, tmp_path):
     stamps.sort()
     assert stamps, (tmp_path / "shore-monitor.log").read_text()
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
-    assert max(gaps) >= 15.0, f"no gap in the shore's recording (largest {max(gaps):.1f} s)"
+    # Truth frames come every 0.1 s; the cut (6 s of wall time, about 30 s simulated) leaves a
+    # hole. Part of it can be filled when the link returns, by what the kernel's socket
+    # buffers still held from before the cut (seen: holes of 11.9 to 82.5 s), so the test
+    # asks for a hole no healthy link makes, and for the recording to run on to the end.
+    assert max(gaps) >= 5.0, f"no hole in the shore's recording (largest {max(gaps):.1f} s)"
     assert stamps[-1] >= r["sim_time_s"] - 10.0, "the shore's recording did not resume after the cut"
     print(f"boat: {r['sim_time_s']} s simulated in {r['wall_time_s']} s, goal at {r['time_to_goal_s']} s; shore: "
           f"largest gap {max(gaps):.1f} s, last truth at {stamps[-1]:.1f} s, {len(stamps)} truth frames; "
