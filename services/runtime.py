@@ -19,7 +19,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from ..schemas import DecodeError, decode, encode
 from ..schemas import keys as K
@@ -275,8 +275,7 @@ def _rate_limited(count: int) -> bool:
     return count <= 5 or count % 100 == 0
 
 
-def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
-        on_ready: Callable[[], None] | None = None) -> int:
+def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> int:
     """Run a service until stopped; returns the process exit code."""
     import zenoh
 
@@ -339,8 +338,6 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None,
         log.info("%s: running (vehicle %s, clock %s)", service_cls.name, vehicle, rt.clock)
         notifier = Notifier()
         notifier.ready(f"{service_cls.name} running")
-        if on_ready:
-            on_ready()
         next_tick: float | None = None
         next_status = 0.0
         next_watchdog = 0.0
@@ -416,7 +413,7 @@ def main_for(service_cls: type[Service], config_path: str | None, overrides: dic
         print(f"sonarnav {service_cls.name}: configuration error: {exc}", file=sys.stderr)
         return 2
     logging.basicConfig(level=getattr(logging, cfg.runtime.log_level.upper(), logging.INFO),
-                        format=f"%(asctime)s %(levelname)s %(message)s", stream=sys.stderr)
+                        format="%(asctime)s %(levelname)s %(message)s", stream=sys.stderr)
     stop = StopFlag()
     stop.install_signal_handlers()
     try:

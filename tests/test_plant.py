@@ -1,7 +1,5 @@
 """The simulated vehicle: thrust to speed, turning, and the lift drift of §6.5."""
 
-import math
-
 import pytest
 
 from sonarnav.services.actuator.core import thrust_mapping

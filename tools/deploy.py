@@ -12,7 +12,6 @@ from __future__ import annotations
 import re
 import secrets
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 from .certs import make_certs

@@ -83,7 +83,6 @@ def run(sc: scenario_mod.Scenario | str, *, time_limit_s: float | None = None,
         hub.taps.setdefault(suffix, []).append(fn)
 
     plant = services["plant"]
-    dt = plant.params.dt_s
     limit = time_limit_s if time_limit_s is not None else sc.time_limit_s
     mission = sc.mission_message("inproc")
     for svc in services.values():

@@ -17,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -142,9 +142,8 @@ class Evaluation:
 class Launcher:
     """Starts and stops the processes of one run."""
 
-    def __init__(self, out: Path, quiet: bool = False):
+    def __init__(self, out: Path):
         self.out = out
-        self.quiet = quiet
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Any] = {}
         self.args: dict[str, list[str]] = {}
@@ -183,7 +182,7 @@ class Launcher:
 
     def start_service(self, name: str, cfg: Any) -> None:
         path = self.out / "config" / f"{name}.toml"
-        path.write_text(f"# written by sonarnav sim\n" + to_toml(to_dict(cfg)))
+        path.write_text("# written by sonarnav sim\n" + to_toml(to_dict(cfg)))
         self._spawn(name, ["service", name, "--config", str(path)])
 
     def dead(self) -> dict[str, int]:
@@ -265,7 +264,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
     endpoint = f"tcp/127.0.0.1:{port}"
     configs = service_configs(sc, vehicle, endpoint, speed, out, recording_id=mission.mission_id,
                               viewer_url=viewer_url)
-    launcher = Launcher(out, quiet)
+    launcher = Launcher(out)
     ev = Evaluation(vehicle_radius_m=sc.vehicle.radius_m)
     lock = threading.Lock()
     alive: set[str] = set()

@@ -258,7 +258,6 @@ def plot_study(study: str, outcomes: list[Outcome], out: Path, prefix: str = "")
         return files
 
     # trajectories in the world frame, every variant on its scenario
-    n = len(outcomes)
     from matplotlib.patches import Circle
 
     fig, ax = plt.subplots(figsize=(8, 7))

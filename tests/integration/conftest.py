@@ -31,6 +31,18 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def wait_listening(port: int, timeout: float = 20.0) -> None:
+    """Until something accepts connections on 127.0.0.1:port (a router that has started)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+            return
+        except OSError:
+            time.sleep(0.05)
+    raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {timeout:.0f} s")
+
+
 def child_env(tmp: Path) -> dict:
     return dict(os.environ, PYTHONUNBUFFERED="1", XDG_CONFIG_HOME=str(tmp / "xdg"))
 
@@ -50,15 +62,7 @@ class Cluster:
 
     def start_router(self) -> None:
         self.spawn("router", ["router", "--listen", self.endpoint])
-        port = int(self.endpoint.rsplit(":", 1)[1])
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
-                return
-            except OSError:
-                time.sleep(0.05)
-        raise RuntimeError("router did not start")
+        wait_listening(int(self.endpoint.rsplit(":", 1)[1]))
 
     def start_service(self, name: str, params: dict | None = None, clock: str = "wall") -> subprocess.Popen:
         cls = runtime.config_class(service_class(name))

@@ -91,7 +91,6 @@ def test_link_cut_mid_run(namespaces, tmp_path):
                 monitor = subprocess.Popen(["ip", "netns", "exec", shore, sys.executable, "-m", "sonarnav.tools.cli",
                                             "service", "monitor", "--config", str(cfg)], stdout=shore_log,
                                            stderr=subprocess.STDOUT, env=env)
-                started = time.monotonic()
             if monitor is not None and cut_at is None and "t =   2" in line:  # about 20-30 s simulated
                 sh("ip", "-n", boat, "link", "set", boat_dev, "down")
                 cut_at = time.monotonic()

@@ -1,7 +1,6 @@
 """Real processes over a real Zenoh router: shutdown on SIGTERM, liveliness on SIGKILL,
 the actuator's failsafe, and malformed payloads."""
 
-import math
 import os
 import signal
 import time

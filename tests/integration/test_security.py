@@ -4,7 +4,6 @@ separate processes (a session's own puts reach its own subscribers whatever the 
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -13,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import free_port
+from conftest import free_port, wait_listening
 from sonarnav.schemas import encode
 from sonarnav.schemas import messages as m
 from sonarnav.services import runtime
@@ -65,13 +64,7 @@ def boat(tmp_path):
     log = open(tmp_path / "router.log", "wb")
     procs.append(subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", "router", "--config",
                                    str(inst.boat_router)], stdout=log, stderr=subprocess.STDOUT, env=env))
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline:
-        try:
-            socket.create_connection(("127.0.0.1", local), timeout=0.2).close()
-            break
-        except OSError:
-            time.sleep(0.05)
+    wait_listening(local)
     # a real boat service, authenticated as the boat's services
     cls = runtime.config_class(service_class("actuator"))
     data = to_dict(cls())
