@@ -13,12 +13,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import os
 import signal
 import sys
 import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from ..schemas import DecodeError, decode, encode
@@ -51,6 +53,9 @@ class RuntimeConfig:
     status_period_s: float = 1.0  # wall seconds between status heartbeats
     log_level: str = "info"
     instance: str = ""  # the name of its status key and liveliness token; default: the service's name
+    # where state that must outlive a restart is kept (the planner's obstacle memory);
+    # "": $STATE_DIRECTORY (systemd's StateDirectory=) when set, else nothing is kept
+    state_dir: str = ""
 
     def __post_init__(self):
         K.check_vehicle(self.vehicle)
@@ -106,6 +111,7 @@ class Service:
         self.params = params
         self.bus = bus
         self.mission: m.Mission | None = None
+        self.state_dir: Path | None = None  # set by run() before any message arrives
 
     @property
     def mission_id(self) -> str:
@@ -306,6 +312,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
     with zenoh.open(zenoh_config(cfg.zenoh)) as session:
         bus = ZenohBus(session, vehicle, service_cls.publishes)
         service = service_cls(cfg.params, bus)
+        state_dir = rt.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
+        service.state_dir = Path(state_dir) if state_dir else None
         status_pub = session.declare_publisher(K.status_key(vehicle, rt.instance or service_cls.name),
                                                congestion_control=zenoh.CongestionControl.BLOCK)
         subscribers = [session.declare_subscriber(K.key(vehicle, s), make_callback(s)) for s in service_cls.subscribes]

@@ -35,10 +35,26 @@ def test_hit_radius_advances_and_same_plan_keeps_index():
     core.set_waypoints(s, wps, plan_id=7, stamp_s=10.0)
     out = step(s, position=(0.0, 0.9))
     assert out.active_waypoint == 1
-    core.set_waypoints(s, wps, plan_id=7, stamp_s=11.0)  # no path: the previous waypoints again
+    core.set_waypoints(s, wps, plan_id=7, stamp_s=11.0, found=False)  # no path: the previous waypoints again
     assert step(s, now=11.0, position=(0.0, 1.0)).active_waypoint == 1
     core.set_waypoints(s, wps + 0.1, plan_id=8, stamp_s=12.0)  # a new plan restarts at its first
     assert s.active == 0
+
+
+def test_a_restarted_planner_neither_wipes_nor_shadows_the_tracked_plan():
+    # A planner restarted mid-run has no previous waypoints: its first failed plans come
+    # empty, and its plan ids start again from 1.
+    s = core.GuidanceState()
+    wps = np.array([[0.0, 1.3], [0.0, 2.6], [0.0, 3.9]])
+    core.set_waypoints(s, wps, plan_id=3, stamp_s=10.0)
+    step(s, position=(0.0, 1.0))
+    core.set_waypoints(s, np.empty((0, 2)), plan_id=0, stamp_s=11.0, found=False)
+    out = step(s, now=11.0, position=(0.0, 1.4))
+    assert out.state == "tracking" and out.active_waypoint == 1
+    assert s.waypoints_stamp_s == 11.0  # the planner is alive: the waypoints are not stale
+    fresh = np.array([[0.5, 2.0], [0.5, 3.0], [0.0, 3.9]])
+    core.set_waypoints(s, fresh, plan_id=3, stamp_s=12.0)  # a found plan that reuses the id
+    assert np.array_equal(s.waypoints, fresh) and s.active == 0
 
 
 def test_passing_a_waypoint_outside_its_radius_does_not_turn_back():

@@ -116,3 +116,28 @@ def test_blocked_goal_is_approached_as_near_as_the_zones_allow():
     p = core.plan(GEOM, state, wall, core.Pose(0, 0, 0), np.array([0, 20.0]), 1.3, approach=True)
     assert p.found and p.reason == core.APPROACH_UNREACHABLE
     assert p.waypoints_world_m[-1][1] == pytest.approx(12.0 - 1.2, abs=0.15)
+
+
+def test_state_record_round_trips_and_rejects_bad_records():
+    g = FanGeometry()
+    state, memory = core.PlannerState(), core.ObstacleMemory(g, keep_s=60.0)
+    pose = core.Pose(0.0, 0.0, 0.0)
+    zones = memory.update([core.Zone((0.0, 10.0), (3.5, 3.5))], pose, now=5.0)
+    core.plan(g, state, zones, pose, np.array([0.0, 20.0]), 1.3)
+    record = core.state_record(state, memory)
+    state2, memory2 = core.PlannerState(), core.ObstacleMemory(g, keep_s=60.0)
+    core.restore_record(record, state2, memory2)
+    assert state2.plans == 1 and state2.previous_plan_id == state.previous_plan_id
+    assert np.allclose(state2.previous_waypoints, state.previous_waypoints)
+    assert len(memory2.zones) == 1 and np.allclose(memory2.zones[0].center_w, [0.0, 10.0])
+    # the restored memory keeps the zone once it is out of the sector, as the original would
+    turned = core.Pose(0.0, 5.0, math.radians(-90.0))
+    assert len(memory2.update([], turned, now=10.0)) == 1
+
+    for bad, field in [({k: v for k, v in record.items() if k != "zones"}, "zones"),
+                       ({**record, "zones": [[0.0, 1.0, "x", 1.0, 0.0, 0.0]]}, "malformed"),
+                       ({**record, "zones": [[0.0, 1.0, 0.0, 1.0, 0.0, 0.0]]}, "zone")]:
+        fresh = core.PlannerState()
+        with pytest.raises(ValueError, match=field):
+            core.restore_record(bad, fresh, memory2)
+        assert fresh.plans == 0

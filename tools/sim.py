@@ -77,7 +77,8 @@ def service_configs(sc: scenario_mod.Scenario, vehicle: str, endpoint: str, spee
     configs = {}
     for name, p in params.items():
         cls = config_class(service_class(name))
-        rt = {"vehicle": vehicle, "clock": "wall" if name in ("plant", "monitor") else "sim"}
+        rt = {"vehicle": vehicle, "clock": "wall" if name in ("plant", "monitor") else "sim",
+              "state_dir": str(out / "state")}  # what a restarted service takes back
         configs[name] = cls(zenoh=ZenohConfig(connect=(endpoint,)), runtime=RuntimeConfig(**rt), params=p)
     return configs
 

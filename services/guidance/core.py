@@ -51,13 +51,20 @@ def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
     return int(max(-limit, min(limit, round(kh_per_deg * math.degrees(psi_rad)))))
 
 
-def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float) -> None:
-    """A new plan restarts at its first waypoint; the same plan re-published (no path
-    found) keeps the waypoint being tracked."""
+def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float,
+                  found: bool = True) -> None:
+    """Take the planner's latest answer. A new plan restarts at its first waypoint. A
+    failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
+    waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
+    restarted has no previous waypoints to send, and stopping there, inside a protection
+    zone, would leave the vehicle stuck where no path can start."""
     state.waypoints_stamp_s = stamp_s
-    if plan_id == state.plan_id and len(waypoints) == len(state.waypoints):
+    waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+    same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
+    if same or (not found and (len(waypoints) == 0 or plan_id == state.plan_id)):
+        # plan ids restart with the planner, so only a failed plan is matched by id alone
         return
-    state.waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+    state.waypoints = waypoints
     state.plan_id = plan_id
     state.active = 0
 

@@ -40,7 +40,7 @@ class Guidance(Service):
             self.heading = msg.heading_rad
             self.heading_at = now
         elif suffix == "planning/path":
-            core.set_waypoints(self.state, msg.waypoints_world_m, msg.plan_id, now)
+            core.set_waypoints(self.state, msg.waypoints_world_m, msg.plan_id, now, found=msg.path_found)
             self.plan_ping = msg.ping_number
             self.iterate(now)  # answer a new plan at once, not at the next tick
 

@@ -224,3 +224,34 @@ class ObstacleMemory:
             cv = world_to_vehicle(z.center_w, pose.position, pose.heading_rad)
             out.append(Zone((float(cv[0]), float(cv[1])), z.semi_axes_m, z.orientation_w_rad - pose.heading_rad))
         return out
+
+
+def state_record(state: PlannerState, memory: ObstacleMemory) -> dict:
+    """What a restarted planner needs to carry on, as plain types: the zones it remembers
+    (a vehicle rounding an obstacle has it outside the sonar's sector, so a planner that
+    forgot it would plan straight through) and the waypoints it falls back to."""
+    return {"plans": state.plans, "no_path": state.no_path, "previous_plan_id": state.previous_plan_id,
+            "previous_waypoints": np.asarray(state.previous_waypoints, float).reshape(-1, 2).tolist(),
+            "zones": [[float(z.center_w[0]), float(z.center_w[1]), float(z.semi_axes_m[0]), float(z.semi_axes_m[1]),
+                       float(z.orientation_w_rad), float(z.seen_s)] for z in memory.zones]}
+
+
+def restore_record(record: dict, state: PlannerState, memory: ObstacleMemory) -> None:
+    """The inverse of state_record; raises ValueError (naming the field) on a bad record
+    and leaves `state` and `memory` untouched then."""
+    try:
+        waypoints = np.asarray(record["previous_waypoints"], dtype=float).reshape(-1, 2)
+        zones = [RememberedZone(np.array(z[:2], float), (float(z[2]), float(z[3])), float(z[4]), float(z[5]))
+                 for z in record["zones"]]
+        counters = {k: int(record[k]) for k in ("plans", "no_path", "previous_plan_id")}
+    except KeyError as exc:
+        raise ValueError(f"missing field {exc.args[0]!r}") from None
+    except (TypeError, ValueError, IndexError) as exc:
+        raise ValueError(f"malformed field: {exc}") from None
+    if not all(np.isfinite(z.center_w).all() and min(z.semi_axes_m) > 0 for z in zones) \
+            or not np.isfinite(waypoints).all():
+        raise ValueError("non-finite or empty zone or waypoint")
+    state.previous_waypoints = waypoints
+    state.plans, state.no_path, state.previous_plan_id = (counters["plans"], counters["no_path"],
+                                                          counters["previous_plan_id"])
+    memory.zones = zones

@@ -4,16 +4,23 @@ every `replan_period_s` of the mission (1.6 s, the paper's) or on every frame (0
 from __future__ import annotations
 
 import bisect
+import logging
+import os
 import time
 from collections import deque
 from dataclasses import dataclass
 
+import msgpack
 import numpy as np
 
 from ...schemas import messages as m
 from ..fan import FanGeometry
 from ..runtime import Service
 from . import astar, core
+
+log = logging.getLogger(__name__)
+STATE_FILE = "planner-state.msgpack"  # in the runtime's state_dir: survives a crash and restart
+STATE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -74,6 +81,8 @@ class Planner(Service):
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
         self.last_ms = 0.0
+        self.state_errors = 0
+        self.restored_zones = 0
 
     def on_message(self, suffix, msg, now):
         if suffix == "mission/current":
@@ -81,6 +90,7 @@ class Planner(Service):
                 self.state = core.PlannerState()
                 self.memory = core.ObstacleMemory(self.geometry, self.params.obstacle_memory_s)
                 self.last_plan_stamp = None
+                self._restore(msg.mission_id)
         elif suffix == "nav/pose":
             self.poses.add(msg)
         elif suffix == "perception/obstacles":
@@ -106,6 +116,7 @@ class Planner(Service):
                            approach=self.params.approach_blocked_goal, neighbours=self.params.neighbours)
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
+        self._save()
         self.bus.publish("planning/path", m.Path(
             stamp_s=msg.stamp_s, ping_number=msg.ping_number, plan_id=result.plan_id, path_found=result.found,
             reason=result.reason, sonar_path_px=result.path_px.astype("<i4"),
@@ -113,6 +124,48 @@ class Planner(Service):
             goal_view_px=result.goal_px, pose_x_m=pose.x_m, pose_y_m=pose.y_m, pose_heading_rad=pose.heading_rad,
             path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded))
 
+    def _save(self) -> None:
+        if self.state_dir is None:
+            return
+        record = {"version": STATE_VERSION, "mission_id": self.mission_id,
+                  **core.state_record(self.state, self.memory)}
+        path = self.state_dir / STATE_FILE
+        tmp = path.with_suffix(".tmp")
+        try:
+            self.state_dir.mkdir(parents=True, exist_ok=True)
+            tmp.write_bytes(msgpack.packb(record))
+            os.replace(tmp, path)  # atomic: a kill mid-write leaves the previous file whole
+        except OSError as exc:
+            self.state_errors += 1
+            if self.state_errors == 1:
+                log.warning("planner: cannot keep state in %s (%s); a restart will forget obstacles", path, exc)
+
+    def _restore(self, mission_id: str) -> None:
+        """After a restart mid-mission: take back the obstacles remembered and the previous
+        waypoints, if the state file is this mission's."""
+        if self.state_dir is None:
+            return
+        path = self.state_dir / STATE_FILE
+        try:
+            record = msgpack.unpackb(path.read_bytes())
+        except FileNotFoundError:
+            return
+        except (OSError, ValueError, msgpack.UnpackException) as exc:
+            log.warning("planner: ignoring unreadable state file %s: %s", path, exc)
+            return
+        if not isinstance(record, dict) or record.get("version") != STATE_VERSION \
+                or record.get("mission_id") != mission_id:
+            return  # another mission's (or format's): start afresh
+        try:
+            core.restore_record(record, self.state, self.memory)
+        except ValueError as exc:
+            log.warning("planner: ignoring state file %s: %s", path, exc)
+            return
+        self.restored_zones = len(self.memory.zones)
+        log.info("planner: restored %d remembered zone(s) and %d fall-back waypoint(s) of mission %s from %s",
+                 len(self.memory.zones), len(self.state.previous_waypoints), mission_id, path)
+
     def detail(self):
         return {"plans": self.state.plans, "no_path": self.state.no_path, "skipped_no_pose": self.skipped_no_pose,
-                "last_ms": self.last_ms}
+                "last_ms": self.last_ms,
+                "restored_zones": self.restored_zones, "state_errors": self.state_errors}

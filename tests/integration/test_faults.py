@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from conftest import child_env
+from sonarnav.tools.sim import summary_text
 
 pytestmark = pytest.mark.integration
 
@@ -27,7 +28,9 @@ def drill(tmp_path, kills):
 
 
 @pytest.mark.parametrize("kills", [
-    (("planner", 25), ("segmentation", 45), ("sonar", 65)),
+    # the planner dies while the vehicle rounds the obstacle, which is then outside the
+    # sonar's sector: only the state it kept lets the restarted planner know it is there
+    (("planner", 34), ("segmentation", 45), ("sonar", 65)),
     (("estimator", 25), ("guidance", 45), ("monitor", 65)),
 ], ids=["perception-and-planning", "navigation-control-and-monitor"])
 def test_kill_minus_nine_in_turn(tmp_path, kills):
@@ -35,10 +38,12 @@ def test_kill_minus_nine_in_turn(tmp_path, kills):
     assert r["error"] == ""
     assert [f["service"] for f in r["faults"]] == [k for k, _ in kills]
     assert r["restarts"] == {k: 1 for k, _ in kills}, r["restarts"]
-    assert not r["collided"] and r["min_inoffensive_distance_m"] > 1.5
-    assert r["reached_goal"], r
+    assert not r["collided"] and r["min_inoffensive_distance_m"] > 1.5, summary_text(r)
+    assert r["reached_goal"], summary_text(r)
     for s in r["shutdown"].values():
         assert s["clean"]
+    if "planner" in r["restarts"]:
+        assert "restored" in (out / "logs" / "planner.log").read_text()
     killed = {f["service"]: f["sim_time_s"] for f in r["faults"]}
     if "guidance" in killed:
         t0 = killed["guidance"]
