@@ -1,5 +1,6 @@
 """Simulated sonar -> fan image -> segmented obstacles, against the truth."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,10 +11,12 @@ from sonarnav.services.segmentation.core import SegmentationParams, Segmenter, p
 from sonarnav.services.sonar.core import SonarParams, render_ping
 
 GEOM = FanGeometry()
-SONAR = SonarParams()
+SONAR = SonarParams(model="clean")  # the paper's images, with its fixed threshold and circles
+PAPER = SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0)
+REALISTIC = SonarParams()
 
 
-def segment(obstacles, params=SegmentationParams(), seed=0, sonar=SONAR, pose=((0.0, 0.0), 0.0)):
+def segment(obstacles, params=PAPER, seed=0, sonar=SONAR, pose=((0.0, 0.0), 0.0)):
     rng = np.random.default_rng(seed)
     ping = render_ping(sonar, np.array(pose[0]), pose[1], obstacles, rng)
     seg = Segmenter(GEOM, params)
@@ -44,9 +47,60 @@ def test_one_obstacle_found_where_it_is(x, y, r):
     assert d.protection_semi_axes_m == pytest.approx((3.5, 3.5))
 
 
-def test_noise_alone_gives_nothing():
+@pytest.mark.parametrize("x, y, r", [(0.0, 10.0, 0.5), (-4.0, 15.0, 1.0), (6.0, 22.0, 0.5), (1.0, 3.0, 0.5)])
+@pytest.mark.parametrize("depth", [0.0, 1.5])
+def test_realistic_sonar_obstacle_found_behind_its_front(x, y, r, depth):
+    # the sonar sees the near side only and its sides fade at oblique incidence: the radius
+    # comes out short, and the centre short by as much (a quarter metre, or 0.4 r)
+    sonar = SonarParams(water_depth_m=depth)
+    dets, _, _ = segment([(x, y, r)], params=SegmentationParams(), sonar=sonar, seed=int(abs(10 * x) + y))
+    assert len(dets) == 1, [d.center_m for d in dets]
+    d = dets[0]
+    assert math.hypot(d.center_m[0] - x, d.center_m[1] - y) < max(0.25, 0.4 * r)
+    assert r - 0.4 < d.semi_axes_m[0] < r + 0.15
+    footprint = math.hypot(*d.center_m) * math.radians(1.0)  # the bearing's uncertainty, at the echo
+    assert d.protection_semi_axes_m[0] == pytest.approx(3.5 + footprint, abs=0.02)
+
+
+def test_realistic_sonar_shows_shadow_seabed_and_ghost():
+    deep, shallow = REALISTIC, SonarParams(water_depth_m=1.5)
+    rng = np.random.default_rng(0)
+    beam = int(np.argmin(np.abs(deep.beam_angles_rad)))
+    r = deep.bin_ranges_m
+    ping = render_ping(shallow, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], rng).astype(float)
+    front = (r > 9.5) & (r < 9.8)
+    behind = (r > 14.0) & (r < 29.0)
+    aside = ping[beam - 20]
+    assert ping[beam][front].max() > 150  # the echo of the near side
+    assert ping[beam][behind].mean() < 0.3 * aside[behind].mean()  # its shadow on the lit seabed
+    assert aside[(r > 20) & (r < 29)].mean() > 4 * aside[(r > 3) & (r < 6)].mean()  # the seabed far out
+    flat = dataclasses.replace(shallow, ghost_level=0.0, speckle_looks=0.0, noise_floor=0.0, receiver_noise=0.0)
+    with_ghost = dataclasses.replace(flat, ghost_level=0.3)
+    g = render_ping(with_ghost, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], rng).astype(float)
+    n = render_ping(flat, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], rng).astype(float)
+    delay = math.hypot(9.5, 3.0) - 9.5  # the surface-seabed bounce: 2 x 1.5 m deep
+    ghost = (r > 9.5 + delay) & (r < 9.5 + delay + 0.3)
+    assert g[beam][ghost].max() > n[beam][ghost].max() + 20
+    assert render_ping(dataclasses.replace(REALISTIC, model="clean"), np.zeros(2), 0.0, [], rng).max() < 100
+
+
+def test_realistic_effects_switch_off():
+    quiet = SonarParams(speckle_looks=0.0, noise_floor=0.0, receiver_noise=0.0, ghost_level=0.0)
+    ping = render_ping(quiet, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], np.random.default_rng(0))
+    assert ping[:, quiet.bin_ranges_m > 10.5].max() == 0  # no background, no ghost, nothing behind
+    assert ping.max() > 150
+    with pytest.raises(ValueError, match="model"):
+        SonarParams(model="fancy")
+    with pytest.raises(ValueError, match="water_depth_m"):
+        SonarParams(water_depth_m=0.2)
+
+
+@pytest.mark.parametrize("sonar, params", [(SONAR, PAPER), (REALISTIC, SegmentationParams()),
+                                           (SonarParams(water_depth_m=1.5), SegmentationParams())],
+                         ids=["paper", "realistic-deep", "realistic-shallow"])
+def test_noise_alone_gives_nothing(sonar, params):
     for seed in range(5):
-        assert segment([], seed=seed)[0] == []
+        assert segment([], seed=seed, sonar=sonar, params=params)[0] == []
 
 
 def test_several_obstacles_and_seen_from_a_moved_vehicle():

@@ -1,5 +1,5 @@
-"""`sonarnav bench`: the planner's speed on the sonar view and one ping's trip through the
-pipeline over Zenoh, each with a reference measured in the same run.
+"""`sonarnav bench`: the planner's speed on the sonar view, segmentation per ping, and one
+ping's trip through the pipeline over Zenoh, each with a reference measured in the same run.
 
 Benchmarks, not tests: they print medians and p95 and say whether the targets of the
 issue tracker are met on this machine; `--json FILE` keeps the figures.
@@ -83,6 +83,40 @@ def bench_no_path(repeat: int) -> dict:
         "reference_python_heapq_exhausting": reference,
         "ratio_reference_over_plan": round(reference["median_ms"] / fast["median_ms"], 1),
         "target": "median <= 5 ms", "met": fast["median_ms"] <= 5.0,
+    }
+
+
+def bench_segmentation(repeat: int) -> dict:
+    """Per-ping segmentation (scan conversion included) of realistic pings in shallow water
+    (seabed, shadows, speckle; adaptive threshold), against the paper's clean image with its
+    fixed threshold, in the same run."""
+    from ..services.segmentation.core import SegmentationParams, Segmenter
+    from ..services.sonar.core import SonarParams, render_ping
+
+    rng = np.random.default_rng(0)
+    obstacles = [(0.0, 10.0, 0.5), (-4.0, 18.0, 0.5), (5.0, 24.0, 1.0)]
+    cases = {}
+    for name, sonar, params in [
+            ("realistic", SonarParams(water_depth_m=1.5), SegmentationParams()),
+            ("paper_clean", SonarParams(model="clean"),
+             SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0))]:
+        seg = Segmenter(GEOM, params)
+        pings = [render_ping(sonar, np.zeros(2), 0.0, obstacles, rng) for _ in range(10)]
+        it = iter(range(10**9))
+
+        def one():
+            ping = pings[next(it) % len(pings)]
+            fan = seg.fan_image(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m)
+            seg.segment(fan, 3.5)
+
+        one()  # remap tables
+        cases[name] = stats(timed(one, repeat))
+    return {
+        "what": "segmentation of one ping (scan conversion, median, threshold, components, fits): realistic "
+                "shallow-water pings with the adaptive threshold, against the paper's clean image",
+        "segmentation_realistic": cases["realistic"], "segmentation_paper_clean": cases["paper_clean"],
+        "ratio_realistic_over_paper_clean": round(cases["realistic"]["median_ms"] / cases["paper_clean"]["median_ms"], 2),
+        "target": "realistic median <= 10 ms", "met": cases["realistic"]["median_ms"] <= 10.0,
     }
 
 
@@ -214,7 +248,7 @@ def _print(name: str, r: dict) -> None:
 
 
 def main(args) -> int:
-    only = set(args.only or ["astar", "no-path", "latency"])
+    only = set(args.only or ["astar", "no-path", "segmentation", "latency"])
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
@@ -224,6 +258,9 @@ def main(args) -> int:
     if "no-path" in only:
         report["no_path"] = bench_no_path(args.repeat)
         _print("no-path", report["no_path"])
+    if "segmentation" in only:
+        report["segmentation"] = bench_segmentation(args.repeat)
+        _print("segmentation", report["segmentation"])
     if "latency" in only:
         report["latency"] = bench_latency(args.pings)
         _print("latency", report["latency"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 EPILOG = """examples:
   sonarnav sim paper-static --out runs/static      run the paper's static-obstacle scenario
@@ -94,13 +95,25 @@ def _parser() -> argparse.ArgumentParser:
                            "control covers them.")
     dc.add_argument("dir")
 
-    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, pipeline latency over Zenoh",
+    ev = sub.add_parser("eval", help="score a stage against the simulated truth",
+                        description="sonarnav eval segmentation: render pings of an obstacle at ranges 2-30 m, "
+                        "noise levels, water depths and sizes, segment them and score precision, recall, centre "
+                        "and size error; writes result.json, report.md and by_range.png.")
+    ev.add_argument("stage", choices=["segmentation"])
+    ev.add_argument("--out", required=True, help="output directory")
+    ev.add_argument("--scenario", help="take the sonar and segmentation settings from this scenario "
+                    "(default: the realistic model with its defaults)")
+    ev.add_argument("--pings", type=int, default=20, help="pings per scene (default 20)")
+    ev.add_argument("--seed", type=int, default=7)
+    ev.add_argument("--quick", action="store_true", help="a few scenes only, to try it out")
+
+    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, segmentation, pipeline latency over Zenoh",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--repeat", type=int, default=50, help="repetitions of the planner benchmarks (default 50)")
     b.add_argument("--pings", type=int, default=200, help="pings sent in the latency benchmark (default 200)")
-    b.add_argument("--only", choices=["astar", "no-path", "latency"], action="append",
+    b.add_argument("--only", choices=["astar", "no-path", "segmentation", "latency"], action="append",
                    help="run only these benchmarks")
     return p
 
@@ -194,6 +207,35 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {e}")
         print(f"{args.dir}: {'OK' if not errors else f'{len(errors)} error(s)'}")
         return 0 if not errors else 1
+    if args.command == "eval":
+        from . import scenario, segeval
+        from ..services.config import ConfigError
+        from ..services.segmentation.core import SegmentationParams
+        from ..services.sonar.core import SonarParams
+
+        sonar, seg = SonarParams(), SegmentationParams()
+        if args.scenario:
+            try:
+                sc = scenario.load(args.scenario)
+            except ConfigError as exc:
+                print(f"sonarnav eval: {exc}", file=sys.stderr)
+                return 2
+            sonar, seg = sc.sonar, sc.segmentation
+
+        def progress(i, n, scene, tally):
+            s = tally.summary()
+            print(f"  [{i}/{n}] range {scene.range_m:4.1f} m  r {scene.radius_m:.2f} m  noise {scene.noise:7s}  "
+                  f"depth {scene.water_depth_m:3.1f} m: recall {s['recall']:.2f} precision {s['precision']:.2f}",
+                  file=sys.stderr)
+
+        result = segeval.evaluate(sonar, seg, pings=args.pings, seed=args.seed, quick=args.quick, progress=progress)
+        out = Path(args.out)
+        segeval.write(result, out)
+        t = result["targets"]
+        print(f"recall {t['recall']:.3f}  precision {t['precision']:.3f}  median centre error "
+              f"{t['centre_error_median_m']:.3f} m ({t['scope']}): targets {'met' if t['met'] else 'NOT met'}")
+        print(f"wrote {out / 'report.md'}, result.json, by_range.png")
+        return 0
     if args.command == "bench":
         from . import bench
 

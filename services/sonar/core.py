@@ -1,9 +1,19 @@
-"""A simulated multi-beam forward-looking sonar (the paper's DeltaT thread, §4.1).
+"""A simulated multi-beam forward-looking sonar (the paper's DeltaT, §4.1): 120 beams over
+a 120 degree sector, 500 range bins to 30 m.
 
-120 beams over a 120 degree sector, 500 range bins to 30 m. A range cell whose centre lies
-inside an obstacle echoes at `echo_level`, scaled by speckle (the amplitude of an L-look
-intensity, mean 1); every cell gets a Rayleigh noise floor. This reproduces the paper's
-simple images with the grain of a real one; a fuller physical model comes later.
+Two models:
+- "clean", the paper's simple images: a range cell whose centre lies inside an obstacle
+  echoes at `echo_level` (times speckle), every cell gets a Rayleigh noise floor.
+- "realistic" (the default), rendered beam by beam: each of many fine rays meets the
+  nearest obstacle's front face (an echo one pulse long, weaker at oblique incidence) and
+  leaves an acoustic shadow behind it; the seabed echoes where the vertical beam (tilted
+  down) meets it; a surface-seabed multipath ghost follows each echo; two-way absorption
+  weakens far echoes that time-varied gain (TVG) restores only for spreading, and TVG
+  raises the receiver noise with range. The beams are formed by weighting the rays with
+  the horizontal beam pattern (main lobe and side lobes), then speckle multiplies each
+  cell. Every effect has its own parameter and is off at 0 (or false).
+
+Obstacles are vertical cylinders (piles, buoys, hulls) that fill the vertical beam.
 """
 
 from __future__ import annotations
@@ -16,22 +26,61 @@ import numpy as np
 
 from ..geometry import world_to_vehicle
 
+MODELS = ("clean", "realistic")
+
 
 @dataclass(frozen=True)
 class SonarParams:
+    model: str = "realistic"
     n_beams: int = 120
     n_bins: int = 500
     sector_rad: float = math.radians(120.0)
     max_range_m: float = 30.0
     sound_speed_m_s: float = 1500.0
     frequency_hz: float = 260e3
-    echo_level: float = 200.0
-    speckle_looks: float = 4.0  # 0 switches speckle off
-    noise_floor: float = 12.0  # Rayleigh scale of the background, 0 for none
+    echo_level: float = 200.0  # an obstacle's echo at normal incidence, after TVG, before absorption
+    speckle_looks: float = 4.0  # the echo's amplitude is that of an L-look intensity; 0: no speckle
+    noise_floor: float = 12.0  # Rayleigh scale of the background (reverberation); 0: none
+    # realistic model only
+    beam_width_deg: float = 1.0  # horizontal -3 dB width of each beam
+    side_lobes: bool = True  # the uniform array's sinc^2 pattern (-13 dB side lobes); false: main lobe only
+    vertical_beam_width_deg: float = 3.0  # the DeltaT's vertical -3 dB width
+    tilt_deg: float = 3.0  # the beam axis below the horizontal
+    transducer_depth_m: float = 0.3
+    water_depth_m: float = 0.0  # 0: deep water, no seabed in view
+    seabed_level: float = 120.0  # seabed echo on the beam axis, after TVG
+    pulse_length_m: float = 0.3  # range extent of an echo (c × pulse duration / 2 plus the receiver's smoothing)
+    absorption_db_per_m: float = 0.06  # one-way, sea water at 260 kHz; TVG does not make it up
+    receiver_noise: float = 10.0  # Rayleigh scale of receiver noise at full range (TVG grows it as r^2)
+    shadows: bool = True  # no reverberation or seabed behind an obstacle
+    ghost_level: float = 0.3  # the surface-seabed multipath ghost, relative to its echo; 0: none
+    ray_step_deg: float = 0.25  # angular step of the rays the beams are formed from
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, not {self.model!r}")
+        if self.n_beams < 2 or self.n_bins < 2:
+            raise ValueError("n_beams and n_bins must be at least 2")
+        for name in ("max_range_m", "sound_speed_m_s", "beam_width_deg", "vertical_beam_width_deg",
+                     "pulse_length_m", "ray_step_deg"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, not {getattr(self, name)}")
+        for name in ("echo_level", "speckle_looks", "noise_floor", "seabed_level", "absorption_db_per_m",
+                     "receiver_noise", "ghost_level", "water_depth_m", "transducer_depth_m"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
+        if self.water_depth_m and self.water_depth_m <= self.transducer_depth_m:
+            raise ValueError(f"water_depth_m ({self.water_depth_m}) must exceed transducer_depth_m "
+                             f"({self.transducer_depth_m}), or be 0 for deep water")
 
     @property
     def range_resolution_m(self) -> float:
         return self.max_range_m / self.n_bins
+
+    @property
+    def max_ping_rate_hz(self) -> float:
+        """The echo of the farthest bin must be home before the next ping goes out."""
+        return self.sound_speed_m_s / (2 * self.max_range_m)
 
     @cached_property
     def beam_angles_rad(self) -> np.ndarray:
@@ -40,33 +89,150 @@ class SonarParams:
         return np.linspace(-half + step / 2, half - step / 2, self.n_beams).astype(np.float32)
 
     @cached_property
+    def bin_ranges_m(self) -> np.ndarray:
+        return (np.arange(self.n_bins) + 0.5) * self.range_resolution_m
+
+    @cached_property
     def cell_xy(self) -> tuple[np.ndarray, np.ndarray]:
         """Vehicle-frame centres of every (beam, bin) cell."""
-        r = (np.arange(self.n_bins) + 0.5) * self.range_resolution_m
+        r = self.bin_ranges_m
         a = self.beam_angles_rad.astype(float)[:, None]
         return r[None, :] * np.sin(a), r[None, :] * np.cos(a)
+
+    @cached_property
+    def ray_angles_rad(self) -> np.ndarray:
+        """The fine rays, over the sector plus the reach of the side lobes beyond it."""
+        margin = math.radians(8 * self.beam_width_deg if self.side_lobes else 2 * self.beam_width_deg)
+        half = self.sector_rad / 2 + margin
+        step = math.radians(self.ray_step_deg)
+        n = int(math.ceil(2 * half / step))
+        return (-half + (np.arange(n) + 0.5) * step).astype(np.float64)
+
+    @cached_property
+    def beam_pattern(self) -> np.ndarray:
+        """(beams, rays) weights: each beam's two-way horizontal pattern sampled at the rays,
+        scaled so a scene that echoes the same everywhere gives that echo in every beam."""
+        d = np.degrees(self.ray_angles_rad[None, :] - self.beam_angles_rad.astype(float)[:, None])
+        if self.side_lobes:
+            w = np.sinc(0.886 * d / self.beam_width_deg) ** 2  # -3 dB full width = beam_width_deg
+        else:
+            w = np.exp(-4 * math.log(2) * (d / self.beam_width_deg) ** 2)
+        return (w / w.sum(axis=1, keepdims=True)).astype(np.float32)
+
+    @cached_property
+    def seabed_profile(self) -> np.ndarray:
+        """Seabed echo by range bin (after TVG), from where the tilted vertical beam meets a
+        flat bottom; zero in deep water."""
+        if self.water_depth_m <= 0 or self.seabed_level <= 0:
+            return np.zeros(self.n_bins, np.float32)
+        h = self.water_depth_m - self.transducer_depth_m
+        r = self.bin_ranges_m
+        depression = np.degrees(np.arcsin(np.clip(h / np.maximum(r, 1e-6), 0.0, 1.0)))
+        off = (depression - self.tilt_deg) / self.vertical_beam_width_deg
+        pattern = np.exp(-4 * math.log(2) * off ** 2)
+        pattern = np.maximum(pattern, 0.03 * np.sin(np.radians(depression)))  # vertical side lobes near nadir
+        profile = self.seabed_level * pattern * self.absorption(r)
+        profile[r < h] = 0.0  # nothing before the echo of the bottom right below
+        return profile.astype(np.float32)
+
+    def absorption(self, r_m: np.ndarray | float) -> np.ndarray:
+        """Amplitude factor of two-way absorption over range r."""
+        return 10.0 ** (-2 * self.absorption_db_per_m * np.asarray(r_m) / 20.0)
+
+    @cached_property
+    def ghost_delay_m(self) -> np.ndarray:
+        """Extra range of the surface-seabed multipath ghost, by range bin (the bounce path
+        is longer by twice the water depth, squared, over the range)."""
+        depth = self.water_depth_m if self.water_depth_m > 0 else 10.0
+        r = self.bin_ranges_m
+        return np.sqrt(r ** 2 + (2 * depth) ** 2) - r
 
 
 def render_ping(params: SonarParams, position: np.ndarray, heading_rad: float,
                 obstacles: list[tuple[float, float, float]], rng: np.random.Generator) -> np.ndarray:
     """Intensities (beams × bins, uint8) for a sonar at `position`/`heading` among
     obstacles given as world (x, y, radius)."""
-    cx, cy = params.cell_xy
-    echo = np.zeros(cx.shape, dtype=bool)
-    reach = params.max_range_m
+    local = []
     for x, y, radius in obstacles:
         ox, oy = world_to_vehicle(np.array([x, y]), position, heading_rad)
-        if math.hypot(ox, oy) - radius > reach or oy + radius < 0:
-            continue
+        if math.hypot(ox, oy) - radius <= params.max_range_m and oy + radius >= 0:
+            local.append((float(ox), float(oy), float(radius)))
+    if params.model == "clean":
+        return _render_clean(params, local, rng)
+    return _render_realistic(params, local, rng)
+
+
+def _speckle(params: SonarParams, shape, rng) -> np.ndarray:
+    if params.speckle_looks <= 0:
+        return np.ones(shape, np.float32)
+    return np.sqrt(rng.gamma(params.speckle_looks, 1.0 / params.speckle_looks, shape)).astype(np.float32)
+
+
+def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
+    cx, cy = params.cell_xy
+    echo = np.zeros(cx.shape, dtype=bool)
+    for ox, oy, radius in local:
         echo |= (cx - ox) ** 2 + (cy - oy) ** 2 <= radius * radius
     image = np.zeros(cx.shape, dtype=np.float32)
     if params.noise_floor > 0:
         image += rng.rayleigh(params.noise_floor, cx.shape).astype(np.float32)
     if echo.any():
-        n = int(echo.sum())
-        if params.speckle_looks > 0:
-            speckle = np.sqrt(rng.gamma(params.speckle_looks, 1.0 / params.speckle_looks, n))
-        else:
-            speckle = np.ones(n)
-        image[echo] += params.echo_level * speckle.astype(np.float32)
+        image[echo] += params.echo_level * _speckle(params, int(echo.sum()), rng)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def first_hits(ray_angles_rad: np.ndarray, local) -> tuple[np.ndarray, np.ndarray]:
+    """Range to the nearest obstacle along each ray (inf: none) and the cosine of the
+    incidence there."""
+    ux, uy = np.sin(ray_angles_rad), np.cos(ray_angles_rad)
+    hit = np.full(ray_angles_rad.shape, np.inf)
+    cos_inc = np.zeros(ray_angles_rad.shape)
+    for ox, oy, radius in local:
+        proj = ux * ox + uy * oy
+        disc = radius * radius - (ox * ox + oy * oy) + proj * proj
+        ok = disc >= 0
+        t = np.where(ok, proj - np.sqrt(np.where(ok, disc, 0.0)), np.inf)
+        t = np.where(t >= 0, t, np.where(ok & (proj >= 0), 0.0, np.inf))  # a sonar inside an obstacle
+        nearer = t < hit
+        if nearer.any():
+            nx = (t * ux - ox) / radius
+            ny = (t * uy - oy) / radius
+            cos_inc = np.where(nearer, np.abs(nx * ux + ny * uy), cos_inc)
+            hit = np.where(nearer, t, hit)
+    return hit, cos_inc
+
+
+def _envelope(u: np.ndarray) -> np.ndarray:
+    """A pulse's echo over its length (u from 0 to 1): a half sine, flattened on top."""
+    return np.where((u >= 0) & (u <= 1), np.minimum(1.0, 1.5 * np.sin(np.pi * np.clip(u, 0, 1))), 0.0)
+
+
+def _render_realistic(params: SonarParams, local, rng) -> np.ndarray:
+    r = params.bin_ranges_m.astype(np.float32)
+    n_rays = len(params.ray_angles_rad)
+    hit, cos_inc = first_hits(params.ray_angles_rad, local)
+    # per ray and bin: what echoes (obstacle front faces, the ghosts, the seabed)
+    rays = np.zeros((n_rays, params.n_bins), np.float32)
+    background = np.ones((n_rays, params.n_bins), np.float32)  # 1 where reverberation is not shadowed
+    hit_rays = np.nonzero(np.isfinite(hit) & (hit < params.max_range_m))[0]
+    if len(hit_rays):
+        t = hit[hit_rays][:, None].astype(np.float32)
+        amp = (params.echo_level * np.sqrt(cos_inc[hit_rays]) * params.absorption(hit[hit_rays]))[:, None]
+        # the echo starts at the front face and lasts one pulse
+        rays[hit_rays] = amp * _envelope((r[None, :] - t) / params.pulse_length_m)
+        if params.ghost_level > 0:
+            bins = np.clip(np.searchsorted(r, hit[hit_rays]), 0, params.n_bins - 1)
+            tg = t + params.ghost_delay_m[bins][:, None]
+            rays[hit_rays] += params.ghost_level * amp * _envelope((r[None, :] - tg) / params.pulse_length_m)
+        if params.shadows:
+            background[hit_rays] = (r[None, :] < t + params.pulse_length_m).astype(np.float32)
+    rays += background * params.seabed_profile[None, :]
+    beams = params.beam_pattern @ rays  # each beam: its pattern's weighted sum of the rays
+    image = beams * _speckle(params, beams.shape, rng)
+    if params.noise_floor > 0:
+        shadow = params.beam_pattern @ background  # how much of each cell's footprint is lit
+        image += rng.rayleigh(params.noise_floor, image.shape).astype(np.float32) * shadow
+    if params.receiver_noise > 0:
+        tvg_gain = (r / params.max_range_m) ** 2
+        image += rng.rayleigh(params.receiver_noise, image.shape).astype(np.float32) * tvg_gain[None, :]
     return np.clip(image, 0, 255).astype(np.uint8)

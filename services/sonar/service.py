@@ -23,8 +23,7 @@ class SonarServiceParams:
     def __post_init__(self):
         if self.source != "sim":
             raise ValueError(f"source must be 'sim' (the only one so far), not {self.source!r}")
-        # The echo of the farthest bin must be home before the next ping goes out.
-        limit = self.sonar.sound_speed_m_s / (2 * self.sonar.max_range_m)
+        limit = self.sonar.max_ping_rate_hz
         if not (0 < self.rate_hz <= limit):
             raise ValueError(f"rate_hz must be in (0, {limit:.1f}]: at {self.sonar.max_range_m:g} m range an echo "
                              f"takes {2 * self.sonar.max_range_m / self.sonar.sound_speed_m_s * 1e3:.0f} ms to return")
