@@ -44,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
                    "it as systemd would")
     s.add_argument("--link", action="append", default=[], metavar="ENDPOINT",
                    help="also let the router listen here, for a shore station (e.g. tcp/10.0.0.1:7448)")
+    s.add_argument("--sonar-83b", action="store_true",
+                   help="the simulated sonar head sends 83B datagrams over UDP (as DeltaT.exe does) and the sonar "
+                   "service publishes what it receives")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--json", action="store_true", help="print result.json instead of the summary")
 
@@ -95,6 +98,39 @@ def _parser() -> argparse.ArgumentParser:
                            "control covers them.")
     dc.add_argument("dir")
 
+    rec = sub.add_parser("record", help="record sonar pings from the bus to a file (83B or sonarnav's own)",
+                         description="Subscribes to sonarnav/VEHICLE/sensors/sonar/ping and writes every ping until "
+                         "SIGINT/SIGTERM or --duration. 83B files are what DeltaT.exe writes.")
+    rec.add_argument("--out", required=True, help="the file to write")
+    rec.add_argument("--format", choices=["83b", "msgpack"], default="83b")
+    rec.add_argument("--vehicle", default="asv1")
+    rec.add_argument("--connect", action="append", metavar="ENDPOINT",
+                     help="the router (default tcp/127.0.0.1:7447)")
+    rec.add_argument("--duration", type=float, help="stop after this many seconds")
+    rp = sub.add_parser("replay", help="publish a recorded ping file at the pace it was recorded",
+                        description="Reads an 83B file (DeltaT.exe's) or a `sonarnav record` file and publishes its "
+                        "pings on sonarnav/VEHICLE/sensors/sonar/ping, stamped with the time they go out.")
+    rp.add_argument("file")
+    rp.add_argument("--vehicle", default="asv1")
+    rp.add_argument("--connect", action="append", metavar="ENDPOINT",
+                    help="the router (default tcp/127.0.0.1:7447)")
+    rp.add_argument("--speed", type=float, default=1.0, help="times the recorded pace (default 1)")
+
+    sg = sub.add_parser("segment", help="segment a folder of recorded fan images (PNG) from any sonar",
+                        description="Runs sonarnav's segmentation on Cartesian fan images, as published FLS data "
+                        "sets are distributed: grey-level PNG frames with the sonar at the middle of the bottom "
+                        "edge. Writes detections.csv (metres, sonar frame) and, with --overlays, annotated frames.")
+    sg.add_argument("folder")
+    sg.add_argument("--sector-deg", type=float, required=True, help="the fan's opening angle")
+    sg.add_argument("--range-m", type=float, required=True, help="the range the image height spans")
+    sg.add_argument("--out", required=True)
+    sg.add_argument("--threshold-mode", choices=["adaptive", "fixed"], default="adaptive")
+    sg.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
+    sg.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
+    sg.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
+    sg.add_argument("--protection-radius-m", type=float, default=3.5)
+    sg.add_argument("--overlays", action="store_true", help="also write each frame with its detections drawn")
+
     ev = sub.add_parser("eval", help="score a stage against the simulated truth",
                         description="sonarnav eval segmentation: render pings of an obstacle at ranges 2-30 m, "
                         "noise levels, water depths and sizes, segment them and score precision, recall, centre "
@@ -140,7 +176,8 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
         try:
             result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
-                             viewer_url=args.viewer, faults=faults, link=tuple(args.link))
+                             viewer_url=args.viewer, faults=faults, link=tuple(args.link),
+                             sonar_83b=args.sonar_83b)
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2
@@ -207,6 +244,47 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {e}")
         print(f"{args.dir}: {'OK' if not errors else f'{len(errors)} error(s)'}")
         return 0 if not errors else 1
+    if args.command in ("record", "replay"):
+        from . import recorder
+        from ..services.runtime import StopFlag
+        from ..services.sonar.deltat import DeltaTError
+
+        stop = StopFlag()
+        stop.install_signal_handlers()
+        connect = tuple(args.connect or ["tcp/127.0.0.1:7447"])
+        say = lambda text: print(text, file=sys.stderr)  # noqa: E731
+        try:
+            if args.command == "record":
+                n = recorder.record(args.out, args.format, args.vehicle, connect, args.duration, stop, say)
+                print(f"recorded {n} pings to {args.out}")
+            else:
+                n = recorder.replay(args.file, args.vehicle, connect, args.speed, stop, say)
+                print(f"replayed {n} pings from {args.file}")
+        except (OSError, recorder.RecordingError, DeltaTError) as exc:
+            print(f"sonarnav {args.command}: {exc}", file=sys.stderr)
+            return 2
+        except Exception as exc:
+            if type(exc).__name__ != "ZError":
+                raise
+            print(f"sonarnav {args.command}: cannot open a Zenoh session to {', '.join(connect)}: {exc}",
+                  file=sys.stderr)
+            return 3
+        return 0
+    if args.command == "segment":
+        from . import frames
+        from ..services.segmentation.core import SegmentationParams
+
+        try:
+            params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
+                                        shape=args.shape, beam_width_deg=args.beam_width_deg)
+            r = frames.segment_folder(args.folder, args.sector_deg, args.range_m, args.out, params,
+                                      args.protection_radius_m, args.overlays,
+                                      say=lambda text: print(text, file=sys.stderr))
+        except (ValueError, OSError) as exc:
+            print(f"sonarnav segment: {exc}", file=sys.stderr)
+            return 2
+        print(f"{r['frames']} frames, {r['detections']} detections: wrote {r['csv']}")
+        return 0
     if args.command == "eval":
         from . import scenario, segeval
         from ..services.config import ConfigError

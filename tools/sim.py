@@ -17,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,8 +45,8 @@ class SimError(RuntimeError):
     pass
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+def free_port(kind: str = "tcp") -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM if kind == "udp" else socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
@@ -181,10 +181,11 @@ class Launcher:
                 time.sleep(0.05)
         raise SimError(f"the router did not listen on {endpoint} within 20 s")
 
-    def start_service(self, name: str, cfg: Any) -> None:
+    def start_service(self, name: str, cfg: Any, service: str | None = None) -> None:
+        """Process `name` runs `service` (by default the service of that name)."""
         path = self.out / "config" / f"{name}.toml"
         path.write_text("# written by sonarnav sim\n" + to_toml(to_dict(cfg)))
-        self._spawn(name, ["service", name, "--config", str(path)])
+        self._spawn(name, ["service", service or name, "--config", str(path)])
 
     def dead(self) -> dict[str, int]:
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None and n not in self.pending}
@@ -251,10 +252,12 @@ def _say(quiet: bool, text: str) -> None:
 
 def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
         startup_timeout_s: float = 120.0, viewer_url: str = "", faults: list[tuple[str, float]] = (),
-        link: tuple[str, ...] = ()) -> dict:
+        link: tuple[str, ...] = (), sonar_83b: bool = False) -> dict:
     """Run a scenario; `faults` are (service, simulated time) pairs: that service gets a
     SIGKILL then (a fault drill: the launcher restarts it as systemd would). `link`: more
-    endpoints for the router to listen on, for a shore station to connect to."""
+    endpoints for the router to listen on, for a shore station to connect to. `sonar_83b`:
+    the simulated head ("sonar-head") sends its pings as 83B datagrams over UDP, as
+    DeltaT.exe does, and the sonar service publishes what it receives."""
     import zenoh
 
     sc = scenario_mod.load(scenario_name)
@@ -265,6 +268,12 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
     endpoint = f"tcp/127.0.0.1:{port}"
     configs = service_configs(sc, vehicle, endpoint, speed, out, recording_id=mission.mission_id,
                               viewer_url=viewer_url)
+    if sonar_83b:
+        udp = f"127.0.0.1:{free_port('udp')}"
+        head = configs["sonar"]
+        configs["sonar-head"] = replace(head, params=replace(head.params, emit_83b=udp, publish=False),
+                                        runtime=replace(head.runtime, instance="sonar-head"))
+        configs["sonar"] = replace(head, params=replace(head.params, source="udp", listen=udp))
     launcher = Launcher(out)
     ev = Evaluation(vehicle_radius_m=sc.vehicle.radius_m)
     lock = threading.Lock()
@@ -276,7 +285,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
         _say(quiet, f"sonarnav sim {sc.name}: router on {endpoint}, {len(SERVICES)} services, speed ×{speed:g}")
         launcher.start_router(endpoint, tuple(link))
         for name, cfg in configs.items():
-            launcher.start_service(name, cfg)
+            launcher.start_service(name, cfg, service="sonar" if name == "sonar-head" else name)
         with zenoh.open(zenoh_config(ZenohConfig(connect=(endpoint,)))) as session:
             def sub(suffix, handler):
                 cls = K.TOPICS[suffix].message

@@ -1,32 +1,69 @@
-"""sonar: publishes sonar pings. Source "sim" renders them from the simulated world's
-truth (the only instrument adapter that reads it); a real sonar's adapter publishes the
-same SonarPing."""
+"""sonar: publishes sonar pings.
+
+Sources: "sim" renders them from the simulated world's truth (the only adapter that reads
+it) and can also send each as an 83B datagram, as DeltaT.exe does; "udp" receives 83B
+datagrams from DeltaT.exe (or the simulator); "file" replays a recorded .83B file at the
+pace it was recorded. Every source publishes the same SonarPing. A datagram that is not a
+valid 83B ping is rejected with the reason logged and counted; the service carries on.
+"""
 
 from __future__ import annotations
 
+import datetime as dt
+import logging
+import socket
 from dataclasses import dataclass
 
 import numpy as np
 
 from ...schemas import messages as m
+from ..config import ConfigError
 from ..runtime import Service
+from . import deltat
 from .core import SonarParams, render_ping
+
+log = logging.getLogger(__name__)
+SOURCES = ("sim", "udp", "file")
+EPOCH = dt.datetime(2000, 1, 1)  # 83B time of simulated stamp 0
+
+
+def _host_port(text: str, what: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"{what} must be HOST:PORT, not {text!r}")
+    return host, int(port)
 
 
 @dataclass(frozen=True)
 class SonarServiceParams:
-    source: str = "sim"
-    rate_hz: float = 10.0
-    seed: int = 2
-    sonar: SonarParams = SonarParams()
+    source: str = "sim"  # "sim", "udp" (83B datagrams) or "file" (a recorded .83B file)
+    rate_hz: float = 10.0  # sim: pings per second
+    seed: int = 2  # sim: the noise's random generator
+    sonar: SonarParams = SonarParams()  # sim: the simulated instrument
+    emit_83b: str = ""  # sim: also send every ping as an 83B datagram to HOST:PORT
+    publish: bool = True  # sim: publish the pings (false when a "udp" sonar publishes what it sends)
+    listen: str = "0.0.0.0:4040"  # udp: where DeltaT.exe sends its 83B datagrams
+    path: str = ""  # file: the .83B file
+    loop: bool = False  # file: start again at its end
 
     def __post_init__(self):
-        if self.source != "sim":
-            raise ValueError(f"source must be 'sim' (the only one so far), not {self.source!r}")
+        if self.source not in SOURCES:
+            raise ValueError(f"source must be one of {', '.join(SOURCES)}, not {self.source!r}")
         limit = self.sonar.max_ping_rate_hz
         if not (0 < self.rate_hz <= limit):
             raise ValueError(f"rate_hz must be in (0, {limit:.1f}]: at {self.sonar.max_range_m:g} m range an echo "
                              f"takes {2 * self.sonar.max_range_m / self.sonar.sound_speed_m_s * 1e3:.0f} ms to return")
+        if self.emit_83b:
+            _host_port(self.emit_83b, "emit_83b")
+        if self.source == "udp":
+            _host_port(self.listen, "listen")
+        if self.source == "file":
+            if not self.path:
+                raise ValueError("source 'file' needs path, the .83B file to replay")
+            try:
+                next(deltat.read_file(self.path), None)  # the first record, before any session opens
+            except (OSError, deltat.DeltaTError) as exc:
+                raise ValueError(f"cannot replay {self.path}: {exc}") from None
 
 
 class Sonar(Service):
@@ -37,26 +74,107 @@ class Sonar(Service):
 
     def __init__(self, params: SonarServiceParams, bus):
         super().__init__(params, bus)
-        self.period_s = 1.0 / params.rate_hz
+        self.period_s = 1.0 / params.rate_hz if params.source == "sim" else 0.01
         self.rng = np.random.default_rng(params.seed)
         self.truth: m.Truth | None = None
         self.ping_number = 0
+        self.rejected_83b = 0
+        self.emitter = self.receiver = None
+        self.records: list[deltat.Record] = []
+        self.next_record = 0
+        self.replay_origin: tuple[float, dt.datetime] | None = None
+        if params.emit_83b:
+            self.emit_to = _host_port(params.emit_83b, "emit_83b")
+            self.emitter = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        if params.source == "udp":
+            self.receiver = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.receiver.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+            self.receiver.bind(_host_port(params.listen, "listen"))
+            self.receiver.setblocking(False)
+            log.info("sonar: receiving 83B on udp %s", params.listen)
+        if params.source == "file":
+            try:
+                self.records = list(deltat.read_file(params.path))
+            except (OSError, deltat.DeltaTError) as exc:
+                raise ConfigError(f"sonar: cannot replay {params.path}: {exc}") from None
+            log.info("sonar: replaying %d pings from %s", len(self.records), params.path)
 
     def on_message(self, suffix, msg, now):
         self.truth = msg
 
     def iterate(self, now):
+        if self.params.source == "sim":
+            self._simulate()
+        elif self.params.source == "udp":
+            self._receive(now)
+        else:
+            self._replay(now)
+
+    def _simulate(self):
         t = self.truth
         if t is None:
             return
         sp = self.params.sonar
         image = render_ping(sp, np.array([t.x_m, t.y_m]), t.heading_rad,
                             [(o.x_m, o.y_m, o.radius_m) for o in t.obstacles], self.rng)
-        self.bus.publish("sensors/sonar/ping", m.SonarPing(
-            stamp_s=t.stamp_s, ping_number=self.ping_number, intensities=image,
-            beam_angles_rad=sp.beam_angles_rad, range_resolution_m=sp.range_resolution_m,
-            sound_speed_m_s=sp.sound_speed_m_s, frequency_hz=sp.frequency_hz))
+        if self.emitter is not None:
+            when = EPOCH + dt.timedelta(seconds=round(t.stamp_s, 2))
+            datagram = deltat.encode(self.ping_number, when, image, sp.beam_angles_rad, sp.range_resolution_m,
+                                     sp.max_range_m, sp.sound_speed_m_s, sp.frequency_hz)
+            try:
+                self.emitter.sendto(datagram, self.emit_to)
+            except OSError as exc:
+                log.warning("sonar: cannot send 83B to %s: %s", self.params.emit_83b, exc)
+        if self.params.publish:
+            self._publish(t.stamp_s, self.ping_number, image, sp.beam_angles_rad, sp.range_resolution_m,
+                          sp.sound_speed_m_s, sp.frequency_hz)
         self.ping_number += 1
 
+    def _receive(self, now):
+        while True:
+            try:
+                data = self.receiver.recv(1 << 17)
+            except BlockingIOError:
+                return
+            try:
+                r = deltat.decode(data)
+            except deltat.DeltaTError as exc:
+                self.rejected_83b += 1
+                if self.rejected_83b <= 10 or self.rejected_83b % 100 == 0:
+                    log.warning("sonar: rejected an 83B datagram (%d so far): %s", self.rejected_83b, exc)
+                continue
+            self._publish_record(r, now)
+
+    def _replay(self, now):
+        if self.next_record >= len(self.records):
+            if not self.params.loop or not self.records:
+                return
+            self.next_record, self.replay_origin = 0, None
+        if self.replay_origin is None:
+            self.replay_origin = (now, self.records[self.next_record].time)
+        t0, first = self.replay_origin
+        while self.next_record < len(self.records):
+            r = self.records[self.next_record]
+            if (r.time - first).total_seconds() > now - t0:
+                return  # at the pace it was recorded
+            self._publish_record(r, now)
+            self.next_record += 1
+
+    def _publish_record(self, r: deltat.Record, now):
+        self.ping_number += 1  # pings published
+        self._publish(now, r.ping_number, r.intensities, r.beam_angles_rad, r.range_resolution_m,
+                      r.sound_speed_m_s, r.frequency_hz)
+
+    def _publish(self, stamp, ping_number, image, angles, resolution, sound_speed, frequency):
+        self.bus.publish("sensors/sonar/ping", m.SonarPing(
+            stamp_s=max(0.0, stamp), ping_number=ping_number, intensities=image, beam_angles_rad=angles,
+            range_resolution_m=resolution, sound_speed_m_s=sound_speed, frequency_hz=frequency))
+
+    def shutdown(self, now):
+        for s in (self.emitter, self.receiver):
+            if s is not None:
+                s.close()
+
     def detail(self):
-        return {"pings": self.ping_number}
+        return {"pings": self.ping_number, "rejected_83b": self.rejected_83b,
+                "replayed": self.next_record}
