@@ -32,6 +32,7 @@ TOPICS: dict[str, Topic] = {
         Topic("sensors/gps/fix", m.GpsFix, doc="GPS fixes"),
         Topic("telemetry/sonar/fan", m.CompressedFan, reliable=False, doc="JPEG fan images for the shore"),
         Topic("perception/obstacles", m.Obstacles, doc="segmented obstacles per ping"),
+        Topic("perception/tracks", m.Tracks, doc="obstacles tracked in the world frame, with velocities"),
         Topic("nav/pose", m.PoseEstimate, doc="pose estimate"),
         Topic("planning/path", m.Path, doc="A* path and world waypoints"),
         Topic("control/guidance", m.GuidanceCommand, doc="SurgeRef/HeadRef"),

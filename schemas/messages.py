@@ -127,6 +127,36 @@ class Obstacles:
     process_time_ms: float = spec(0.0, unit="ms", lo=0.0)
 
 
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Track:
+    """An obstacle tracked across pings, world frame, with a constant-velocity estimate."""
+
+    SCHEMA_VERSION = 1
+    id: int = spec(lo=0, doc="stable across pings while the obstacle is tracked")
+    x_m: float = spec(**METRES)
+    y_m: float = spec(**METRES)
+    vx_m_s: float = spec(unit="m/s", lo=-100.0, hi=100.0)
+    vy_m_s: float = spec(unit="m/s", lo=-100.0, hi=100.0)
+    covariance: np.ndarray = spec(dtype="<f8", shape=(4, 4), lo=-1e6, hi=1e6,
+                                  doc="of (x, y, vx, vy), m and m/s")
+    semi_axes_m: tuple[float, ...] = spec(unit="m", lo=0.0, hi=1000.0)
+    protection_semi_axes_m: tuple[float, ...] = spec(unit="m", lo=0.0, hi=1000.0)
+    hits: int = spec(lo=0, doc="pings it was seen in")
+    misses: int = spec(0, lo=0, doc="pings in a row it should have been seen in and was not")
+    moving: bool = spec(False, doc="confirmed and faster than the planner's threshold and twice its uncertainty")
+    last_seen_s: float = spec(**STAMP)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Tracks:
+    """Every track after one ping's obstacles (the planner's tracker)."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP)
+    ping_number: int = spec(lo=0)
+    tracks: list[Track] = spec(factory=list)
+
+
 # --- navigation -----------------------------------------------------------------------------
 
 
@@ -307,5 +337,5 @@ class SimControl:
     mission_id: str = spec("")
 
 
-ALL_MESSAGES = (SonarPing, Heading, GpsFix, Obstacles, PoseEstimate, Path, GuidanceCommand,
+ALL_MESSAGES = (SonarPing, Heading, GpsFix, Obstacles, Tracks, PoseEstimate, Path, GuidanceCommand,
                 ThrustCommand, CompressedFan, Mission, MissionCommand, MissionAck, Status, SimClock, Truth, SimControl)

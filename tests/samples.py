@@ -15,6 +15,9 @@ def samples() -> dict[str, object]:
         "GpsFix": m.GpsFix(stamp_s=1.0, latitude_deg=7.2, longitude_deg=100.6),
         "Obstacles": m.Obstacles(stamp_s=2.0, ping_number=20, obstacles=[m.Obstacle(
             shape="circle", center_m=(0.1, 9.9), semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(3.5, 3.5))]),
+        "Tracks": m.Tracks(stamp_s=2.1, ping_number=21, tracks=[m.Track(
+            id=4, x_m=0.0, y_m=12.0, vx_m_s=0.0, vy_m_s=-0.11, covariance=np.diag([0.01, 0.01, 0.001, 0.001]),
+            semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(2.5, 2.5), hits=30, moving=True, last_seen_s=2.1)]),
         "PoseEstimate": m.PoseEstimate(stamp_s=3.0, x_m=1.0, y_m=2.0, heading_rad=0.1, source="gps"),
         "Path": m.Path(stamp_s=4.0, ping_number=40, plan_id=3, path_found=True,
                        sonar_path_px=np.array([[499, 433], [498, 433]], dtype="<i4"),

@@ -89,3 +89,14 @@ def test_holds_at_the_end_of_a_path_short_of_the_goal():
     assert step(s, position=(0.0, 1.0)).state == "tracking"
     out = step(s, position=(0.0, 2.3))
     assert (out.state, out.surge_ref, out.head_ref) == ("holding", 0, 0)
+
+
+def test_slip_radius_ends_a_pass_that_misses_the_goal():
+    # a fast vehicle that passes 1 m from the goal: it would circle it, never within 0.5 m
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    states = [step(s, position=(1.0, y)).state for y in (18.0, 19.0, 20.0, 21.0)]
+    assert states == ["tracking", "tracking", "tracking", "arrived"]
+    far = core.GuidanceState()
+    core.set_waypoints(far, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    assert [step(far, position=(3.0, y)).state for y in (19.0, 20.0, 21.0)] == ["tracking"] * 3  # beyond 2 m

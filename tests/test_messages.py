@@ -21,6 +21,10 @@ def same(a, b):
         x, y = getattr(a, f), getattr(b, f)
         if isinstance(x, np.ndarray):
             assert x.dtype == y.dtype and np.array_equal(x, y), f
+        elif isinstance(x, list) and x and hasattr(x[0], "__dataclass_fields__"):
+            assert len(x) == len(y), f
+            for xi, yi in zip(x, y):
+                same(xi, yi)
         else:
             assert x == y, f
 

@@ -141,3 +141,45 @@ def test_state_record_round_trips_and_rejects_bad_records():
         with pytest.raises(ValueError, match=field):
             core.restore_record(bad, fresh, memory2)
         assert fresh.plans == 0
+
+
+def test_swept_zones_cover_where_a_moving_obstacle_will_be():
+    z = core.Zone((0.0, 12.0), (2.5, 2.5))
+    swept = core.swept_zones(z, np.array([0.0, -0.11]), 10.0)  # paper-moving: head-on at 0.11 m/s
+    for t in np.linspace(0, 10, 11):
+        c = np.array([0.0, 12.0 - 0.11 * t])
+        for ang in np.linspace(0, 2 * math.pi, 24, endpoint=False):
+            p = c + 0.97 * 2.5 * np.array([math.sin(ang), math.cos(ang)])
+            assert any(core.inside_zone(p, s) for s in swept)
+    assert not any(core.inside_zone(np.array([0.0, 12.0 - 1.1 - 2.6]), s) for s in swept)  # and no further
+    # swept over the vehicle itself: shortened until the vehicle is outside
+    fast = core.swept_zones_clear_of(z, np.array([0.0, -1.12]), 10.0)
+    assert not any(core.inside_zone(np.zeros(2), s) for s in fast) and len(fast) > 1
+
+
+def test_passing_side():
+    path = np.array([[0.0, 0.0], [-3.0, 10.0], [0.0, 20.0]])  # round to port
+    assert core.passing_side(path, (0.0, 10.0), 4.0) == 1  # the obstacle is to starboard
+    assert core.passing_side(path[:, ::1] * [-1, 1], (0.0, 10.0), 4.0) == -1
+    assert core.passing_side(path, (10.0, 10.0), 4.0) == 0  # not passed closely
+
+
+def test_commitment_holds_the_side_against_a_noisy_flip_and_yields_when_it_costs_too_much():
+    pose, goal = core.Pose(0.0, 0.0, 0.0), np.array([0.0, 20.0])
+    state, commitments = core.PlannerState(), {}
+
+    def step(x):
+        zone = core.Zone((x, 10.0), (3.5, 3.5))
+        free = core.plan(GEOM, core.PlannerState(), [zone], pose, goal, 1.3)
+        p, outcome = core.plan_with_commitment(GEOM, state, [zone], [7], commitments, pose, goal, 1.3,
+                                               hysteresis=0.15)
+        side = core.passing_side(core.path_points_m(GEOM, p), zone.center_m, 4.5)
+        free_side = core.passing_side(core.path_points_m(GEOM, free), zone.center_m, 4.5)
+        return side, free_side, outcome
+
+    assert step(0.3) == (1, 1, "")  # obstacle a little to starboard: round it to port
+    assert commitments == {7: 1}
+    side, free_side, outcome = step(-0.3)  # the next ping sees it a little to port
+    assert free_side == -1 and side == 1 and outcome == "kept"  # snapshot planning would flip; we do not
+    side, _, outcome = step(-3.5)  # now well to port: rounding it to port costs 20 % more
+    assert side == -1 and outcome == "switched" and commitments == {7: -1}

@@ -79,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
                         "parallel, and writes OUT/results.csv, results.json, report.md, recording.rrd and PNG plots. "
                         "radius: Fig. 7a; speed: Fig. 7b; geometry: 4- vs 8-geometry and line-of-sight smoothing; "
                         "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper.")
-    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "paper"])
+    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper"])
     st.add_argument("--out", required=True, help="output directory")
     st.add_argument("--workers", type=int, default=None, help="parallel runs (default: the number of cores)")
     st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")

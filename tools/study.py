@@ -3,8 +3,9 @@ the deterministic in-process runner, with a results table (CSV and JSON), PNG pl
 Markdown report and a Rerun recording.
 
 Studies: radius (Fig. 7a), speed (Fig. 7b), geometry (4- against 8-geometry and
-line-of-sight smoothing), replan (1.6 s against every ping), paper (every scenario once,
-and the comparison with the paper's figures).
+line-of-sight smoothing), replan (1.6 s against every ping), moving (snapshot re-planning
+against tracked, velocity-aware planning with side commitment, head-on), paper (every
+scenario once, and the comparison with the paper's figures).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from . import inproc
 from . import scenario as scenario_mod
 from .scenario import Scenario
 
-STUDIES = ("radius", "speed", "geometry", "replan", "paper")
+STUDIES = ("radius", "speed", "geometry", "replan", "moving", "paper")
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,7 @@ class Outcome:
     plan_ms: list[float]
     first_path_m: float | None
     wall_s: float
+    side_flips: int = 0  # consecutive plans that pass an obstacle on opposite sides
 
 
 def _with_speed(sc: Scenario, speed_m_s: float) -> Scenario:
@@ -86,6 +88,16 @@ def variants(study: str, quick: bool = False) -> list[Variant]:
                                    replace(base, mission=replace(base.mission, replan_period_s=period)),
                                    {"scenario": n, "replan_period_s": period}))
         return out
+    if study == "moving":
+        base = load("paper-moving")
+        speeds = (0.22,) if quick else (0.22, 1.12)
+        modes = (("snapshot", False, 0.0), ("velocity-aware", True, 0.0),
+                 ("velocity-aware + side commitment", True, 0.15))
+        return [Variant(f"{v:.2f} m/s, {name}",
+                        replace(_with_speed(base, v), planner=replace(base.planner, velocity_aware=aware,
+                                                                      side_hysteresis=h)),
+                        {"surge_m_s": v, "velocity_aware": aware, "side_hysteresis": h})
+                for v in speeds for name, aware, h in modes]
     if study == "paper":
         # every scenario, and the sweeps of Fig. 7, so that the comparison has all its rows
         names = ("paper-static", "tank-static") if quick else tuple(scenario_mod.builtin_names())
@@ -98,10 +110,35 @@ def variants(study: str, quick: bool = False) -> list[Variant]:
 
 def run_variant(v: Variant) -> Outcome:
     t0 = time.monotonic()
-    run = inproc.run(v.scenario)
+    truth: dict[float, list] = {}
+    run = inproc.run(v.scenario, taps={"sim/truth": lambda msg: truth.__setitem__(
+        round(msg.stamp_s, 3), [(o.x_m, o.y_m, o.radius_m) for o in msg.obstacles])})
     plan_ms = [p.plan_time_ms for p in run.paths if p.path_found]
     first = next((p.path_length_m for p in run.paths if p.path_found), None)
-    return Outcome(v, run.result, run.evaluation.trace, plan_ms, first, time.monotonic() - t0)
+    return Outcome(v, run.result, run.evaluation.trace, plan_ms, first, time.monotonic() - t0,
+                   side_flips(run.paths, truth, v.scenario.mission.protection_radius_m))
+
+
+def side_flips(paths: list, truth: dict[float, list], protection_radius_m: float) -> int:
+    """How often a plan passes an obstacle (where it truly was when planned) on the other
+    side than the plan before it: the flip-flopping Nav2 users report (navigation2 #2381)."""
+    from ..services.planner.core import passing_side
+
+    stamps = np.array(sorted(truth))
+    last: dict[int, int] = {}
+    flips = 0
+    for p in paths:
+        if not p.path_found or not len(stamps):
+            continue
+        obstacles = truth[stamps[min(np.searchsorted(stamps, p.stamp_s), len(stamps) - 1)]]
+        line = np.vstack([[p.pose_x_m, p.pose_y_m], p.waypoints_world_m])
+        for i, (x, y, r) in enumerate(obstacles):
+            side = passing_side(line, (x, y), protection_radius_m + r + 1.0)
+            if side and last.get(i, side) != side:
+                flips += 1
+            if side:
+                last[i] = side
+    return flips
 
 
 def shortest_around_disc(start, goal, centre, radius) -> float:
@@ -134,7 +171,7 @@ def row(o: Outcome) -> dict:
            "replans": r["replans"], "no_path_replans": r["no_path_replans"], "first_no_path_s": r["first_no_path_s"],
            "max_abs_heading_deg": r["max_abs_heading_deg"], "heading_at_26s_deg": r["heading_at_26s_deg"],
            "heading_rate_rms_deg_s": round(float(np.sqrt(np.mean(rate ** 2))), 2) if len(rate) else None,
-           "trajectory_m": round(length, 2),
+           "trajectory_m": round(length, 2), "side_flips": o.side_flips,
            "first_plan_m": round(o.first_path_m, 3) if o.first_path_m is not None else None,
            "plan_ms_median": round(float(np.median(o.plan_ms)), 2) if o.plan_ms else None,
            "max_estimate_error_m": round(max(drift), 3) if drift else None,
@@ -297,7 +334,8 @@ def plot_study(study: str, outcomes: list[Outcome], out: Path, prefix: str = "")
 # --- the report ------------------------------------------------------------------------------
 
 COLUMNS = ("variant", "reached_goal", "collided", "final_error_m", "time_to_goal_s", "min_id_m", "min_id_time_s",
-           "no_path_replans", "max_abs_heading_deg", "heading_rate_rms_deg_s", "trajectory_m", "first_plan_m",
+           "no_path_replans", "max_abs_heading_deg", "heading_rate_rms_deg_s", "trajectory_m", "side_flips",
+           "first_plan_m",
            "first_plan_over_true", "plan_ms_median", "max_estimate_error_m")
 
 
@@ -425,7 +463,8 @@ def run_study(study: str, out_dir: str, workers: int | None = None, quick: bool 
         "", "Columns: `min_id_m` the minimum inoffensive distance (eq. 12, from the truth); `heading_rate_rms_deg_s` "
         "the rms rate of change of the heading (fluctuation); `first_plan_m` the length of the first planned path "
         "and `first_plan_over_true` its ratio to the true shortest path around the protection circle; "
-        "`max_estimate_error_m` how far the pose estimate strayed from the truth.", ""]
+        "`max_estimate_error_m` how far the pose estimate strayed from the truth; `side_flips` how often a plan "
+        "passed an obstacle on the other side than the plan before it.", ""]
     (out / "report.md").write_text("\n".join(report))
     print(f"wrote {out}/report.md, results.csv, results.json, recording.rrd and {len(plots)} plots",
           file=sys.stderr)

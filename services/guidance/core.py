@@ -3,7 +3,8 @@
 
 Beyond the paper: a waypoint also counts as reached when the vehicle has passed the line
 through it square to the leg (MOOS-IvP's capture line), so an overshoot never makes the
-vehicle turn back; and the controller stops when its inputs go stale.
+vehicle turn back; the goal also when the vehicle, within the slip radius of it, starts to
+get farther (MOOS-IvP's slip radius); and the controller stops when its inputs go stale.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ class GuidanceParams:
     head_ref_limit: int = 100
     pose_timeout_s: float = 1.0  # no pose (or heading) for this long: stop
     waypoints_timeout_s: float = 10.0  # no path message for this long: stop
+    # MOOS-IvP's slip radius: within it of the goal, getting farther counts as arrived (a
+    # fast vehicle that turns wider than the hit radius would otherwise circle the goal)
+    slip_radius_m: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,7 @@ class GuidanceState:
     active: int = 0
     waypoints_stamp_s: float = -math.inf
     arrived: bool = False
+    closest_to_goal_m: float = math.inf
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
@@ -95,7 +100,9 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     if now - pose_stamp_s > params.pose_timeout_s or now - heading_stamp_s > params.pose_timeout_s:
         return Output(0, 0, "stale_pose", heading_rad=heading_rad)
     dist_goal = float(np.hypot(*(position - goal_m)))
-    if state.arrived or dist_goal <= hit_radius_m:
+    slipping = state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + 0.05
+    state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal)
+    if state.arrived or dist_goal <= hit_radius_m or slipping:
         state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
         return Output(0, 0, "arrived", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     if len(state.waypoints) == 0:

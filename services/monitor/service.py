@@ -189,6 +189,19 @@ class Monitor(Service):
         self.rec.log("plots/segmentation/obstacles", rr.Scalars(float(len(msg.obstacles))))
         self.rec.log("plots/segmentation/time_ms", rr.Scalars(msg.process_time_ms))
 
+    def _log_perception_tracks(self, msg: m.Tracks):
+        """Each track where the tracker has it, with its id, and an arrow to where its
+        velocity takes it in 10 s (moving tracks in the obstacle colour)."""
+        rr = self.rr
+        self._time(msg.stamp_s)
+        pos = [(t.x_m, t.y_m) for t in msg.tracks]
+        self.rec.log("world/tracks", rr.Arrows3D(
+            origins=self._w(pos) if pos else np.zeros((0, 3)),
+            vectors=self._w([(10 * t.vx_m_s, 10 * t.vy_m_s) for t in msg.tracks]) if pos else np.zeros((0, 3)),
+            labels=[f"#{t.id}{' moving' if t.moving else ''}" for t in msg.tracks],
+            colors=[OBSTACLE if t.moving else ESTIMATE for t in msg.tracks]))
+        self.rec.log("plots/tracks/moving", rr.Scalars(float(sum(t.moving for t in msg.tracks))))
+
     def _log_planning_path(self, msg: m.Path):
         rr = self.rr
         self._time(msg.stamp_s)

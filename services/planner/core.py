@@ -9,6 +9,7 @@ the previous waypoints again (steps 12.4.1-12.4.2).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -69,9 +70,13 @@ class PlannerState:
     no_path: int = 0
 
 
-def free_space(geometry: FanGeometry, zones: list[Zone]) -> np.ndarray:
-    """Step 7-8: the fan as the search region, protection zones blocked (uint8, 1 = free)."""
+def free_space(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndarray:
+    """Step 7-8: the fan as the search region, protection zones blocked (uint8, 1 = free).
+    `barriers`: vehicle-frame segments ((x0, y0), (x1, y1)) also blocked (see `side_barrier`)."""
     free = geometry.mask.copy()
+    for a, b in barriers:
+        (r0, c0), (r1, c1) = geometry.vehicle_to_pixel(np.array([a, b]))
+        cv2.line(free, (int(round(c0)), int(round(r0))), (int(round(c1)), int(round(r1))), 0, thickness=3)
     shift = 4  # sub-pixel drawing: coordinates in 1/16 px
     scale = 1 << shift
     for z in zones:
@@ -125,13 +130,13 @@ def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, in
 
 def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Pose,
          goal_world: np.ndarray, spacing_m: float, smooth: bool = True, approach: bool = False,
-         neighbours: int = 8) -> Plan:
+         neighbours: int = 8, barriers=()) -> Plan:
     """Steps 9-12. Updates `state` (previous waypoints, counters). With `smooth`, the A*
     path is shortened by line of sight before the waypoints are placed on it (beyond the
     paper: its 45-degree steps otherwise put the first waypoints off the true course). With
     `approach`, a blocked or walled-off goal is approached as near as the zones allow."""
     state.plans += 1
-    free = free_space(geometry, zones)
+    free = free_space(geometry, zones, barriers)
     start = geometry.origin_px
     goal_v, _ = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
     g_row, g_col = np.floor(geometry.vehicle_to_pixel(goal_v) + 0.5).astype(int)
@@ -199,7 +204,8 @@ class ObstacleMemory:
         self.view_margin_m = view_margin_m
         self.zones: list[RememberedZone] = []
 
-    def _in_view(self, center_v: np.ndarray) -> bool:
+    def in_view(self, center_v: np.ndarray) -> bool:
+        """Whether the sonar's current frame covers a vehicle-frame point (with the margin)."""
         g = self.geometry
         rng = math.hypot(center_v[0], center_v[1])
         return rng <= g.max_range_m - self.view_margin_m and abs(math.atan2(center_v[0], center_v[1])) \
@@ -213,7 +219,7 @@ class ObstacleMemory:
         kept = []
         for z in self.zones:
             cv = world_to_vehicle(z.center_w, pose.position, pose.heading_rad)
-            if now - z.seen_s <= self.keep_s and not self._in_view(cv):
+            if now - z.seen_s <= self.keep_s and not self.in_view(cv):
                 kept.append(z)
         for d in detected:
             kept.append(RememberedZone(vehicle_to_world(np.asarray(d.center_m), pose.position, pose.heading_rad),
@@ -255,3 +261,120 @@ def restore_record(record: dict, state: PlannerState, memory: ObstacleMemory) ->
     state.plans, state.no_path, state.previous_plan_id = (counters["plans"], counters["no_path"],
                                                           counters["previous_plan_id"])
     memory.zones = zones
+
+
+# --- moving obstacles and commitment (beyond the paper) --------------------------------------
+
+
+def inside_zone(point: np.ndarray, zone: Zone) -> bool:
+    d = np.asarray(point, float) - np.asarray(zone.center_m)
+    u = np.array([math.sin(zone.orientation_rad), math.cos(zone.orientation_rad)])  # the major axis
+    along, across = float(d @ u), float(d[0] * u[1] - d[1] * u[0])
+    a, b = zone.semi_axes_m
+    return (along / a) ** 2 + (across / b) ** 2 <= 1.0
+
+
+def swept_zones(zone: Zone, velocity_v: np.ndarray, horizon_s: float) -> list[Zone]:
+    """The protection zone of a moving obstacle over the next `horizon_s`: its circle at
+    every half-radius along the way from where it is to where it will be (vehicle frame;
+    an ellipse's larger semi-axis stands for its circle). Their union is the stadium the
+    circle sweeps, less scallops of 3 % of the radius between neighbours."""
+    radius = max(zone.semi_axes_m)
+    travel = np.asarray(velocity_v, float) * horizon_s
+    n = min(int(math.ceil(float(np.hypot(*travel)) / (radius / 2))), 60)
+    c = np.asarray(zone.center_m, float)
+    return [zone] + [Zone(tuple(c + travel * k / n), (radius, radius)) for k in range(1, n + 1)]
+
+
+def swept_zones_clear_of(zone: Zone, velocity_v: np.ndarray, horizon_s: float,
+                         point: np.ndarray = np.zeros(2)) -> list[Zone]:
+    """`swept_zones` over the longest of horizon, horizon/2, /4, /8 that leaves `point` (the
+    vehicle) outside: zones swept over the vehicle would leave no path to start from."""
+    for k in range(4):
+        zs = swept_zones(zone, velocity_v, horizon_s / 2 ** k)
+        if not any(inside_zone(point, z) for z in zs):
+            return zs
+    return [zone]
+
+
+def passing_side(path_v: np.ndarray, centre: np.ndarray, near_m: float) -> int:
+    """Which side of a path (vehicle frame, metres) a point lies on where the path passes
+    it: +1 to starboard, -1 to port, 0 when the path does not pass within `near_m` of it
+    (or only at its ends, which neither passes nor rounds it)."""
+    if len(path_v) < 2:
+        return 0
+    c = np.asarray(centre, float)
+    a, b = path_v[:-1], path_v[1:]
+    seg = b - a
+    length2 = np.maximum((seg ** 2).sum(axis=1), 1e-12)
+    t = np.clip(((c - a) * seg).sum(axis=1) / length2, 0.0, 1.0)
+    closest = a + seg * t[:, None]
+    dist = np.hypot(*(c - closest).T)
+    i = int(np.argmin(dist))
+    if dist[i] > near_m or (i == len(seg) - 1 and t[i] >= 1.0) or (i == 0 and t[i] <= 0.0):
+        return 0
+    cross = seg[i, 0] * (c[1] - closest[i, 1]) - seg[i, 1] * (c[0] - closest[i, 0])
+    return 1 if cross < 0 else -1
+
+
+def side_barrier(zone: Zone, keep_side: int, length_m: float = 60.0):
+    """A segment from the zone's centre, square to the line of sight, out through the side
+    of it that a path keeping the obstacle on `keep_side` must not use."""
+    c = np.asarray(zone.center_m, float)
+    t = c / max(float(np.hypot(*c)), 1e-6)
+    starboard = np.array([t[1], -t[0]])
+    # obstacle to starboard of the path (+1): the path goes by its port side; block starboard
+    d = starboard if keep_side > 0 else -starboard
+    return (tuple(c), tuple(c + d * length_m))
+
+
+def path_points_m(geometry: FanGeometry, plan_: Plan) -> np.ndarray:
+    return geometry.pixel_to_vehicle(plan_.path_px) if len(plan_.path_px) else np.empty((0, 2))
+
+
+def plan_with_commitment(geometry: FanGeometry, state: PlannerState, zones: list[Zone], ids: list[int | None],
+                         commitments: dict[int, int], pose: Pose, goal_world: np.ndarray, spacing_m: float,
+                         hysteresis: float, near_m: float = 1.0, **options) -> tuple[Plan, str]:
+    """`plan`, then hold to the side each tracked obstacle was being passed on: a plan that
+    would pass one on the other side is re-made with that side barred, and taken unless it
+    is more than `hysteresis` (a fraction) longer or not found. `commitments` (track id ->
+    side) is updated from the plan taken. Returns the plan and what happened: "" (no
+    conflict), "kept" (the side held) or "switched" (held no longer: the old side got too
+    long or closed)."""
+    trial = dataclasses.replace(state)
+    free_plan = plan(geometry, trial, zones, pose, goal_world, spacing_m, **options)
+    chosen, outcome = (free_plan, trial), ""
+    if free_plan.found and hysteresis > 0:
+        pts = path_points_m(geometry, free_plan)
+        conflicts = []
+        for zone, tid in zip(zones, ids):
+            if tid is None or tid not in commitments:
+                continue
+            side = passing_side(pts, zone.center_m, max(zone.semi_axes_m) + near_m)
+            if side and side != commitments[tid]:
+                conflicts.append((zone, commitments[tid]))
+        if conflicts:
+            held = dataclasses.replace(state)
+            barriers = [side_barrier(z, keep) for z, keep in conflicts]
+            held_plan = plan(geometry, held, zones, pose, goal_world, spacing_m, barriers=barriers, **options)
+            if held_plan.found and held_plan.reason == free_plan.reason \
+                    and held_plan.path_length_m <= (1.0 + hysteresis) * free_plan.path_length_m:
+                chosen, outcome = (held_plan, held), "kept"
+            else:
+                outcome = "switched"
+    result, new_state = chosen
+    state.__dict__.update(new_state.__dict__)
+    if result.found:
+        pts = path_points_m(geometry, result)
+        live = set()
+        for zone, tid in zip(zones, ids):
+            if tid is None:
+                continue
+            live.add(tid)
+            side = passing_side(pts, zone.center_m, max(zone.semi_axes_m) + near_m)
+            if side:
+                commitments[tid] = side
+        for tid in list(commitments):
+            if tid not in live:
+                del commitments[tid]  # out of the view or gone: nothing to hold to
+    return result, outcome

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import bisect
 import logging
+import math
 import os
 import time
 from collections import deque
@@ -15,7 +16,9 @@ import numpy as np
 
 from ...schemas import messages as m
 from ..fan import FanGeometry
+from ..geometry import vehicle_to_world, world_to_vehicle
 from ..runtime import Service
+from ..tracking.core import Measurement, Tracker, TrackerParams, restore_tracker, sonar_covariance, tracker_record
 from . import astar, core
 
 log = logging.getLogger(__name__)
@@ -31,10 +34,23 @@ class PlannerServiceParams:
     smooth_path: bool = True  # line-of-sight shortening of the A* path before placing waypoints
     approach_blocked_goal: bool = True  # a blocked or walled-off goal: go as near as is safe, then hold
     obstacle_memory_s: float = 60.0  # zones outside the sonar's sector are kept this long; 0: the current frame only
+    # beyond the paper's snapshots: a tracked moving obstacle's zone covers where it will be
+    # over `horizon_s`; `min_speed_m_s` (and twice its uncertainty) is what counts as moving
+    velocity_aware: bool = True
+    horizon_s: float = 10.0
+    min_speed_m_s: float = 0.05
+    # a plan may pass a tracked obstacle on the other side than the last plan did only if
+    # holding to the old side makes the path this much longer (a fraction); 0: no commitment
+    side_hysteresis: float = 0.15
+    beam_width_deg: float = 1.0  # the sonar's: a detection's bearing is known to a beam
+    tracking: TrackerParams = TrackerParams()
 
     def __post_init__(self):
         if self.neighbours not in astar.NEIGHBOURHOODS:
             raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
+        for name in ("horizon_s", "min_speed_m_s", "side_hysteresis"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
 
 class PoseHistory:
@@ -68,7 +84,7 @@ class Planner(Service):
     name = "planner"
     Params = PlannerServiceParams
     subscribes = ("perception/obstacles", "nav/pose", "mission/current")
-    publishes = ("planning/path",)
+    publishes = ("planning/path", "perception/tracks")
 
     def __init__(self, params: PlannerServiceParams, bus):
         super().__init__(params, bus)
@@ -78,6 +94,9 @@ class Planner(Service):
         self.state = core.PlannerState()
         self.poses = PoseHistory(params.pose_history_s)
         self.memory = core.ObstacleMemory(self.geometry, params.obstacle_memory_s)
+        self.tracker = Tracker(params.tracking)
+        self.commitments: dict[int, int] = {}  # track id -> the side the last plan passed it on
+        self.sides = {"kept": 0, "switched": 0}
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
         self.last_ms = 0.0
@@ -89,6 +108,8 @@ class Planner(Service):
             if self.take_mission(msg):
                 self.state = core.PlannerState()
                 self.memory = core.ObstacleMemory(self.geometry, self.params.obstacle_memory_s)
+                self.tracker = Tracker(self.params.tracking)
+                self.commitments = {}
                 self.last_plan_stamp = None
                 self._restore(msg.mission_id)
         elif suffix == "nav/pose":
@@ -100,20 +121,28 @@ class Planner(Service):
         mission = self.mission
         if mission is None:
             return
-        if self.last_plan_stamp is not None and msg.stamp_s < self.last_plan_stamp:
-            self.last_plan_stamp = None  # the clock restarted
-        if self.last_plan_stamp is not None and msg.stamp_s - self.last_plan_stamp < mission.replan_period_s - 1e-6:
-            return
         pose = self.poses.at(msg.stamp_s, self.params.max_pose_gap_s)
         if pose is None:
             self.skipped_no_pose += 1
             return
+        tracks = self._track(msg, pose)  # every ping, for the velocities
+        if self.last_plan_stamp is not None and msg.stamp_s < self.last_plan_stamp:
+            self.last_plan_stamp = None  # the clock restarted
+        if self.last_plan_stamp is not None and msg.stamp_s - self.last_plan_stamp < mission.replan_period_s - 1e-6:
+            return
         t0 = time.perf_counter()
-        zones = self.memory.update([core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad)
-                                    for o in msg.obstacles], pose, msg.stamp_s)
-        result = core.plan(self.geometry, self.state, zones, pose, np.array(mission.goal_m),
-                           mission.waypoint_spacing_m, smooth=self.params.smooth_path,
-                           approach=self.params.approach_blocked_goal, neighbours=self.params.neighbours)
+        zones, ids = self._zones(msg, pose, tracks)
+        options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
+                       neighbours=self.params.neighbours)
+        if self.params.side_hysteresis > 0:
+            result, outcome = core.plan_with_commitment(
+                self.geometry, self.state, zones, ids, self.commitments, pose, np.array(mission.goal_m),
+                mission.waypoint_spacing_m, self.params.side_hysteresis, **options)
+            if outcome:
+                self.sides[outcome] += 1
+        else:
+            result = core.plan(self.geometry, self.state, zones, pose, np.array(mission.goal_m),
+                               mission.waypoint_spacing_m, **options)
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
         self._save()
@@ -124,11 +153,75 @@ class Planner(Service):
             goal_view_px=result.goal_px, pose_x_m=pose.x_m, pose_y_m=pose.y_m, pose_heading_rad=pose.heading_rad,
             path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded))
 
+    def _track(self, msg: m.Obstacles, pose: core.Pose) -> list:
+        """Carries the ping's obstacles to the world, updates the tracks, publishes them;
+        returns the track of each obstacle."""
+        sigma = self.params.tracking.measurement_noise_m
+        meas = [Measurement(tuple(vehicle_to_world(np.asarray(o.center_m), pose.position, pose.heading_rad)),
+                            tuple(o.semi_axes_m), tuple(o.protection_semi_axes_m), o.orientation_rad + pose.heading_rad,
+                            sonar_covariance(pose.heading_rad + math.atan2(o.center_m[0], o.center_m[1]),
+                                             math.hypot(*o.center_m), sigma, math.radians(self.params.beam_width_deg)))
+                for o in msg.obstacles]
+        assigned = self.tracker.update(
+            meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
+        self.bus.publish("perception/tracks", m.Tracks(stamp_s=msg.stamp_s, ping_number=msg.ping_number, tracks=[
+            m.Track(id=t.id, x_m=float(t.x[0]), y_m=float(t.x[1]), vx_m_s=float(t.x[2]), vy_m_s=float(t.x[3]),
+                    covariance=t.P.astype("<f8"), semi_axes_m=t.semi_axes_m,
+                    protection_semi_axes_m=t.protection_semi_axes_m, hits=t.hits, misses=t.misses,
+                    moving=self._moving(t), last_seen_s=t.last_seen_s) for t in self.tracker.tracks]))
+        return assigned
+
+    def _moving(self, track) -> bool:
+        return track.hits >= self.params.tracking.confirm_hits and track.is_moving(self.params.min_speed_m_s)
+
+    def _zones(self, msg: m.Obstacles, pose: core.Pose, tracks: list) -> tuple[list[core.Zone], list]:
+        """The zones to plan with (vehicle frame of the ping) and, for each, the id of the
+        track it stands for (None for the extra circles of a swept zone and for zones
+        without a track).
+
+        Snapshot mode (velocity_aware false): this ping's zones, and the obstacle memory for
+        those out of the view. Velocity-aware: every track — this ping's detections where
+        they were seen, the others where their tracks put them — and a moving one's zone is
+        swept over the horizon."""
+        detected = [core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad)
+                    for o in msg.obstacles]
+        if not self.params.velocity_aware:
+            zones = self.memory.update(detected, pose, msg.stamp_s)
+            return zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected))
+        zones, ids = [], []
+
+        def add(zone, track):
+            if self._moving(track):
+                swept = core.swept_zones_clear_of(zone, self._velocity_v(track, pose), self.params.horizon_s)
+                zones.extend(swept)
+                ids.extend([track.id] + [None] * (len(swept) - 1))
+            else:
+                zones.append(zone)
+                ids.append(track.id)
+
+        for zone, track in zip(detected, tracks):
+            add(zone, track)
+        seen = {t.id for t in tracks}
+        for t in self.tracker.tracks:
+            if t.id in seen:
+                continue
+            # not in this ping (out of the sector, or missed): a static one where it was last
+            # seen, a moving one where its velocity has taken it
+            where = t.position if self._moving(t) else t.seen_position
+            c = world_to_vehicle(where, pose.position, pose.heading_rad)
+            add(core.Zone((float(c[0]), float(c[1])), t.protection_semi_axes_m,
+                          t.orientation_w_rad - pose.heading_rad), t)
+        return zones, ids
+
+    @staticmethod
+    def _velocity_v(track, pose: core.Pose) -> np.ndarray:
+        return world_to_vehicle(track.velocity, np.zeros(2), pose.heading_rad)
+
     def _save(self) -> None:
         if self.state_dir is None:
             return
         record = {"version": STATE_VERSION, "mission_id": self.mission_id,
-                  **core.state_record(self.state, self.memory)}
+                  **core.state_record(self.state, self.memory), "tracker": tracker_record(self.tracker)}
         path = self.state_dir / STATE_FILE
         tmp = path.with_suffix(".tmp")
         try:
@@ -157,15 +250,22 @@ class Planner(Service):
                 or record.get("mission_id") != mission_id:
             return  # another mission's (or format's): start afresh
         try:
-            core.restore_record(record, self.state, self.memory)
+            tracker = Tracker(self.params.tracking)
+            if "tracker" in record:
+                restore_tracker(record["tracker"], tracker)
+            core.restore_record(record, self.state, self.memory)  # last: it leaves nothing half done
+            self.tracker = tracker
         except ValueError as exc:
             log.warning("planner: ignoring state file %s: %s", path, exc)
             return
-        self.restored_zones = len(self.memory.zones)
-        log.info("planner: restored %d remembered zone(s) and %d fall-back waypoint(s) of mission %s from %s",
-                 len(self.memory.zones), len(self.state.previous_waypoints), mission_id, path)
+        self.restored_zones = len(self.memory.zones) + len(self.tracker.tracks)
+        log.info("planner: restored %d remembered zone(s), %d track(s) and %d fall-back waypoint(s) of mission %s "
+                 "from %s", len(self.memory.zones), len(self.tracker.tracks), len(self.state.previous_waypoints),
+                 mission_id, path)
 
     def detail(self):
         return {"plans": self.state.plans, "no_path": self.state.no_path, "skipped_no_pose": self.skipped_no_pose,
                 "last_ms": self.last_ms,
-                "restored_zones": self.restored_zones, "state_errors": self.state_errors}
+                "restored_zones": self.restored_zones, "state_errors": self.state_errors,
+                "tracks": len(self.tracker.tracks), "moving_tracks": sum(self._moving(t) for t in self.tracker.tracks),
+                "side_kept": self.sides["kept"], "side_switched": self.sides["switched"]}

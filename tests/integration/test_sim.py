@@ -29,6 +29,7 @@ EXPECTED_ENTITIES = {
     "/plots/thrust/left": "Scalars:scalars",
     "/plots/thrust/right": "Scalars:scalars",
     "/plots/inoffensive_distance_m": "Scalars:scalars",
+    "/world/tracks": "Arrows3D:vectors",
 }
 
 

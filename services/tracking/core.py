@@ -1,0 +1,207 @@
+"""Obstacles tracked across pings in the world frame: nearest-neighbour association gated
+by the Mahalanobis distance, and a constant-velocity Kalman filter per track.
+
+The paper re-plans on snapshots: a moving obstacle is wherever the last ping saw it. A
+track knows where it is going (velocity and its covariance), keeps a stable id (so the
+planner can remember which side it chose to pass it on), and coasts while the obstacle is
+outside the sonar's sector.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+CHI2_2DOF_999 = 13.82  # the gate: a detection this unlikely under a track's prediction is not its
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    measurement_noise_m: float = 0.15  # standard deviation of a detection's centre
+    acceleration_noise_m_s2: float = 0.05  # white acceleration the constant-velocity model allows
+    initial_speed_sigma_m_s: float = 0.5  # a new track's velocity is this uncertain
+    max_gate_m: float = 2.0  # never associate farther than this, whatever the covariance
+    confirm_hits: int = 3  # a track is confirmed after this many associations
+    drop_misses: int = 5  # dropped after this many pings in view without a detection
+    coast_s: float = 60.0  # kept this long outside the view (the planner's obstacle memory)
+
+    def __post_init__(self):
+        for name in ("measurement_noise_m", "acceleration_noise_m_s2", "initial_speed_sigma_m_s", "max_gate_m",
+                     "coast_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, not {getattr(self, name)}")
+        if self.confirm_hits < 1 or self.drop_misses < 1:
+            raise ValueError("confirm_hits and drop_misses must be at least 1")
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One detection carried to the world frame."""
+
+    center_w: tuple[float, float]
+    semi_axes_m: tuple[float, float]
+    protection_semi_axes_m: tuple[float, float]
+    orientation_w_rad: float = 0.0
+    covariance: np.ndarray | None = None  # 2x2 world frame; None: measurement_noise_m both ways
+
+
+def sonar_covariance(bearing_w_rad: float, range_m: float, range_sigma_m: float,
+                     beam_width_rad: float) -> np.ndarray:
+    """A sonar detection's uncertainty: `range_sigma_m` along the beam, the beam's width
+    across it (the bearing is known to a beam), in the world frame."""
+    across = max(range_sigma_m, range_m * beam_width_rad)
+    u = np.array([math.sin(bearing_w_rad), math.cos(bearing_w_rad)])  # along the beam
+    v = np.array([u[1], -u[0]])
+    return range_sigma_m ** 2 * np.outer(u, u) + across ** 2 * np.outer(v, v)
+
+
+@dataclass
+class Track:
+    id: int
+    x: np.ndarray  # (x, y, vx, vy), world frame
+    P: np.ndarray  # 4x4 covariance
+    stamp_s: float  # time of x
+    semi_axes_m: tuple[float, float]
+    protection_semi_axes_m: tuple[float, float]
+    orientation_w_rad: float
+    last_seen_s: float
+    seen_position: np.ndarray  # where it was last detected
+    hits: int = 1
+    misses: int = 0
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.x[:2]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.x[2:]
+
+    def speed_sigma_m_s(self) -> float:
+        """Standard deviation of the speed along the estimated velocity (or the larger one)."""
+        v = self.velocity
+        cov = self.P[2:, 2:]
+        n = float(np.hypot(*v))
+        if n < 1e-9:
+            return float(math.sqrt(max(np.linalg.eigvalsh(cov))))
+        u = v / n
+        return float(math.sqrt(max(u @ cov @ u, 0.0)))
+
+    def is_moving(self, min_speed_m_s: float) -> bool:
+        """Confidently moving: faster than `min_speed_m_s` and than twice its uncertainty."""
+        speed = float(np.hypot(*self.velocity))
+        return speed > min_speed_m_s and speed > 2.0 * self.speed_sigma_m_s()
+
+
+@dataclass
+class Tracker:
+    params: TrackerParams = field(default_factory=TrackerParams)
+    tracks: list[Track] = field(default_factory=list)
+    next_id: int = 1
+
+    def predict(self, track: Track, t: float) -> tuple[np.ndarray, np.ndarray]:
+        dt = max(0.0, t - track.stamp_s)
+        F = np.eye(4)
+        F[0, 2] = F[1, 3] = dt
+        q = self.params.acceleration_noise_m_s2 ** 2
+        Q = q * np.array([[dt ** 4 / 4, 0, dt ** 3 / 2, 0], [0, dt ** 4 / 4, 0, dt ** 3 / 2],
+                          [dt ** 3 / 2, 0, dt ** 2, 0], [0, dt ** 3 / 2, 0, dt ** 2]])
+        return F @ track.x, F @ track.P @ F.T + Q
+
+    def update(self, measurements: list[Measurement], now: float,
+               in_view: Callable[[np.ndarray], bool]) -> list[Track | None]:
+        """One ping's detections. Returns, for each measurement, the track it now belongs to
+        (a new one when nothing matched). `in_view(world_xy)` says whether the sonar could
+        have seen a point this ping: tracks there that got nothing count a miss."""
+        p = self.params
+        r2 = p.measurement_noise_m ** 2
+        R = [m.covariance if m.covariance is not None else r2 * np.eye(2) for m in measurements]
+        H = np.zeros((2, 4))
+        H[0, 0] = H[1, 1] = 1.0
+        predicted = [self.predict(t, now) for t in self.tracks]
+        pairs = []
+        for ti, (x, P) in enumerate(predicted):
+            for mi, meas in enumerate(measurements):
+                S = P[:2, :2] + R[mi]
+                S_inv = np.linalg.inv(S)
+                log_det = math.log(np.linalg.det(S))
+                y = np.asarray(meas.center_w) - x[:2]
+                d2 = float(y @ S_inv @ y)
+                if d2 <= CHI2_2DOF_999 and float(np.hypot(*y)) <= p.max_gate_m:
+                    # the negative log-likelihood: an uncertain new track does not steal a
+                    # detection from an established one just because its gate is wide
+                    pairs.append((d2 + log_det, ti, mi))
+        assigned: list[Track | None] = [None] * len(measurements)
+        used_tracks = set()
+        for _, ti, mi in sorted(pairs):  # most likely first: a greedy assignment, enough for a few obstacles
+            if ti in used_tracks or assigned[mi] is not None:
+                continue
+            used_tracks.add(ti)
+            track, (x, P) = self.tracks[ti], predicted[ti]
+            meas = measurements[mi]
+            S = H @ P @ H.T + R[mi]
+            K = P @ H.T @ np.linalg.inv(S)
+            track.x = x + K @ (np.asarray(meas.center_w) - H @ x)
+            track.P = (np.eye(4) - K @ H) @ P
+            track.stamp_s = now
+            track.semi_axes_m, track.protection_semi_axes_m = meas.semi_axes_m, meas.protection_semi_axes_m
+            track.orientation_w_rad = meas.orientation_w_rad
+            track.last_seen_s = now
+            track.seen_position = np.asarray(meas.center_w, float)
+            track.hits += 1
+            track.misses = 0
+            assigned[mi] = track
+        kept = []
+        for ti, track in enumerate(self.tracks):
+            if ti not in used_tracks:
+                x, P = predicted[ti]
+                track.x, track.P, track.stamp_s = x, P, now
+                if in_view(x[:2]):
+                    track.misses += 1
+                if track.misses >= p.drop_misses or now - track.last_seen_s > p.coast_s:
+                    continue
+            kept.append(track)
+        self.tracks = kept
+        v2 = p.initial_speed_sigma_m_s ** 2
+        for mi, meas in enumerate(measurements):
+            if assigned[mi] is None:
+                P0 = np.diag([0.0, 0.0, v2, v2])
+                P0[:2, :2] = R[mi]
+                track = Track(self.next_id, np.array([*meas.center_w, 0.0, 0.0]), P0, now,
+                              meas.semi_axes_m, meas.protection_semi_axes_m, meas.orientation_w_rad, now,
+                              np.asarray(meas.center_w, float))
+                self.next_id += 1
+                self.tracks.append(track)
+                assigned[mi] = track
+        return assigned
+
+    def confirmed(self) -> list[Track]:
+        return [t for t in self.tracks if t.hits >= self.params.confirm_hits]
+
+
+def tracker_record(tracker: Tracker) -> dict:
+    """The tracks as plain types (a restarted planner takes them back)."""
+    return {"next_id": tracker.next_id, "tracks": [
+        {"id": t.id, "x": t.x.tolist(), "P": t.P.tolist(), "stamp_s": t.stamp_s, "semi_axes_m": list(t.semi_axes_m),
+         "protection_semi_axes_m": list(t.protection_semi_axes_m), "orientation_w_rad": t.orientation_w_rad,
+         "last_seen_s": t.last_seen_s, "seen_position": t.seen_position.tolist(), "hits": t.hits,
+         "misses": t.misses} for t in tracker.tracks]}
+
+
+def restore_tracker(record: dict, tracker: Tracker) -> None:
+    """The inverse of tracker_record; ValueError on a malformed record, `tracker` untouched."""
+    try:
+        tracks = [Track(int(d["id"]), np.array(d["x"], float).reshape(4), np.array(d["P"], float).reshape(4, 4),
+                        float(d["stamp_s"]), tuple(float(v) for v in d["semi_axes_m"]),
+                        tuple(float(v) for v in d["protection_semi_axes_m"]), float(d["orientation_w_rad"]),
+                        float(d["last_seen_s"]), np.array(d["seen_position"], float).reshape(2), int(d["hits"]),
+                        int(d["misses"])) for d in record["tracks"]]
+        next_id = int(record["next_id"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"malformed tracks: {exc!r}") from None
+    if not all(np.isfinite(t.x).all() and np.isfinite(t.P).all() for t in tracks):
+        raise ValueError("non-finite track")
+    tracker.tracks, tracker.next_id = tracks, max(next_id, 1 + max((t.id for t in tracks), default=0))

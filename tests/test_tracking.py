@@ -1,0 +1,83 @@
+"""The world-frame tracker: association, constant-velocity estimates, ids, coasting."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sonarnav.services.tracking.core import Measurement, Tracker, TrackerParams
+
+
+def meas(x, y):
+    return Measurement((x, y), (0.5, 0.5), (3.5, 3.5))
+
+
+def always(_):
+    return True
+
+
+def test_static_obstacle_is_not_moving_and_keeps_its_id():
+    rng = np.random.default_rng(0)
+    tr = Tracker()
+    ids = set()
+    for k in range(100):  # 10 s at 10 Hz, 0.15 m detection noise
+        (t,) = tr.update([meas(*(np.array([0.0, 10.0]) + rng.normal(0, 0.15, 2)))], 0.1 * k, always)
+        ids.add(t.id)
+    assert ids == {1}
+    assert np.hypot(*t.velocity) < 0.05 and not t.is_moving(0.05)
+    assert np.hypot(*(t.position - [0.0, 10.0])) < 0.1
+
+
+def test_moving_obstacle_velocity_is_estimated_with_its_uncertainty():
+    rng = np.random.default_rng(1)
+    tr = Tracker()
+    v = np.array([0.0, -0.11])  # paper-moving: head-on at 0.11 m/s
+    for k in range(100):
+        p = np.array([0.0, 16.0]) + v * 0.1 * k + rng.normal(0, 0.15, 2)
+        (t,) = tr.update([meas(*p)], 0.1 * k, always)
+    assert t.id == 1 and t.hits == 100
+    assert np.hypot(*(t.velocity - v)) < 0.04
+    assert t.is_moving(0.05)
+    sigma = t.speed_sigma_m_s()
+    assert 0.0 < sigma < 0.05
+
+
+def test_two_obstacles_crossing_paths_keep_their_ids():
+    tr = Tracker()
+    for k in range(60):
+        t = 0.1 * k
+        a, b = (-3.0 + 0.5 * t, 10.0), (3.0 - 0.5 * t, 10.6)  # pass 0.6 m apart at t = 6 s
+        ta, tb = tr.update([meas(*a), meas(*b)], t, always)
+        if k == 0:
+            ida, idb = ta.id, tb.id
+    assert (ta.id, tb.id) == (ida, idb)
+    assert ta.velocity[0] > 0.4 and tb.velocity[0] < -0.4
+
+
+def test_tracks_coast_out_of_view_and_drop_when_missed_in_view():
+    tr = Tracker(TrackerParams(coast_s=5.0, drop_misses=3))
+    for k in range(10):
+        tr.update([meas(0.0, 10.0)], 0.1 * k, always)
+    for k in range(10, 40):  # out of the sector: kept, predicted
+        tr.update([], 0.1 * k, lambda xy: False)
+    assert len(tr.tracks) == 1
+    tr.update([], 10.0, lambda xy: False)  # 9 s unseen: beyond coast_s
+    assert tr.tracks == []
+    for k in range(10):
+        tr.update([meas(0.0, 10.0)], 20 + 0.1 * k, always)
+    for k in range(3):
+        tr.update([], 21 + 0.1 * k, always)  # in view and not seen: gone after 3
+    assert tr.tracks == []
+
+
+def test_far_detection_starts_a_new_track():
+    tr = Tracker()
+    for k in range(5):
+        tr.update([meas(0.0, 10.0)], 0.1 * k, always)
+    a, b = tr.update([meas(0.0, 10.05), meas(4.0, 10.0)], 0.5, always)
+    assert a.id == 1 and b.id == 2 and b.hits == 1
+
+
+def test_bad_parameters_are_refused():
+    with pytest.raises(ValueError, match="measurement_noise_m"):
+        TrackerParams(measurement_noise_m=0.0)
