@@ -81,3 +81,20 @@ def test_far_detection_starts_a_new_track():
 def test_bad_parameters_are_refused():
     with pytest.raises(ValueError, match="measurement_noise_m"):
         TrackerParams(measurement_noise_m=0.0)
+
+
+def test_tracks_survive_a_restart_through_their_record():
+    from sonarnav.services.tracking.core import restore_tracker, tracker_record
+
+    tr = Tracker()
+    for k in range(20):
+        tr.update([meas(0.0, 16.0 - 0.011 * k)], 0.1 * k, always)
+    again = Tracker()
+    restore_tracker(tracker_record(tr), again)
+    (a,), (b,) = tr.tracks, again.tracks
+    assert a.id == b.id and np.allclose(a.x, b.x) and np.allclose(a.P, b.P) and b.hits == 20
+    assert again.next_id == tr.next_id
+    (t,) = again.update([meas(0.0, 15.78)], 2.0, always)
+    assert t.id == a.id  # the restarted tracker carries on with the same id
+    with pytest.raises(ValueError, match="malformed"):
+        restore_tracker({"next_id": 3, "tracks": [{"id": 1}]}, Tracker())
