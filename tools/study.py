@@ -172,6 +172,7 @@ def row(o: Outcome) -> dict:
            "max_abs_heading_deg": r["max_abs_heading_deg"], "heading_at_26s_deg": r["heading_at_26s_deg"],
            "heading_rate_rms_deg_s": round(float(np.sqrt(np.mean(rate ** 2))), 2) if len(rate) else None,
            "trajectory_m": round(length, 2), "side_flips": o.side_flips,
+           "turn_start_s": next((round(t[0], 1) for t in o.trace if abs(t[3]) > 10.0), None),
            "first_plan_m": round(o.first_path_m, 3) if o.first_path_m is not None else None,
            "plan_ms_median": round(float(np.median(o.plan_ms)), 2) if o.plan_ms else None,
            "max_estimate_error_m": round(max(drift), 3) if drift else None,
@@ -335,7 +336,7 @@ def plot_study(study: str, outcomes: list[Outcome], out: Path, prefix: str = "")
 
 COLUMNS = ("variant", "reached_goal", "collided", "final_error_m", "time_to_goal_s", "min_id_m", "min_id_time_s",
            "no_path_replans", "max_abs_heading_deg", "heading_rate_rms_deg_s", "trajectory_m", "side_flips",
-           "first_plan_m",
+           "turn_start_s", "first_plan_m",
            "first_plan_over_true", "plan_ms_median", "max_estimate_error_m")
 
 
@@ -464,7 +465,8 @@ def run_study(study: str, out_dir: str, workers: int | None = None, quick: bool 
         "the rms rate of change of the heading (fluctuation); `first_plan_m` the length of the first planned path "
         "and `first_plan_over_true` its ratio to the true shortest path around the protection circle; "
         "`max_estimate_error_m` how far the pose estimate strayed from the truth; `side_flips` how often a plan "
-        "passed an obstacle on the other side than the plan before it.", ""]
+        "passed an obstacle on the other side than the plan before it; `turn_start_s` when the heading first "
+        "left the ±10° band about north.", ""]
     (out / "report.md").write_text("\n".join(report))
     print(f"wrote {out}/report.md, results.csv, results.json, recording.rrd and {len(plots)} plots",
           file=sys.stderr)
