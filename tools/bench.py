@@ -86,6 +86,28 @@ def bench_no_path(repeat: int) -> dict:
     }
 
 
+def bench_sonar(repeat: int) -> dict:
+    """Rendering one simulated ping: the realistic model in shallow water against the
+    paper's clean model, four obstacles (harbour-shallow's). At --speed 5 and 10 pings a
+    simulated second the sonar has 20 ms of wall time per ping, on a core it shares."""
+    from ..services.sonar.core import SonarParams, render_ping
+
+    obstacles = [(0.5, 6.0, 0.5), (-3.0, 11.0, 0.8), (2.5, 14.0, 0.3), (-0.5, 19.0, 0.6)]
+    rng = np.random.default_rng(0)
+    out = {}
+    for name, sonar in (("realistic", SonarParams(water_depth_m=2.5)), ("clean", SonarParams(model="clean"))):
+        render_ping(sonar, np.zeros(2), 0.0, obstacles, rng)  # the cached pattern and profiles
+        out[name] = stats(timed(lambda: render_ping(sonar, np.zeros(2), 0.0, obstacles, rng), repeat))
+    return {
+        "what": "rendering one ping (120 beams x 500 bins): the realistic model in 2.5 m of water against the "
+                "paper's clean model",
+        "render_realistic": out["realistic"], "render_paper_clean": out["clean"],
+        "ratio_realistic_over_clean": round(out["realistic"]["median_ms"] / out["clean"]["median_ms"], 2),
+        "target": "realistic median <= 10 ms (half the 20 ms a ping has at --speed 5)",
+        "met": out["realistic"]["median_ms"] <= 10.0,
+    }
+
+
 def bench_segmentation(repeat: int) -> dict:
     """Per-ping segmentation (scan conversion included) of realistic pings in shallow water
     (seabed, shadows, speckle; adaptive threshold), against the paper's clean image with its
@@ -248,7 +270,7 @@ def _print(name: str, r: dict) -> None:
 
 
 def main(args) -> int:
-    only = set(args.only or ["astar", "no-path", "segmentation", "latency"])
+    only = set(args.only or ["astar", "no-path", "sonar", "segmentation", "latency"])
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
@@ -258,6 +280,9 @@ def main(args) -> int:
     if "no-path" in only:
         report["no_path"] = bench_no_path(args.repeat)
         _print("no-path", report["no_path"])
+    if "sonar" in only:
+        report["sonar"] = bench_sonar(args.repeat)
+        _print("sonar", report["sonar"])
     if "segmentation" in only:
         report["segmentation"] = bench_segmentation(args.repeat)
         _print("segmentation", report["segmentation"])

@@ -149,7 +149,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--repeat", type=int, default=50, help="repetitions of the planner benchmarks (default 50)")
     b.add_argument("--pings", type=int, default=200, help="pings sent in the latency benchmark (default 200)")
-    b.add_argument("--only", choices=["astar", "no-path", "segmentation", "latency"], action="append",
+    b.add_argument("--only", choices=["astar", "no-path", "sonar", "segmentation", "latency"], action="append",
                    help="run only these benchmarks")
     return p
 

@@ -165,7 +165,8 @@ def render_ping(params: SonarParams, position: np.ndarray, heading_rad: float,
 def _speckle(params: SonarParams, shape, rng) -> np.ndarray:
     if params.speckle_looks <= 0:
         return np.ones(shape, np.float32)
-    return np.sqrt(rng.gamma(params.speckle_looks, 1.0 / params.speckle_looks, shape)).astype(np.float32)
+    looks = params.speckle_looks
+    return np.sqrt(rng.standard_gamma(np.float32(looks), shape, dtype=np.float32) / np.float32(looks))
 
 
 def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
@@ -177,7 +178,10 @@ def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
     if params.noise_floor > 0:
         image += rng.rayleigh(params.noise_floor, cx.shape).astype(np.float32)
     if echo.any():
-        image[echo] += params.echo_level * _speckle(params, int(echo.sum()), rng)
+        n = int(echo.sum())
+        looks = params.speckle_looks
+        speckle = np.sqrt(rng.gamma(looks, 1.0 / looks, n)) if looks > 0 else np.ones(n)
+        image[echo] += params.echo_level * speckle.astype(np.float32)
     return np.clip(image, 0, 255).astype(np.uint8)
 
 
@@ -209,30 +213,37 @@ def _envelope(u: np.ndarray) -> np.ndarray:
 
 def _render_realistic(params: SonarParams, local, rng) -> np.ndarray:
     r = params.bin_ranges_m.astype(np.float32)
-    n_rays = len(params.ray_angles_rad)
     hit, cos_inc = first_hits(params.ray_angles_rad, local)
-    # per ray and bin: what echoes (obstacle front faces, the ghosts, the seabed)
-    rays = np.zeros((n_rays, params.n_bins), np.float32)
-    background = np.ones((n_rays, params.n_bins), np.float32)  # 1 where reverberation is not shadowed
     hit_rays = np.nonzero(np.isfinite(hit) & (hit < params.max_range_m))[0]
+    pattern = params.beam_pattern
+    # Only the rays that meet an obstacle differ from the open scene (seabed everywhere,
+    # nothing shadowed), so the beams are formed from those rays alone: the open scene's
+    # beams are the seabed profile itself (each pattern sums to 1).
+    lit = np.ones((params.n_beams, params.n_bins), np.float32)  # how much of a cell's footprint is unshadowed
+    beams = np.broadcast_to(params.seabed_profile[None, :], lit.shape).copy()
     if len(hit_rays):
         t = hit[hit_rays][:, None].astype(np.float32)
         amp = (params.echo_level * np.sqrt(cos_inc[hit_rays]) * params.absorption(hit[hit_rays]))[:, None]
         # the echo starts at the front face and lasts one pulse
-        rays[hit_rays] = amp * _envelope((r[None, :] - t) / params.pulse_length_m)
+        echo = amp * _envelope((r[None, :] - t) / params.pulse_length_m)
         if params.ghost_level > 0:
             bins = np.clip(np.searchsorted(r, hit[hit_rays]), 0, params.n_bins - 1)
             tg = t + params.ghost_delay_m[bins][:, None]
-            rays[hit_rays] += params.ghost_level * amp * _envelope((r[None, :] - tg) / params.pulse_length_m)
+            echo += params.ghost_level * amp * _envelope((r[None, :] - tg) / params.pulse_length_m)
+        sub = pattern[:, hit_rays]
+        beams += sub @ echo.astype(np.float32)
         if params.shadows:
-            background[hit_rays] = (r[None, :] < t + params.pulse_length_m).astype(np.float32)
-    rays += background * params.seabed_profile[None, :]
-    beams = params.beam_pattern @ rays  # each beam: its pattern's weighted sum of the rays
+            shadowed = (r[None, :] >= t + params.pulse_length_m).astype(np.float32)
+            lit -= sub @ shadowed
+            beams -= (sub @ shadowed) * params.seabed_profile[None, :]  # no seabed behind an obstacle
     image = beams * _speckle(params, beams.shape, rng)
+    # reverberation (shadowed with the seabed) and TVG-raised receiver noise add as powers
+    noise_var = np.zeros(lit.shape, np.float32)
     if params.noise_floor > 0:
-        shadow = params.beam_pattern @ background  # how much of each cell's footprint is lit
-        image += rng.rayleigh(params.noise_floor, image.shape).astype(np.float32) * shadow
+        noise_var += (params.noise_floor * np.clip(lit, 0.0, 1.0)) ** 2
     if params.receiver_noise > 0:
-        tvg_gain = (r / params.max_range_m) ** 2
-        image += rng.rayleigh(params.receiver_noise, image.shape).astype(np.float32) * tvg_gain[None, :]
+        noise_var += (params.receiver_noise * (r / params.max_range_m) ** 2)[None, :] ** 2
+    if params.noise_floor > 0 or params.receiver_noise > 0:
+        u = rng.random(image.shape, dtype=np.float32)
+        image += np.sqrt(-2.0 * noise_var * np.log1p(-u))  # Rayleigh of that variance
     return np.clip(image, 0, 255).astype(np.uint8)

@@ -103,3 +103,27 @@ def test_paper_moving_over_zenoh(tmp_path):
     r = json.loads((out / "result.json").read_text())
     assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 1.5
     assert all(s["clean"] for s in r["shutdown"].values())
+
+
+def test_realistic_sonar_scenario_keeps_pace_over_zenoh(tmp_path):
+    """harbour-shallow: the realistic sonar (seabed, shadows, speckle, ghosts) rendered at
+    10 pings a simulated second, five times faster than real time, through the adaptive
+    segmentation, the tracker and the velocity-aware planner, each its own process."""
+    from rerun.chunk import RrdReader
+
+    from sonarnav.tools import inproc
+
+    out = tmp_path / "harbour"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "sim", "harbour-shallow", "--out", str(out),
+                           "--quiet"], capture_output=True, text=True, timeout=400, env=child_env(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads((out / "result.json").read_text())
+    assert r["reached_goal"] and not r["collided"], r
+    same = inproc.run("harbour-shallow").result
+    assert abs(r["min_inoffensive_distance_m"] - same["min_inoffensive_distance_m"]) < 0.4, (r, same)
+    assert abs(r["time_to_goal_s"] - same["time_to_goal_s"]) < 8.0
+    rows = Counter()
+    for chunk in RrdReader(out / "recording.rrd").store().stream():
+        rows[chunk.entity_path] += chunk.num_rows
+    assert rows["/sonar/fan"] == pytest.approx(r["sim_time_s"] * 10, rel=0.1)  # the sonar kept pace
+    assert rows["/world/tracks"] > 0
