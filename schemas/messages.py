@@ -291,6 +291,7 @@ class Status:
     published: int = spec(0, lo=0)
     last_error: str = spec("")
     detail: dict[str, float] = spec(factory=dict, doc="service-specific counters")
+    instance: str = spec("", doc="the process's name when it is not the service's (a second sonar, say)")
 
 
 # --- simulation only (never read by a control service) --------------------------------------

@@ -340,7 +340,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                           mission_id=service.mission_id, received=dict(mailbox.received),
                           rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),
                           published=bus.published, last_error=mailbox.last_error[:500],
-                          detail={k: float(v) for k, v in service.detail().items()})
+                          detail={k: float(v) for k, v in service.detail().items()}, instance=rt.instance)
             status_pub.put(encode(st))
 
         log.info("%s: running (vehicle %s, clock %s)", service_cls.name, vehicle, rt.clock)

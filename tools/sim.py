@@ -306,7 +306,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 except DecodeError:
                     return
                 with lock:
-                    ev.statuses[st.service] = st
+                    ev.statuses[st.instance or st.service] = st
 
             def on_alive(sample):
                 name = str(sample.key_expr).rsplit("/", 1)[-1]

@@ -108,6 +108,8 @@ def test_whole_scenario_from_83b_datagrams(tmp_path):
     assert "publish = false" in head and "emit_83b" in head
     assert "receiving 83B" in (out / "logs" / "sonar.log").read_text()
     assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 1.5, r
+    assert {"sonar", "sonar-head"} <= set(r["rejected_messages"])  # two sonar processes, each its own status
+    assert r["rejected_messages"]["sonar"] == 0
 
 
 @pytest.mark.parametrize("fmt", ["83b", "msgpack"])
