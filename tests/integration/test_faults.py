@@ -3,6 +3,7 @@ are restarted (the systemd policy, applied by the launcher) and the others ride 
 
 import csv
 import json
+import re
 import subprocess
 import sys
 
@@ -14,9 +15,9 @@ from sonarnav.tools.sim import summary_text
 pytestmark = pytest.mark.integration
 
 
-def drill(tmp_path, kills):
+def drill(tmp_path, kills, scenario="paper-static"):
     out = tmp_path / "drill"
-    args = [sys.executable, "-m", "sonarnav.tools.cli", "sim", "paper-static", "--out", str(out), "--quiet"]
+    args = [sys.executable, "-m", "sonarnav.tools.cli", "sim", scenario, "--out", str(out), "--quiet"]
     for name, at in kills:
         args += ["--kill", f"{name}@{at}"]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=400, env=child_env(out))
@@ -53,3 +54,12 @@ def test_kill_minus_nine_in_turn(tmp_path, kills):
         assert neutral[0] - t0 <= 0.5 + 0.2, f"neutral only {neutral[0] - t0:.2f} s after the kill"
     if "monitor" in killed:
         assert (out / "recording-1.rrd").exists()  # the restarted monitor keeps the first recording
+
+
+def test_a_restarted_velocity_aware_planner_takes_its_tracks_back(tmp_path):
+    # harbour-shallow: the realistic sonar, the tracker in place of the obstacle memory
+    out, r, _ = drill(tmp_path, (("planner", 40),), scenario="harbour-shallow")
+    assert r["restarts"] == {"planner": 1}
+    assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 1.0, summary_text(r)
+    restored = re.search(r"restored \d+ remembered zone\(s\), (\d+) track\(s\)", (out / "logs" / "planner.log").read_text())
+    assert restored and int(restored.group(1)) >= 2  # the piles it had seen, some out of its sector by then
