@@ -414,6 +414,12 @@ def load_service_config(service_cls: type[Service], path: str | None, overrides:
     return cfg
 
 
+def is_zenoh_error(exc: BaseException) -> bool:
+    """Zenoh's failures (a session with no router to open, say) are its own ZError; matched
+    by name, so callers need not import zenoh to recognise one."""
+    return type(exc).__name__ == "ZError"
+
+
 def main_for(service_cls: type[Service], config_path: str | None, overrides: dict | None = None) -> int:
     try:
         cfg = load_service_config(service_cls, config_path, overrides)
@@ -430,7 +436,7 @@ def main_for(service_cls: type[Service], config_path: str | None, overrides: dic
         print(f"sonarnav {service_cls.name}: configuration error: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:
-        if type(exc).__name__ != "ZError":
+        if not is_zenoh_error(exc):
             raise
         # no router reachable at start: say so plainly; systemd (Restart=on-failure) tries again
         print(f"sonarnav {service_cls.name}: cannot open a Zenoh session to {', '.join(cfg.zenoh.connect)}: {exc}",

@@ -274,21 +274,14 @@ def main(args) -> int:
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
-    if "astar" in only:
-        report["astar"] = bench_astar(args.repeat)
-        _print("astar", report["astar"])
-    if "no-path" in only:
-        report["no_path"] = bench_no_path(args.repeat)
-        _print("no-path", report["no_path"])
-    if "sonar" in only:
-        report["sonar"] = bench_sonar(args.repeat)
-        _print("sonar", report["sonar"])
-    if "segmentation" in only:
-        report["segmentation"] = bench_segmentation(args.repeat)
-        _print("segmentation", report["segmentation"])
-    if "latency" in only:
-        report["latency"] = bench_latency(args.pings)
-        _print("latency", report["latency"])
+    benchmarks = (("astar", lambda: bench_astar(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
+                  ("sonar", lambda: bench_sonar(args.repeat)),
+                  ("segmentation", lambda: bench_segmentation(args.repeat)),
+                  ("latency", lambda: bench_latency(args.pings)))
+    for name, run in benchmarks:
+        if name in only:
+            report[name.replace("-", "_")] = figures = run()
+            _print(name, figures)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
         print(f"\nwrote {args.json}")

@@ -246,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if not errors else 1
     if args.command in ("record", "replay"):
         from . import recorder
+        from ..services import runtime
         from ..services.runtime import StopFlag
         from ..services.sonar.deltat import DeltaTError
 
@@ -264,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sonarnav {args.command}: {exc}", file=sys.stderr)
             return 2
         except Exception as exc:
-            if type(exc).__name__ != "ZError":
+            if not runtime.is_zenoh_error(exc):
                 raise
             print(f"sonarnav {args.command}: cannot open a Zenoh session to {', '.join(connect)}: {exc}",
                   file=sys.stderr)
