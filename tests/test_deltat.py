@@ -55,3 +55,10 @@ def test_file_of_records_and_a_truncated_one(tmp_path):
     path.write_bytes(b"".join(records)[:-5])
     with pytest.raises(deltat.DeltaTError, match="record at offset 120512"):
         list(deltat.read_file(path))
+
+
+def test_what_83b_cannot_hold_is_refused_when_encoding():
+    image = np.zeros((30, 500), np.uint8)
+    wide = np.radians(np.arange(30) * 4.0 - 60.0).astype(np.float32)  # 4 degree steps: over a byte
+    with pytest.raises(deltat.DeltaTError, match="steps of"):
+        deltat.encode(1, WHEN, image, wide, 0.06, 30.0, 1500.0, 260e3)

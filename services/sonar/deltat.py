@@ -54,6 +54,11 @@ def encode(ping_number: int, time: dt.datetime, intensities: np.ndarray, beam_an
     n_beams, n_bins = intensities.shape
     step = float(np.degrees(beam_angles_rad[1] - beam_angles_rad[0])) if n_beams > 1 else 1.0
     start = float(np.degrees(beam_angles_rad[0]))
+    if not 2 <= n_beams <= MAX_BEAMS or n_bins < 2:
+        raise DeltaTError(f"{n_beams} beams × {n_bins} bins: 83B holds 2-{MAX_BEAMS} beams of 2 or more bins")
+    if not 1 <= round(step * 100) <= 255 or start < -90.0:
+        raise DeltaTError(f"beams from {start:.2f} deg in steps of {step:.3f} deg: 83B takes steps of "
+                          "0.01-2.55 deg from -90 deg")
     h = bytearray(HEADER_BYTES)
     h[0:3] = MAGIC
     h[3] = VERSION
