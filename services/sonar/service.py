@@ -55,6 +55,8 @@ class SonarServiceParams:
                              f"takes {2 * self.sonar.max_range_m / self.sonar.sound_speed_m_s * 1e3:.0f} ms to return")
         if self.emit_83b:
             _host_port(self.emit_83b, "emit_83b")
+            if self.sonar.n_beams > deltat.MAX_BEAMS:
+                raise ValueError(f"emit_83b: 83B holds at most {deltat.MAX_BEAMS} beams, not {self.sonar.n_beams}")
         if self.source == "udp":
             _host_port(self.listen, "listen")
         if self.source == "file":
