@@ -124,14 +124,17 @@ def test_mission_commands_stop_resume_and_refuse(cluster):
             put(s, "planning/path", path)
 
         def state_after(t0):
+            # the state guidance settles in; "waiting" until the mission service's next
+            # publication (once a second) reaches a guidance that subscribed after its first
             deadline = time.monotonic() + 5
+            late = []
             while time.monotonic() < deadline:
                 feed()
                 time.sleep(0.05)
                 late = [msg.state for t, msg in commands.all() if t > t0 + 0.3]
-                if late:
+                if late and late[-1] != "waiting":
                     return late[-1]
-            return None
+            return late[-1] if late else None
 
         assert state_after(time.monotonic()) == "tracking"
         put(s, "mission/command", m.MissionCommand(command_id="stop-1", command="stop"))
