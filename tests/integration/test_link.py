@@ -120,20 +120,23 @@ def test_link_cut_mid_run(namespaces, tmp_path):
     from rerun.chunk import RrdReader
     import pyarrow as pa
 
-    stamps = []
+    stamps, logged = [], []
     for chunk in RrdReader(tmp_path / "shore.rrd").store().stream():
         if chunk.entity_path == "/world/vehicle/truth":
-            col = chunk.to_record_batch().column("sim_time")
-            stamps += [ns / 1e9 for ns in col.cast(pa.int64()).to_pylist()]  # durations, in ns
+            batch = chunk.to_record_batch()
+            stamps += [ns / 1e9 for ns in batch.column("sim_time").cast(pa.int64()).to_pylist()]  # durations, ns
+            logged += [ns / 1e9 for ns in batch.column("log_time").cast(pa.int64()).to_pylist()]  # wall clock, ns
     stamps.sort()
+    logged.sort()
     assert stamps, (tmp_path / "shore-monitor.log").read_text()
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
-    # Truth frames come every 0.1 s; the cut (6 s of wall time, about 30 s simulated) leaves a
-    # hole. Part of it can be filled when the link returns, by what the kernel's socket
-    # buffers still held from before the cut (seen: holes of 11.9 to 82.5 s), so the test
-    # asks for a hole no healthy link makes, and for the recording to run on to the end.
-    assert max(gaps) >= 5.0, f"no hole in the shore's recording (largest {max(gaps):.1f} s)"
+    wall_gaps = [b - a for a, b in zip(logged, logged[1:])]
+    # Truth frames come every 0.1 s simulated (0.02 s of wall time at x5). During the cut (6 s
+    # of wall time) the shore logs nothing; when the link returns, what the kernel's socket
+    # buffers held may still arrive and fill part or all of the hole in simulated time (seen:
+    # holes of 0.1 to 82.5 s), but never the hole in the wall time it was logged at.
+    assert max(wall_gaps) >= 4.0, f"the shore logged through the cut (largest wall-time gap {max(wall_gaps):.1f} s)"
     assert stamps[-1] >= r["sim_time_s"] - 10.0, "the shore's recording did not resume after the cut"
     print(f"boat: {r['sim_time_s']} s simulated in {r['wall_time_s']} s, goal at {r['time_to_goal_s']} s; shore: "
-          f"largest gap {max(gaps):.1f} s, last truth at {stamps[-1]:.1f} s, {len(stamps)} truth frames; "
+          f"largest gap {max(gaps):.1f} s simulated, {max(wall_gaps):.1f} s of wall time, last truth at {stamps[-1]:.1f} s, {len(stamps)} truth frames; "
           f"loss {'5 %' if lossy else 'none (no nft)'}, delay 50 ms")
