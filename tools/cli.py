@@ -14,6 +14,9 @@ EPILOG = """examples:
   sonarnav scenario show paper-static             a complete scenario file to start from
   sonarnav service planner --example              an example configuration of a service
   sonarnav service planner --config planner.toml  run one service (as systemd does)
+  sonarnav sim harbour-shallow --out runs/h --sonar-83b   the realistic sonar, its pings as DeltaT 83B over UDP
+  sonarnav eval segmentation --out runs/seg       segmentation scored against the truth
+  sonarnav replay field.83B --connect tcp/127.0.0.1:7447   a DeltaT recording onto the bus
   sonarnav bench --json bench.json                benchmarks
 """
 
@@ -143,7 +146,7 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=7)
     ev.add_argument("--quick", action="store_true", help="a few scenes only, to try it out")
 
-    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, segmentation, pipeline latency over Zenoh",
+    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, sonar rendering, segmentation, pipeline latency",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
