@@ -282,7 +282,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
     result: dict[str, Any] = {"scenario": sc.name, "mission_id": mission.mission_id, "speed": speed}
     error = ""
     try:
-        _say(quiet, f"sonarnav sim {sc.name}: router on {endpoint}, {len(SERVICES)} services, speed ×{speed:g}")
+        _say(quiet, f"sonarnav sim {sc.name}: router on {endpoint}, {len(configs)} services, speed ×{speed:g}")
         launcher.start_router(endpoint, tuple(link))
         for name, cfg in configs.items():
             launcher.start_service(name, cfg, service="sonar" if name == "sonar-head" else name)
