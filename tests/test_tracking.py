@@ -1,6 +1,5 @@
 """The world-frame tracker: association, constant-velocity estimates, ids, coasting."""
 
-import math
 
 import numpy as np
 import pytest
