@@ -72,7 +72,7 @@ def test_link_cut_mid_run(namespaces, tmp_path):
     proxy = subprocess.Popen(["ip", "netns", "exec", boat, sys.executable, str(Path(__file__).with_name("delay_proxy.py")),
                               f"{BOAT_IP}:7449", f"{BOAT_IP}:7448", "0.05"], env=env)
     sim = subprocess.Popen(["ip", "netns", "exec", boat, sys.executable, "-m", "sonarnav.tools.cli", "sim",
-                            "paper-static", "--out", str(out), "--link", f"tcp/{BOAT_IP}:7448"],
+                            "paper-static", "--out", str(out), "--link", f"tcp/{BOAT_IP}:7448", "--speed", "2"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     cls = runtime.config_class(service_class("monitor"))
     data = to_dict(cls())
@@ -94,7 +94,9 @@ def test_link_cut_mid_run(namespaces, tmp_path):
             if monitor is not None and cut_at is None and "t =   2" in line:  # about 20-30 s simulated
                 sh("ip", "-n", boat, "link", "set", boat_dev, "down")
                 cut_at = time.monotonic()
-            if cut_at is not None and restored_at is None and time.monotonic() - cut_at >= 6.0:  # x5: 30 s
+            # x2: 30 s simulated, and some 25 s of wall time left after it for the shore's session
+            # to come back (Zenoh's lease of 10 s lapses during the cut; the client then retries)
+            if cut_at is not None and restored_at is None and time.monotonic() - cut_at >= 15.0:
                 sh("ip", "-n", boat, "link", "set", boat_dev, "up")
                 restored_at = time.monotonic()
         sim.wait(timeout=300)
@@ -131,11 +133,11 @@ def test_link_cut_mid_run(namespaces, tmp_path):
     assert stamps, (tmp_path / "shore-monitor.log").read_text()
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
     wall_gaps = [b - a for a, b in zip(logged, logged[1:])]
-    # Truth frames come every 0.1 s simulated (0.02 s of wall time at x5). During the cut (6 s
+    # Truth frames come every 0.1 s simulated (0.05 s of wall time at x2). During the cut (15 s
     # of wall time) the shore logs nothing; when the link returns, what the kernel's socket
     # buffers held may still arrive and fill part or all of the hole in simulated time (seen:
     # holes of 0.1 to 82.5 s), but never the hole in the wall time it was logged at.
-    assert max(wall_gaps) >= 4.0, f"the shore logged through the cut (largest wall-time gap {max(wall_gaps):.1f} s)"
+    assert max(wall_gaps) >= 10.0, f"the shore logged through the cut (largest wall-time gap {max(wall_gaps):.1f} s)"
     assert stamps[-1] >= r["sim_time_s"] - 10.0, "the shore's recording did not resume after the cut"
     print(f"boat: {r['sim_time_s']} s simulated in {r['wall_time_s']} s, goal at {r['time_to_goal_s']} s; shore: "
           f"largest gap {max(gaps):.1f} s simulated, {max(wall_gaps):.1f} s of wall time, last truth at {stamps[-1]:.1f} s, {len(stamps)} truth frames; "
