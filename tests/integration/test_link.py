@@ -95,7 +95,7 @@ def test_link_cut_mid_run(namespaces, tmp_path):
                 sh("ip", "-n", boat, "link", "set", boat_dev, "down")
                 cut_at = time.monotonic()
             # x2: 30 s simulated, and some 25 s of wall time left after it for the shore's session
-            # to come back (Zenoh's lease of 10 s lapses during the cut; the client then retries)
+            # to come back (it took about 3.5 s here)
             if cut_at is not None and restored_at is None and time.monotonic() - cut_at >= 15.0:
                 sh("ip", "-n", boat, "link", "set", boat_dev, "up")
                 restored_at = time.monotonic()
