@@ -332,6 +332,17 @@ def path_points_m(geometry: FanGeometry, plan_: Plan) -> np.ndarray:
     return geometry.pixel_to_vehicle(plan_.path_px) if len(plan_.path_px) else np.empty((0, 2))
 
 
+def passing_sides(geometry: FanGeometry, plan_: Plan, zones: list[Zone], ids: list[int | None],
+                  near_m: float) -> dict[int, int]:
+    """Track id -> the side (`passing_side`) a found plan passes each tracked zone on."""
+    pts = path_points_m(geometry, plan_)
+    sides = {}
+    for zone, tid in zip(zones, ids):
+        if tid is not None:
+            sides[tid] = passing_side(pts, zone.center_m, max(zone.semi_axes_m) + near_m)
+    return sides
+
+
 def plan_with_commitment(geometry: FanGeometry, state: PlannerState, zones: list[Zone], ids: list[int | None],
                          commitments: dict[int, int], pose: Pose, goal_world: np.ndarray, spacing_m: float,
                          hysteresis: float, near_m: float = 1.0, **options) -> tuple[Plan, str]:
@@ -340,41 +351,29 @@ def plan_with_commitment(geometry: FanGeometry, state: PlannerState, zones: list
     is more than `hysteresis` (a fraction) longer or not found. `commitments` (track id ->
     side) is updated from the plan taken. Returns the plan and what happened: "" (no
     conflict), "kept" (the side held) or "switched" (held no longer: the old side got too
-    long or closed)."""
+    long or closed). With `hysteresis` 0 this is `plan` itself."""
+    if hysteresis <= 0:
+        return plan(geometry, state, zones, pose, goal_world, spacing_m, **options), ""
     trial = dataclasses.replace(state)
-    free_plan = plan(geometry, trial, zones, pose, goal_world, spacing_m, **options)
-    chosen, outcome = (free_plan, trial), ""
-    if free_plan.found and hysteresis > 0:
-        pts = path_points_m(geometry, free_plan)
-        conflicts = []
-        for zone, tid in zip(zones, ids):
-            if tid is None or tid not in commitments:
-                continue
-            side = passing_side(pts, zone.center_m, max(zone.semi_axes_m) + near_m)
-            if side and side != commitments[tid]:
-                conflicts.append((zone, commitments[tid]))
-        if conflicts:
-            held = dataclasses.replace(state)
-            barriers = [side_barrier(z, keep) for z, keep in conflicts]
-            held_plan = plan(geometry, held, zones, pose, goal_world, spacing_m, barriers=barriers, **options)
-            if held_plan.found and held_plan.reason == free_plan.reason \
-                    and held_plan.path_length_m <= (1.0 + hysteresis) * free_plan.path_length_m:
-                chosen, outcome = (held_plan, held), "kept"
-            else:
-                outcome = "switched"
-    result, new_state = chosen
-    state.__dict__.update(new_state.__dict__)
+    result = plan(geometry, trial, zones, pose, goal_world, spacing_m, **options)
+    chosen, outcome = trial, ""
+    sides = passing_sides(geometry, result, zones, ids, near_m) if result.found else {}
+    conflicts = [(zone, commitments[tid]) for zone, tid in zip(zones, ids)
+                 if tid in commitments and sides.get(tid) and sides[tid] != commitments[tid]]
+    if conflicts:
+        held = dataclasses.replace(state)
+        barriers = [side_barrier(z, keep) for z, keep in conflicts]
+        held_plan = plan(geometry, held, zones, pose, goal_world, spacing_m, barriers=barriers, **options)
+        if held_plan.found and held_plan.reason == result.reason \
+                and held_plan.path_length_m <= (1.0 + hysteresis) * result.path_length_m:
+            result, chosen, outcome = held_plan, held, "kept"
+            sides = passing_sides(geometry, result, zones, ids, near_m)
+        else:
+            outcome = "switched"
+    state.__dict__.update(chosen.__dict__)
     if result.found:
-        pts = path_points_m(geometry, result)
-        live = set()
-        for zone, tid in zip(zones, ids):
-            if tid is None:
-                continue
-            live.add(tid)
-            side = passing_side(pts, zone.center_m, max(zone.semi_axes_m) + near_m)
-            if side:
-                commitments[tid] = side
         for tid in list(commitments):
-            if tid not in live:
+            if tid not in sides:
                 del commitments[tid]  # out of the view or gone: nothing to hold to
+        commitments.update({tid: side for tid, side in sides.items() if side})
     return result, outcome

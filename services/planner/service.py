@@ -134,15 +134,11 @@ class Planner(Service):
         zones, ids = self._zones(msg, pose, tracks)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
                        neighbours=self.params.neighbours)
-        if self.params.side_hysteresis > 0:
-            result, outcome = core.plan_with_commitment(
-                self.geometry, self.state, zones, ids, self.commitments, pose, np.array(mission.goal_m),
-                mission.waypoint_spacing_m, self.params.side_hysteresis, **options)
-            if outcome:
-                self.sides[outcome] += 1
-        else:
-            result = core.plan(self.geometry, self.state, zones, pose, np.array(mission.goal_m),
-                               mission.waypoint_spacing_m, **options)
+        result, outcome = core.plan_with_commitment(
+            self.geometry, self.state, zones, ids, self.commitments, pose, np.array(mission.goal_m),
+            mission.waypoint_spacing_m, self.params.side_hysteresis, **options)
+        if outcome:
+            self.sides[outcome] += 1
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
         self._save()
@@ -172,7 +168,7 @@ class Planner(Service):
         return assigned
 
     def _moving(self, track) -> bool:
-        return track.hits >= self.params.tracking.confirm_hits and track.is_moving(self.params.min_speed_m_s)
+        return self.tracker.moving(track, self.params.min_speed_m_s)
 
     def _zones(self, msg: m.Obstacles, pose: core.Pose, tracks: list) -> tuple[list[core.Zone], list]:
         """The zones to plan with (vehicle frame of the ping) and, for each, the id of the

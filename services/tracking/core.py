@@ -178,8 +178,9 @@ class Tracker:
                 assigned[mi] = track
         return assigned
 
-    def confirmed(self) -> list[Track]:
-        return [t for t in self.tracks if t.hits >= self.params.confirm_hits]
+    def moving(self, track: Track, min_speed_m_s: float) -> bool:
+        """Confirmed (seen `confirm_hits` times) and confidently moving."""
+        return track.hits >= self.params.confirm_hits and track.is_moving(min_speed_m_s)
 
 
 def tracker_record(tracker: Tracker) -> dict:
