@@ -83,16 +83,14 @@ def read_pings(path: str | Path) -> Iterator[tuple[float, m.SonarPing]]:
     """(recorded time in seconds, ping) of either format, in order."""
     with open(path, "rb") as f:
         head = f.read(len(MAGIC))
-    if head == MAGIC:
-        with open(path, "rb") as f:
-            f.read(len(MAGIC))
-            for item in msgpack.Unpacker(f, raw=False):
+        if head == MAGIC:
+            for item in msgpack.Unpacker(f, raw=False):  # from just after the magic line
                 try:
                     when, payload = item
                     yield float(when), decode(m.SonarPing, payload)
                 except (TypeError, ValueError, DecodeError) as exc:
                     raise RecordingError(f"{path}: a bad entry: {exc}") from None
-        return
+            return
     if head[:3] != deltat.MAGIC:
         raise RecordingError(f"{path}: neither an 83B file nor a sonarnav recording (starts {head[:8]!r})")
     epoch = None

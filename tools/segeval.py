@@ -96,10 +96,14 @@ def match(detections, truths_v: list[tuple[float, float, float]]) -> Tally:
     return tally
 
 
+def segmenter_for(sonar: SonarParams, seg: SegmentationParams) -> Segmenter:
+    """A segmenter on the fan of the sonar's own sector and range."""
+    return Segmenter(FanGeometry(max_range_m=sonar.max_range_m, half_angle_rad=sonar.sector_rad / 2), seg)
+
+
 def run_scene(scene: Scene, sonar: SonarParams, seg: SegmentationParams, pings: int, seed: int,
               segmenter: Segmenter | None = None) -> Tally:
-    geometry = FanGeometry(max_range_m=sonar.max_range_m, half_angle_rad=sonar.sector_rad / 2)
-    segmenter = segmenter or Segmenter(geometry, seg)
+    segmenter = segmenter or segmenter_for(sonar, seg)
     params = scene_sonar(sonar, scene)
     rng = np.random.default_rng(seed)
     tally = Tally()
@@ -125,8 +129,7 @@ def scenes(quick: bool = False) -> list[Scene]:
 
 def evaluate(sonar: SonarParams, seg: SegmentationParams, pings: int = 20, seed: int = 7, quick: bool = False,
              progress=None) -> dict:
-    geometry = FanGeometry(max_range_m=sonar.max_range_m, half_angle_rad=sonar.sector_rad / 2)
-    segmenter = Segmenter(geometry, seg)
+    segmenter = segmenter_for(sonar, seg)
     rows = []
     t0 = time.monotonic()
     todo = scenes(quick)

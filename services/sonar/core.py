@@ -178,6 +178,8 @@ def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
     if params.noise_floor > 0:
         image += rng.rayleigh(params.noise_floor, cx.shape).astype(np.float32)
     if echo.any():
+        # not `_speckle`: this float64 draw keeps the paper scenarios' random stream, so their
+        # runs stay identical to the figures reported for them
         n = int(echo.sum())
         looks = params.speckle_looks
         speckle = np.sqrt(rng.gamma(looks, 1.0 / looks, n)) if looks > 0 else np.ones(n)
