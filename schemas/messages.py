@@ -74,7 +74,12 @@ class GpsFix:
     latitude_deg: float = spec(unit="deg", lo=-90.0, hi=90.0)
     longitude_deg: float = spec(unit="deg", lo=-180.0, hi=180.0)
     fix_quality: int = spec(1, lo=0, hi=9, doc="NMEA GGA quality: 0 none, 1 GPS, 2 DGPS, 4 RTK fixed")
-    hdop: float = spec(1.0, lo=0.0, hi=100.0)
+    hdop: float = spec(1.0, lo=0.0, hi=100.0, doc="0: not reported")
+    satellites: int = spec(-1, lo=-1, hi=255, doc="satellites used; -1: not reported")
+    fix_mode: int = spec(0, lo=0, hi=3, doc="gpsd's: 0 unknown, 1 no fix, 2 2-D, 3 3-D")
+    age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e6, doc="how old the fix was when the adapter got it; -1: unknown")
+    speed_m_s: float = spec(-1.0, unit="m/s", lo=-1.0, hi=1000.0, doc="speed over ground; -1: not reported")
+    course_rad: float = spec(0.0, **ANGLE, doc="course over ground, true")
 
 
 @dataclass(frozen=True, kw_only=True)

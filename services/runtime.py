@@ -112,6 +112,18 @@ class Service:
         self.bus = bus
         self.mission: m.Mission | None = None
         self.state_dir: Path | None = None  # set by run() before any message arrives
+        # wakes the main loop (poll() runs at once): an instrument link calls it when bytes arrive
+        self.wake: Any = lambda: None
+
+    @classmethod
+    def publishes_for(cls, params: Any) -> tuple[str, ...]:
+        """The keys a service configured with `params` publishes (an adapter's depend on its
+        instrument); by default the class's."""
+        return cls.publishes
+
+    @classmethod
+    def subscribes_for(cls, params: Any) -> tuple[str, ...]:
+        return cls.subscribes
 
     @property
     def mission_id(self) -> str:
@@ -128,6 +140,10 @@ class Service:
 
     def iterate(self, now: float) -> None:
         pass
+
+    def poll(self, now: float) -> None:
+        """Runs on every pass of the main loop (at least every 50 ms, and at once when
+        `wake` is called): where an instrument adapter takes what its link received."""
 
     def shutdown(self, now: float | None) -> None:
         """Last words before the session closes (the actuator sends neutral thrust)."""
@@ -157,14 +173,16 @@ def example_config(service_cls: type[Service]) -> str:
     return f"# sonarnav {service_cls.name} service\n" + to_toml(to_dict(cfg))
 
 
-def interface(service_cls: type[Service], vehicle: str = "<vehicle>") -> str:
+def interface(service_cls: type[Service], vehicle: str = "<vehicle>", params: Any = None) -> str:
     def full(s):
         return f"{K.PREFIX}/{vehicle}/{s}"
 
+    params = params if params is not None else service_cls.Params()
     lines = [f"{service_cls.name}:", "  subscribes:"]
-    lines += [f"    {full(s)}  ({K.TOPICS[s].message.__name__})" for s in service_cls.subscribes] or ["    (nothing)"]
+    lines += [f"    {full(s)}  ({K.TOPICS[s].message.__name__})"
+              for s in service_cls.subscribes_for(params)] or ["    (nothing)"]
     lines += ["  publishes:"]
-    lines += [f"    {full(s)}  ({K.TOPICS[s].message.__name__})" for s in service_cls.publishes]
+    lines += [f"    {full(s)}  ({K.TOPICS[s].message.__name__})" for s in service_cls.publishes_for(params)]
     lines += [f"    {K.PREFIX}/{vehicle}/{K.STATUS}/{service_cls.name}  (Status)",
               f"  liveliness token: {K.PREFIX}/{vehicle}/{K.ALIVE}/{service_cls.name}"]
     return "\n".join(lines)
@@ -310,13 +328,15 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
         return callback
 
     with zenoh.open(zenoh_config(cfg.zenoh)) as session:
-        bus = ZenohBus(session, vehicle, service_cls.publishes)
+        bus = ZenohBus(session, vehicle, service_cls.publishes_for(cfg.params))
         service = service_cls(cfg.params, bus)
+        service.wake = mailbox.wake.set
         state_dir = rt.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
         service.state_dir = Path(state_dir) if state_dir else None
         status_pub = session.declare_publisher(K.status_key(vehicle, rt.instance or service_cls.name),
                                                congestion_control=zenoh.CongestionControl.BLOCK)
-        subscribers = [session.declare_subscriber(K.key(vehicle, s), make_callback(s)) for s in service_cls.subscribes]
+        subscribers = [session.declare_subscriber(K.key(vehicle, s), make_callback(s))
+                       for s in service_cls.subscribes_for(cfg.params)]
         if clock is not None:
             def on_clock(sample) -> None:
                 try:
@@ -370,6 +390,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                     service.on_rejected(suffix, error, t)
                 for suffix, msg in mailbox.drain():
                     service.on_message(suffix, msg, t)
+                service.poll(t)
                 period = service.period_s
                 if period:
                     if next_tick is None or t - next_tick > 5 * period or t < next_tick - 5 * period:

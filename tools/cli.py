@@ -50,6 +50,12 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--sonar-83b", action="store_true",
                    help="the simulated sonar head sends 83B datagrams over UDP (as DeltaT.exe does) and the sonar "
                    "service publishes what it receives")
+    s.add_argument("--instruments", default="", metavar="KINDS",
+                   help="hardware in the loop: the simulated GPS, heading and thrusters speak their real protocols "
+                   "(pseudo-terminals, UDP, TCP on loopback) and the boat's adapters run with deploy/boat's own "
+                   "configuration files; KINDS is a comma-separated choice of nmea (GPS on a serial port, heading "
+                   "over UDP), gpsd, maestro (thrusters) and mavlink (an ArduPilot flight controller: GPS, heading "
+                   "and thrusters), e.g. nmea,maestro")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--json", action="store_true", help="print result.json instead of the summary")
 
@@ -178,9 +184,14 @@ def main(argv: list[str] | None = None) -> int:
                       file=sys.stderr)
                 return 2
         try:
+            instruments = ()
+            if args.instruments:
+                from .field.hil import parse_kinds
+
+                instruments = parse_kinds(args.instruments)
             result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
                              viewer_url=args.viewer, faults=faults, link=tuple(args.link),
-                             sonar_83b=args.sonar_83b)
+                             sonar_83b=args.sonar_83b, instruments=instruments)
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2

@@ -9,6 +9,7 @@ deploy/shore/router.json5 with this installation's paths and addresses.
 
 from __future__ import annotations
 
+import json
 import re
 import secrets
 from dataclasses import dataclass
@@ -19,9 +20,14 @@ from .certs import make_certs
 TEMPLATE_ROOT = "/etc/sonarnav/"
 
 
+def deploy_dir() -> Path:
+    """The deploy/ folder of a checkout (next to the package's sources)."""
+    return Path(__file__).resolve().parents[1] / "deploy"
+
+
 def template(name: str) -> str:
-    """A file of the deploy/ folder (next to the package in a checkout)."""
-    here = Path(__file__).resolve().parents[1] / "deploy" / name
+    """A file of the deploy/ folder."""
+    here = deploy_dir() / name
     if here.exists():
         return here.read_text()
     raise FileNotFoundError(f"deploy/{name} not found next to the sonarnav sources ({here})")
@@ -77,13 +83,25 @@ class Deployment:
     router: str = "router.json5"
     services: tuple[str, ...] = ()
     external: tuple[str, ...] = ()
+    base: str = ""  # another deployment directory (relative to this one) whose files stand in for missing ones
+
+
+def serial_devices(name: str, params) -> list[str]:
+    """The serial devices a service's configuration opens (its unit needs the dialout group)."""
+    links = []
+    if name in ("gps", "heading"):
+        links.append(params.link)
+    if name == "actuator" and params.driver == "maestro":
+        links.append(params.maestro.link)
+    devices = [link.device for link in links if link.kind == "serial"]
+    if name == "actuator" and params.driver == "mavlink" and params.mavlink.url.startswith("/dev/"):
+        devices.append(params.mavlink.url)
+    return devices
 
 
 def check(directory: str | Path) -> tuple[list[str], list[str]]:
     """(errors, notes) for a deployment directory: deployment.toml, config/NAME.toml for
     each service, systemd/ units and target, and the router's configuration."""
-    import json
-
     import zenoh
 
     from ..schemas import keys as K
@@ -98,6 +116,16 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
         dep = load_toml(Deployment, d / "deployment.toml")
     except ConfigError as exc:
         return [str(exc)], notes
+    base = (d / dep.base) if dep.base else None
+    if base is not None and not (base / "deployment.toml").exists():
+        return [f"deployment.toml: base {dep.base!r} is not a deployment directory"], notes
+
+    def find(rel: str) -> Path:
+        """This deployment's file, or its base's."""
+        own = d / rel
+        return own if own.exists() or base is None or not (base / rel).exists() else base / rel
+
+    serial: dict[str, list[str]] = {}
     unknown = [s for s in dep.services if s not in SERVICES]
     if unknown:
         errors.append(f"deployment.toml: unknown services {unknown}; the services are {', '.join(SERVICES)}")
@@ -106,16 +134,18 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
     subscribes: dict[str, list[str]] = {}
     for name in (s for s in dep.services if s in SERVICES):
         cls = service_class(name)
-        path = d / "config" / f"{name}.toml"
+        path = find(f"config/{name}.toml")
         try:
             cfg = load_toml(config_class(cls), path)
         except ConfigError as exc:
             errors.append(str(exc))
             continue
+        if serial_devices(name, cfg.params):
+            serial[name] = serial_devices(name, cfg.params)
         vehicles.add(cfg.runtime.vehicle)
-        for s in cls.publishes:
+        for s in cls.publishes_for(cfg.params):
             publishes[s] = name
-        for s in cls.subscribes:
+        for s in cls.subscribes_for(cfg.params):
             subscribes.setdefault(s, []).append(name)
         if cfg.runtime.clock == "sim":
             subscribes.setdefault("sim/clock", []).append(name)
@@ -126,15 +156,16 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
     for suffix, users in sorted(subscribes.items()):
         if suffix in publishes or suffix in external or "*" in external:
             continue
-        if suffix == "mission/current" and "monitor" in users and len(users) == 1:
-            continue
+        if users == ["monitor"]:
+            continue  # the monitor records whatever is there (in the field, no sim/truth)
         errors.append(f"{suffix}: {', '.join(users)} subscribe{'s' if len(users) == 1 else ''} to it, but no service "
                       f"of this deployment publishes it and deployment.toml does not list it as external")
     for suffix in sorted(external - {"*"}):
         if suffix in subscribes:
             notes.append(f"{suffix}: expected from outside sonarnav's services (for {', '.join(subscribes[suffix])})")
     # systemd: the target wants exactly these services and the router
-    target = next((d / "systemd").glob("*.target"), None) if (d / "systemd").exists() else None
+    systemd_dir = d / "systemd" if (d / "systemd").exists() or base is None else base / "systemd"
+    target = next(systemd_dir.glob("*.target"), None) if systemd_dir.exists() else None
     if target is None:
         errors.append("systemd/: no .target grouping the services")
     else:
@@ -148,7 +179,8 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
         if "sonarnav-router.service" not in wants:
             errors.append(f"{target.name} does not want sonarnav-router.service")
         for unit in ("sonarnav-router.service", "sonarnav@.service"):
-            text = (d / "systemd" / unit).read_text() if (d / "systemd" / unit).exists() else ""
+            path = find(f"systemd/{unit}")
+            text = path.read_text() if path.exists() else ""
             if not text:
                 errors.append(f"systemd/{unit} is missing")
                 continue
@@ -157,9 +189,25 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
                     errors.append(f"systemd/{unit}: no {needed}")
             if unit == "sonarnav@.service" and "After=sonarnav-router.service" not in text:
                 errors.append(f"systemd/{unit}: not ordered after the router")
+            if unit == "sonarnav@.service" and serial and "SupplementaryGroups=dialout" not in text:
+                errors.append(f"systemd/{unit}: {', '.join(sorted(serial))} open serial devices "
+                              f"({', '.join(sum(serial.values(), []))}) but the unit is not in the dialout group "
+                              f"(SupplementaryGroups=dialout)")
+    for name, devices in sorted(serial.items()):
+        notes.append(f"{name}: opens {', '.join(devices)} (check on the dock: sonarnav instruments check {d})")
+    if dep.host == "boat" and "monitor" in dep.services:
+        analytics = find("xdg/rerun/analytics.json")
+        unit = find("systemd/sonarnav@.service")
+        try:
+            off = json.loads(analytics.read_text()).get("analytics_enabled") is False
+        except (OSError, ValueError):
+            off = False
+        if not off or "XDG_CONFIG_HOME=/etc/sonarnav/xdg" not in (unit.read_text() if unit.exists() else ""):
+            errors.append("xdg/rerun/analytics.json must turn Rerun's usage analytics off and sonarnav@.service "
+                          "point XDG_CONFIG_HOME at /etc/sonarnav/xdg: the boat has no internet and must not try")
     # the router, and its access control
     try:
-        conf = zenoh.Config.from_file(str(d / dep.router))
+        conf = zenoh.Config.from_file(str(find(dep.router)))
     except Exception as exc:  # zenoh's own parser says what is wrong
         errors.append(f"{dep.router}: {exc}")
         return errors, notes

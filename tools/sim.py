@@ -29,6 +29,7 @@ from ..services.evaluation import inoffensive_distance
 from ..services.registry import SIM_SERVICES as SERVICES, service_class
 from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod
+from .field import hil
 
 MISSION_SERVICES = ("segmentation", "planner", "guidance", "estimator")
 STOP_TIMEOUT_S = 2.0
@@ -252,12 +253,14 @@ def _say(quiet: bool, text: str) -> None:
 
 def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
         startup_timeout_s: float = 120.0, viewer_url: str = "", faults: list[tuple[str, float]] = (),
-        link: tuple[str, ...] = (), sonar_83b: bool = False) -> dict:
+        link: tuple[str, ...] = (), sonar_83b: bool = False, instruments: tuple[str, ...] = ()) -> dict:
     """Run a scenario; `faults` are (service, simulated time) pairs: that service gets a
     SIGKILL then (a fault drill: the launcher restarts it as systemd would). `link`: more
     endpoints for the router to listen on, for a shore station to connect to. `sonar_83b`:
     the simulated head ("sonar-head") sends its pings as 83B datagrams over UDP, as
-    DeltaT.exe does, and the sonar service publishes what it receives."""
+    DeltaT.exe does, and the sonar service publishes what it receives. `instruments`
+    (tools/field/hil.py): the GPS, heading and thrusters speak their real protocols, and
+    their adapters run with deploy/boat's configuration files."""
     import zenoh
 
     sc = scenario_mod.load(scenario_name)
@@ -274,12 +277,20 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
         configs["sonar-head"] = replace(head, params=replace(head.params, emit_83b=udp, publish=False),
                                         runtime=replace(head.runtime, instance="sonar-head"))
         configs["sonar"] = replace(head, params=replace(head.params, source="udp", listen=udp))
+    if instruments:
+        boat, simulated = hil.boat_configs(tuple(instruments), out, endpoint, vehicle, free_port)
+        plant = configs["plant"]
+        configs["plant"] = replace(plant, params=replace(plant.params, instruments=simulated))
+        configs.update(boat)
     launcher = Launcher(out)
     ev = Evaluation(vehicle_radius_m=sc.vehicle.radius_m)
     lock = threading.Lock()
     alive: set[str] = set()
     wall0 = time.monotonic()
-    result: dict[str, Any] = {"scenario": sc.name, "mission_id": mission.mission_id, "speed": speed}
+    result: dict[str, Any] = {"scenario": sc.name, "mission_id": mission.mission_id, "speed": speed,
+                              "instruments": list(instruments)}
+    adapters = [n for n in ("gps", "heading", "actuator") if instruments and n in configs
+                and (n != "actuator" or configs[n].params.driver != "sim")]
     error = ""
     try:
         _say(quiet, f"sonarnav sim {sc.name}: router on {endpoint}, {len(configs)} services, speed ×{speed:g}")
@@ -334,7 +345,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             deadline = time.monotonic() + startup_timeout_s
             while True:
                 with lock:
-                    missing = sorted(set(SERVICES) - alive)
+                    missing = sorted(set(configs) - alive)
                 if not missing:
                     break
                 if launcher.dead():
@@ -349,6 +360,8 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 with lock:
                     waiting = [s for s in MISSION_SERVICES
                                if s not in ev.statuses or ev.statuses[s].mission_id != mission.mission_id]
+                    waiting += [f"{s} (its instrument)" for s in adapters
+                                if s not in ev.statuses or not hil.linked(s, ev.statuses[s])]
                 if not waiting:
                     break
                 if launcher.dead():
@@ -403,6 +416,8 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             for s in subs:
                 s.undeclare()
         result["rejected_messages"] = {n: sum(s.rejected.values()) for n, s in statuses.items()}
+        if adapters:
+            result["instrument_status"] = {n: statuses[n].detail for n in adapters if n in statuses}
     except SimError as exc:
         error = str(exc)
     finally:

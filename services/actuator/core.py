@@ -53,3 +53,49 @@ def actuate(now: float, last_command_at_s: float | None, surge_ref: int, head_re
         return NEUTRAL, NEUTRAL, "stopped"
     left, right = thrust_mapping(surge_ref, head_ref)
     return left, right, ""
+
+
+# --- pulse widths for ESCs (a servo controller such as the Pololu Maestro) -------------------
+
+
+@dataclass(frozen=True)
+class PwmParams:
+    """How a thrust command 0-255 becomes an ESC pulse: 127/128 (and `dead_band` around
+    them) give `neutral_us`; 255 gives `max_us` (full ahead), 0 gives `min_us` (full
+    astern), linear in between on each side."""
+
+    neutral_us: float = 1500.0
+    min_us: float = 1100.0
+    max_us: float = 1900.0
+    dead_band: int = 0  # commands within this many steps of 127/128 are neutral too (an ESC's own dead band)
+
+    def __post_init__(self):
+        if not (500.0 <= self.min_us < self.neutral_us < self.max_us <= 2500.0):
+            raise ValueError("pulse widths must satisfy 500 <= min_us < neutral_us < max_us <= 2500")
+        if not (0 <= self.dead_band <= 60):
+            raise ValueError("dead_band must be in 0..60 steps")
+
+
+def command_to_pulse_us(command: int, p: PwmParams, reverse: bool = False) -> float:
+    """The pulse for one thruster's command; `reverse` for a propeller mounted or wired
+    the other way round."""
+    if command >= 128:
+        f = (command - 128) / 127.0
+    elif command <= 127:
+        f = (command - 127) / 127.0
+    if abs(f) * 127.0 <= p.dead_band:
+        f = 0.0
+    f = max(-1.0, min(1.0, -f if reverse else f))
+    return p.neutral_us + f * ((p.max_us - p.neutral_us) if f > 0 else (p.neutral_us - p.min_us))
+
+
+def pulse_to_command(pulse_us: float, p: PwmParams, reverse: bool = False) -> int:
+    """The inverse (an ESC's reading of the pulse, in the simulator)."""
+    if pulse_us >= p.neutral_us:
+        f = (pulse_us - p.neutral_us) / (p.max_us - p.neutral_us)
+    else:
+        f = (pulse_us - p.neutral_us) / (p.neutral_us - p.min_us)
+    f = max(-1.0, min(1.0, -f if reverse else f))
+    if abs(f) < 0.5 / 127.0:
+        return NEUTRAL
+    return int(round(128 + f * 127)) if f > 0 else int(round(127 + f * 127))

@@ -5,6 +5,7 @@ the ground truth on a stream no control service reads."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,6 +13,7 @@ import numpy as np
 from ...schemas import messages as m
 from ..runtime import Service
 from .core import ObstacleSpec, SensorParams, VehicleParams, VehicleState, World
+from .instruments import InstrumentBench, InstrumentSimParams
 
 
 @dataclass(frozen=True)
@@ -27,6 +29,9 @@ class PlantParams:
     vehicle: VehicleParams = VehicleParams()
     sensors: SensorParams = SensorParams()
     obstacles: tuple[ObstacleSpec, ...] = ()
+    # instruments that speak their real protocols instead of publishing on the bus
+    # (hardware in the loop: `sonarnav sim --instruments`)
+    instruments: InstrumentSimParams = InstrumentSimParams()
 
     def __post_init__(self):
         if not (0 < self.speed <= 1000):
@@ -44,6 +49,12 @@ class Plant(Service):
     subscribes = ("control/thrust", "sim/control")
     publishes = ("sim/clock", "sim/truth", "sensors/ahrs/heading", "sensors/gps/fix")
 
+    @classmethod
+    def publishes_for(cls, params):
+        ip = params.instruments
+        return tuple(s for s in cls.publishes if not (s == "sensors/gps/fix" and not ip.bus_gps)
+                     and not (s == "sensors/ahrs/heading" and not ip.bus_heading))
+
     def __init__(self, params: PlantParams, bus):
         super().__init__(params, bus)
         self.period_s = params.dt_s / params.speed  # wall seconds per step
@@ -56,15 +67,24 @@ class Plant(Service):
         self._heading_every = max(1, round(1 / (params.heading_rate_hz * params.dt_s)))
         self._gps_every = max(1, round(1 / (params.gps_rate_hz * params.dt_s)))
         self._idle_ticks = 0
+        ip = params.instruments
+        self.bench = None
+        if not (ip.bus_gps and ip.bus_heading and ip.bus_thrust):
+            self.bench = InstrumentBench(self.world, ip, gps_period_s=1.0 / params.gps_rate_hz,
+                                         heading_period_s=1.0 / params.heading_rate_hz)
 
     def on_message(self, suffix, msg, now):
         if suffix == "control/thrust":
+            if not self.params.instruments.bus_thrust:
+                return  # the thrusters are driven through their protocol
             self.world.command(msg.left, msg.right, self.world.t)
         elif suffix == "sim/control" and msg.command == "start":
             self.started = True
 
     def iterate(self, now):
         if not self.started:
+            if self.bench is not None:
+                self.bench.step(time.time())  # the instruments talk before the clock starts (heartbeats, links)
             self._idle_ticks += 1
             if self._idle_ticks % max(1, round(0.1 / self.period_s)) == 0:
                 self.bus.publish("sim/clock", m.SimClock(stamp_s=0.0, running=False))
@@ -72,6 +92,8 @@ class Plant(Service):
         w = self.world
         w.step(self.params.dt_s)
         self.steps += 1
+        if self.bench is not None:
+            self.bench.step(time.time())
         t = w.t
         self.bus.publish("sim/clock", m.SimClock(stamp_s=t))
         s = w.state
@@ -81,11 +103,21 @@ class Plant(Service):
             obstacles=[m.TruthObstacle(x_m=x, y_m=y, radius_m=r, vx_m_s=vx, vy_m_s=vy)
                        for x, y, r, vx, vy in w.obstacles_now()],
             thrust_left=w.thrust[0], thrust_right=w.thrust[1]))
-        if self.steps % self._heading_every == 0:
+        ip = self.params.instruments
+        if ip.bus_heading and self.steps % self._heading_every == 0:
             self.bus.publish("sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=w.ahrs_heading()))
-        if self.steps % self._gps_every == 0:
+        if ip.bus_gps and self.steps % self._gps_every == 0:
             lat, lon = w.gps_fix()
             self.bus.publish("sensors/gps/fix", m.GpsFix(stamp_s=t, latitude_deg=lat, longitude_deg=lon))
 
+    def shutdown(self, now):
+        if self.bench is not None:
+            self.bench.close()
+
     def detail(self):
-        return {"sim_time_s": self.world.t, "steps": self.steps}
+        d = {"sim_time_s": self.world.t, "steps": self.steps}
+        if self.bench is not None:
+            d["protocol_thrust_commands"] = float(self.bench.thrust_commands)
+            if self.bench.autopilot is not None:
+                d["autopilot_targets"] = float(self.bench.autopilot.targets)
+        return d

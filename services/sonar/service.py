@@ -74,6 +74,10 @@ class Sonar(Service):
     subscribes = ("sim/truth",)
     publishes = ("sensors/sonar/ping",)
 
+    @classmethod
+    def subscribes_for(cls, params):
+        return cls.subscribes if params.source == "sim" else ()  # only the simulated head reads the truth
+
     def __init__(self, params: SonarServiceParams, bus):
         super().__init__(params, bus)
         self.period_s = 1.0 / params.rate_hz if params.source == "sim" else 0.01
