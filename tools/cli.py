@@ -17,12 +17,15 @@ EPILOG = """examples:
   sonarnav sim harbour-shallow --out runs/h --sonar-83b   the realistic sonar, its pings as DeltaT 83B over UDP
   sonarnav eval segmentation --out runs/seg       segmentation scored against the truth
   sonarnav replay field.83B --connect tcp/127.0.0.1:7447   a DeltaT recording onto the bus
+  sonarnav sim paper-static --out runs/hil --instruments nmea,maestro   the boat's instruments in the loop
+  sonarnav instruments check /etc/sonarnav --thrusters   on the dock: is every instrument there?
   sonarnav bench --json bench.json                benchmarks
 """
 
 
 def _parser() -> argparse.ArgumentParser:
     from ..services.registry import SERVICES
+    from .field.faults import FAULTS
 
     p = argparse.ArgumentParser(prog="sonarnav", description="Forward-looking-sonar obstacle avoidance for an "
                                 "autonomous surface vehicle: services over Eclipse Zenoh, Rerun for debugging.",
@@ -151,6 +154,41 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--pings", type=int, default=20, help="pings per scene (default 20)")
     ev.add_argument("--seed", type=int, default=7)
     ev.add_argument("--quick", action="store_true", help="a few scenes only, to try it out")
+
+    ins = sub.add_parser("instruments", help="the boat's instruments: check them on the dock, or simulate them",
+                         description="check: open every instrument a deployment configures (GPS, heading, thrusters, "
+                         "the sonar's 83B port) and report what arrives and what is missing; the exit status says "
+                         "whether the boat is ready. simulate: a GPS, heading sensor, Maestro and ArduPilot speaking "
+                         "their protocols on pseudo-terminals and loopback sockets, for a check without hardware.")
+    ins_sub = ins.add_subparsers(dest="action", required=True, metavar="ACTION")
+    ic = ins_sub.add_parser("check", help="open every instrument of a deployment and report (services stopped)",
+                            description="Opens every instrument DIR configures with the services' own adapter and "
+                            "driver code and no Zenoh. Stop the boat's services first (a serial port is opened "
+                            "exclusively). Exit status 0: ready; 1: something is missing; 2: a broken configuration.")
+    ic.add_argument("dir", help="a deployment directory, e.g. deploy/boat or /etc/sonarnav's copy of it")
+    ic.add_argument("--duration", type=float, default=5.0, help="seconds to listen to each instrument (default 5)")
+    ic.add_argument("--thrusters", action="store_true",
+                    help="also a bump test: each thruster, when you say so, gets a low command for 1 s, then neutral")
+    isim = ins_sub.add_parser("simulate", help="simulated instruments speaking the real protocols",
+                              description="A hull at rest with a GPS, a heading sensor, a Maestro and an ArduPilot "
+                              "flight controller as asked, until SIGTERM/SIGINT or --duration. Prints every change of "
+                              "the thrust it receives. Faults: " + "; ".join(f"{k}: {v}" for k, v in FAULTS.items()))
+    isim.add_argument("--gps", metavar="KIND:WHERE",
+                      help="nmea-serial:PATH (a pseudo-terminal reached at PATH), nmea-udp:HOST:PORT, gpsd:HOST:PORT")
+    isim.add_argument("--heading", metavar="KIND:WHERE", help="nmea-serial:PATH or nmea-udp:HOST:PORT")
+    isim.add_argument("--heading-sentence", choices=["HDT", "HDG", "THS"], default="HDT")
+    isim.add_argument("--maestro", metavar="PATH", help="a Maestro on a pseudo-terminal reached at PATH")
+    isim.add_argument("--autopilot", metavar="HOST:PORT", help="an ArduPilot Rover sending MAVLink to HOST:PORT")
+    isim.add_argument("--autopilot-mode", choices=["GUIDED", "MANUAL", "HOLD", "AUTO"], default="GUIDED")
+    isim.add_argument("--disarmed", action="store_true", help="the flight controller is disarmed")
+    isim.add_argument("--origin", default="43.2965,5.3698", metavar="LAT,LON", help="where the hull floats")
+    isim.add_argument("--gps-noise-m", type=float, default=0.3)
+    isim.add_argument("--gps-rate-hz", type=float, default=5.0)
+    isim.add_argument("--heading-rate-hz", type=float, default=10.0)
+    isim.add_argument("--seed", type=int, default=1)
+    isim.add_argument("--fault", action="append", default=[], metavar="KIND@T0-T1",
+                      help="a fault from T0 to T1 seconds after start (repeatable), e.g. unplug@5-8")
+    isim.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: never)")
 
     b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, sonar rendering, segmentation, pipeline latency",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
@@ -329,6 +367,14 @@ def main(argv: list[str] | None = None) -> int:
               f"{t['centre_error_median_m']:.3f} m ({t['scope']}): targets {'met' if t['met'] else 'NOT met'}")
         print(f"wrote {out / 'report.md'}, result.json, by_range.png")
         return 0
+    if args.command == "instruments":
+        if args.action == "check":
+            from .field import check
+
+            return check.main(args)
+        from .field import simulate
+
+        return simulate.run(args)
     if args.command == "bench":
         from . import bench
 

@@ -31,6 +31,26 @@ class EstimatorParams:
     surge_time_constant_s: float = 0.0
     max_fix_distance_m: float = 100_000.0  # a fix farther from the mission's origin is refused as implausible
     reinit_distance_m: float = 2.0  # a first fix this far from the start re-places the estimate (a restart)
+    # Fail-safe: no pose is published (guidance then stops the vehicle) while the heading is
+    # older than this, or, in "gps" mode, while the last fix used is older than
+    # max_dead_reckoning_s (0: dead reckoning may go on for ever, as in the paper's runs).
+    heading_timeout_s: float = 1.0
+    max_dead_reckoning_s: float = 0.0
+
+    def __post_init__(self):
+        if self.heading_timeout_s <= 0 or self.max_dead_reckoning_s < 0:
+            raise ValueError("heading_timeout_s must be positive and max_dead_reckoning_s not negative")
+
+
+def withheld(params: EstimatorParams, now: float, heading_at_s: float, gps_used_at_s: float) -> str:
+    """Why no pose may be published now ("" when it may): a stale heading, or a GPS lost
+    for longer than dead reckoning is trusted."""
+    if now - heading_at_s > params.heading_timeout_s:
+        return "stale_heading"
+    if params.mode == "gps" and params.max_dead_reckoning_s > 0 and \
+            (gps_used_at_s < 0 or now - gps_used_at_s > params.max_dead_reckoning_s):
+        return "no_gps"
+    return ""
 
 
 @dataclass

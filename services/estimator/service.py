@@ -25,6 +25,9 @@ class Estimator(Service):
         self.period_s = params.dt_s
         self.state: core.EstimatorState | None = None
         self.heading = None
+        self.heading_at = -math.inf
+        self.withheld_for = ""
+        self.withheld = 0
         self.surge_ref = 0
         self.surge_at = -math.inf
         self.fix_xy = None
@@ -38,7 +41,7 @@ class Estimator(Service):
                 self.state = core.EstimatorState(*msg.start_m)
                 self.fixed = False
         elif suffix == "sensors/ahrs/heading":
-            self.heading = msg.heading_rad
+            self.heading, self.heading_at = msg.heading_rad, now
         elif suffix == "control/guidance":
             self.surge_ref, self.surge_at = msg.surge_ref, now
         elif suffix == "sensors/gps/fix" and self.mission is not None:
@@ -65,10 +68,25 @@ class Estimator(Service):
         surge = self.surge_ref if now - self.surge_at <= 1.0 else 0  # no command: the vehicle is not driven
         source = core.step(self.state, self.params, now, surge_ref=surge, heading_rad=self.heading,
                            fix_xy=self.fix_xy, fix_at_s=self.fix_at)
+        why = core.withheld(self.params, now, self.heading_at, self.state.gps_used_at_s)
+        if why != self.withheld_for:
+            if why == "stale_heading":
+                log.warning("estimator: no heading for %.1f s: no pose until it returns (guidance stops)",
+                            now - self.heading_at)
+            elif why == "no_gps":
+                log.warning("estimator: no usable GPS fix for %.1f s: no pose until one arrives (guidance stops)",
+                            self.params.max_dead_reckoning_s)
+            else:
+                log.info("estimator: %s back: publishing the pose again",
+                         "heading" if self.withheld_for == "stale_heading" else "GPS")
+            self.withheld_for = why
+        if why:
+            self.withheld += 1
+            return
         gps_age = now - self.state.gps_used_at_s if self.state.gps_used_at_s >= 0 else -1.0
         self.bus.publish("nav/pose", m.PoseEstimate(stamp_s=max(0.0, now), x_m=self.state.x_m, y_m=self.state.y_m,
                                                     heading_rad=self.heading, source=source,
                                                     gps_age_s=max(-1.0, gps_age)))
 
     def detail(self):
-        return {"implausible_fixes": self.implausible_fixes}
+        return {"implausible_fixes": self.implausible_fixes, "poses_withheld": self.withheld}

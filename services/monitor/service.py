@@ -14,6 +14,7 @@ import numpy as np
 
 from ...schemas import keys as K
 from ...schemas import messages as m
+from ..estimator.core import local_to_latlon
 from ..evaluation import inoffensive_distance
 from ..fan import FanGeometry, ScanConverter
 from ..runtime import Service
@@ -69,7 +70,8 @@ def blueprint():
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(rrb.Spatial2DView(origin="sonar/fan", name="sonar view"),
-                         rrb.Spatial3DView(origin="world", name="world (X east, Y north)")),
+                         rrb.Tabs(rrb.Spatial3DView(origin="world", name="world (X east, Y north)"),
+                                  rrb.MapView(origin="map", name="chart (GPS track, goal, tracked obstacles)"))),
             rrb.Vertical(rrb.TimeSeriesView(origin="plots/heading", name="heading ψ_b, ψ_r (deg)"),
                          rrb.TimeSeriesView(origin="plots/guidance", name="HeadRef, SurgeRef"),
                          rrb.TimeSeriesView(origin="plots/thrust", name="thrust commands"),
@@ -123,6 +125,8 @@ class Monitor(Service):
         self.logged = 0
         self.last_stamp = -math.inf
         self.last_fan_telemetry = -math.inf
+        self.gps_track: list[tuple[float, float]] = []  # (lat, lon) of every fix, for the chart
+        self.last_gps_track = -math.inf
 
     # -- helpers -----------------------------------------------------------------------------
     def _time(self, stamp_s: float) -> None:
@@ -201,6 +205,11 @@ class Monitor(Service):
             labels=[f"#{t.id}{' moving' if t.moving else ''}" for t in msg.tracks],
             colors=[OBSTACLE if t.moving else ESTIMATE for t in msg.tracks]))
         self.rec.log("plots/tracks/moving", rr.Scalars(float(sum(t.moving for t in msg.tracks))))
+        if self.mission is not None:
+            self.rec.log("map/obstacles", rr.GeoPoints(
+                lat_lon=self._geo(pos) if pos else np.zeros((0, 2)),
+                radii=[max(t.protection_semi_axes_m) for t in msg.tracks],
+                colors=[OBSTACLE if t.moving else PROTECTION for t in msg.tracks]))
 
     def _log_planning_path(self, msg: m.Path):
         rr = self.rr
@@ -228,6 +237,30 @@ class Monitor(Service):
                                               labels=["goal"]), static=True)
         self.rec.log("world/start", rr.Points3D(self._w(msg.start_m), colors=(200, 200, 200), radii=0.2,
                                                labels=["start"]), static=True)
+        self.mission = msg
+        self.rec.log("map/goal", rr.GeoPoints(lat_lon=self._geo(msg.goal_m), radii=msg.waypoint_radius_m,
+                                              colors=(0, 255, 0)), static=True)
+        self.rec.log("map/start", rr.GeoPoints(lat_lon=self._geo(msg.start_m), radii=rr.Radius.ui_points(5.0),
+                                               colors=(200, 200, 200)), static=True)
+
+    # -- the chart (Rerun's map view: WGS 84 latitude, longitude) ------------------------------
+    def _geo(self, xy) -> np.ndarray:
+        """World-frame points (m about the mission's origin) as (lat, lon)."""
+        o = self.mission
+        return np.array([local_to_latlon(x, y, o.origin_lat_deg, o.origin_lon_deg)
+                         for x, y in np.asarray(xy, dtype=float).reshape(-1, 2)])
+
+    def _log_sensors_gps_fix(self, msg: m.GpsFix):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        self.rec.log("map/vehicle/gps", rr.GeoPoints(lat_lon=[(msg.latitude_deg, msg.longitude_deg)],
+                                                     radii=rr.Radius.ui_points(6.0), colors=VEHICLE))
+        self.rec.log("plots/gps/hdop", rr.Scalars(msg.hdop))
+        self.gps_track.append((msg.latitude_deg, msg.longitude_deg))
+        if msg.stamp_s - self.last_gps_track >= self.params.trajectory_every_s:
+            self.last_gps_track = msg.stamp_s
+            self.rec.log("map/vehicle/gps_track", rr.GeoLineStrings(lat_lon=[self.gps_track], colors=VEHICLE,
+                                                                    radii=rr.Radius.ui_points(2.0)))
 
     def _log_sim_truth(self, msg: m.Truth):
         rr = self.rr
@@ -257,6 +290,9 @@ class Monitor(Service):
         rr = self.rr
         self._time(msg.stamp_s)
         self.rec.log("world/vehicle/estimate", rr.Points3D(self._w((msg.x_m, msg.y_m)), colors=ESTIMATE, radii=0.1))
+        if self.mission is not None:
+            self.rec.log("map/vehicle/estimate", rr.GeoPoints(lat_lon=self._geo((msg.x_m, msg.y_m)),
+                                                              radii=rr.Radius.ui_points(4.0), colors=ESTIMATE))
         self.trail_estimate.append((msg.x_m, msg.y_m))
 
     def _log_control_guidance(self, msg: m.GuidanceCommand):
