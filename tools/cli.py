@@ -25,7 +25,7 @@ EPILOG = """examples:
 
 def _parser() -> argparse.ArgumentParser:
     from ..services.registry import SERVICES
-    from .field.faults import FAULTS
+    from ..services.plant.faults import FAULTS
 
     p = argparse.ArgumentParser(prog="sonarnav", description="Forward-looking-sonar obstacle avoidance for an "
                                 "autonomous surface vehicle: services over Eclipse Zenoh, Rerun for debugging.",
@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
                    "configuration files; KINDS is a comma-separated choice of nmea (GPS on a serial port, heading "
                    "over UDP), gpsd, maestro (thrusters) and mavlink (an ArduPilot flight controller: GPS, heading "
                    "and thrusters), e.g. nmea,maestro")
+    s.add_argument("--instrument-fault", action="append", default=[], metavar="KIND@T0-T1",
+                   help="with --instruments: an instrument misbehaves from T0 to T1 simulated seconds (repeatable): "
+                   + ", ".join(FAULTS))
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.add_argument("--json", action="store_true", help="print result.json instead of the summary")
 
@@ -229,7 +232,8 @@ def main(argv: list[str] | None = None) -> int:
                 instruments = parse_kinds(args.instruments)
             result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
                              viewer_url=args.viewer, faults=faults, link=tuple(args.link),
-                             sonar_83b=args.sonar_83b, instruments=instruments)
+                             sonar_83b=args.sonar_83b, instruments=instruments,
+                             instrument_faults=tuple(args.instrument_fault))
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2

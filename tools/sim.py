@@ -24,7 +24,8 @@ from typing import Any
 from ..schemas import DecodeError, decode, encode
 from ..schemas import keys as K
 from ..schemas import messages as m
-from ..services.config import to_dict, to_toml
+from ..services.config import ConfigError, to_dict, to_toml
+from ..services.plant.faults import Fault
 from ..services.evaluation import inoffensive_distance
 from ..services.registry import SIM_SERVICES as SERVICES, service_class
 from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
@@ -104,6 +105,7 @@ class Evaluation:
     first_no_path_s: float = -1.0
     arrived_at_s: float | None = None
     guidance_state: str = ""
+    guidance_states: set[str] = field(default_factory=set)  # every state guidance was in
     estimate: tuple[float, float] | None = None
     statuses: dict[str, m.Status] = field(default_factory=dict)
     trace: list[tuple] = field(default_factory=list)
@@ -137,6 +139,7 @@ class Evaluation:
 
     def on_guidance(self, g: m.GuidanceCommand) -> None:
         self.guidance_state = g.state
+        self.guidance_states.add(g.state)
         if g.state == "arrived" and self.arrived_at_s is None:
             self.arrived_at_s = g.stamp_s
 
@@ -253,14 +256,16 @@ def _say(quiet: bool, text: str) -> None:
 
 def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
         startup_timeout_s: float = 120.0, viewer_url: str = "", faults: list[tuple[str, float]] = (),
-        link: tuple[str, ...] = (), sonar_83b: bool = False, instruments: tuple[str, ...] = ()) -> dict:
+        link: tuple[str, ...] = (), sonar_83b: bool = False, instruments: tuple[str, ...] = (),
+        instrument_faults: tuple[str, ...] = ()) -> dict:
     """Run a scenario; `faults` are (service, simulated time) pairs: that service gets a
     SIGKILL then (a fault drill: the launcher restarts it as systemd would). `link`: more
     endpoints for the router to listen on, for a shore station to connect to. `sonar_83b`:
     the simulated head ("sonar-head") sends its pings as 83B datagrams over UDP, as
     DeltaT.exe does, and the sonar service publishes what it receives. `instruments`
     (tools/field/hil.py): the GPS, heading and thrusters speak their real protocols, and
-    their adapters run with deploy/boat's configuration files."""
+    their adapters run with deploy/boat's configuration files; `instrument_faults` make them
+    misbehave ("KIND@T0-T1", simulated seconds; services/plant/faults.py)."""
     import zenoh
 
     sc = scenario_mod.load(scenario_name)
@@ -277,8 +282,16 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
         configs["sonar-head"] = replace(head, params=replace(head.params, emit_83b=udp, publish=False),
                                         runtime=replace(head.runtime, instance="sonar-head"))
         configs["sonar"] = replace(head, params=replace(head.params, source="udp", listen=udp))
+    if instrument_faults and not instruments:
+        raise ConfigError("--instrument-fault needs --instruments (the instruments that misbehave)")
+    for text in instrument_faults:
+        try:
+            Fault.parse(text)
+        except ValueError as exc:
+            raise ConfigError(str(exc).replace("--fault", "--instrument-fault")) from None
     if instruments:
-        boat, simulated = hil.boat_configs(tuple(instruments), out, endpoint, vehicle, free_port)
+        boat, simulated = hil.boat_configs(tuple(instruments), out, endpoint, vehicle, free_port,
+                                           faults=tuple(instrument_faults))
         plant = configs["plant"]
         configs["plant"] = replace(plant, params=replace(plant.params, instruments=simulated))
         configs.update(boat)
@@ -466,6 +479,7 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "first_no_path_s": round(ev.first_no_path_s, 2) if ev.first_no_path_s >= 0 else None,
         "max_abs_heading_deg": round(ev.max_abs_heading_deg, 2),
         "heading_at_26s_deg": round(heading_26, 2) if math.isfinite(heading_26) else None,
+        "guidance_states": sorted(ev.guidance_states),
     }
 
 

@@ -29,6 +29,7 @@ from ..actuator.maestro import MaestroParams, decode_commands
 from ..actuator.mavlink import GUIDED
 from ..links import host_port
 from .core import World
+from .faults import Fault, active
 
 log = logging.getLogger("sonarnav")
 GPS_KINDS = ("", "nmea-serial", "nmea-udp", "gpsd")
@@ -54,6 +55,7 @@ class InstrumentSimParams:
     autopilot_armed: bool = True
     satellites: int = 10
     hdop: float = 0.9
+    faults: tuple[str, ...] = ()  # "KIND@T0-T1" in simulated seconds (services/plant/faults.py)
 
     def __post_init__(self):
         if self.gps not in GPS_KINDS:
@@ -71,6 +73,8 @@ class InstrumentSimParams:
                 raise ValueError(f"{what} must say where the instrument is")
             if kind in ("nmea-udp", "gpsd"):
                 host_port(at, what)
+        for f in self.faults:
+            Fault.parse(f)
         if self.autopilot_at:
             host_port(self.autopilot_at, "autopilot_at")
             if self.gps or self.heading or self.thrusters:
@@ -401,9 +405,12 @@ class InstrumentBench:
     next_gps: float = 0.0
     next_heading: float = 0.0
     thrust_commands: int = 0
+    unplugged: bool = False
+    schedule: tuple = ()  # (Fault, ...) in simulated seconds (the plant's `faults`)
 
     def __post_init__(self):
         p = self.params
+        self.schedule = tuple(Fault.parse(f) for f in p.faults)
         if p.gps in ("nmea-serial", "nmea-udp"):
             self.gps_port = port_for(p.gps, p.gps_at)
         elif p.gps == "gpsd":
@@ -416,18 +423,36 @@ class InstrumentBench:
             v = self.world.vehicle
             self.autopilot = Autopilot(p.autopilot_at, p, v.k_u_m_s_per_unit, v.k_r_rad_s_per_unit)
 
+    def set_faults(self, kinds: set[str]) -> None:
+        """Put these faults (services/plant/faults.py) in force, and end the others."""
+        f = self.faults
+        f.gps_quality = 0 if "gps-no-fix" in kinds else None
+        f.gps_silent = "gps-silent" in kinds
+        f.heading_silent = "heading-silent" in kinds
+        f.garbage = "garbage" in kinds
+        f.bad_checksums = "bad-checksum" in kinds
+        f.scrambled = "scrambled" in kinds
+        f.autopilot_armed = False if "disarm" in kinds else None
+        f.autopilot_mode = "MANUAL" if "mode-manual" in kinds else None
+        if ("unplug" in kinds) != self.unplugged:
+            (self.unplug if "unplug" in kinds else self.plug)()
+            log.info("instruments: %s", "unplugged" if self.unplugged else "plugged in again")
+        f.autopilot_silent = self.unplugged or "autopilot-silent" in kinds
+
     def devices(self):
         return [d for d in (self.gps_port, self.heading_port, self.gpsd, self.maestro) if d is not None]
 
     def unplug(self) -> None:
         for d in self.devices():
             d.unplug()
+        self.unplugged = True
         self.faults.autopilot_silent = True
 
     def plug(self) -> None:
         for d in self.devices():
             if not d.plugged:
                 d.plug()
+        self.unplugged = False
         self.faults.autopilot_silent = False
 
     def _noise(self, text: bytes) -> bytes:
@@ -445,6 +470,8 @@ class InstrumentBench:
         """After a world step: read the thrusters' inputs, send what is due."""
         w, p, f = self.world, self.params, self.faults
         t = w.t
+        if self.schedule:
+            self.set_faults(active(self.schedule, t))
         if self.maestro is not None:
             self._maestro(t)
         if self.gpsd is not None:

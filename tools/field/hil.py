@@ -55,9 +55,9 @@ def _load(service: str, which: str, root: Path):
 
 
 def boat_configs(kinds: tuple[str, ...], out: Path, endpoint: str, vehicle: str, free_port,
-                 root: Path | None = None) -> tuple[dict[str, Any], InstrumentSimParams]:
+                 root: Path | None = None, faults: tuple[str, ...] = ()) -> tuple[dict[str, Any], InstrumentSimParams]:
     """The adapters' configurations (deploy/'s, re-pointed at the simulated devices) and
-    what the plant must simulate."""
+    what the plant must simulate (with `faults`, "KIND@T0-T1" in simulated seconds)."""
     root = root or deploy_dir()
     dev = out / "dev"
     dev.mkdir(parents=True, exist_ok=True)
@@ -100,7 +100,7 @@ def boat_configs(kinds: tuple[str, ...], out: Path, endpoint: str, vehicle: str,
         configs["actuator"] = rewire(cfg, replace(cfg.params, mavlink=replace(cfg.params.mavlink,
                                                                               url=f"udpin:127.0.0.1:{port}")))
         sim.update(autopilot_at=f"127.0.0.1:{port}")
-    return configs, InstrumentSimParams(**sim)
+    return configs, InstrumentSimParams(**sim, faults=tuple(faults))
 
 
 def linked(name: str, status) -> bool:

@@ -12,64 +12,19 @@ sent.
 
 from __future__ import annotations
 
-import math
 import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from ...services.actuator.maestro import MaestroParams
 from ...services.links import LinkParams
 from ...services.plant.core import SensorParams, VehicleParams, VehicleState, World
+from ...services.plant.faults import Fault, active
 from ...services.plant.instruments import Faults, InstrumentBench, InstrumentSimParams
-from .faults import FAULTS
 
-
-
-@dataclass(frozen=True)
-class Fault:
-    kind: str
-    start_s: float
-    end_s: float
-
-    @staticmethod
-    def parse(text: str) -> "Fault":
-        kind, _, span = text.partition("@")
-        if kind not in FAULTS:
-            raise ValueError(f"--fault {text!r}: no fault {kind!r}; the faults are {', '.join(FAULTS)}")
-        a, _, b = span.partition("-")
-        try:
-            start, end = float(a), (float(b) if b else math.inf)
-        except ValueError:
-            raise ValueError(f"--fault {text!r}: expected KIND@START-END in seconds, e.g. unplug@5-8") from None
-        if end <= start:
-            raise ValueError(f"--fault {text!r}: it must end after it starts")
-        return Fault(kind, start, end)
-
-
-def apply(faults: list[Fault], t: float, bench: InstrumentBench) -> None:
-    on = {f.kind for f in faults if f.start_s <= t < f.end_s}
-    f = bench.faults
-    f.gps_quality = 0 if "gps-no-fix" in on else None
-    f.gps_silent = "gps-silent" in on
-    f.heading_silent = "heading-silent" in on
-    f.garbage = "garbage" in on
-    f.bad_checksums = "bad-checksum" in on
-    f.scrambled = "scrambled" in on
-    f.autopilot_armed = False if "disarm" in on else None
-    f.autopilot_mode = "MANUAL" if "mode-manual" in on else None
-    unplugged = "unplug" in on
-    if unplugged and not getattr(bench, "_unplugged", False):
-        bench.unplug()
-        print(f"unplugged at {t:.2f} s", flush=True)
-    elif not unplugged and getattr(bench, "_unplugged", False):
-        bench.plug()
-        print(f"plugged in at {t:.2f} s", flush=True)
-    bench._unplugged = unplugged
-    f.autopilot_silent = unplugged or "autopilot-silent" in on
 
 
 def parse_at(text: str, kinds: tuple[str, ...], what: str) -> tuple[str, str]:
@@ -117,12 +72,17 @@ def run(args) -> int:
     dt = 0.01
     t0 = time.monotonic()
     last_thrust = None
+    bench_faults: set[str] = set()
     try:
         while not stop.is_set():
             t = time.monotonic() - t0
             if args.duration and t >= args.duration:
                 break
-            apply(faults, t, bench)
+            kinds = active(faults, t)
+            if kinds != bench_faults:
+                print(f"faults at {t:.2f} s: {', '.join(sorted(kinds)) or 'none'}", flush=True)
+                bench_faults = kinds
+                bench.set_faults(kinds)
             world.step(dt)
             bench.step(time.time())
             if world.thrust != last_thrust:
