@@ -15,7 +15,7 @@ import calendar
 import math
 from dataclasses import dataclass, field
 
-from pynmeagps import NMEAMessage, NMEAParseError, NMEAReader, NMEATypeError, VALCKSUM
+from pynmeagps import VALCKSUM, NMEAMessage, NMEAParseError, NMEAReader, NMEATypeError
 
 from .core import latlon_to_local
 
@@ -123,9 +123,17 @@ class Framer:
 
 def parse(sentence: bytes, counters: Counters, require_checksum: bool = True) -> NMEAMessage | None:
     """One framed sentence, checksum checked; None (counted) when it is not valid."""
-    if require_checksum and b"*" not in sentence:
-        counters.malformed += 1
-        return None
+    if b"*" not in sentence:
+        if require_checksum:
+            counters.malformed += 1
+            return None
+        # a talker that sends no checksum (allowed by NMEA 0183 for some sentences): give it
+        # the right one, so that the parser (which wants one) reads it
+        body = sentence[1:].rstrip(b"\r\n")
+        x = 0
+        for b in body:
+            x ^= b
+        sentence = b"$" + body + b"*%02X\r\n" % x
     try:
         msg = NMEAReader.parse(sentence, validate=VALCKSUM)
     except NMEAParseError as exc:
