@@ -38,7 +38,7 @@ class LinkParams:
     listen: str = "0.0.0.0:10110"  # udp: where the instrument sends (10110 is NMEA-over-IP's port)
     connect: str = "127.0.0.1:2947"  # tcp: the server (gpsd's port)
     backoff_min_s: float = 0.25  # the first retry after a lost device; doubles up to backoff_max_s
-    backoff_max_s: float = 4.0
+    backoff_max_s: float = 1.0  # a device plugged in again is open within about this long
 
     def __post_init__(self):
         if self.kind not in KINDS:

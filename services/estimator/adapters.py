@@ -92,6 +92,7 @@ class InstrumentAdapter(Service):
         self.latency_ms: deque[float] = deque(maxlen=200)  # bytes in -> message out, wall
         self.last_good_wall = time.monotonic()
         self.silent_warned = False
+        self.bad_at_good = 0
         self.garbage_warned_at = 0
         self.link = Link(link, self.name, wake=lambda: self.wake(), on_open=self.on_open).start()
 
@@ -103,8 +104,14 @@ class InstrumentAdapter(Service):
         if _rate_limited(n):
             log.warning("%s: refused (%s, %d so far): %s", self.name, r.reason, n, r.detail)
 
+    def _bad(self) -> int:
+        c = self.counters
+        return c.garbage_bytes + c.checksum_errors + c.malformed
+
     def good(self) -> None:
         self.last_good_wall = time.monotonic()
+        self.bad_at_good = self._bad()
+        self.garbage_warned_at = 0
         if self.silent_warned:
             log.info("%s: %s back", self.name, self.what)
             self.silent_warned = False
@@ -123,11 +130,12 @@ class InstrumentAdapter(Service):
             self.silent_warned = True
             why = "the link is down" if not self.link.connected else "nothing usable arrives"
             log.warning("%s: no %s for %.1f s (%s; %s)", self.name, self.what, quiet, self.link.params.describe(), why)
-        bad = self.counters.garbage_bytes + self.counters.checksum_errors
-        if self.silent_warned and bad >= self.garbage_warned_at + 200 and self.counters.sentences == 0:
+        bad = self._bad() - self.bad_at_good  # since the last good reading
+        if self.silent_warned and bad >= self.garbage_warned_at + 200:
             self.garbage_warned_at = bad
-            log.warning("%s: %d bytes arrive that are not NMEA sentences: check the baud rate (%d configured)",
-                        self.name, bad, self.link.params.baud)
+            hint = f"check the baud rate ({self.link.params.baud} configured)" if self.link.params.kind == "serial" \
+                else "is it NMEA?"
+            log.warning("%s: %d bytes or sentences arrive that are not valid NMEA: %s", self.name, bad, hint)
 
     def sent(self, wall_in: float) -> None:
         self.published += 1

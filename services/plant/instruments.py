@@ -307,8 +307,8 @@ class Gpsd:
         sky = {"class": "SKY", "device": "/dev/ttyACM0", "hdop": hdop, "nSat": satellites + 2, "uSat": satellites}
         for c in self.clients:
             if c[1]:
-                self._send(c, tpv)
                 self._send(c, sky)
+                self._send(c, tpv)
 
     def close(self):
         self.unplug()
@@ -406,6 +406,7 @@ class InstrumentBench:
     next_heading: float = 0.0
     thrust_commands: int = 0
     unplugged: bool = False
+    last_received: tuple[int, int] | None = None  # the thrust the thrusters were last told (None: nothing yet)
     schedule: tuple = ()  # (Fault, ...) in simulated seconds (the plant's `faults`)
 
     def __post_init__(self):
@@ -453,6 +454,7 @@ class InstrumentBench:
             if not d.plugged:
                 d.plug()
         self.unplugged = False
+        self.last_received = None
         self.faults.autopilot_silent = False
 
     def _noise(self, text: bytes) -> bytes:
@@ -478,7 +480,8 @@ class InstrumentBench:
             self.gpsd.poll()
         if self.autopilot is not None:
             self.autopilot.receive(wall, f)
-            w.command(*self.autopilot.thrust(wall), t)
+            self.last_received = self.autopilot.thrust(wall)
+            w.command(*self.last_received, t)
             if not f.autopilot_silent:
                 self.autopilot.heartbeat(wall, f)
         if t >= self.next_gps:
@@ -529,6 +532,7 @@ class InstrumentBench:
             right = pulse_to_command(self.maestro_targets.get(mp.right_channel, 6000) / 4, mp.pwm, mp.reverse_right)
             self.world.command(left, right, t)
             self.thrust_commands += 1
+            self.last_received = (left, right)
 
     def close(self) -> None:
         for d in self.devices():

@@ -157,3 +157,31 @@ def wait_alive(session, names: set[str], timeout=60.0) -> None:
 
 def put(session, suffix: str, msg) -> None:
     session.put(K.key(VEHICLE, suffix), encode(msg))
+
+
+def status_of(session, name: str, timeout: float = 5.0):
+    """The latest status heartbeat of a service (statuses come every status_period_s)."""
+    from sonarnav.schemas import messages as m
+
+    got = []
+    sub = session.declare_subscriber(K.status_key(VEHICLE, name),
+                                     lambda s: got.append(decode(m.Status, s.payload.to_bytes())))
+    deadline = time.monotonic() + timeout
+    while not got and time.monotonic() < deadline:
+        time.sleep(0.05)
+    sub.undeclare()
+    if not got:
+        raise AssertionError(f"no status from {name} within {timeout:.0f} s")
+    return got[-1]
+
+
+def wait_status(session, name: str, pred, timeout: float = 20.0):
+    """Until a status of `name` satisfies pred; returns it."""
+    deadline = time.monotonic() + timeout
+    st = None
+    while time.monotonic() < deadline:
+        st = status_of(session, name)
+        if pred(st):
+            return st
+        time.sleep(0.1)
+    raise AssertionError(f"{name}'s status never satisfied the condition; last: {st.detail if st else None}")

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import VEHICLE, Listener, child_env, free_port, wait_alive
+from conftest import VEHICLE, Listener, child_env, free_port, status_of, wait_alive
 from sonarnav.schemas import decode, encode
 from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
@@ -34,17 +34,6 @@ def udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def status_of(session, name):
-    got = []
-    sub = session.declare_subscriber(K.status_key(VEHICLE, name),
-                                     lambda s: got.append(decode(m.Status, s.payload.to_bytes())))
-    deadline = time.monotonic() + 5
-    while not got and time.monotonic() < deadline:
-        time.sleep(0.05)
-    sub.undeclare()
-    return got[-1]
 
 
 def test_udp_source_publishes_valid_datagrams_and_rejects_bad_ones(cluster):

@@ -5,9 +5,9 @@ the water (it moves when the simulated thrusters are driven). For trying a deplo
 the dock before the hardware is there, and for the fault tests: `--fault KIND@T0-T1`
 makes an instrument misbehave from T0 to T1 seconds after start.
 
-Every change of the thrust the simulated thrusters receive is printed as a line
-`thrust LEFT RIGHT` (0-255, 128 neutral), so a test or an operator sees what the driver
-sent.
+Every change of the thrust the simulated thrusters receive (and the first command after
+each plug-in) is printed as a line `received LEFT RIGHT at T s` (0-255, 128 neutral), so a
+test or an operator sees what the driver sent.
 """
 
 from __future__ import annotations
@@ -85,9 +85,10 @@ def run(args) -> int:
                 bench.set_faults(kinds)
             world.step(dt)
             bench.step(time.time())
-            if world.thrust != last_thrust:
-                last_thrust = world.thrust
-                print(f"thrust {world.thrust[0]} {world.thrust[1]} at {t:.3f} s", flush=True)
+            got = bench.last_received
+            if got is not None and got != last_thrust:  # also the first command after a (re)plug
+                print(f"received {got[0]} {got[1]} at {t:.3f} s", flush=True)
+            last_thrust = got
             stop.wait(max(0.0, t0 + world.t - time.monotonic()))
     finally:
         bench.close()
