@@ -13,10 +13,55 @@ from sonarnav.tools import deploy
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy"
 
 
-@pytest.mark.parametrize("host", ["boat", "shore"])
+@pytest.mark.parametrize("host", ["boat", "boat-mavlink", "shore"])
 def test_shipped_deployments_check_out(host):
     errors, notes = deploy.check(DEPLOY / host)
     assert errors == []
+
+
+@pytest.mark.parametrize("host", ["boat", "boat-mavlink"])
+def test_the_boat_needs_nothing_from_outside_but_the_shore(host):
+    """Every key a boat service reads comes from a boat service: the instruments' adapters
+    (gps, heading; on an ArduPilot boat the actuator's flight controller) included."""
+    from sonarnav.services.config import load_toml
+
+    dep = load_toml(deploy.Deployment, DEPLOY / host / "deployment.toml")
+    assert dep.external == ("mission/command",)
+    errors, notes = deploy.check(DEPLOY / host)
+    assert not any("sim/" in n or "sensors/" in n for n in notes), notes
+
+
+def test_serial_devices_need_the_dialout_group(tmp_path):
+    d = copy(tmp_path)
+    unit = d / "systemd" / "sonarnav@.service"
+    unit.write_text(unit.read_text().replace("SupplementaryGroups=dialout\n", ""))
+    errors, _ = deploy.check(d)
+    assert any("dialout" in e and "gps" in e and "/dev/sonarnav-maestro" in e for e in errors), errors
+
+
+def test_rerun_analytics_must_be_off_on_the_boat(tmp_path):
+    d = copy(tmp_path)
+    f = d / "xdg" / "rerun" / "analytics.json"
+    f.write_text(f.read_text().replace("false", "true"))
+    errors, _ = deploy.check(d)
+    assert any("analytics" in e for e in errors), errors
+
+
+def test_the_shipped_analytics_file_is_one_rerun_reads_as_off(tmp_path):
+    exe = Path(sys.executable).with_name("rerun")
+    out = subprocess.run([str(exe), "analytics", "config"], capture_output=True, text=True, timeout=60,
+                         env={"XDG_CONFIG_HOME": str(DEPLOY / "boat" / "xdg"), "HOME": str(tmp_path),
+                              "PATH": "/usr/bin:/bin"})
+    assert out.returncode == 0 and '"analytics_enabled": false' in out.stdout, out.stdout + out.stderr
+
+
+def test_a_deployment_on_a_base_takes_the_missing_files_from_it(tmp_path):
+    shutil.copytree(DEPLOY / "boat", tmp_path / "boat")
+    shutil.copytree(DEPLOY / "boat-mavlink", tmp_path / "boat-mavlink")
+    assert deploy.check(tmp_path / "boat-mavlink")[0] == []
+    shutil.rmtree(tmp_path / "boat")
+    errors, _ = deploy.check(tmp_path / "boat-mavlink")
+    assert errors == ["deployment.toml: base '../boat' is not a deployment directory"]
 
 
 def copy(tmp_path, host="boat"):
