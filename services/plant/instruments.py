@@ -470,7 +470,7 @@ class InstrumentBench:
 
     def step(self, wall: float) -> None:
         """After a world step: read the thrusters' inputs, send what is due."""
-        w, p, f = self.world, self.params, self.faults
+        w, f = self.world, self.faults
         t = w.t
         if self.schedule:
             self.set_faults(active(self.schedule, t))

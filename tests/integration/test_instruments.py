@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from conftest import VEHICLE, Listener, free_port, put, status_of, wait_alive, wait_status
+from conftest import Listener, free_port, put, status_of, wait_alive, wait_status
 from sonarnav.schemas import messages as m
 
 pytestmark = pytest.mark.integration

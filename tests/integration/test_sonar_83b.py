@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import VEHICLE, Listener, child_env, free_port, status_of, wait_alive
-from sonarnav.schemas import decode, encode
+from sonarnav.schemas import encode
 from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
 from sonarnav.services.sonar import deltat

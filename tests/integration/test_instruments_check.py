@@ -1,0 +1,121 @@
+"""`sonarnav instruments check DIR` on the dock: a healthy set-up (simulated instruments in
+their own process, 83B datagrams on the sonar's port) is reported ready with what arrives;
+a broken one says what is missing, and the exit status tells them apart."""
+
+import datetime as dt
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import child_env
+from sonarnav.services.sonar import deltat
+from sonarnav.services.sonar.core import SonarParams, render_ping
+from sonarnav.tools.deploy import deploy_dir
+
+pytestmark = pytest.mark.integration
+
+
+def udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def dock(tmp_path) -> tuple[Path, dict]:
+    """deploy/boat with its devices at places this test can simulate."""
+    d = tmp_path / "boat"
+    shutil.copytree(deploy_dir() / "boat", d)
+    where = {"gps": str(tmp_path / "gps"), "maestro": str(tmp_path / "maestro"), "heading": udp_port(),
+             "sonar": udp_port()}
+    for name, old, new in (("gps", "/dev/sonarnav-gps", where["gps"]),
+                           ("actuator", '"/dev/sonarnav-maestro"', f'"{where["maestro"]}"'),
+                           ("heading", "0.0.0.0:10111", f"127.0.0.1:{where['heading']}"),
+                           ("sonar", "0.0.0.0:4040", f"127.0.0.1:{where['sonar']}")):
+        f = d / "config" / f"{name}.toml"
+        assert old in f.read_text()
+        f.write_text(f.read_text().replace(old, new))
+    return d, where
+
+
+def check(d, tmp_path, *extra, stdin=""):
+    return subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "instruments", "check", str(d),
+                           "--duration", "2", *extra], capture_output=True, text=True, timeout=60,
+                          input=stdin, env=child_env(tmp_path))
+
+
+def test_a_healthy_boat_is_ready_and_the_bump_test_drives_each_thruster(tmp_path):
+    d, where = dock(tmp_path)
+    sim = subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", "instruments", "simulate",
+                            "--gps", f"nmea-serial:{where['gps']}", "--heading", f"nmea-udp:127.0.0.1:{where['heading']}",
+                            "--maestro", where["maestro"], "--duration", "60"],
+                           stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT, env=child_env(tmp_path))
+    stop = threading.Event()
+
+    def head():  # a DeltaT sending 83B at 10 Hz
+        sp = SonarParams()
+        image = render_ping(sp, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], np.random.default_rng(1))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            n = 0
+            while not stop.is_set():
+                tx.sendto(deltat.encode(n, dt.datetime(2026, 12, 14), image, sp.beam_angles_rad,
+                                        sp.range_resolution_m, sp.max_range_m, 1500.0, sp.frequency_hz),
+                          ("127.0.0.1", where["sonar"]))
+                n += 1
+                time.sleep(0.1)
+
+    t = threading.Thread(target=head, daemon=True)
+    t.start()
+    try:
+        deadline = time.monotonic() + 20
+        while not Path(where["maestro"]).exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        out = check(d, tmp_path, "--thrusters", stdin="y\ny\n")
+    finally:
+        stop.set()
+        sim.terminate()
+        sim.wait(timeout=5)
+    assert out.returncode == 0, out.stdout + out.stderr
+    text = out.stdout
+    assert text.rstrip().endswith("READY") and "NOT READY" not in text
+    assert "quality 1  HDOP 0.9  satellites 10" in text and "refused and errors: none" in text
+    assert "last heading:" in text and "pings: " in text and "120 beams x 500 samples" in text
+    assert "bump test left: bumped" in text and "bump test right: bumped" in text
+    received = (tmp_path / "sim.log").read_text()
+    # each bump: 148 on one side for a second, neutral after; neutral first of all
+    assert "received 128 128" in received and "received 148 128" in received and "received 128 148" in received
+    assert received.rstrip().splitlines()[-2].startswith("received 128 128")
+
+
+def test_a_broken_boat_says_what_is_missing(tmp_path):
+    d, where = dock(tmp_path)
+    sim = subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", "instruments", "simulate",
+                            "--gps", f"nmea-serial:{where['gps']}", "--fault", "gps-no-fix@0", "--duration", "60"],
+                           stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT, env=child_env(tmp_path))
+    try:
+        deadline = time.monotonic() + 20
+        while not Path(where["gps"]).exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        out = check(d, tmp_path)
+    finally:
+        sim.terminate()
+        sim.wait(timeout=5)
+    assert out.returncode == 1, out.stdout + out.stderr
+    text = out.stdout
+    assert text.rstrip().endswith("NOT READY")
+    assert "refused no_fix" in text and "MISSING: a usable fix" in text  # the receiver is there, without a fix
+    assert f"MISSING: the Maestro: cannot open serial {where['maestro']}" in text  # not plugged in
+    assert "MISSING: headings" in text and "MISSING: 83B datagrams" in text
+
+
+def test_a_broken_configuration_exits_2(tmp_path):
+    d, _ = dock(tmp_path)
+    (d / "deployment.toml").write_text("host = 'boat'\nservise = []\n")
+    out = check(d, tmp_path)
+    assert out.returncode == 2 and "unknown key 'servise'" in out.stderr
