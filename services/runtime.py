@@ -157,6 +157,46 @@ class Service:
     def on_alive(self, name: str, alive: bool, now: float) -> None:
         """A liveliness token matching `watch_alive` appeared or went."""
 
+    # -- state that outlives a restart (the runtime's state_dir) -------------------------------
+    def keep_state(self, filename: str, record: dict) -> bool:
+        """Write `record` (MessagePack, with this mission's id) to the state directory,
+        atomically: a kill mid-write leaves the previous file whole. False when it could not."""
+        if self.state_dir is None:
+            return False
+        import msgpack
+
+        path = self.state_dir / filename
+        tmp = path.with_suffix(".tmp")
+        try:
+            self.state_dir.mkdir(parents=True, exist_ok=True)
+            tmp.write_bytes(msgpack.packb({"mission_id": self.mission_id, **record}))
+            os.replace(tmp, path)
+        except OSError as exc:
+            self.state_errors = getattr(self, "state_errors", 0) + 1
+            if self.state_errors == 1:
+                log.warning("%s: cannot keep state in %s (%s); a restart will start afresh", self.name, path, exc)
+            return False
+        return True
+
+    def take_state(self, filename: str, mission_id: str) -> dict | None:
+        """What `keep_state` wrote for this mission before a restart; None when there is
+        nothing, it is another mission's, or it cannot be read (said in the log)."""
+        if self.state_dir is None:
+            return None
+        import msgpack
+
+        path = self.state_dir / filename
+        try:
+            record = msgpack.unpackb(path.read_bytes())
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError, msgpack.UnpackException) as exc:
+            log.warning("%s: ignoring unreadable state file %s: %s", self.name, path, exc)
+            return None
+        if not isinstance(record, dict) or record.get("mission_id") != mission_id:
+            return None  # another mission's: start afresh
+        return record
+
 
 def config_class(service_cls: type[Service]) -> type:
     """The configuration file's schema for a service: [zenoh], [runtime], [params]."""

@@ -22,6 +22,7 @@ import numpy as np
 from ..services.fan import FanGeometry
 from ..services.planner import astar as A
 from ..services.planner import core
+from .field.latency import bench_instruments
 
 GEOM = FanGeometry()
 PAPER_ZONE = core.Zone((0.0, 10.0), (3.5, 3.5))
@@ -270,14 +271,15 @@ def _print(name: str, r: dict) -> None:
 
 
 def main(args) -> int:
-    only = set(args.only or ["astar", "no-path", "sonar", "segmentation", "latency"])
+    only = set(args.only or ["astar", "no-path", "sonar", "segmentation", "latency", "instruments"])
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
     benchmarks = (("astar", lambda: bench_astar(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
                   ("sonar", lambda: bench_sonar(args.repeat)),
                   ("segmentation", lambda: bench_segmentation(args.repeat)),
-                  ("latency", lambda: bench_latency(args.pings)))
+                  ("latency", lambda: bench_latency(args.pings)),
+                  ("instruments", lambda: bench_instruments(min(args.pings, 100))))
     for name, run in benchmarks:
         if name in only:
             report[name.replace("-", "_")] = figures = run()

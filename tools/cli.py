@@ -168,7 +168,7 @@ def _parser() -> argparse.ArgumentParser:
                             description="Opens every instrument DIR configures with the services' own adapter and "
                             "driver code and no Zenoh. Stop the boat's services first (a serial port is opened "
                             "exclusively). Exit status 0: ready; 1: something is missing; 2: a broken configuration.")
-    ic.add_argument("dir", help="a deployment directory, e.g. deploy/boat or /etc/sonarnav's copy of it")
+    ic.add_argument("dir", help="a deployment directory (deploy/boat) or the installed configuration (/etc/sonarnav)")
     ic.add_argument("--duration", type=float, default=5.0, help="seconds to listen to each instrument (default 5)")
     ic.add_argument("--thrusters", action="store_true",
                     help="also a bump test: each thruster, when you say so, gets a low command for 1 s, then neutral")
@@ -193,13 +193,15 @@ def _parser() -> argparse.ArgumentParser:
                       help="a fault from T0 to T1 seconds after start (repeatable), e.g. unplug@5-8")
     isim.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: never)")
 
-    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, sonar rendering, segmentation, pipeline latency",
+    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, sonar rendering, segmentation, pipeline latency, "
+                       "instrument adapters",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--repeat", type=int, default=50, help="repetitions of the planner benchmarks (default 50)")
     b.add_argument("--pings", type=int, default=200, help="pings sent in the latency benchmark (default 200)")
-    b.add_argument("--only", choices=["astar", "no-path", "sonar", "segmentation", "latency"], action="append",
+    b.add_argument("--only", choices=["astar", "no-path", "sonar", "segmentation", "latency", "instruments"],
+                   action="append",
                    help="run only these benchmarks")
     return p
 

@@ -12,6 +12,9 @@ from . import core
 log = logging.getLogger("sonarnav")
 
 
+STATE_FILE = "estimator-state.msgpack"  # the last estimate, for a restart mid-mission
+
+
 class Estimator(Service):
     name = "estimator"
     Params = core.EstimatorParams
@@ -34,12 +37,22 @@ class Estimator(Service):
         self.fix_at = -math.inf
         self.fixed = False
         self.implausible_fixes = 0
+        self.kept_at = -math.inf
 
     def on_message(self, suffix, msg, now):
         if suffix == "mission/current":
             if self.take_mission(msg):
                 self.state = core.EstimatorState(*msg.start_m)
                 self.fixed = False
+                kept = self.take_state(STATE_FILE, msg.mission_id)
+                if kept is not None:  # restarted mid-mission: go on from where the vehicle was, not its start
+                    try:
+                        self.state.x_m, self.state.y_m = float(kept["x_m"]), float(kept["y_m"])
+                    except (KeyError, TypeError, ValueError):
+                        log.warning("estimator: ignoring a state file without a position")
+                    else:
+                        log.info("estimator: restarted mid-mission %s: the estimate goes on from (%.2f, %.2f) m",
+                                 msg.mission_id, self.state.x_m, self.state.y_m)
         elif suffix == "sensors/ahrs/heading":
             self.heading, self.heading_at = msg.heading_rad, now
         elif suffix == "control/guidance":
@@ -68,6 +81,9 @@ class Estimator(Service):
         surge = self.surge_ref if now - self.surge_at <= 1.0 else 0  # no command: the vehicle is not driven
         source = core.step(self.state, self.params, now, surge_ref=surge, heading_rad=self.heading,
                            fix_xy=self.fix_xy, fix_at_s=self.fix_at)
+        if now - self.kept_at >= 1.0:
+            self.kept_at = now
+            self.keep_state(STATE_FILE, {"x_m": self.state.x_m, "y_m": self.state.y_m, "stamp_s": now})
         why = core.withheld(self.params, now, self.heading_at, self.state.gps_used_at_s)
         if why != self.withheld_for:
             if why == "stale_heading":

@@ -6,12 +6,10 @@ from __future__ import annotations
 import bisect
 import logging
 import math
-import os
 import time
 from collections import deque
 from dataclasses import dataclass
 
-import msgpack
 import numpy as np
 
 from ...schemas import messages as m
@@ -214,37 +212,16 @@ class Planner(Service):
         return world_to_vehicle(track.velocity, np.zeros(2), pose.heading_rad)
 
     def _save(self) -> None:
-        if self.state_dir is None:
-            return
-        record = {"version": STATE_VERSION, "mission_id": self.mission_id,
-                  **core.state_record(self.state, self.memory), "tracker": tracker_record(self.tracker)}
-        path = self.state_dir / STATE_FILE
-        tmp = path.with_suffix(".tmp")
-        try:
-            self.state_dir.mkdir(parents=True, exist_ok=True)
-            tmp.write_bytes(msgpack.packb(record))
-            os.replace(tmp, path)  # atomic: a kill mid-write leaves the previous file whole
-        except OSError as exc:
-            self.state_errors += 1
-            if self.state_errors == 1:
-                log.warning("planner: cannot keep state in %s (%s); a restart will forget obstacles", path, exc)
+        self.keep_state(STATE_FILE, {"version": STATE_VERSION, **core.state_record(self.state, self.memory),
+                                     "tracker": tracker_record(self.tracker)})
 
     def _restore(self, mission_id: str) -> None:
         """After a restart mid-mission: take back the obstacles remembered and the previous
         waypoints, if the state file is this mission's."""
-        if self.state_dir is None:
-            return
+        record = self.take_state(STATE_FILE, mission_id)
+        if record is None or record.get("version") != STATE_VERSION:
+            return  # nothing, another mission's, or another format's: start afresh
         path = self.state_dir / STATE_FILE
-        try:
-            record = msgpack.unpackb(path.read_bytes())
-        except FileNotFoundError:
-            return
-        except (OSError, ValueError, msgpack.UnpackException) as exc:
-            log.warning("planner: ignoring unreadable state file %s: %s", path, exc)
-            return
-        if not isinstance(record, dict) or record.get("version") != STATE_VERSION \
-                or record.get("mission_id") != mission_id:
-            return  # another mission's (or format's): start afresh
         try:
             tracker = Tracker(self.params.tracking)
             if "tracker" in record:

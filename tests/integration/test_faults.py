@@ -45,6 +45,8 @@ def test_kill_minus_nine_in_turn(tmp_path, kills):
         assert s["clean"]
     if "planner" in r["restarts"]:
         assert "restored" in (out / "logs" / "planner.log").read_text()
+    if "estimator" in r["restarts"]:  # not from the mission's start: the boat is 4 m on by then
+        assert "restarted mid-mission" in (out / "logs" / "estimator.log").read_text()
     killed = {f["service"]: f["sim_time_s"] for f in r["faults"]}
     if "guidance" in killed:
         t0 = killed["guidance"]

@@ -1,5 +1,5 @@
 """`sonarnav instruments check DIR`: on the dock, open every instrument a deployment
-configures — with the same adapter and driver code the services run, but no Zenoh — and
+(deploy/boat, or the installed /etc/sonarnav) configures — with the same adapter and driver code the services run, but no Zenoh — and
 say, for each, what arrives (message rate, last value, fix quality, checksum errors,
 latency) and what is missing. `--thrusters` adds a bump test: each thruster, when the
 operator says so on the terminal, gets a low command for a second, then neutral.
@@ -23,6 +23,7 @@ from ...services.registry import SERVICES, service_class
 from ...services.runtime import config_class
 from ..deploy import Deployment
 
+INSTRUMENTED = ("gps", "heading", "actuator", "sonar")  # the services that open an instrument
 BUMP = 20  # steps above neutral: a low command (about 1563 us with the default pulse widths)
 
 
@@ -256,15 +257,19 @@ def check_sonar(params, duration: float) -> Report | None:
 def check(directory: str, duration: float = 5.0, thrusters: bool = False, say=print,
           ask: Callable[[str], str] = input) -> tuple[bool, list[Report]]:
     d = Path(directory)
-    dep = load_toml(Deployment, d / "deployment.toml")
-    base = d / dep.base if dep.base else None
+    if (d / "deployment.toml").exists():  # a deployment directory (deploy/boat)
+        dep = load_toml(Deployment, d / "deployment.toml")
+        names, base = dep.services, (d / dep.base if dep.base else None)
+    else:  # an installed one: /etc/sonarnav/NAME.toml
+        names, base = tuple(n for n in INSTRUMENTED if (d / f"{n}.toml").exists()), None
     reports: list[Report] = []
-    for name in dep.services:
-        if name not in SERVICES or name not in ("gps", "heading", "actuator", "sonar"):
+    for name in names:
+        if name not in SERVICES or name not in INSTRUMENTED:
             continue
-        path = d / "config" / f"{name}.toml"
-        if not path.exists() and base is not None:
-            path = base / "config" / f"{name}.toml"
+        candidates = [d / "config" / f"{name}.toml", d / f"{name}.toml"]
+        if base is not None:
+            candidates.append(base / "config" / f"{name}.toml")
+        path = next((c for c in candidates if c.exists()), candidates[0])
         try:
             cfg = load_toml(config_class(service_class(name)), path)
         except ConfigError as exc:
