@@ -6,8 +6,9 @@ the real protocols and a real router, with one Zenoh hop as the reference in the
 - maestro: a GuidanceCommand on the bus -> the Set Target bytes at the Maestro's end of the
   pseudo-terminal (the actuator's whole path: decode, eq. 13-14, pulse widths, serial)
 - mavlink: a GuidanceCommand -> SET_POSITION_TARGET_LOCAL_NED at the flight controller
-- reconnect: the GPS's pseudo-terminal closed and its path removed for 1 s, then back:
-  from the device's return to the first fix on the bus
+- reconnect: the GPS's pseudo-terminal closed and its path removed for 1.1-1.9 s, then
+  back: from the device's return to the first fix on the bus (bounded by the link's
+  retry period, link.backoff_max_s = 1 s)
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ def bench_instruments(n: int = 100, rate_hz: float = 10.0) -> dict:
     from ...schemas import decode, encode
     from ...schemas import keys as K
     from ...schemas import messages as m
+    from ...services.actuator.core import thrust_mapping
     from ...services.actuator.maestro import decode_commands
     from ...services.plant.instruments import Autopilot, Faults, InstrumentSimParams, Pty, gps_sentences, heading_sentence
     from ...services.config import from_dict, to_dict
@@ -132,7 +134,7 @@ def bench_instruments(n: int = 100, rate_hz: float = 10.0) -> dict:
                     lat["heading"].append(t - t0)
                 # the actuators: a new command, then the first frame or target that carries it
                 surge = 22 if i % 2 else 40
-                left = {22: 179, 40: 185}[surge]  # eq. 13-14 with HeadRef 10
+                left = thrust_mapping(surge, 10)[0]
                 t0 = time.perf_counter()
                 guidance.put(encode(m.GuidanceCommand(stamp_s=time.time(), surge_ref=surge, head_ref=10,
                                                       state="tracking")))
@@ -164,10 +166,10 @@ def bench_instruments(n: int = 100, rate_hz: float = 10.0) -> dict:
                 time.sleep(0.3)
                 back.undeclare()
                 lat["zenoh_hop"] = hops
-            # a pulled GPS cable, five times
-            for _ in range(5):
+            # a pulled GPS cable, five times, out for 1.1-1.9 s (off the retry schedule's beat)
+            for out_s in (1.1, 1.3, 1.5, 1.7, 1.9):
                 gps_pty.unplug()
-                time.sleep(1.0)
+                time.sleep(out_s)
                 gps_pty.plug()
                 t_back = time.perf_counter()
                 with lock:
