@@ -49,3 +49,18 @@ def test_surge_time_constant_models_the_acceleration():
     for i in range(200):
         core.step(st, p, 0.2 * i, surge_ref=22, heading_rad=0.0, fix_xy=None, fix_at_s=0.0)
     assert st.speed_m_s == pytest.approx(0.22, rel=1e-3)
+
+
+@pytest.mark.parametrize("mode, max_dr, heading_at, gps_at, why", [
+    ("gps", 10.0, 99.5, 95.0, ""),
+    ("gps", 10.0, 98.5, 95.0, "stale_heading"),  # the heading is 1.5 s old
+    ("gps", 10.0, 99.5, 85.0, "no_gps"),  # the last fix used is 15 s old
+    ("gps", 10.0, 99.5, -1.0, "no_gps"),  # no fix yet
+    ("gps", 0.0, 99.5, -1.0, ""),  # dead reckoning for ever (the paper's runs)
+    ("dead_reckoning", 10.0, 99.5, -1.0, ""),
+])
+def test_the_pose_is_withheld_when_its_inputs_are_gone(mode, max_dr, heading_at, gps_at, why):
+    from sonarnav.services.estimator.core import EstimatorParams, withheld
+
+    p = EstimatorParams(mode=mode, heading_timeout_s=1.0, max_dead_reckoning_s=max_dr)
+    assert withheld(p, 100.0, heading_at, gps_at) == why

@@ -143,6 +143,21 @@ def bench_segmentation(repeat: int) -> dict:
     }
 
 
+def wait_for_services(session, vehicle: str, names, launcher, timeout_s: float = 120.0) -> None:
+    """Until every one of `names` holds its liveliness token (a benchmark's processes are up)."""
+    from ..schemas import keys as K
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        alive = {str(r.ok.key_expr).rsplit("/", 1)[-1]
+                 for r in session.liveliness().get(f"{K.PREFIX}/{vehicle}/{K.ALIVE}/*", timeout=1.0) if r.ok}
+        if set(names) <= alive:
+            return
+        if time.monotonic() > deadline or launcher.dead():
+            raise RuntimeError(f"bench services did not start: {sorted(set(names) - alive)}")
+        time.sleep(0.1)
+
+
 def bench_latency(n_pings: int, rate_hz: float = 10.0) -> dict:
     """Pings published at `rate_hz` into segmentation -> planner (re-planning every ping) ->
     guidance -> actuator, each its own process, through a router on loopback; the latency
@@ -189,15 +204,7 @@ def bench_latency(n_pings: int, rate_hz: float = 10.0) -> dict:
             subs = [s.declare_subscriber(K.key(vehicle, "control/thrust"), on_thrust)]
             pubs = {k: s.declare_publisher(K.key(vehicle, k), congestion_control=zenoh.CongestionControl.BLOCK)
                     for k in ("sensors/sonar/ping", "nav/pose", "sensors/ahrs/heading", "mission/current")}
-            deadline = time.monotonic() + 120
-            while True:
-                alive = {str(r.ok.key_expr).rsplit("/", 1)[-1]
-                         for r in s.liveliness().get(f"{K.PREFIX}/{vehicle}/{K.ALIVE}/*", timeout=1.0) if r.ok}
-                if set(chain) <= alive:
-                    break
-                if time.monotonic() > deadline or launcher.dead():
-                    raise RuntimeError(f"bench services did not start: {sorted(set(chain) - alive)}")
-                time.sleep(0.1)
+            wait_for_services(s, vehicle, chain, launcher)
             mission = m.Mission(mission_id="bench", start_m=(0.0, 0.0), goal_m=(0.0, 20.0), replan_period_s=0.0)
 
             def nav(now):

@@ -18,6 +18,7 @@ import numpy as np
 
 from ...schemas import messages as m
 from ..config import ConfigError
+from ..links import host_port
 from ..runtime import Service
 from . import deltat
 from .core import SonarParams, render_ping
@@ -25,13 +26,6 @@ from .core import SonarParams, render_ping
 log = logging.getLogger(__name__)
 SOURCES = ("sim", "udp", "file")
 EPOCH = dt.datetime(2000, 1, 1)  # 83B time of simulated stamp 0
-
-
-def _host_port(text: str, what: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ValueError(f"{what} must be HOST:PORT, not {text!r}")
-    return host, int(port)
 
 
 @dataclass(frozen=True)
@@ -54,11 +48,11 @@ class SonarServiceParams:
             raise ValueError(f"rate_hz must be in (0, {limit:.1f}]: at {self.sonar.max_range_m:g} m range an echo "
                              f"takes {2 * self.sonar.max_range_m / self.sonar.sound_speed_m_s * 1e3:.0f} ms to return")
         if self.emit_83b:
-            _host_port(self.emit_83b, "emit_83b")
+            host_port(self.emit_83b, "emit_83b")
             if self.sonar.n_beams > deltat.MAX_BEAMS:
                 raise ValueError(f"emit_83b: 83B holds at most {deltat.MAX_BEAMS} beams, not {self.sonar.n_beams}")
         if self.source == "udp":
-            _host_port(self.listen, "listen")
+            host_port(self.listen, "listen")
         if self.source == "file":
             if not self.path:
                 raise ValueError("source 'file' needs path, the .83B file to replay")
@@ -90,12 +84,12 @@ class Sonar(Service):
         self.next_record = 0
         self.replay_origin: tuple[float, dt.datetime] | None = None
         if params.emit_83b:
-            self.emit_to = _host_port(params.emit_83b, "emit_83b")
+            self.emit_to = host_port(params.emit_83b, "emit_83b")
             self.emitter = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         if params.source == "udp":
             self.receiver = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             self.receiver.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
-            self.receiver.bind(_host_port(params.listen, "listen"))
+            self.receiver.bind(host_port(params.listen, "listen"))
             self.receiver.setblocking(False)
             log.info("sonar: receiving 83B on udp %s", params.listen)
         if params.source == "file":

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import VEHICLE, Listener, wait_alive
+from conftest import VEHICLE, Listener, free_port, wait_alive
 from samples import samples
 from sonarnav.schemas import DecodeError, decode, encode
 from sonarnav.schemas import keys as K
@@ -49,9 +49,12 @@ def everything(tmp_path_factory):
 
     c = Cluster(tmp_path_factory.mktemp("fuzz"))
     c.start_router()
+    own = {"monitor": {"recording_path": str(c.tmp / "fuzz.rrd")},
+           # the adapters with no instrument there: a device that is not plugged in, a port on loopback
+           "gps": {"link": {"kind": "serial", "device": str(c.tmp / "no-gps")}},
+           "heading": {"link": {"kind": "udp", "listen": f"127.0.0.1:{free_port()}"}}}
     for name in SERVICES:
-        params = {"recording_path": str(c.tmp / "fuzz.rrd")} if name == "monitor" else None
-        c.start_service(name, params, clock="wall")
+        c.start_service(name, own.get(name), clock="wall")
     with c.session() as s:
         wait_alive(s, set(SERVICES))
         pubs = {suffix: s.declare_publisher(K.key(VEHICLE, suffix)) for suffix in SUBSCRIBED}

@@ -46,9 +46,10 @@ def received(cluster):
 def test_gps_over_a_serial_port_survives_garbage_a_lost_fix_and_a_pulled_cable(cluster, tmp_path):
     dev = str(tmp_path / "gps")
     simulate(cluster, "--gps", f"nmea-serial:{dev}", "--fault", "garbage@2-3", "--fault", "bad-checksum@3-4",
-             "--fault", "gps-no-fix@4-5", "--fault", "unplug@6-8")
+             "--fault", "gps-no-fix@4-5", "--fault", "unplug@6-8", "--fault", "scrambled@9-12")
     wait_log(cluster, "instruments", "simulating")
-    cluster.start_service("gps", {"source": "nmea", "link": {"kind": "serial", "device": dev, "baud": 9600}})
+    cluster.start_service("gps", {"source": "nmea", "link": {"kind": "serial", "device": dev, "baud": 9600},
+                                  "silence_warning_s": 1.0})
     with cluster.session() as s:
         fixes = Listener(s, "sensors/gps/fix")
         wait_alive(s, {"gps"})
@@ -58,6 +59,10 @@ def test_gps_over_a_serial_port_survives_garbage_a_lost_fix_and_a_pulled_cable(c
         n = len(fixes.all())
         fixes.wait_for(lambda f: len(fixes.all()) >= n + 3)  # fixes again after the cable is back
         st = wait_status(s, "gps", lambda st: st.detail.get("link_opens", 0) >= 2)
+        # then noise, as a receiver at another baud rate sends: said, and waited out
+        wait_log(cluster, "gps", r"not valid NMEA: check the baud rate \(9600 configured\)")
+        n = len(fixes.all())
+        fixes.wait_for(lambda f: len(fixes.all()) > n, timeout=15)
         assert cluster.procs["gps"].poll() is None
     d = st.detail
     assert d["checksum_errors"] >= 1 and d["garbage_bytes"] >= 1 and d["malformed"] >= 1

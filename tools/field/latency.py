@@ -32,7 +32,7 @@ def bench_instruments(n: int = 100, rate_hz: float = 10.0) -> dict:
     from ...services.config import from_dict, to_dict
     from ...services.registry import service_class
     from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
-    from ..bench import stats
+    from ..bench import stats, wait_for_services
     from ..sim import Launcher, free_port
 
     vehicle = "bench"
@@ -98,15 +98,7 @@ def bench_instruments(n: int = 100, rate_hz: float = 10.0) -> dict:
             guidance = s.declare_publisher(K.key(vehicle, "control/guidance"),
                                            congestion_control=zenoh.CongestionControl.BLOCK)
             threading.Thread(target=devices, daemon=True).start()
-            deadline = time.monotonic() + 60
-            while True:
-                alive = {str(r.ok.key_expr).rsplit("/", 1)[-1]
-                         for r in s.liveliness().get(f"{K.PREFIX}/{vehicle}/{K.ALIVE}/*", timeout=1.0) if r.ok}
-                if set(services) <= alive:
-                    break
-                if time.monotonic() > deadline or launcher.dead():
-                    raise RuntimeError(f"bench services did not start: {sorted(set(services) - alive)}")
-                time.sleep(0.1)
+            wait_for_services(s, vehicle, services, launcher, timeout_s=60)
             time.sleep(2.0)  # links open, the flight controller heard
             udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
