@@ -16,8 +16,8 @@ from ...schemas import messages as m
 from ..runtime import Service
 from .core import NEUTRAL, ActuatorParams, actuate
 from .drivers import SimDriver, ThrusterDriver
-from .maestro import MaestroParams
-from .mavlink import MavlinkParams
+from .maestro import MaestroDriver, MaestroParams
+from .mavlink import MavlinkDriver, MavlinkParams
 
 log = logging.getLogger("sonarnav")
 DRIVERS = ("sim", "maestro", "mavlink")
@@ -40,12 +40,8 @@ class ActuatorServiceParams:
 
 def make_driver(params: ActuatorServiceParams, wake=lambda: None) -> ThrusterDriver:
     if params.driver == "maestro":
-        from .maestro import MaestroDriver
-
         return MaestroDriver(params.maestro, wake)
     if params.driver == "mavlink":
-        from .mavlink import MavlinkDriver
-
         return MavlinkDriver(params.mavlink, wake)
     return SimDriver()
 
