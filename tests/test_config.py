@@ -70,3 +70,25 @@ def test_scenario_errors(tmp_path):
         scenario.load(str(p))
     with pytest.raises(ConfigError, match="unknown scenario 'nowhere'"):
         scenario.load("nowhere")
+
+
+@pytest.mark.parametrize("change, error", [
+    (("surge_ref = 22", "surge_ref = 150"), r"mission: surge_ref 150 is outside -100..100"),
+    (("surge_ref = 22", "surge_ref = -101"), r"mission: surge_ref -101 is outside"),
+    (("goal_m = [0.0, 20.0]", "goal_m = [0.0, 9000.0]"), r"mission: goal_m \[0.0, 9000.0\] must be finite and within"),
+    (("goal_m = [0.0, 20.0]", "goal_m = [0.0, 0.2]"), r"goal_m \[0.0, 0.2\] is within waypoint_radius_m of start_m"),
+    (("goal_m = [0.0, 20.0]", "goal_m = [0.0, 10.2]"), r"mission.goal_m \[0.0, 10.2\] is inside obstacles\[0\]"),
+    (("start_m = [0.0, 0.0]", "start_m = [0.0, 9.2]"), r"obstacles\[0\] .* overlaps the vehicle at mission.start_m"),
+])
+def test_scenario_check_refuses_what_a_run_would_refuse(change, error):
+    """A value the services would reject mid-run (the Mission message's ranges) or a world
+    that cannot be run is refused when the scenario is read, naming the key."""
+    text = scenario.builtin_text("paper-static")
+    assert change[0] in text
+    with pytest.raises(ConfigError, match=error):
+        scenario.parse(text.replace(change[0], change[1], 1), "mine.toml")
+
+
+def test_a_start_next_to_a_pile_inside_its_protection_zone_is_allowed():
+    text = scenario.builtin_text("paper-static").replace("start_m = [0.0, 0.0]", "start_m = [0.0, 8.4]", 1)
+    assert scenario.parse(text, "berth.toml").mission.start_m == (0.0, 8.4)  # 1.6 m off: inside r_pro, no overlap

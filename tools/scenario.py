@@ -5,6 +5,7 @@ that names it. `sonarnav scenario show paper-static` prints a complete example."
 
 from __future__ import annotations
 
+import math
 import uuid
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -44,9 +45,18 @@ class Scenario:
     def __post_init__(self):
         if self.time_limit_s <= 0:
             raise ValueError("time_limit_s must be positive")
-        for o in self.obstacles:
+        for i, o in enumerate(self.obstacles):
             if o.radius_m <= 0:
-                raise ValueError(f"obstacle at ({o.x_m}, {o.y_m}) needs a positive radius_m")
+                raise ValueError(f"obstacles[{i}] at ({o.x_m}, {o.y_m}) needs a positive radius_m")
+            # where it is at the start, and where it ends (a moving one may stop)
+            gap = math.dist((o.x_m, o.y_m), self.mission.start_m) - o.radius_m - self.vehicle.radius_m
+            if gap < 0:
+                raise ValueError(f"obstacles[{i}] at ({o.x_m}, {o.y_m}), radius {o.radius_m} m, overlaps the vehicle "
+                                 f"at mission.start_m {list(self.mission.start_m)} (vehicle.radius_m "
+                                 f"{self.vehicle.radius_m}): they would start in collision")
+            if math.dist((o.x_m, o.y_m), self.mission.goal_m) < o.radius_m and not (o.vx_m_s or o.vy_m_s):
+                raise ValueError(f"mission.goal_m {list(self.mission.goal_m)} is inside obstacles[{i}] "
+                                 f"at ({o.x_m}, {o.y_m}): no vehicle can reach it")
 
     def mission_message(self, mission_id: str | None = None) -> m.Mission:
         return self.mission.message(mission_id or f"{self.name}-{uuid.uuid4().hex[:8]}", self.vehicle.radius_m)

@@ -27,6 +27,28 @@ class MissionPlan:
     origin_lat_deg: float = 7.2  # Songkhla, where the paper comes from
     origin_lon_deg: float = 100.6
 
+    def __post_init__(self):
+        # what the Mission message (and so every service) would refuse mid-run, said at once
+        if not -100 <= self.surge_ref <= 100:
+            raise ValueError(f"surge_ref {self.surge_ref} is outside -100..100 (SurgeRef of eq. 7)")
+        for name in ("start_m", "goal_m"):
+            v = getattr(self, name)
+            if not all(math.isfinite(x) and abs(x) <= MissionLimits.max_goal_distance_m for x in v):
+                raise ValueError(f"{name} {list(v)} must be finite and within "
+                                 f"{MissionLimits.max_goal_distance_m:.0f} m of the origin")
+        if math.dist(self.start_m, self.goal_m) < self.waypoint_radius_m:
+            raise ValueError(f"goal_m {list(self.goal_m)} is within waypoint_radius_m of start_m: nothing to do")
+        if not 0 < self.protection_radius_m <= 30:
+            raise ValueError(f"protection_radius_m {self.protection_radius_m} must be in (0, 30]")
+        if not 0.06 <= self.waypoint_spacing_m <= 30:
+            raise ValueError(f"waypoint_spacing_m {self.waypoint_spacing_m} must be in [0.06, 30]")
+        if not 0.01 <= self.waypoint_radius_m <= 30:
+            raise ValueError(f"waypoint_radius_m {self.waypoint_radius_m} must be in [0.01, 30]")
+        if not 0 <= self.replan_period_s <= 60:
+            raise ValueError(f"replan_period_s {self.replan_period_s} must be in [0, 60]")
+        if not (-90 <= self.origin_lat_deg <= 90 and -180 <= self.origin_lon_deg <= 180):
+            raise ValueError("origin_lat_deg must be in [-90, 90] and origin_lon_deg in [-180, 180]")
+
     def message(self, mission_id: str, vehicle_radius_m: float, active: bool = True) -> m.Mission:
         return m.Mission(mission_id=mission_id, start_m=self.start_m, goal_m=self.goal_m, surge_ref=self.surge_ref,
                          protection_radius_m=self.protection_radius_m, vehicle_radius_m=vehicle_radius_m,
