@@ -98,7 +98,8 @@ class Link:
     def write(self, data: bytes) -> bool:
         """False when the link is down or the write failed (the reader thread reopens it)."""
         h = self._handle
-        if h is None or not self.connected:
+        # before the link counts as open, only its own thread writes (on_open's neutral goes first)
+        if h is None or not (self.connected or threading.current_thread() is self._thread):
             return False
         try:
             with self._wlock:
@@ -178,10 +179,16 @@ class Link:
                     self.last_error = f"cannot open {self.params.describe()}: {exc}"
                     self.failures += 1
                     if self.failures <= 3 or self.failures % 50 == 0:
-                        log.warning("%s: %s (retrying every %.2g s at most)", self.name, self.last_error, backoff)
+                        log.warning("%s: %s (trying again in %.2g s)", self.name, self.last_error, backoff)
                     self._stop.wait(backoff)
                     backoff = min(2 * backoff, self.params.backoff_max_s)
                     continue
+                if self.on_open is not None:
+                    try:
+                        self.on_open(self)
+                    except Exception as exc:
+                        self._lost(f"on open: {exc}")
+                        continue
                 self.connected = True
                 self.opens += 1
                 backoff = self.params.backoff_min_s
@@ -192,12 +199,6 @@ class Link:
                     self.lost_at = None
                 else:
                     log.info("%s: %s open", self.name, self.params.describe())
-                if self.on_open is not None:
-                    try:
-                        self.on_open(self)
-                    except Exception as exc:
-                        self._lost(f"on open: {exc}")
-                        continue
             try:
                 data = self._read(self._handle)
             except Exception as exc:

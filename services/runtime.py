@@ -428,7 +428,11 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                     service.on_alive(name, up, t)
                 for suffix, error in mailbox.drain_rejections():
                     service.on_rejected(suffix, error, t)
-                for suffix, msg in mailbox.drain():
+                mail = mailbox.drain()
+                for i, (suffix, msg) in enumerate(mail):
+                    if stop.event.is_set():  # a backlog (the monitor's) must not hold up a stop
+                        log.warning("%s: stopping with %d message(s) not processed", service_cls.name, len(mail) - i)
+                        break
                     service.on_message(suffix, msg, t)
                 service.poll(t)
                 period = service.period_s

@@ -313,7 +313,7 @@ class Monitor(Service):
         self.rec.log("plots/thrust/right", rr.Scalars(float(msg.right)))
 
     def shutdown(self, now):
-        self.rec.flush()
+        self.rec.flush(timeout_sec=1.0)  # what it can within the 2 s a service has to stop
         self.rec.disconnect()
 
     def detail(self):

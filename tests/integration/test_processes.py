@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import Listener, put, wait_alive
+from conftest import Listener, free_port, put, wait_alive
 from sonarnav.schemas import messages as m
 from sonarnav.services.registry import SERVICES
 
@@ -16,9 +16,12 @@ pytestmark = pytest.mark.integration
 
 
 def test_every_service_stops_on_sigterm_within_2s(cluster):
+    own = {"monitor": {"recording_path": str(cluster.tmp / "m.rrd")},
+           # the instrument adapters with no instrument there: a device not plugged in, a port on loopback
+           "gps": {"link": {"kind": "serial", "device": str(cluster.tmp / "no-gps")}},
+           "heading": {"link": {"kind": "udp", "listen": f"127.0.0.1:{free_port()}"}}}
     for name in SERVICES:
-        params = {"recording_path": str(cluster.tmp / "m.rrd")} if name == "monitor" else None
-        cluster.start_service(name, params)
+        cluster.start_service(name, own.get(name))
     with cluster.session() as s:
         wait_alive(s, set(SERVICES))
     for name in SERVICES:
@@ -30,6 +33,32 @@ def test_every_service_stops_on_sigterm_within_2s(cluster):
         assert took < 2.0, f"{name} took {took:.2f} s to stop"
         assert p.returncode == 0, f"{name} exited with {p.returncode}:\n{cluster.log(name)}"
         assert "stopped" in cluster.log(name)
+
+
+def test_a_monitor_far_behind_still_stops_within_2s(cluster):
+    """It records every frame (a queue, not latest-only): a backlog of seconds of work must
+    not hold up a SIGTERM. What it can, it flushes; then it goes."""
+    from sonarnav.services.sonar.core import SonarParams, render_ping
+
+    cluster.start_service("monitor", {"recording_path": str(cluster.tmp / "m.rrd")})
+    sp = SonarParams()
+    image = render_ping(sp, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], np.random.default_rng(1))
+    with cluster.session() as s:
+        wait_alive(s, {"monitor"})
+        for i in range(1500):  # each costs a scan conversion and a JPEG: seconds of work
+            put(s, "sensors/sonar/ping", m.SonarPing(stamp_s=float(i), ping_number=i, intensities=image,
+                                                     beam_angles_rad=sp.beam_angles_rad,
+                                                     range_resolution_m=sp.range_resolution_m,
+                                                     sound_speed_m_s=sp.sound_speed_m_s))
+    p = cluster.procs["monitor"]
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGTERM)
+    p.wait(timeout=10)
+    took = time.monotonic() - t0
+    log = cluster.log("monitor")
+    assert took < 2.0 and p.returncode == 0, f"took {took:.2f} s, exit {p.returncode}:\n{log[-1500:]}"
+    assert "not processed" in log  # it was behind, and said so
+    assert (cluster.tmp / "m.rrd").stat().st_size > 0
 
 
 def feed_guidance(s, t, goal=(0.0, 20.0)):
