@@ -84,3 +84,26 @@ def test_every_builtin_scenario_ends_well(name):
             assert drift < 0.1  # §6.5: the straight run did not drift
         else:
             assert drift > 0.15  # turning to avoid, the lift force drifts it off the estimate (Fig. 15)
+
+
+def berth(leave: bool, time_limit_s: float):
+    """harbour-shallow's water and sonar, the vehicle at a berth: a pile 1.56 m off its
+    starboard bow, inside the pile's 2.5 m protection zone, the goal 20 m ahead."""
+    from dataclasses import replace
+
+    from sonarnav.services.plant.core import ObstacleSpec
+
+    base = scenario.load("harbour-shallow")
+    return replace(base, name="berth", time_limit_s=time_limit_s,
+                   obstacles=(ObstacleSpec(x_m=1.2, y_m=1.0, radius_m=0.5),),
+                   mission=replace(base.mission, goal_m=(0.0, 20.0)),
+                   planner=replace(base.planner, leave_zones=leave))
+
+
+def test_leaving_a_berth_inside_a_protection_zone():
+    stuck = inproc.run(berth(leave=False, time_limit_s=20.0)).result
+    assert stuck["outcome"] == "time_limit" and stuck["final_position_error_m"] > 19.0  # the paper's planner: no path
+    assert set(stuck["no_path_reasons"]) == {"start_blocked"}
+    r = inproc.run(berth(leave=True, time_limit_s=200.0)).result
+    assert r["reached_goal"] and not r["collided"], r
+    assert r["min_inoffensive_distance_m"] > 0.0  # never within the pile's radius plus the vehicle's

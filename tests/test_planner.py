@@ -183,3 +183,44 @@ def test_commitment_holds_the_side_against_a_noisy_flip_and_yields_when_it_costs
     assert free_side == -1 and side == 1 and outcome == "kept"  # snapshot planning would flip; we do not
     side, _, outcome = step(-3.5)  # now well to port: rounding it to port costs 20 % more
     assert side == -1 and outcome == "switched" and commitments == {7: -1}
+
+
+# --- leaving a protection zone (a start at a berth) -------------------------------------------
+
+def test_zones_to_leave_shrinks_only_the_zones_the_vehicle_is_in_and_never_into_their_core():
+    inside = core.Zone((1.6, 0.0), (2.5, 2.5), core_semi_axes_m=(1.0, 1.0))  # a pile 1.6 m to starboard
+    away = core.Zone((0.0, 10.0), (2.5, 2.5), core_semi_axes_m=(1.0, 1.0))
+    out = core.zones_to_leave([inside, away], np.zeros(2), 0.06)
+    assert out[1] == away
+    a, b = out[0].semi_axes_m
+    assert 1.0 <= a < 1.6 - 0.1 and a == b  # just short of the vehicle, not into the pile and the vehicle's radius
+    assert core.zones_to_leave([core.Zone((0.8, 0.0), (2.5, 2.5), core_semi_axes_m=(1.0, 1.0))], np.zeros(2), 0.06) is None
+    assert core.zones_to_leave([core.Zone((1.6, 0.0), (2.5, 2.5))], np.zeros(2), 0.06) is None  # no core known: not shrunk
+
+
+@pytest.mark.parametrize("piles", [
+    [(1.6, 0.0)],  # a pile abeam
+    [(1.6, 0.0), (-1.6, 0.0)],  # between two piles
+    [(1.6, y) for y in (-4.0, -2.0, 0.0, 2.0, 4.0)],  # along a quay of piles
+])
+def test_a_vehicle_inside_zones_plans_its_way_out(piles):
+    """(A pile right ahead, nearer than its zone, is not among these: the sonar's view holds no
+    way back, and leaving would need a turn on the spot first.)"""
+    zones = [core.Zone(p, (2.5, 2.5), core_semi_axes_m=(1.0, 1.0)) for p in piles]
+    pose = core.Pose(0.0, 0.0, 0.0)
+    blocked = core.plan(GEOM, core.PlannerState(), zones, pose, np.array([0.0, 20.0]), 1.3)
+    assert not blocked.found and blocked.reason == core.START_BLOCKED  # the paper's answer
+    out = core.plan(GEOM, core.PlannerState(), zones, pose, np.array([0.0, 20.0]), 1.3, leave_zones=True)
+    assert out.found and out.reason == core.LEAVING_ZONE
+    path = GEOM.pixel_to_vehicle(out.path_px)
+    for p in piles:  # never within the pile's radius plus the vehicle's (less the grid's half cell)
+        assert np.hypot(*(path - np.array(p)).T).min() >= 1.0 - 0.05, p
+
+
+def test_a_brief_cut_in_keeps_the_previous_waypoints_and_a_long_one_leaves():
+    zones = [core.Zone((1.6, 0.0), (2.5, 2.5), core_semi_axes_m=(1.0, 1.0))]
+    state = core.PlannerState(previous_waypoints=np.array([[-2.0, 3.0], [-2.0, 6.0]]), previous_plan_id=7)
+    pose, goal = core.Pose(0.0, 0.0, 0.0), np.array([0.0, 20.0])
+    answers = [core.plan(GEOM, state, zones, pose, goal, 1.3, leave_zones=True, leave_after=3) for _ in range(5)]
+    assert [a.reason for a in answers] == ["start_blocked"] * 3 + ["leaving_zone"] * 2
+    assert answers[0].plan_id == 7 and (answers[0].waypoints_world_m == [[-2.0, 3.0], [-2.0, 6.0]]).all()

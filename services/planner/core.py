@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -28,6 +28,11 @@ UNREACHABLE = "unreachable"  # zones wall the goal off from the vehicle
 # nearest to it (beyond the paper, which keeps the previous waypoints or stops).
 APPROACH_BLOCKED = "approach_goal_blocked"
 APPROACH_UNREACHABLE = "approach_unreachable"
+# A found path out of a protection zone the vehicle is inside (leaving a berth next to a pile,
+# or cut in while rounding one): the zones it is in shrunk to just short of it, never into the
+# obstacle grown by the vehicle's radius (beyond the paper, where the vehicle keeps its
+# previous waypoints; with none yet, at a berth, it would never move).
+LEAVING_ZONE = "leaving_zone"
 
 
 @dataclass(frozen=True)
@@ -37,6 +42,9 @@ class Zone:
     center_m: tuple[float, float]
     semi_axes_m: tuple[float, float]
     orientation_rad: float = 0.0  # major axis from +y, clockwise
+    # the obstacle itself grown by the vehicle's radius: what a path out of the zone may
+    # never enter; None: unknown, and the zone is not shrunk
+    core_semi_axes_m: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -68,6 +76,7 @@ class PlannerState:
     previous_plan_id: int = 0
     plans: int = 0
     no_path: int = 0
+    blocked_in_a_row: int = 0  # plans in a row that found the vehicle inside a protection zone
 
 
 def free_space(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndarray:
@@ -128,16 +137,58 @@ def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, in
     return int(rows[i]), int(cols[i])
 
 
+def zones_to_leave(zones: list[Zone], start_m: np.ndarray, resolution_m: float,
+                   margin_m: float = 0.15) -> list[Zone] | None:
+    """The zones with each one the vehicle (the start cell's centre, `start_m`, vehicle
+    frame) is inside shrunk about its centre to `margin_m` short of it, but never smaller
+    than its core; None when that cannot free the vehicle (it is inside a core, or inside a
+    zone whose core is unknown)."""
+    start_m = np.asarray(start_m, float)
+    out = []
+    for z in zones:
+        a, b = z.semi_axes_m
+        pad = 0.5 * resolution_m  # free_space blocks every cell whose centre is within half a cell
+        grown = replace(z, semi_axes_m=(a + pad, b + pad))
+        if not inside_zone(start_m, grown):
+            out.append(z)
+            continue
+        if z.core_semi_axes_m is None:
+            return None
+        d = start_m - np.asarray(z.center_m, float)
+        u = np.array([math.sin(z.orientation_rad), math.cos(z.orientation_rad)])
+        along, across = float(d @ u), float(d[0] * u[1] - d[1] * u[0])
+        k = math.hypot(along / (a + pad), across / (b + pad)) - (margin_m + pad) / min(a, b)
+        ca, cb = z.core_semi_axes_m
+        shrunk = replace(z, semi_axes_m=(max(k * a, ca), max(k * b, cb)))
+        sa, sb = shrunk.semi_axes_m
+        if inside_zone(start_m, replace(shrunk, semi_axes_m=(sa + pad, sb + pad))):
+            return None  # the vehicle is in the obstacle's core: no safe way out to plan
+        out.append(shrunk)
+    return out
+
+
 def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Pose,
          goal_world: np.ndarray, spacing_m: float, smooth: bool = True, approach: bool = False,
-         neighbours: int = 8, barriers=()) -> Plan:
+         neighbours: int = 8, barriers=(), leave_zones: bool = False, leave_after: int = 5) -> Plan:
     """Steps 9-12. Updates `state` (previous waypoints, counters). With `smooth`, the A*
     path is shortened by line of sight before the waypoints are placed on it (beyond the
     paper: its 45-degree steps otherwise put the first waypoints off the true course). With
-    `approach`, a blocked or walled-off goal is approached as near as the zones allow."""
+    `approach`, a blocked or walled-off goal is approached as near as the zones allow. With
+    `leave_zones`, a vehicle inside protection zones plans its way out (`zones_to_leave`)
+    when it has no previous waypoints to follow (a start at a berth, a restart) or after
+    `leave_after` plans in a row inside them; a brief cut-in keeps the paper's answer, the
+    previous waypoints, which were planned clear of the zone."""
     state.plans += 1
     free = free_space(geometry, zones, barriers)
     start = geometry.origin_px
+    leaving = False
+    state.blocked_in_a_row = state.blocked_in_a_row + 1 if not free[start] else 0
+    if leave_zones and not free[start] and (len(state.previous_waypoints) == 0
+                                            or state.blocked_in_a_row > leave_after):
+        shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m)
+        if shrunk is not None:
+            free = free_space(geometry, shrunk, barriers)
+            leaving = bool(free[start])
     goal_v, _ = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
     g_row, g_col = np.floor(geometry.vehicle_to_pixel(goal_v) + 0.5).astype(int)
     g_row = int(min(max(g_row, 0), geometry.rows - 1))
@@ -177,7 +228,8 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
     state.previous_plan_id = state.plans
     seg = np.diff(path_v, axis=0)
     length = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
-    return Plan(True, reason, result.path_rc, waypoints_w, goal, length, result.expanded, state.plans)
+    return Plan(True, reason or (LEAVING_ZONE if leaving else ""), result.path_rc, waypoints_w, goal, length,
+                result.expanded, state.plans)
 
 
 @dataclass
@@ -186,6 +238,7 @@ class RememberedZone:
     semi_axes_m: tuple[float, float]
     orientation_w_rad: float  # major axis from north, clockwise
     seen_s: float
+    core_semi_axes_m: tuple[float, float] | None = None  # see Zone (not kept across a restart)
 
 
 class ObstacleMemory:
@@ -223,12 +276,13 @@ class ObstacleMemory:
                 kept.append(z)
         for d in detected:
             kept.append(RememberedZone(vehicle_to_world(np.asarray(d.center_m), pose.position, pose.heading_rad),
-                                       d.semi_axes_m, d.orientation_rad + pose.heading_rad, now))
+                                       d.semi_axes_m, d.orientation_rad + pose.heading_rad, now, d.core_semi_axes_m))
         self.zones = kept
         out = list(detected)
         for z in kept[:len(kept) - len(detected)]:
             cv = world_to_vehicle(z.center_w, pose.position, pose.heading_rad)
-            out.append(Zone((float(cv[0]), float(cv[1])), z.semi_axes_m, z.orientation_w_rad - pose.heading_rad))
+            out.append(Zone((float(cv[0]), float(cv[1])), z.semi_axes_m, z.orientation_w_rad - pose.heading_rad,
+                            z.core_semi_axes_m))
         return out
 
 
@@ -283,7 +337,9 @@ def swept_zones(zone: Zone, velocity_v: np.ndarray, horizon_s: float) -> list[Zo
     travel = np.asarray(velocity_v, float) * horizon_s
     n = min(int(math.ceil(float(np.hypot(*travel)) / (radius / 2))), 60)
     c = np.asarray(zone.center_m, float)
-    return [zone] + [Zone(tuple(c + travel * k / n), (radius, radius)) for k in range(1, n + 1)]
+    core = max(zone.core_semi_axes_m) if zone.core_semi_axes_m else None
+    return [zone] + [Zone(tuple(c + travel * k / n), (radius, radius),
+                          core_semi_axes_m=(core, core) if core else None) for k in range(1, n + 1)]
 
 
 def swept_zones_clear_of(zone: Zone, velocity_v: np.ndarray, horizon_s: float,

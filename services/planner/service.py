@@ -31,6 +31,9 @@ class PlannerServiceParams:
     neighbours: int = 8  # 8: the paper's 4-geometry; 16 or 24: its 8-geometry (the 5x5 neighbourhood)
     smooth_path: bool = True  # line-of-sight shortening of the A* path before placing waypoints
     approach_blocked_goal: bool = True  # a blocked or walled-off goal: go as near as is safe, then hold
+    # inside a protection zone (a start at a berth, a cut-in while rounding): plan the way out,
+    # never into the obstacle grown by the vehicle's radius; false: the paper's "no path"
+    leave_zones: bool = True
     obstacle_memory_s: float = 60.0  # zones outside the sonar's sector are kept this long; 0: the current frame only
     # beyond the paper's snapshots: a tracked moving obstacle's zone covers where it will be
     # over `horizon_s`; `min_speed_m_s` (and twice its uncertainty) is what counts as moving
@@ -131,7 +134,7 @@ class Planner(Service):
         t0 = time.perf_counter()
         zones, ids = self._zones(msg, pose, tracks)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
-                       neighbours=self.params.neighbours)
+                       neighbours=self.params.neighbours, leave_zones=self.params.leave_zones)
         result, outcome = core.plan_with_commitment(
             self.geometry, self.state, zones, ids, self.commitments, pose, np.array(mission.goal_m),
             mission.waypoint_spacing_m, self.params.side_hysteresis, **options)
@@ -177,8 +180,9 @@ class Planner(Service):
         those out of the view. Velocity-aware: every track — this ping's detections where
         they were seen, the others where their tracks put them — and a moving one's zone is
         swept over the horizon."""
-        detected = [core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad)
-                    for o in msg.obstacles]
+        r = self.mission.vehicle_radius_m
+        detected = [core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad,
+                              (o.semi_axes_m[0] + r, o.semi_axes_m[1] + r)) for o in msg.obstacles]
         if not self.params.velocity_aware:
             zones = self.memory.update(detected, pose, msg.stamp_s)
             return zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected))
@@ -204,7 +208,7 @@ class Planner(Service):
             where = t.position if self._moving(t) else t.seen_position
             c = world_to_vehicle(where, pose.position, pose.heading_rad)
             add(core.Zone((float(c[0]), float(c[1])), t.protection_semi_axes_m,
-                          t.orientation_w_rad - pose.heading_rad), t)
+                          t.orientation_w_rad - pose.heading_rad, (t.semi_axes_m[0] + r, t.semi_axes_m[1] + r)), t)
         return zones, ids
 
     @staticmethod
