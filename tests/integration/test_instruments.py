@@ -189,3 +189,24 @@ def test_mavlink_flight_controller_quiet_disarmed_wrong_mode(cluster):
     log = cluster.log("actuator")
     assert "no heartbeat from the flight controller" in log and "heard again" in log
     assert "disarmed" in log and "in MANUAL, not GUIDED" in log
+
+
+def test_gps_nmea_over_udp_and_a_gnss_compass_on_the_same_stream(cluster):
+    """NMEA over UDP (a receiver on the boat's network), with HDT on the same stream
+    published as the heading (`heading = true`: a GNSS compass)."""
+    port = udp_port()
+    simulate(cluster, "--gps", f"nmea-udp:127.0.0.1:{port}", "--heading", f"nmea-udp:127.0.0.1:{port}",
+             "--heading-sentence", "THS")
+    wait_log(cluster, "instruments", "simulating")
+    cluster.start_service("gps", {"source": "nmea", "heading": True,
+                                  "link": {"kind": "udp", "listen": f"127.0.0.1:{port}"}})
+    with cluster.session() as s:
+        fixes = Listener(s, "sensors/gps/fix")
+        headings = Listener(s, "sensors/ahrs/heading")
+        wait_alive(s, {"gps"})
+        _, f = fixes.wait_for(lambda f: True)
+        _, h = headings.wait_for(lambda h: True)
+        st = status_of(s, "gps")
+    assert f.fix_quality == 1 and f.latitude_deg == pytest.approx(43.2965, abs=1e-4)
+    assert h.heading_rad == pytest.approx(0.0, abs=1e-3)
+    assert st.detail["checksum_errors"] == 0 and st.detail["ignored"] == 0

@@ -119,3 +119,31 @@ def test_a_broken_configuration_exits_2(tmp_path):
     (d / "deployment.toml").write_text("host = 'boat'\nservise = []\n")
     out = check(d, tmp_path)
     assert out.returncode == 2 and "unknown key 'servise'" in out.stderr
+
+
+def test_an_ardupilot_boat_is_checked_through_its_flight_controller(tmp_path):
+    """deploy/boat-mavlink: the flight controller is the thrusters, the GPS and the heading."""
+    port = udp_port()
+    root = tmp_path / "deploy"
+    shutil.copytree(deploy_dir() / "boat", root / "boat")
+    shutil.copytree(deploy_dir() / "boat-mavlink", root / "boat-mavlink")
+    f = root / "boat-mavlink" / "config" / "actuator.toml"
+    f.write_text(f.read_text().replace("udpin:0.0.0.0:14550", f"udpin:127.0.0.1:{port}"))
+    sonar = root / "boat" / "config" / "sonar.toml"  # the base's, on loopback
+    sonar.write_text(sonar.read_text().replace("0.0.0.0:4040", f"127.0.0.1:{udp_port()}"))
+    sim = subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", "instruments", "simulate",
+                            "--autopilot", f"127.0.0.1:{port}", "--disarmed", "--duration", "60"],
+                           stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT, env=child_env(tmp_path))
+    try:
+        out = check(root / "boat-mavlink", tmp_path, "--thrusters")
+    finally:
+        sim.terminate()
+        sim.wait(timeout=5)
+    text = out.stdout
+    assert "ArduPilot flight controller (MAVLink udpin:127.0.0.1:" in text
+    assert "armed no; mode GUIDED; GPS fix type 3" in text
+    assert "sensors/gps/fix" in text and "sensors/ahrs/heading" in text
+    assert "bump test: not possible while the flight controller is disarmed" in text  # never armed by sonarnav
+    # the flight controller is there and talking: ready as an instrument; the sonar's port has nothing
+    assert "actuator  ArduPilot flight controller" in text and "MISSING: 83B datagrams" in text
+    assert out.returncode == 1
