@@ -212,7 +212,9 @@ class GuidanceCommand:
     surge_ref: int = spec(lo=-100, hi=100)
     head_ref: int = spec(lo=-100, hi=100, doc="positive turns to starboard")
     state: str = spec(choices=("waiting", "tracking", "holding", "arrived", "stale_pose", "stale_waypoints",
-                               "stopped"), doc="holding: at the end of a path that stops short of the goal")
+                               "stale_picture", "stopped"),
+                      doc="holding: at the end of a path that stops short of the goal; stale_picture: the latest "
+                          "plan was made on a ping too old to be safe")
     psi_rad: float = spec(0.0, **ANGLE, doc="eq. 2 deviation, bearing minus heading")
     psi_r_rad: float = spec(0.0, **ANGLE, doc="bearing of the active waypoint")
     heading_rad: float = spec(0.0, **ANGLE, doc="psi_b used")
@@ -220,6 +222,8 @@ class GuidanceCommand:
     waypoint_m: tuple[float, ...] = spec((0.0, 0.0), **METRES)
     distance_to_goal_m: float = spec(-1.0, lo=-1.0, unit="m")
     ping_number: int = spec(-1, lo=-1, doc="ping of the plan being followed (latency tracing)")
+    slowed_for: str = spec("", choices=("", "lag"), doc="lag: surge scaled down, the plan's picture is old")
+    picture_age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e6, doc="age of the ping the plan was made on")
 
 
 @dataclass(frozen=True, kw_only=True)

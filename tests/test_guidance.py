@@ -100,3 +100,20 @@ def test_slip_radius_ends_a_pass_that_misses_the_goal():
     far = core.GuidanceState()
     core.set_waypoints(far, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
     assert [step(far, position=(3.0, y)).state for y in (19.0, 20.0, 21.0)] == ["tracking"] * 3  # beyond 2 m
+
+
+@pytest.mark.parametrize("age, surge, state, slowed", [
+    (1.5, 22, "tracking", ""),  # within a re-plan period or two: full surge
+    (3.0, 22, "tracking", ""),
+    (4.5, 11, "tracking", "lag"),  # half way from slow (3 s) to stop (6 s): half the surge
+    (5.9, 1, "tracking", "lag"),
+    (6.5, 0, "stale_picture", "lag"),  # too old to be safe: stop until a fresher plan comes
+])
+def test_an_old_picture_slows_then_stops_the_vehicle(age, surge, state, slowed):
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 5.0], [0.0, 10.0]]), 1, 10.0, picture_stamp_s=10.0 - age)
+    out = step(s, now=10.0)
+    assert (out.surge_ref, out.state, out.slowed_for) == (surge, state, slowed)
+    fresh = core.GuidanceState()
+    core.set_waypoints(fresh, np.array([[0.0, 5.0], [0.0, 10.0]]), 2, 10.0, picture_stamp_s=10.0)
+    assert step(fresh, now=10.0).surge_ref == 22  # and a fresh plan restores it

@@ -106,6 +106,8 @@ class Evaluation:
     arrived_at_s: float | None = None
     guidance_state: str = ""
     guidance_states: set[str] = field(default_factory=set)  # every state guidance was in
+    slowed_for_lag: int = 0  # guidance commands whose surge was cut because the picture was old
+    max_picture_age_s: float = 0.0
     estimate: tuple[float, float] | None = None
     statuses: dict[str, m.Status] = field(default_factory=dict)
     trace: list[tuple] = field(default_factory=list)
@@ -140,6 +142,8 @@ class Evaluation:
     def on_guidance(self, g: m.GuidanceCommand) -> None:
         self.guidance_state = g.state
         self.guidance_states.add(g.state)
+        self.slowed_for_lag += g.slowed_for == "lag"
+        self.max_picture_age_s = max(self.max_picture_age_s, g.picture_age_s)
         if g.state == "arrived" and self.arrived_at_s is None:
             self.arrived_at_s = g.stamp_s
 
@@ -480,6 +484,10 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "max_abs_heading_deg": round(ev.max_abs_heading_deg, 2),
         "heading_at_26s_deg": round(heading_26, 2) if math.isfinite(heading_26) else None,
         "guidance_states": sorted(ev.guidance_states),
+        # a computer (or a sonar) that fell behind: guidance slowed down, or stopped, for it
+        "slowed_for_lag": ev.slowed_for_lag > 0,
+        "slowed_for_lag_commands": ev.slowed_for_lag,
+        "max_picture_age_s": round(ev.max_picture_age_s, 2),
     }
 
 
@@ -499,6 +507,9 @@ def summary_text(result: dict) -> str:
                  + (f", first at {result['first_no_path_s']:.1f} s" if result['first_no_path_s'] is not None else "")
                  + ")")
     lines.append(f"  max |heading|          {result['max_abs_heading_deg']:.1f} deg")
+    if result.get("slowed_for_lag"):
+        lines.append(f"  SLOWED FOR LAG         {result['slowed_for_lag_commands']} guidance commands: the plans' pictures "
+                     f"were up to {result['max_picture_age_s']:.1f} s old (the computer fell behind)")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
     unclean = [n for n, r in result.get("shutdown", {}).items() if not r["clean"]]
     if unclean:

@@ -26,6 +26,16 @@ class GuidanceParams:
     # MOOS-IvP's slip radius: within it of the goal, getting farther counts as arrived (a
     # fast vehicle that turns wider than the hit radius would otherwise circle the goal)
     slip_radius_m: float = 2.0
+    # The picture the waypoints come from (the ping the latest plan was made on) ages when the
+    # computer falls behind or the sonar drops pings: beyond slow_picture_age_s the surge is
+    # scaled down, linearly to nothing at stop_picture_age_s, where the vehicle stops until a
+    # fresher plan comes. (Normally a plan's picture is at most the re-plan period old.)
+    slow_picture_age_s: float = 3.0
+    stop_picture_age_s: float = 6.0
+
+    def __post_init__(self):
+        if not (0 < self.slow_picture_age_s < self.stop_picture_age_s):
+            raise ValueError("slow_picture_age_s must be positive and below stop_picture_age_s")
 
 
 @dataclass(frozen=True)
@@ -39,6 +49,7 @@ class Output:
     active_waypoint: int = -1
     waypoint_m: tuple[float, float] = (0.0, 0.0)
     distance_to_goal_m: float = -1.0
+    slowed_for: str = ""  # "lag": the surge was scaled down because the picture is old
 
 
 @dataclass
@@ -49,6 +60,7 @@ class GuidanceState:
     waypoints_stamp_s: float = -math.inf
     arrived: bool = False
     closest_to_goal_m: float = math.inf
+    picture_stamp_s: float = -math.inf  # stamp of the ping the latest plan was made on
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
@@ -57,13 +69,14 @@ def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
 
 
 def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float,
-                  found: bool = True) -> None:
+                  found: bool = True, picture_stamp_s: float | None = None) -> None:
     """Take the planner's latest answer. A new plan restarts at its first waypoint. A
     failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
     waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
     restarted has no previous waypoints to send, and stopping there, inside a protection
     zone, would leave the vehicle stuck where no path can start."""
     state.waypoints_stamp_s = stamp_s
+    state.picture_stamp_s = stamp_s if picture_stamp_s is None else picture_stamp_s
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
     if same or (not found and (len(waypoints) == 0 or plan_id == state.plan_id)):
@@ -117,5 +130,13 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
                       waypoint_m=(float(wp[0]), float(wp[1])), distance_to_goal_m=dist_goal)
     psi_r = bearing(position, wp)
     psi = heading_deviation(heading_rad, psi_r)
-    return Output(int(surge_ref), head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
-                  psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal)
+    age = now - state.picture_stamp_s
+    if age > params.stop_picture_age_s:
+        return Output(0, 0, "stale_picture", psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])),
+                      dist_goal, "lag")
+    surge, slowed = int(surge_ref), ""
+    if age > params.slow_picture_age_s:
+        scale = (params.stop_picture_age_s - age) / (params.stop_picture_age_s - params.slow_picture_age_s)
+        surge, slowed = int(round(surge_ref * scale)), "lag"
+    return Output(surge, head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
+                  psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal, slowed)

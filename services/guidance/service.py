@@ -40,7 +40,8 @@ class Guidance(Service):
             self.heading = msg.heading_rad
             self.heading_at = now
         elif suffix == "planning/path":
-            core.set_waypoints(self.state, msg.waypoints_world_m, msg.plan_id, now, found=msg.path_found)
+            core.set_waypoints(self.state, msg.waypoints_world_m, msg.plan_id, now, found=msg.path_found,
+                               picture_stamp_s=msg.stamp_s)
             self.plan_ping = msg.ping_number
             self.iterate(now)  # answer a new plan at once, not at the next tick
 
@@ -57,7 +58,9 @@ class Guidance(Service):
             stamp_s=max(0.0, now), surge_ref=out.surge_ref, head_ref=out.head_ref, state=out.state,
             psi_rad=out.psi_rad, psi_r_rad=out.psi_r_rad, heading_rad=out.heading_rad,
             active_waypoint=out.active_waypoint, waypoint_m=out.waypoint_m,
-            distance_to_goal_m=out.distance_to_goal_m, ping_number=self.plan_ping))
+            distance_to_goal_m=out.distance_to_goal_m, ping_number=self.plan_ping, slowed_for=out.slowed_for,
+            picture_age_s=max(-1.0, min(1e6, now - self.state.picture_stamp_s))
+            if math.isfinite(self.state.picture_stamp_s) else -1.0))
 
     def shutdown(self, now):
         if now is not None:

@@ -44,12 +44,15 @@ class PlannerServiceParams:
     # holding to the old side makes the path this much longer (a fraction); 0: no commitment
     side_hysteresis: float = 0.15
     beam_width_deg: float = 1.0  # the sonar's: a detection's bearing is known to a beam
+    # fault drills only: sleep this long before each plan, as a computer too slow for the
+    # pipeline would take (0 in any real use)
+    drill_delay_s: float = 0.0
     tracking: TrackerParams = TrackerParams()
 
     def __post_init__(self):
         if self.neighbours not in astar.NEIGHBOURHOODS:
             raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
-        for name in ("horizon_s", "min_speed_m_s", "side_hysteresis"):
+        for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -131,6 +134,8 @@ class Planner(Service):
             self.last_plan_stamp = None  # the clock restarted
         if self.last_plan_stamp is not None and msg.stamp_s - self.last_plan_stamp < mission.replan_period_s - 1e-6:
             return
+        if self.params.drill_delay_s > 0:
+            time.sleep(self.params.drill_delay_s)
         t0 = time.perf_counter()
         zones, ids = self._zones(msg, pose, tracks)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,

@@ -23,3 +23,18 @@ def test_leaving_a_berth_over_zenoh(tmp_path):
     assert r["error"] == "" and r["reached_goal"] and not r["collided"], r
     assert r["min_inoffensive_distance_m"] > 0.0
     assert all(s["clean"] for s in r["shutdown"].values())
+
+
+def test_a_computer_too_slow_for_the_pipeline_slows_the_boat_instead_of_hitting(tmp_path):
+    """harbour-shallow's four piles with a planner that takes 0.45 s of wall time per plan
+    (2.25 s simulated at x5): every plan comes from an old picture. Guidance scales the surge
+    down, stops when the picture is too old, and nothing is hit."""
+    text = scenario.builtin_text("harbour-shallow").replace("time_limit_s = 300.0", "time_limit_s = 200.0")
+    path = tmp_path / "slow.toml"
+    path.write_text(text + "\n[planner]\ndrill_delay_s = 0.45\n")
+    r = sim.run(str(path), str(tmp_path / "run"), speed=5.0, vehicle="slow", quiet=True)
+    assert r["error"] == "", r["error"]
+    assert not r["collided"] and r["min_inoffensive_distance_m"] > 0.5, r
+    assert r["slowed_for_lag"] and r["max_picture_age_s"] > 3.0, r
+    assert "stale_picture" in r["guidance_states"]
+    assert "SLOWED FOR LAG" in sim.summary_text(r)
