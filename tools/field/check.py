@@ -73,19 +73,26 @@ def run_for(duration: float, poll: Callable[[float], None]) -> float:
     return time.monotonic() - t0
 
 
-def check_gps(params, duration: float) -> Report:
-    from ...services.estimator.adapters import GpsAdapter
-
-    where = params.link.describe() if params.source == "nmea" else f"gpsd at {params.link.connect}"
-    r = Report("gps", f"GPS ({params.source}, {where})")
+def listen(adapter_cls, params, duration: float):
+    """An adapter run for `duration` with no bus but a recording one: (the adapter, its
+    status detail, what it published by key, how long it listened)."""
     bus = RecordingBus()
-    a = GpsAdapter(params, bus)
+    a = adapter_cls(params, bus)
     try:
         took = run_for(duration, a.poll)
         d = a.detail()
     finally:
         a.shutdown(None)
-    fixes = bus.messages.get("sensors/gps/fix", [])
+    return a, d, bus.messages, took
+
+
+def check_gps(params, duration: float) -> Report:
+    from ...services.estimator.adapters import GpsAdapter
+
+    where = params.link.describe() if params.source == "nmea" else f"gpsd at {params.link.connect}"
+    r = Report("gps", f"GPS ({params.source}, {where})")
+    a, d, published, took = listen(GpsAdapter, params, duration)
+    fixes = published.get("sensors/gps/fix", [])
     r.lines.append(f"link: {'up' if d['link_up'] else 'DOWN'} ({a.link.last_error or 'no error'}); "
                    f"{int(d['bytes_in'])} bytes, {int(d['sentences'])} sentences/reports")
     r.lines.append(f"fixes used: {len(fixes)} ({_rate([t for t, _ in fixes], took):.1f} Hz); refused and errors: "
@@ -110,14 +117,8 @@ def check_heading(params, duration: float) -> Report:
     from ...services.estimator.adapters import HeadingAdapter
 
     r = Report("heading", f"heading sensor ({params.link.describe()})")
-    bus = RecordingBus()
-    a = HeadingAdapter(params, bus)
-    try:
-        took = run_for(duration, a.poll)
-        d = a.detail()
-    finally:
-        a.shutdown(None)
-    hs = bus.messages.get("sensors/ahrs/heading", [])
+    a, d, published, took = listen(HeadingAdapter, params, duration)
+    hs = published.get("sensors/ahrs/heading", [])
     r.lines.append(f"link: {'up' if d['link_up'] else 'DOWN'}; {int(d['bytes_in'])} bytes, "
                    f"{int(d['sentences'])} sentences")
     r.lines.append(f"headings: {len(hs)} ({_rate([t for t, _ in hs], took):.1f} Hz); refused and errors: "
