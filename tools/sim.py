@@ -378,7 +378,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                     waiting = [s for s in MISSION_SERVICES
                                if s not in ev.statuses or ev.statuses[s].mission_id != mission.mission_id]
                     waiting += [f"{s} (its instrument)" for s in adapters
-                                if s not in ev.statuses or not hil.linked(s, ev.statuses[s])]
+                                if s not in ev.statuses or not hil.linked(ev.statuses[s])]
                 if not waiting:
                     break
                 if launcher.dead():

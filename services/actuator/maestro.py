@@ -133,7 +133,7 @@ class MaestroDriver(ThrusterDriver):
     def detail(self):
         d = {"driver_sent": float(self.sent), "link_up": float(self.link.connected),
              "link_opens": float(self.link.opens), "link_failures": float(self.link.failures),
-             "maestro_error_bits": float(self.error_bits)}
+             "maestro_error_bits": float(self.error_bits), "maestro_errors_reported": float(self.errors_reported)}
         if self.link.reconnect_s:
             d["last_reconnect_s"] = self.link.reconnect_s[-1]
         return d

@@ -175,7 +175,6 @@ class GpsAdapter(InstrumentAdapter):
         self.gate_state = nmea.GateState()
         self.variation = nmea.parse_variation(params.magnetic_variation)
         self.gpsd_lines = bytearray()
-        self.gpsd_errors = 0
         self.last_fix: nmea.Fix | None = None
         super().__init__(params, bus, params.link)
 

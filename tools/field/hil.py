@@ -103,7 +103,7 @@ def boat_configs(kinds: tuple[str, ...], out: Path, endpoint: str, vehicle: str,
     return configs, InstrumentSimParams(**sim, faults=tuple(faults))
 
 
-def linked(name: str, status) -> bool:
+def linked(status) -> bool:
     """Whether an adapter's status says its instrument is there."""
     d = status.detail
     return d.get("link_up", 0.0) >= 1.0 or d.get("heartbeats", 0.0) > 0
