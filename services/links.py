@@ -80,7 +80,7 @@ class Link:
         self.failures = 0  # times it failed or could not be opened
         self.bytes_in = 0
         self.last_error = ""
-        self.lost_at: float | None = None  # wall time the link was last lost
+        self.lost_at: float | None = None  # when (monotonic) the link was last lost
         self.reconnect_s: list[float] = []  # lost -> open again, each time
         self._thread = threading.Thread(target=self._run, name=f"link-{name}", daemon=True)
 
@@ -204,9 +204,7 @@ class Link:
             except Exception as exc:
                 if self._stop.is_set():
                     break
-                if self.lost_at is None:
-                    self.lost_at = time.monotonic()
-                self._lost(str(exc) or type(exc).__name__)
+                self._lost(str(exc) or type(exc).__name__)  # it was open: _lost notes when
                 self._stop.wait(self.params.backoff_min_s)
                 continue
             if data:

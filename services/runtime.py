@@ -112,6 +112,7 @@ class Service:
         self.bus = bus
         self.mission: m.Mission | None = None
         self.state_dir: Path | None = None  # set by run() before any message arrives
+        self.state_errors = 0  # keep_state failures
         # wakes the main loop (poll() runs at once): an instrument link calls it when bytes arrive
         self.wake: Any = lambda: None
 
@@ -172,7 +173,7 @@ class Service:
             tmp.write_bytes(msgpack.packb({"mission_id": self.mission_id, **record}))
             os.replace(tmp, path)
         except OSError as exc:
-            self.state_errors = getattr(self, "state_errors", 0) + 1
+            self.state_errors += 1
             if self.state_errors == 1:
                 log.warning("%s: cannot keep state in %s (%s); a restart will start afresh", self.name, path, exc)
             return False

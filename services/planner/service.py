@@ -104,7 +104,6 @@ class Planner(Service):
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
         self.last_ms = 0.0
-        self.state_errors = 0
         self.restored_zones = 0
 
     def on_message(self, suffix, msg, now):
