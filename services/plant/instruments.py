@@ -20,6 +20,7 @@ import os
 import socket
 import time
 import tty
+from collections import deque
 from dataclasses import dataclass, field
 
 from pynmeagps import GET, NMEAMessage
@@ -406,7 +407,9 @@ class InstrumentBench:
     next_heading: float = 0.0
     thrust_commands: int = 0
     unplugged: bool = False
-    last_received: tuple[int, int] | None = None  # the thrust the thrusters were last told (None: nothing yet)
+    autopilot_thrust: tuple[int, int] | None = None
+    # every (left, right) the thrusters were told, in order, for whoever watches (drained by them)
+    received: deque = field(default_factory=lambda: deque(maxlen=10000))
     schedule: tuple = ()  # (Fault, ...) in simulated seconds (the plant's `faults`)
 
     def __post_init__(self):
@@ -454,7 +457,6 @@ class InstrumentBench:
             if not d.plugged:
                 d.plug()
         self.unplugged = False
-        self.last_received = None
         self.faults.autopilot_silent = False
 
     def _noise(self, text: bytes) -> bytes:
@@ -480,8 +482,11 @@ class InstrumentBench:
             self.gpsd.poll()
         if self.autopilot is not None:
             self.autopilot.receive(wall, f)
-            self.last_received = self.autopilot.thrust(wall)
-            w.command(*self.last_received, t)
+            thrust = self.autopilot.thrust(wall)
+            if thrust != self.autopilot_thrust:
+                self.received.append(thrust)
+                self.autopilot_thrust = thrust
+            w.command(*thrust, t)
             if not f.autopilot_silent:
                 self.autopilot.heartbeat(wall, f)
         if t >= self.next_gps:
@@ -522,17 +527,18 @@ class InstrumentBench:
         if not data:
             return
         targets, errors, self.maestro_tail = decode_commands(self.maestro_tail + data)
-        for ch, q in targets:
-            self.maestro_targets[ch] = q
         for _ in range(errors):
             self.maestro.write(b"\x00\x00")  # Get Errors: none
         mp = self.params.maestro
-        if targets:
+        for i, (ch, q) in enumerate(targets):
+            self.maestro_targets[ch] = q
+            if ch != mp.right_channel and i < len(targets) - 1:
+                continue  # a frame sets the left channel, then the right: the pair is whole after the right
             left = pulse_to_command(self.maestro_targets.get(mp.left_channel, 6000) / 4, mp.pwm, mp.reverse_left)
             right = pulse_to_command(self.maestro_targets.get(mp.right_channel, 6000) / 4, mp.pwm, mp.reverse_right)
             self.world.command(left, right, t)
             self.thrust_commands += 1
-            self.last_received = (left, right)
+            self.received.append((left, right))
 
     def close(self) -> None:
         for d in self.devices():

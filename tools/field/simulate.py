@@ -81,14 +81,17 @@ def run(args) -> int:
             kinds = active(faults, t)
             if kinds != bench_faults:
                 print(f"faults at {t:.2f} s: {', '.join(sorted(kinds)) or 'none'}", flush=True)
+                if "unplug" in bench_faults and "unplug" not in kinds:
+                    last_thrust = None  # plugged in again: its first command is printed whatever it is
                 bench_faults = kinds
                 bench.set_faults(kinds)
             world.step(dt)
             bench.step(time.time())
-            got = bench.last_received
-            if got is not None and got != last_thrust:  # also the first command after a (re)plug
-                print(f"received {got[0]} {got[1]} at {t:.3f} s", flush=True)
-            last_thrust = got
+            while bench.received:
+                got = bench.received.popleft()
+                if got != last_thrust:
+                    print(f"received {got[0]} {got[1]} at {t:.3f} s", flush=True)
+                last_thrust = got
             stop.wait(max(0.0, t0 + world.t - time.monotonic()))
     finally:
         bench.close()
