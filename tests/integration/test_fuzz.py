@@ -6,6 +6,7 @@ from collections import Counter
 
 import msgpack
 import pytest
+import zenoh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -57,7 +58,9 @@ def everything(tmp_path_factory):
         c.start_service(name, own.get(name), clock="wall")
     with c.session() as s:
         wait_alive(s, set(SERVICES))
-        pubs = {suffix: s.declare_publisher(K.key(VEHICLE, suffix)) for suffix in SUBSCRIBED}
+        # BLOCK: a payload dropped on a busy machine would be a count that never arrives
+        pubs = {suffix: s.declare_publisher(K.key(VEHICLE, suffix), congestion_control=zenoh.CongestionControl.BLOCK)
+                for suffix in SUBSCRIBED}
         statuses = {n: Listener(s, f"status/{n}") for n in SERVICES}
         yield c, s, pubs, statuses
     c.stop_all()
@@ -81,13 +84,14 @@ def test_fuzz_every_subscribed_key(everything):
         time.sleep(0.002)
 
     send()
+    sent_by = time.time()
     assert sum(refused.values()) > 300
-    time.sleep(1.5)  # a status period or more
     for name in SERVICES:
         assert c.procs[name].poll() is None, f"{name} died:\n{c.log(name)}"
     for name in SERVICES:
         cls = service_class(name)
         keys = [k for k in cls.subscribes if k in refused]
-        _, st_msg = statuses[name].all()[-1]
+        # a status from after the last payload: the monitor may still be recording its backlog
+        _, st_msg = statuses[name].wait_for(lambda m: m.stamp_s > sent_by + 0.2, timeout=30.0)
         for k in keys:
             assert st_msg.rejected.get(k, 0) == refused[k], (name, k, st_msg.rejected.get(k), refused[k])
