@@ -80,6 +80,8 @@ class GpsFix:
     age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e6, doc="how old the fix was when the adapter got it; -1: unknown")
     speed_m_s: float = spec(-1.0, unit="m/s", lo=-1.0, hi=1000.0, doc="speed over ground; -1: not reported")
     course_rad: float = spec(0.0, **ANGLE, doc="course over ground, true")
+    sigma_m: float = spec(-1.0, unit="m", lo=-1.0, hi=1e4,
+                          doc="1-sigma horizontal error per axis the receiver reports (NMEA GST); -1: not reported")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -174,6 +176,8 @@ class PoseEstimate:
     heading_rad: float = spec(**ANGLE)
     source: str = spec(choices=("dead_reckoning", "gps"))
     gps_age_s: float = spec(-1.0, unit="s", lo=-1.0, doc="-1 while no fix has been used")
+    sigma_m: float = spec(-1.0, unit="m", lo=-1.0, hi=1e4,
+                          doc="1-sigma position uncertainty per axis (the Kalman filter's); -1: not estimated")
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -198,6 +202,9 @@ class Path:
     path_length_m: float = spec(0.0, unit="m", lo=0.0)
     plan_time_ms: float = spec(0.0, unit="ms", lo=0.0)
     expanded: int = spec(0, lo=0, doc="A* node expansions")
+    clearance_m: float = spec(-1.0, unit="m", lo=-1.0, hi=1e6,
+                              doc="from the vehicle at the plan's pose to the nearest obstacle's edge, less the "
+                                  "vehicle's radius; -1: no obstacle")
 
 
 # --- control --------------------------------------------------------------------------------
@@ -222,8 +229,12 @@ class GuidanceCommand:
     waypoint_m: tuple[float, ...] = spec((0.0, 0.0), **METRES)
     distance_to_goal_m: float = spec(-1.0, lo=-1.0, unit="m")
     ping_number: int = spec(-1, lo=-1, doc="ping of the plan being followed (latency tracing)")
-    slowed_for: str = spec("", choices=("", "lag"), doc="lag: surge scaled down, the plan's picture is old")
+    slowed_for: str = spec("", choices=("", "lag", "clearance", "approach"),
+                           doc="why the surge was scaled down: lag, the plan's picture is old; clearance, an "
+                               "obstacle is near; approach, the final approach to the goal")
     picture_age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e6, doc="age of the ping the plan was made on")
+    arrived_by: str = spec("", choices=("", "hit_radius", "slip_radius"),
+                           doc="once arrived: within the hit radius, or getting farther within the slip radius")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -17,7 +17,7 @@ def test_eq24_25_dead_reckoning():
 
 def test_dead_reckoning_over_time_matches_speed():
     st = core.EstimatorState(0.0, 0.0)
-    p = core.EstimatorParams(mode="dead_reckoning")
+    p = core.EstimatorParams(mode="dead_reckoning", surge_time_constant_s=0.0)  # eq. 24-25 as printed
     for i in range(50):  # 10 s
         assert core.step(st, p, i * 0.2, surge_ref=22, heading_rad=math.pi / 2, fix_xy=(99, 99),
                          fix_at_s=i * 0.2) == "dead_reckoning"

@@ -117,3 +117,59 @@ def test_an_old_picture_slows_then_stops_the_vehicle(age, surge, state, slowed):
     fresh = core.GuidanceState()
     core.set_waypoints(fresh, np.array([[0.0, 5.0], [0.0, 10.0]]), 2, 10.0, picture_stamp_s=10.0)
     assert step(fresh, now=10.0).surge_ref == 22  # and a fresh plan restores it
+
+
+@pytest.mark.parametrize("y, surge, slowed", [
+    (10.0, 22, ""),  # 10 m to go: full surge
+    (16.0, 22, ""),  # 4 m: the approach starts
+    (17.75, 15, "approach"),  # half way from 4 m to the 0.5 m hit radius: half way from 22 to 8
+    (19.4, 8, "approach"),  # at the hit radius: approach_surge_ref
+])
+def test_the_final_approach_slows_down(y, surge, slowed):
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
+    out = step(s, position=(0.0, y))
+    assert (out.surge_ref, out.slowed_for) == (surge, slowed)
+
+
+def test_the_approach_is_judged_along_the_path_not_as_the_crow_flies():
+    # the goal is 3 m away, behind a wall: the path goes 10 m round it, at full speed
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[5.0, 0.0], [5.0, 3.0], [0.0, 3.0]]), 1, 10.0)
+    assert step(s, position=(0.0, 0.0), goal=(0.0, 3.0)).surge_ref == 22
+
+
+@pytest.mark.parametrize("clearance, surge", [(math.inf, 22), (1.5, 22), (0.5, 15), (0.0, 8)])
+def test_a_near_obstacle_slows_the_vehicle(clearance, surge):
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 10.0]]), 1, 10.0, clearance_m=clearance)
+    out = step(s)
+    assert out.surge_ref == surge  # 22 * (0.35 + 0.65 * clearance / 1 m), from 1 m down
+    assert out.slowed_for == ("clearance" if surge < 22 else "")
+
+
+def test_an_uncertain_estimate_is_not_taken_for_an_overshoot():
+    # an estimate with 0.3 m sigma jitters by tenths: within the slip radius, getting 0.2 m
+    # farther is noise, not a pass; 0.7 m farther is
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
+    assert step(s, position=(0.0, 18.5), position_sigma_m=0.3).state == "tracking"
+    assert step(s, position=(0.0, 18.3), position_sigma_m=0.3).state == "tracking"
+    out = step(s, position=(0.0, 17.8), position_sigma_m=0.3)
+    assert (out.state, out.arrived_by) == ("arrived", "slip_radius")
+    # with a sharp estimate the paper's 5 cm margin holds
+    sharp = core.GuidanceState()
+    core.set_waypoints(sharp, np.array([[0.0, 20.0]]), 1, 10.0)
+    step(sharp, position=(0.0, 18.5))
+    assert step(sharp, position=(0.0, 18.4)).state == "arrived"
+
+
+def test_an_uncertain_estimate_aims_inside_the_hit_radius():
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
+    assert step(s, position=(0.0, 19.6), position_sigma_m=0.2).state == "tracking"  # 0.4 m > 0.5 - 0.2
+    out = step(s, position=(0.0, 19.75), position_sigma_m=0.2)
+    assert (out.state, out.arrived_by) == ("arrived", "hit_radius")
+    sure = core.GuidanceState()
+    core.set_waypoints(sure, np.array([[0.0, 20.0]]), 1, 10.0)
+    assert step(sure, position=(0.0, 19.6)).state == "arrived"  # no sigma: the hit radius as it is

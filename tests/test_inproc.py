@@ -107,3 +107,31 @@ def test_leaving_a_berth_inside_a_protection_zone():
     r = inproc.run(berth(leave=True, time_limit_s=200.0)).result
     assert r["reached_goal"] and not r["collided"], r
     assert r["min_inoffensive_distance_m"] > 0.0  # never within the pile's radius plus the vehicle's
+    assert r["slowed_for"].get("clearance", 0) > 0  # it left the berth slowly
+
+
+def noisy_gps(noise_m: float, surge_ref: int, report_sigma: bool = True):
+    """harbour-shallow (four piles, the realistic sonar) with a GPS of `noise_m` sigma per axis."""
+    from dataclasses import replace
+
+    base = scenario.load("harbour-shallow")
+    return replace(base, name=f"gps-{noise_m}-{surge_ref}",
+                   sensors=replace(base.sensors, gps_noise_m=noise_m, report_gps_sigma=report_sigma),
+                   mission=replace(base.mission, surge_ref=surge_ref))
+
+
+@pytest.mark.parametrize("surge_ref", [22, 50, 100])  # 0.22, 0.5 and 1 m/s
+def test_a_metre_of_gps_noise_still_arrives_inside_the_hit_radius(surge_ref):
+    # the Kalman filter and the slowed final approach: before them, 2.5 m short with the
+    # paper's gain blend and the slip radius taking the estimate's jitter for a pass
+    r = inproc.run(noisy_gps(1.0, surge_ref)).result
+    assert not r["collided"], r
+    assert r["outcome"] == "arrived" and r["arrived_by"] == "hit_radius"
+    assert r["reached_goal"] and r["final_position_error_m"] <= 0.5, r["ended"]  # they agree
+    assert r["slowed_for"]["approach"] > 0
+
+
+def test_a_receiver_that_reports_no_error_uses_the_configured_sigma():
+    r = inproc.run(noisy_gps(0.3, 22, report_sigma=False)).result
+    assert r["reached_goal"] and not r["collided"], r["ended"]
+    assert r["estimate_error_m"] < 0.3

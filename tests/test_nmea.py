@@ -188,3 +188,13 @@ def test_gpsd_without_a_fix(report):
 
 def test_gpsd_other_classes_are_ignored():
     assert nmea.GpsdAssembler().report({"class": "VERSION", "release": "3.25"}, 1.0, WALL) is None
+
+
+def test_the_receivers_gst_error_estimate_is_carried_by_the_next_fixes():
+    epoch = gps_sentences(43.0, 5.0, 0.5, 10.0, WALL, sigma_m=0.8)
+    assert b"GST," in epoch
+    fs, c = fixes(epoch + epoch)
+    assert c.checksum_errors == c.malformed == 0
+    assert fs[0].sigma_m == -1.0  # GST follows the epoch's GGA: the first fix has none yet
+    assert fs[1].sigma_m == pytest.approx(0.8)
+    assert fixes(gps_sentences(43.0, 5.0, 0.5, 10.0, WALL))[0][0].sigma_m == -1.0  # no GST, no sigma

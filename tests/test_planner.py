@@ -224,3 +224,13 @@ def test_a_brief_cut_in_keeps_the_previous_waypoints_and_a_long_one_leaves():
     answers = [core.plan(GEOM, state, zones, pose, goal, 1.3, leave_zones=True, leave_after=3) for _ in range(5)]
     assert [a.reason for a in answers] == ["start_blocked"] * 3 + ["leaving_zone"] * 2
     assert answers[0].plan_id == 7 and (answers[0].waypoints_world_m == [[-2.0, 3.0], [-2.0, 6.0]]).all()
+
+
+def test_clearance_is_the_distance_to_the_nearest_core():
+    pile = core.Zone((0.0, 5.0), (2.5, 2.5), 0.0, (1.0, 1.0))  # an obstacle of 0.5 m plus the vehicle's 0.5 m
+    quay = core.Zone((3.0, 0.0), (6.0, 3.0), 0.0, (4.0, 1.5))  # an ellipse along y, 1.5 m wide in x
+    unknown = core.Zone((0.0, 1.0), (2.5, 2.5))  # no core known: not counted
+    assert core.clearance([pile]) == pytest.approx(4.0, abs=0.02)
+    assert core.clearance([pile, quay, unknown]) == pytest.approx(1.5, abs=0.02)
+    assert core.clearance([core.Zone((0.0, 0.5), (2.5, 2.5), 0.0, (1.0, 1.0))]) == 0.0  # inside the core
+    assert core.clearance([]) == math.inf

@@ -107,6 +107,9 @@ class Evaluation:
     guidance_state: str = ""
     guidance_states: set[str] = field(default_factory=set)  # every state guidance was in
     slowed_for_lag: int = 0  # guidance commands whose surge was cut because the picture was old
+    slowed_for: dict[str, int] = field(default_factory=dict)  # guidance commands per reason the surge was cut
+    arrived_by: str = ""
+    estimated_distance_at_arrival_m: float = -1.0
     max_picture_age_s: float = 0.0
     estimate: tuple[float, float] | None = None
     statuses: dict[str, m.Status] = field(default_factory=dict)
@@ -143,9 +146,13 @@ class Evaluation:
         self.guidance_state = g.state
         self.guidance_states.add(g.state)
         self.slowed_for_lag += g.slowed_for == "lag"
+        if g.slowed_for:
+            self.slowed_for[g.slowed_for] = self.slowed_for.get(g.slowed_for, 0) + 1
         self.max_picture_age_s = max(self.max_picture_age_s, g.picture_age_s)
         if g.state == "arrived" and self.arrived_at_s is None:
             self.arrived_at_s = g.stamp_s
+            self.arrived_by = g.arrived_by
+            self.estimated_distance_at_arrival_m = g.distance_to_goal_m
 
 
 class Launcher:
@@ -465,9 +472,13 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
     gx, gy = sc.mission.goal_m
     err = math.hypot(ev.position[0] - gx, ev.position[1] - gy)
     heading_26 = next((row[3] for row in ev.trace if row[0] >= 26.0), math.nan)
+    est_err = math.dist(ev.estimate, ev.position) if ev.estimate is not None else None
     return {
         "outcome": outcome,
         "reached_goal": outcome == "arrived" and err <= sc.mission.waypoint_radius_m,
+        "ended": _ended(sc, ev, outcome, err),
+        "arrived_by": ev.arrived_by or None,
+        "estimate_error_m": round(est_err, 3) if est_err is not None else None,
         "final_position_m": [round(ev.position[0], 3), round(ev.position[1], 3)],
         "final_position_error_m": round(err, 3),
         "time_to_goal_s": round(ev.arrived_at_s, 2) if ev.arrived_at_s is not None else None,
@@ -487,14 +498,32 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         # a computer (or a sonar) that fell behind: guidance slowed down, or stopped, for it
         "slowed_for_lag": ev.slowed_for_lag > 0,
         "slowed_for_lag_commands": ev.slowed_for_lag,
+        "slowed_for": dict(sorted(ev.slowed_for.items())),
         "max_picture_age_s": round(ev.max_picture_age_s, 2),
     }
+
+
+def _ended(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, err: float) -> str:
+    """How the run ended, in words: what result.json's outcome and reached_goal stand for."""
+    r = sc.mission.waypoint_radius_m
+    if ev.collided:
+        return f"collided at {ev.collision_time_s:.1f} s"
+    if outcome == "arrived":
+        how = ("within the hit radius" if ev.arrived_by == "hit_radius"
+               else "by the slip radius (getting farther near the goal)")
+        seen = (f"; the estimate put it {ev.estimated_distance_at_arrival_m:.2f} m away"
+                if ev.estimated_distance_at_arrival_m >= 0 else "")
+        verdict = "inside" if err <= r else "outside"
+        return f"guidance arrived {how}; it ended {err:.2f} m from the goal, {verdict} the {r:g} m hit radius{seen}"
+    return f"{outcome.replace('_', ' ')} ({ev.guidance_state or 'no guidance'}), {err:.2f} m from the goal"
 
 
 def summary_text(result: dict) -> str:
     if result.get("error") and "outcome" not in result:
         return f"sonarnav sim {result['scenario']}: FAILED: {result['error']}"
     lines = [f"sonarnav sim {result['scenario']}: {result['outcome']}"]
+    if result.get("ended"):
+        lines.append(f"  ended                  {result['ended']}")
     lines.append(f"  reached goal           {'yes' if result['reached_goal'] else 'NO'}  "
                  f"(final position ({result['final_position_m'][0]:.2f}, {result['final_position_m'][1]:.2f}) m, "
                  f"error {result['final_position_error_m']:.2f} m)")

@@ -239,7 +239,7 @@ class GpsAdapter(InstrumentAdapter):
             stamp_s=max(0.0, fix.stamp_s), latitude_deg=fix.latitude_deg, longitude_deg=fix.longitude_deg,
             fix_quality=fix.fix_quality, hdop=min(100.0, fix.hdop), satellites=min(255, fix.satellites),
             fix_mode=fix.fix_mode, age_s=max(0.0, fix.age_s) if fix.age_s != -1.0 else -1.0,
-            speed_m_s=min(1000.0, fix.speed_m_s), course_rad=fix.course_rad))
+            speed_m_s=min(1000.0, fix.speed_m_s), course_rad=fix.course_rad, sigma_m=min(1e4, fix.sigma_m)))
         self.sent(wall_in)
 
     def detail(self):

@@ -38,6 +38,7 @@ class Fix:
     age_s: float = -1.0  # receipt time less the receiver's time of the fix; -1: unknown
     speed_m_s: float = -1.0  # over ground; -1: not reported
     course_rad: float = 0.0  # over ground, true
+    sigma_m: float = -1.0  # 1-sigma error per axis from the latest GST; -1: not reported
 
 
 @dataclass(frozen=True)
@@ -236,9 +237,18 @@ class GpsAssembler:
     speed_m_s: float = -1.0
     course_rad: float = 0.0
     variation_deg: float | None = None  # RMC's magnetic variation, east positive (for HDG)
+    sigma_m: float = -1.0  # GST's, the latest
+    gst_seen_at_s: float = -math.inf
 
     def sentence(self, msg: NMEAMessage, now_s: float, wall_s: float) -> Fix | None:
         kind = msg.msgID
+        if kind == "GST":  # the receiver's own error estimate: 1-sigma of latitude and longitude
+            lat_sd, lon_sd = _num(msg.stdLat), _num(msg.stdLong)
+            if lat_sd is not None and lon_sd is not None and lat_sd > 0 and lon_sd > 0:
+                self.sigma_m = math.sqrt((lat_sd ** 2 + lon_sd ** 2) / 2)
+                self.gst_seen_at_s = now_s
+            return None
+        sigma = self.sigma_m if now_s - self.gst_seen_at_s <= 2.0 else -1.0
         if kind == "VTG":
             if _num(msg.sogk) is not None:
                 self.speed_m_s = _num(msg.sogk) / 3.6
@@ -260,7 +270,7 @@ class GpsAssembler:
             ok = msg.status == "A" and lat is not None and lon is not None
             return Fix(stamp_s=now_s, latitude_deg=lat or 0.0, longitude_deg=lon or 0.0,
                        fix_quality=1 if ok else 0, age_s=age_from_time_of_day(time_of_day_s(msg.time), wall_s),
-                       speed_m_s=self.speed_m_s, course_rad=self.course_rad)
+                       speed_m_s=self.speed_m_s, course_rad=self.course_rad, sigma_m=sigma)
         if kind == "GGA":
             self.gga_seen_at_s = now_s
             lat, lon, q = _num(msg.lat), _num(msg.lon), _num(msg.quality)
@@ -269,7 +279,7 @@ class GpsAssembler:
             return Fix(stamp_s=now_s, latitude_deg=lat or 0.0, longitude_deg=lon or 0.0, fix_quality=quality,
                        hdop=hdop if hdop is not None else 0.0, satellites=int(sats) if sats is not None else -1,
                        age_s=age_from_time_of_day(time_of_day_s(msg.time), wall_s),
-                       speed_m_s=self.speed_m_s, course_rad=self.course_rad)
+                       speed_m_s=self.speed_m_s, course_rad=self.course_rad, sigma_m=sigma)
         return None
 
 

@@ -23,8 +23,6 @@ class Estimator(Service):
 
     def __init__(self, params: core.EstimatorParams, bus):
         super().__init__(params, bus)
-        if params.mode not in ("gps", "dead_reckoning"):
-            raise ValueError(f"mode must be 'gps' or 'dead_reckoning', not {params.mode!r}")
         self.period_s = params.dt_s
         self.state: core.EstimatorState | None = None
         self.heading = None
@@ -35,6 +33,7 @@ class Estimator(Service):
         self.surge_at = -math.inf
         self.fix_xy = None
         self.fix_at = -math.inf
+        self.fix_sigma = -1.0
         self.fixed = False
         self.implausible_fixes = 0
         self.kept_at = -math.inf
@@ -47,7 +46,7 @@ class Estimator(Service):
                 kept = self.take_state(STATE_FILE, msg.mission_id)
                 if kept is not None:  # restarted mid-mission: go on from where the vehicle was, not its start
                     try:
-                        self.state.x_m, self.state.y_m = float(kept["x_m"]), float(kept["y_m"])
+                        self.state.place(float(kept["x_m"]), float(kept["y_m"]))
                     except (KeyError, TypeError, ValueError):
                         log.warning("estimator: ignoring a state file without a position")
                     else:
@@ -68,19 +67,20 @@ class Estimator(Service):
                 return
             self.fix_xy = xy
             self.fix_at = msg.stamp_s
-            if self.params.mode == "gps" and not self.fixed:
+            self.fix_sigma = msg.sigma_m
+            if self.params.mode != "dead_reckoning" and not self.fixed:
                 # the first fix tells whether the boat is where the mission starts; if it is
                 # far from it (a restart mid-mission), the estimate starts at the fix instead
                 self.fixed = True
                 if math.hypot(xy[0] - self.state.x_m, xy[1] - self.state.y_m) > self.params.reinit_distance_m:
-                    self.state.x_m, self.state.y_m = xy
+                    self.state.place(*xy)
 
     def iterate(self, now):
         if self.state is None or self.heading is None:
             return
         surge = self.surge_ref if now - self.surge_at <= 1.0 else 0  # no command: the vehicle is not driven
         source = core.step(self.state, self.params, now, surge_ref=surge, heading_rad=self.heading,
-                           fix_xy=self.fix_xy, fix_at_s=self.fix_at)
+                           fix_xy=self.fix_xy, fix_at_s=self.fix_at, fix_sigma_m=self.fix_sigma)
         if now - self.kept_at >= 1.0:
             self.kept_at = now
             self.keep_state(STATE_FILE, {"x_m": self.state.x_m, "y_m": self.state.y_m, "stamp_s": now})
@@ -102,7 +102,13 @@ class Estimator(Service):
         gps_age = now - self.state.gps_used_at_s if self.state.gps_used_at_s >= 0 else -1.0
         self.bus.publish("nav/pose", m.PoseEstimate(stamp_s=max(0.0, now), x_m=self.state.x_m, y_m=self.state.y_m,
                                                     heading_rad=self.heading, source=source,
-                                                    gps_age_s=max(-1.0, gps_age)))
+                                                    gps_age_s=max(-1.0, gps_age),
+                                                    sigma_m=min(1e4, self.state.sigma_m)))
 
     def detail(self):
-        return {"implausible_fixes": self.implausible_fixes, "poses_withheld": self.withheld}
+        d = {"implausible_fixes": self.implausible_fixes, "poses_withheld": self.withheld}
+        kf = self.state.kf if self.state is not None else None
+        if kf is not None:
+            d.update(sigma_m=round(kf.sigma_m, 3), thrust_scale=round(float(kf.s[3]), 3), fixes_refused=kf.refused,
+                     filter_resets=kf.resets)
+        return d

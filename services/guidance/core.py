@@ -4,7 +4,10 @@
 Beyond the paper: a waypoint also counts as reached when the vehicle has passed the line
 through it square to the leg (MOOS-IvP's capture line), so an overshoot never makes the
 vehicle turn back; the goal also when the vehicle, within the slip radius of it, starts to
-get farther (MOOS-IvP's slip radius); and the controller stops when its inputs go stale.
+get farther (MOOS-IvP's slip radius) by more than the estimate's own noise; the surge is
+scaled down on the final approach (a vehicle without brakes coasts past a goal it reaches at
+full speed), near obstacles, and when the plan's picture is old; and the controller stops
+when its inputs go stale.
 """
 
 from __future__ import annotations
@@ -26,6 +29,21 @@ class GuidanceParams:
     # MOOS-IvP's slip radius: within it of the goal, getting farther counts as arrived (a
     # fast vehicle that turns wider than the hit radius would otherwise circle the goal)
     slip_radius_m: float = 2.0
+    # "Getting farther" means by more than this, or than slip_sigmas times the estimate's
+    # sigma: a noisy estimate's jitter is not an overshoot
+    slip_margin_m: float = 0.05
+    slip_sigmas: float = 2.0
+    # Final approach: within approach_distance_m (along the path) of the goal the surge falls
+    # linearly with the distance, to approach_surge_ref at the hit radius, so the vehicle
+    # coasts into the hit radius instead of through it: it coasts speed x its surge time
+    # constant (0: off, the paper's constant surge to the end)
+    approach_distance_m: float = 4.0
+    approach_surge_ref: int = 8
+    # Near obstacles: the plan's clearance (the nearest obstacle's edge less the vehicle's
+    # radius) below slow_clearance_m scales the surge down, to min_surge_fraction at none
+    # (0: off). Leaving a berth, or squeezed past a pile, the vehicle goes slowly.
+    slow_clearance_m: float = 1.0
+    min_surge_fraction: float = 0.35
     # The picture the waypoints come from (the ping the latest plan was made on) ages when the
     # computer falls behind or the sonar drops pings: beyond slow_picture_age_s the surge is
     # scaled down, linearly to nothing at stop_picture_age_s, where the vehicle stops until a
@@ -36,6 +54,13 @@ class GuidanceParams:
     def __post_init__(self):
         if not (0 < self.slow_picture_age_s < self.stop_picture_age_s):
             raise ValueError("slow_picture_age_s must be positive and below stop_picture_age_s")
+        for name in ("slip_margin_m", "slip_sigmas", "approach_distance_m", "slow_clearance_m"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must not be negative")
+        if not 1 <= self.approach_surge_ref <= 100:
+            raise ValueError("approach_surge_ref must be in [1, 100]")
+        if not 0 < self.min_surge_fraction <= 1:
+            raise ValueError("min_surge_fraction must be in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -49,7 +74,8 @@ class Output:
     active_waypoint: int = -1
     waypoint_m: tuple[float, float] = (0.0, 0.0)
     distance_to_goal_m: float = -1.0
-    slowed_for: str = ""  # "lag": the surge was scaled down because the picture is old
+    slowed_for: str = ""  # why the surge was scaled down: "lag" (an old picture), "clearance", "approach"
+    arrived_by: str = ""  # "hit_radius" or "slip_radius" once arrived
 
 
 @dataclass
@@ -61,6 +87,8 @@ class GuidanceState:
     arrived: bool = False
     closest_to_goal_m: float = math.inf
     picture_stamp_s: float = -math.inf  # stamp of the ping the latest plan was made on
+    clearance_m: float = math.inf  # the latest plan's, at its pose
+    arrived_by: str = ""
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
@@ -69,7 +97,7 @@ def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
 
 
 def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float,
-                  found: bool = True, picture_stamp_s: float | None = None) -> None:
+                  found: bool = True, picture_stamp_s: float | None = None, clearance_m: float = math.inf) -> None:
     """Take the planner's latest answer. A new plan restarts at its first waypoint. A
     failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
     waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
@@ -77,6 +105,7 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     zone, would leave the vehicle stuck where no path can start."""
     state.waypoints_stamp_s = stamp_s
     state.picture_stamp_s = stamp_s if picture_stamp_s is None else picture_stamp_s
+    state.clearance_m = clearance_m
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
     if same or (not found and (len(waypoints) == 0 or plan_id == state.plan_id)):
@@ -104,8 +133,9 @@ def _advance(state: GuidanceState, position: np.ndarray, hit_radius_m: float) ->
 
 def update(state: GuidanceState, params: GuidanceParams, now: float, *, position: np.ndarray | None,
            pose_stamp_s: float, heading_rad: float | None, heading_stamp_s: float,
-           goal_m: np.ndarray | None, surge_ref: int, hit_radius_m: float, active: bool = True) -> Output:
-    """One control step."""
+           goal_m: np.ndarray | None, surge_ref: int, hit_radius_m: float, active: bool = True,
+           position_sigma_m: float = -1.0) -> Output:
+    """One control step. `position_sigma_m`: the estimate's 1-sigma per axis (-1: unknown)."""
     if not active:
         return Output(0, 0, "stopped", heading_rad=heading_rad or 0.0)
     if goal_m is None or position is None or heading_rad is None:
@@ -113,18 +143,28 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     if now - pose_stamp_s > params.pose_timeout_s or now - heading_stamp_s > params.pose_timeout_s:
         return Output(0, 0, "stale_pose", heading_rad=heading_rad)
     dist_goal = float(np.hypot(*(position - goal_m)))
-    slipping = state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + 0.05
+    margin = max(params.slip_margin_m, params.slip_sigmas * position_sigma_m)
+    slipping = state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
     state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal)
-    if state.arrived or dist_goal <= hit_radius_m or slipping:
+    # an uncertain estimate aims inside the hit radius by its sigma (never below half of it),
+    # so that the vehicle, not only its estimate, ends inside
+    goal_radius = max(0.5 * hit_radius_m, hit_radius_m - max(0.0, position_sigma_m))
+    if not state.arrived and (dist_goal <= goal_radius or slipping):
         state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
-        return Output(0, 0, "arrived", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
+        state.arrived_by = "hit_radius" if dist_goal <= goal_radius else "slip_radius"
+    if state.arrived:
+        return Output(0, 0, "arrived", heading_rad=heading_rad, distance_to_goal_m=dist_goal,
+                      arrived_by=state.arrived_by)
     if len(state.waypoints) == 0:
         return Output(0, 0, "waiting", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     if now - state.waypoints_stamp_s > params.waypoints_timeout_s:
         return Output(0, 0, "stale_waypoints", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     _advance(state, position, hit_radius_m)
     wp = state.waypoints[state.active]
-    if state.active == len(state.waypoints) - 1 and np.hypot(*(position - wp)) <= hit_radius_m:
+    last = state.active == len(state.waypoints) - 1
+    if last and np.hypot(*(wp - goal_m)) <= hit_radius_m:
+        wp = np.asarray(goal_m, float)  # the path ends at the goal: steer for the goal itself, inside the hit radius
+    elif last and np.hypot(*(position - wp)) <= hit_radius_m:
         # the end of a path that stops short of the goal: wait there for a better plan
         return Output(0, 0, "holding", heading_rad=heading_rad, active_waypoint=state.active,
                       waypoint_m=(float(wp[0]), float(wp[1])), distance_to_goal_m=dist_goal)
@@ -134,9 +174,32 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     if age > params.stop_picture_age_s:
         return Output(0, 0, "stale_picture", psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])),
                       dist_goal, "lag")
-    surge, slowed = int(surge_ref), ""
-    if age > params.slow_picture_age_s:
-        scale = (params.stop_picture_age_s - age) / (params.stop_picture_age_s - params.slow_picture_age_s)
-        surge, slowed = int(round(surge_ref * scale)), "lag"
+    # the approach is judged on the way left to go: a goal 3 m away behind a wall is not near
+    legs = state.waypoints[state.active:]
+    to_go = float(np.hypot(*(position - wp)) + np.sum(np.hypot(*np.diff(legs, axis=0).T))
+                  + np.hypot(*(legs[-1] - goal_m)))
+    scale, slowed = surge_scale(params, age, state.clearance_m, to_go, hit_radius_m,
+                                approach_fraction=min(1.0, params.approach_surge_ref / max(1, abs(surge_ref))))
+    surge = int(round(surge_ref * scale))
     return Output(surge, head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
                   psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal, slowed)
+
+
+def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float, dist_goal_m: float,
+                hit_radius_m: float, approach_fraction: float = 0.35) -> tuple[float, str]:
+    """The fraction of SurgeRef to drive at, and why it is below 1 (the strongest reason).
+    `approach_fraction`: the fraction to reach the hit radius at."""
+    reasons = []
+    if picture_age_s > params.slow_picture_age_s:
+        reasons.append(((params.stop_picture_age_s - picture_age_s)
+                        / (params.stop_picture_age_s - params.slow_picture_age_s), "lag"))
+    low = params.min_surge_fraction
+    if params.slow_clearance_m > 0 and clearance_m < params.slow_clearance_m:
+        reasons.append((low + (1 - low) * max(0.0, clearance_m) / params.slow_clearance_m, "clearance"))
+    if params.approach_distance_m > hit_radius_m and dist_goal_m < params.approach_distance_m:
+        f = (dist_goal_m - hit_radius_m) / (params.approach_distance_m - hit_radius_m)
+        reasons.append((approach_fraction + (1 - approach_fraction) * max(0.0, f), "approach"))
+    if not reasons:
+        return 1.0, ""
+    scale, why = min(reasons)
+    return max(0.0, min(1.0, scale)), why

@@ -27,6 +27,7 @@ class Guidance(Service):
         self.heading = None
         self.heading_at = -math.inf
         self.plan_ping = -1
+        self.sigma = -1.0
         self.last_state = ""
 
     def on_message(self, suffix, msg, now):
@@ -36,12 +37,14 @@ class Guidance(Service):
         elif suffix == "nav/pose":
             self.position = np.array([msg.x_m, msg.y_m])
             self.pose_at = now
+            self.sigma = msg.sigma_m
         elif suffix == "sensors/ahrs/heading":
             self.heading = msg.heading_rad
             self.heading_at = now
         elif suffix == "planning/path":
             core.set_waypoints(self.state, msg.waypoints_world_m, msg.plan_id, now, found=msg.path_found,
-                               picture_stamp_s=msg.stamp_s)
+                               picture_stamp_s=msg.stamp_s,
+                               clearance_m=msg.clearance_m if msg.clearance_m >= 0 else math.inf)
             self.plan_ping = msg.ping_number
             self.iterate(now)  # answer a new plan at once, not at the next tick
 
@@ -52,13 +55,14 @@ class Guidance(Service):
                           goal_m=np.array(mission.goal_m) if mission else None,
                           surge_ref=mission.surge_ref if mission else 0,
                           hit_radius_m=mission.waypoint_radius_m if mission else 0.5,
-                          active=mission.active if mission else True)
+                          active=mission.active if mission else True, position_sigma_m=self.sigma)
         self.last_state = out.state
         self.bus.publish("control/guidance", m.GuidanceCommand(
             stamp_s=max(0.0, now), surge_ref=out.surge_ref, head_ref=out.head_ref, state=out.state,
             psi_rad=out.psi_rad, psi_r_rad=out.psi_r_rad, heading_rad=out.heading_rad,
             active_waypoint=out.active_waypoint, waypoint_m=out.waypoint_m,
             distance_to_goal_m=out.distance_to_goal_m, ping_number=self.plan_ping, slowed_for=out.slowed_for,
+            arrived_by=out.arrived_by,
             picture_age_s=max(-1.0, min(1e6, now - self.state.picture_stamp_s))
             if math.isfinite(self.state.picture_stamp_s) else -1.0))
 

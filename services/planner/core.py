@@ -320,6 +320,27 @@ def restore_record(record: dict, state: PlannerState, memory: ObstacleMemory) ->
 # --- moving obstacles and commitment (beyond the paper) --------------------------------------
 
 
+def clearance(zones: list[Zone], point_m=(0.0, 0.0)) -> float:
+    """Distance from `point_m` (vehicle frame; the vehicle by default) to the nearest zone's
+    core, i.e. the inoffensive distance the zones foresee (0 inside one; inf with none known).
+    An ellipse's distance is taken on 72 points of its outline: within a few centimetres."""
+    best = math.inf
+    angles = np.linspace(0.0, 2 * math.pi, 72, endpoint=False)
+    p = np.asarray(point_m, float)
+    for z in zones:
+        if z.core_semi_axes_m is None:
+            continue
+        ca, cb = z.core_semi_axes_m
+        core = replace(z, semi_axes_m=(ca, cb))
+        if inside_zone(p, core):
+            return 0.0
+        u = np.array([math.sin(z.orientation_rad), math.cos(z.orientation_rad)])  # the major axis
+        v = np.array([u[1], -u[0]])
+        outline = np.asarray(z.center_m) + np.outer(ca * np.cos(angles), u) + np.outer(cb * np.sin(angles), v)
+        best = min(best, float(np.min(np.hypot(*(outline - p).T))))
+    return best
+
+
 def inside_zone(point: np.ndarray, zone: Zone) -> bool:
     d = np.asarray(point, float) - np.asarray(zone.center_m)
     u = np.array([math.sin(zone.orientation_rad), math.cos(zone.orientation_rad)])  # the major axis

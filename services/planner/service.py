@@ -147,12 +147,16 @@ class Planner(Service):
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
         self._save()
+        # where obstacles are now, not where a moving one's swept zone says it will be
+        gap = core.clearance(zones if not self.params.velocity_aware else
+                             [z for z, i in zip(zones, ids) if i is not None])
         self.bus.publish("planning/path", m.Path(
             stamp_s=msg.stamp_s, ping_number=msg.ping_number, plan_id=result.plan_id, path_found=result.found,
             reason=result.reason, sonar_path_px=result.path_px.astype("<i4"),
             waypoints_world_m=np.asarray(result.waypoints_world_m, dtype="<f8").reshape(-1, 2),
             goal_view_px=result.goal_px, pose_x_m=pose.x_m, pose_y_m=pose.y_m, pose_heading_rad=pose.heading_rad,
-            path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded))
+            path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded,
+            clearance_m=min(1e6, gap) if math.isfinite(gap) else -1.0))
 
     def _track(self, msg: m.Obstacles, pose: core.Pose) -> list:
         """Carries the ping's obstacles to the world, updates the tracks, publishes them;

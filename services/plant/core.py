@@ -63,9 +63,16 @@ class ObstacleSpec:
 @dataclass(frozen=True)
 class SensorParams:
     heading_noise_rad: float = 0.0
-    gps_noise_m: float = 0.0
+    gps_noise_m: float = 0.0  # sigma per axis, white
     origin_lat_deg: float = 0.0
     origin_lon_deg: float = 0.0
+    # The receiver reports its error (GST) as its noise, or at least a couple of centimetres
+    # (a perfect fix is never claimed); False: it reports none, as many receivers do.
+    report_gps_sigma: bool = True
+
+    @property
+    def reported_gps_sigma_m(self) -> float:
+        return max(self.gps_noise_m, 0.02) if self.report_gps_sigma else -1.0
 
 
 @dataclass

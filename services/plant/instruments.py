@@ -186,8 +186,8 @@ def _utc(wall_s: float):
 
 
 def gps_sentences(lat: float, lon: float, speed_m_s: float, course_deg: float, wall_s: float, quality: int = 1,
-                  satellites: int = 10, hdop: float = 0.9, talker: str = "GN") -> bytes:
-    """The GGA, RMC and VTG of one epoch."""
+                  satellites: int = 10, hdop: float = 0.9, talker: str = "GN", sigma_m: float = -1.0) -> bytes:
+    """The GGA, RMC and VTG of one epoch, and a GST after them when the error is known."""
     when = _utc(wall_s)
     ns, ew = ("N" if lat >= 0 else "S"), ("E" if lon >= 0 else "W")
     knots = speed_m_s / (1852.0 / 3600.0)
@@ -201,7 +201,12 @@ def gps_sentences(lat: float, lon: float, speed_m_s: float, course_deg: float, w
     vtg = NMEAMessage(talker, "VTG", GET, cogt=round(course, 2), cogtUnit="T", cogm="", cogmUnit="M",
                       sogn=round(knots, 3), sognUnit="N", sogk=round(speed_m_s * 3.6, 3), sogkUnit="K",
                       posMode="A" if quality > 0 else "N")
-    return gga.serialize() + rmc.serialize() + vtg.serialize()
+    out = gga.serialize() + rmc.serialize() + vtg.serialize()
+    if sigma_m > 0:
+        sd = round(sigma_m, 3)
+        out += NMEAMessage(talker, "GST", GET, time=when.time(), rangeRms=sd, stdMajor=sd, stdMinor=sd, orient=0.0,
+                           stdLat=sd, stdLong=sd, stdAlt=round(2 * sd, 3)).serialize()
+    return out
 
 
 def heading_sentence(kind: str, true_deg: float, variation_deg: float = 0.0) -> bytes:
@@ -506,7 +511,8 @@ class InstrumentBench:
         course = math.degrees(s.heading_rad)
         if self.gps_port is not None:
             self.gps_port.write(self._noise(gps_sentences(lat, lon, abs(s.surge_m_s), course, wall, quality,
-                                                          p.satellites, p.hdop)))
+                                                          p.satellites, p.hdop,
+                                                          sigma_m=w.sensors.reported_gps_sigma_m)))
         if self.gpsd is not None:
             self.gpsd.report(lat, lon, abs(s.surge_m_s), course, wall, 3 if quality > 0 else 1, p.satellites, p.hdop)
         if self.autopilot is not None and not self.faults.autopilot_silent:

@@ -108,7 +108,8 @@ class Plant(Service):
             self.bus.publish("sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=w.ahrs_heading()))
         if ip.bus_gps and self.steps % self._gps_every == 0:
             lat, lon = w.gps_fix()
-            self.bus.publish("sensors/gps/fix", m.GpsFix(stamp_s=t, latitude_deg=lat, longitude_deg=lon))
+            self.bus.publish("sensors/gps/fix", m.GpsFix(stamp_s=t, latitude_deg=lat, longitude_deg=lon,
+                                                          sigma_m=w.sensors.reported_gps_sigma_m))
 
     def shutdown(self, now):
         if self.bench is not None:

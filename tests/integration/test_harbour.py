@@ -38,3 +38,20 @@ def test_a_computer_too_slow_for_the_pipeline_slows_the_boat_instead_of_hitting(
     assert r["slowed_for_lag"] and r["max_picture_age_s"] > 3.0, r
     assert "stale_picture" in r["guidance_states"]
     assert "SLOWED FOR LAG" in sim.summary_text(r)
+
+
+def test_arriving_with_a_metre_of_gps_noise_over_zenoh(tmp_path):
+    """harbour-shallow with a GPS of 1 m sigma per axis at 0.5 m/s, every service a process:
+    the estimator's Kalman filter and guidance's slowed approach end inside the hit radius,
+    and result.json's reached_goal agrees with guidance's arrival."""
+    text = scenario.builtin_text("harbour-shallow").replace("gps_noise_m = 0.05", "gps_noise_m = 1.0")
+    text = text.replace("surge_ref = 22", "surge_ref = 50")
+    path = tmp_path / "noisy.toml"
+    path.write_text(text)
+    assert scenario.load(str(path)).sensors.gps_noise_m == 1.0
+    r = sim.run(str(path), str(tmp_path / "run"), speed=4.0, vehicle="noisy", quiet=True)
+    assert r["error"] == "" and not r["collided"], r
+    assert r["outcome"] == "arrived" and r["arrived_by"] == "hit_radius", r["ended"]
+    assert r["reached_goal"] and r["final_position_error_m"] <= 0.5, r["ended"]
+    assert r["estimate_error_m"] < 0.6
+    assert "ended" in sim.summary_text(r)
