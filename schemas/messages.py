@@ -202,6 +202,8 @@ class Path:
     path_length_m: float = spec(0.0, unit="m", lo=0.0)
     plan_time_ms: float = spec(0.0, unit="ms", lo=0.0)
     expanded: int = spec(0, lo=0, doc="A* node expansions")
+    goal_unreachable: bool = spec(False, doc="every plan for the planner's unreachable_after_s found the goal, in "
+                                             "view, blocked or walled off")
     clearance_m: float = spec(-1.0, unit="m", lo=-1.0, hi=1e6,
                               doc="from the vehicle at the plan's pose to the nearest obstacle's edge, less the "
                                   "vehicle's radius; -1: no obstacle")
@@ -219,9 +221,10 @@ class GuidanceCommand:
     surge_ref: int = spec(lo=-100, hi=100)
     head_ref: int = spec(lo=-100, hi=100, doc="positive turns to starboard")
     state: str = spec(choices=("waiting", "tracking", "holding", "arrived", "stale_pose", "stale_waypoints",
-                               "stale_picture", "stopped"),
+                               "stale_picture", "stopped", "goal_unreachable"),
                       doc="holding: at the end of a path that stops short of the goal; stale_picture: the latest "
-                          "plan was made on a ping too old to be safe")
+                          "plan was made on a ping too old to be safe; goal_unreachable: holding there, the "
+                          "planner having found the goal out of reach")
     psi_rad: float = spec(0.0, **ANGLE, doc="eq. 2 deviation, bearing minus heading")
     psi_r_rad: float = spec(0.0, **ANGLE, doc="bearing of the active waypoint")
     heading_rad: float = spec(0.0, **ANGLE, doc="psi_b used")
@@ -294,6 +297,8 @@ class MissionAck:
     accepted: bool = spec()
     reason: str = spec("")
     mission_id: str = spec("", doc="the mission in force after the command")
+    event: str = spec("", choices=("", "goal_unreachable", "goal_reachable"),
+                      doc="an ack that answers no command (command_id empty): news of the mission")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -135,3 +135,32 @@ def test_a_receiver_that_reports_no_error_uses_the_configured_sigma():
     r = inproc.run(noisy_gps(0.3, 22, report_sigma=False)).result
     assert r["reached_goal"] and not r["collided"], r["ended"]
     assert r["estimate_error_m"] < 0.3
+
+
+def ring_around_the_goal():
+    """harbour-shallow's water and sonar, the goal 20 m ahead inside a ring of twelve piles
+    (3 m from it, 1.6 m apart): their 2.5 m protection zones close the ring."""
+    from dataclasses import replace
+
+    from sonarnav.services.plant.core import ObstacleSpec
+
+    base = scenario.load("harbour-shallow")
+    ring = tuple(ObstacleSpec(x_m=round(3.0 * math.sin(2 * math.pi * k / 12), 3),
+                              y_m=round(20.0 + 3.0 * math.cos(2 * math.pi * k / 12), 3), radius_m=0.4)
+                 for k in range(12))
+    return replace(base, name="ring", time_limit_s=250.0, obstacles=ring,
+                   mission=replace(base.mission, goal_m=(0.0, 20.0)))
+
+
+def test_a_goal_inside_a_ring_of_piles_is_reported_unreachable_and_the_vehicle_holds_clear():
+    run = inproc.run(ring_around_the_goal())
+    r = run.result
+    assert not r["collided"] and r["min_inoffensive_distance_m"] > 0.3, r
+    assert r["outcome"] == "goal_unreachable" and not r["reached_goal"], r["ended"]
+    assert "goal_unreachable" in r["guidance_states"]
+    # it went as near as is safe first (the ring's zones reach 5.5 m from the goal), then held
+    assert 3.4 < r["final_position_error_m"] < 7.0, r["ended"]
+    flagged = [p for p in run.paths if p.goal_unreachable]
+    assert flagged and flagged[0].stamp_s > 60.0
+    held = {tuple(p.waypoints_world_m[-1]) for p in flagged if p.path_found}
+    assert len(held) == 1  # one place to hold, not the orbit of a point that moves with the view

@@ -35,3 +35,23 @@ def test_refused_commands_change_nothing(command, goal, words):
 
 def test_no_mission_no_command():
     assert apply(None, cmd("resume"), None, MissionLimits(), 1)[1:] == (False, "no mission is loaded")
+
+
+def test_the_shore_is_told_once_when_the_goal_turns_unreachable_and_when_it_is_reachable_again():
+    from dataclasses import replace
+
+    from samples import samples
+    from sonarnav.services.mission.service import MissionManager, MissionParams
+    from sonarnav.tools.inproc import Hub
+
+    hub = Hub()
+    acks = []
+    hub.taps = {"mission/ack": [acks.append]}
+    mission = MissionManager(MissionParams(), hub.bus())
+    path = samples()["Path"]
+    for unreachable in (False, True, True, True, False):
+        mission.on_message("planning/path", replace(path, goal_unreachable=unreachable, reason="approach_unreachable"), 5.0)
+        hub.deliver(5.0)
+    assert [a.event for a in acks] == ["goal_unreachable", "goal_reachable"]
+    assert acks[0].command_id == "" and acks[0].accepted and "unreachable (approach_unreachable)" in acks[0].reason
+    assert mission.detail()["goal_unreachable"] == 0.0

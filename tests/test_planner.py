@@ -111,11 +111,12 @@ def test_blocked_goal_is_approached_as_near_as_the_zones_allow():
     p = core.plan(GEOM, state, [zone], core.Pose(0, 0, 0), np.array([0, 20.0]), 1.3, approach=True)
     assert p.found and p.reason == core.APPROACH_BLOCKED
     end = p.waypoints_world_m[-1]
-    assert np.hypot(end[0], end[1] - 20.0) == pytest.approx(2.0, abs=0.1)  # at the zone's edge, nearest the goal
+    # at the zone's edge, as near the goal as may be within the approach's tolerance
+    assert 1.9 < np.hypot(end[0], end[1] - 20.0) < 2.0 + core.APPROACH_TOLERANCE_M + 0.1
     wall = [core.Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
     p = core.plan(GEOM, state, wall, core.Pose(0, 0, 0), np.array([0, 20.0]), 1.3, approach=True)
     assert p.found and p.reason == core.APPROACH_UNREACHABLE
-    assert p.waypoints_world_m[-1][1] == pytest.approx(12.0 - 1.2, abs=0.15)
+    assert 12.0 - 1.2 - core.APPROACH_TOLERANCE_M - 0.1 < p.waypoints_world_m[-1][1] < 12.0 - 1.2 + 0.15
 
 
 def test_state_record_round_trips_and_rejects_bad_records():
@@ -234,3 +235,39 @@ def test_clearance_is_the_distance_to_the_nearest_core():
     assert core.clearance([pile, quay, unknown]) == pytest.approx(1.5, abs=0.02)
     assert core.clearance([core.Zone((0.0, 0.5), (2.5, 2.5), 0.0, (1.0, 1.0))]) == 0.0  # inside the core
     assert core.clearance([]) == math.inf
+
+
+def test_the_goal_is_declared_unreachable_only_on_evidence_held_long_enough():
+    r = core.Reachability()
+    out = core.APPROACH_UNREACHABLE
+    assert not r.update(out, True, 0.0, 30.0, distance_m=20.0)
+    assert not r.update(out, True, 20.0, 30.0, distance_m=6.0)  # coming nearer: keep approaching
+    assert not r.update(out, True, 31.0, 30.0, distance_m=5.8)  # 31 s of evidence, but progress 11 s ago
+    assert not r.update(core.START_BLOCKED, True, 33.0, 30.0, distance_m=5.9)
+    assert r.update(out, False, 36.0, 30.0, distance_m=5.7)  # goal abeam, out of view: the verdict stands on the evidence
+    assert r.unreachable
+    assert not r.update("", True, 38.0, 30.0, distance_m=5.7)  # one clear plan is a missed echo
+    assert not r.update("", True, 40.0, 30.0, distance_m=5.7)
+    assert r.update("", True, 42.0, 30.0, distance_m=5.7) and not r.unreachable  # three in a row: reachable
+
+
+def test_nearest_reachable_holds_near_the_vehicle_among_equally_near_cells():
+    free = np.ones((50, 50), np.uint8)
+    free[15:36, 15:36] = 0  # a block round the goal: every side of it is as near
+    import cv2
+
+    _, labels = cv2.connectedComponents(free, connectivity=8)
+    goal, vehicle = (25, 25), (45, 25)
+    plain = core.nearest_reachable(free, labels, vehicle, goal)
+    near = core.nearest_reachable(free, labels, vehicle, goal, tolerance_px=1.0)
+    assert near[1] == 25 and near[0] >= 36  # the near side of the block, straight ahead of the vehicle
+    assert math.dist(plain, goal) == pytest.approx(11.0) and math.dist(near, goal) <= 11.0 + 1.0
+
+
+def test_holding_replaces_the_approach_unless_a_zone_covers_the_hold_point():
+    plan = core.Plan(True, core.APPROACH_UNREACHABLE, np.zeros((3, 2), np.int32), np.array([[0.0, 5.0], [0.0, 9.0]]),
+                     (0, 0), 9.0, 10, 4)
+    pose = core.Pose(0.0, 0.0, 0.0)
+    held = core.hold_plan(plan, np.array([0.0, 1.0]), [], pose)
+    assert held.found and held.waypoints_world_m.tolist() == [[0.0, 1.0]] and held.plan_id == 4
+    assert core.hold_plan(plan, np.array([0.0, 1.0]), [core.Zone((0.0, 2.0), (1.5, 1.5))], pose) is None

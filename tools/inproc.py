@@ -108,6 +108,9 @@ def run(sc: scenario_mod.Scenario | str, *, time_limit_s: float | None = None,
         if ev.arrived_at_s is not None and t >= ev.arrived_at_s + SETTLE_S:
             outcome = "arrived"
             break
+        if ev.unreachable_at_s is not None and t >= ev.unreachable_at_s + SETTLE_S:
+            outcome = "goal_unreachable"
+            break
         if t >= limit - 1e-9:
             break
     result = _summarise(sc, ev, outcome, wall_run_s=math.nan)

@@ -109,6 +109,7 @@ class Evaluation:
     slowed_for_lag: int = 0  # guidance commands whose surge was cut because the picture was old
     slowed_for: dict[str, int] = field(default_factory=dict)  # guidance commands per reason the surge was cut
     arrived_by: str = ""
+    unreachable_at_s: float | None = None  # when guidance held with the goal declared unreachable
     estimated_distance_at_arrival_m: float = -1.0
     max_picture_age_s: float = 0.0
     estimate: tuple[float, float] | None = None
@@ -149,6 +150,8 @@ class Evaluation:
         if g.slowed_for:
             self.slowed_for[g.slowed_for] = self.slowed_for.get(g.slowed_for, 0) + 1
         self.max_picture_age_s = max(self.max_picture_age_s, g.picture_age_s)
+        if g.state == "goal_unreachable" and self.unreachable_at_s is None:
+            self.unreachable_at_s = g.stamp_s
         if g.state == "arrived" and self.arrived_at_s is None:
             self.arrived_at_s = g.stamp_s
             self.arrived_by = g.arrived_by
@@ -402,7 +405,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             while True:
                 now = time.monotonic()
                 with lock:
-                    running, t, arrived = ev.running, ev.sim_time_s, ev.arrived_at_s
+                    running, t, arrived, unreachable = ev.running, ev.sim_time_s, ev.arrived_at_s, ev.unreachable_at_s
                     snapshot = (ev.position, ev.replans, ev.no_path_replans, ev.min_id_m)
                 if not running:
                     control_pub.put(encode(m.SimControl(command="start", mission_id=mission.mission_id)))
@@ -418,6 +421,9 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                     next_progress = now + 2.0
                 if arrived is not None and t >= arrived + SETTLE_S:
                     outcome = "arrived"
+                    break
+                if unreachable is not None and t >= unreachable + SETTLE_S:
+                    outcome = "goal_unreachable"  # held at a safe place, the shore told
                     break
                 if t >= sc.time_limit_s:
                     break
@@ -482,6 +488,7 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "final_position_m": [round(ev.position[0], 3), round(ev.position[1], 3)],
         "final_position_error_m": round(err, 3),
         "time_to_goal_s": round(ev.arrived_at_s, 2) if ev.arrived_at_s is not None else None,
+        "goal_unreachable_at_s": round(ev.unreachable_at_s, 2) if ev.unreachable_at_s is not None else None,
         "min_inoffensive_distance_m": round(ev.min_id_m, 3) if math.isfinite(ev.min_id_m) else None,
         "min_inoffensive_distance_time_s": round(ev.min_id_time_s, 2),
         "collided": ev.collided,
@@ -515,6 +522,9 @@ def _ended(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, err: float) 
                 if ev.estimated_distance_at_arrival_m >= 0 else "")
         verdict = "inside" if err <= r else "outside"
         return f"guidance arrived {how}; it ended {err:.2f} m from the goal, {verdict} the {r:g} m hit radius{seen}"
+    if outcome == "goal_unreachable":
+        return (f"the planner found the goal unreachable; guidance held {err:.2f} m from it from "
+                f"{ev.unreachable_at_s:.1f} s")
     return f"{outcome.replace('_', ' ')} ({ev.guidance_state or 'no guidance'}), {err:.2f} m from the goal"
 
 

@@ -20,7 +20,7 @@ from pynmeagps import VALCKSUM, NMEAMessage, NMEAParseError, NMEAReader, NMEATyp
 from .core import latlon_to_local
 
 GPS_TALKERS = ("GP", "GN", "GL", "GA", "GB")
-GPS_SENTENCES = ("GGA", "RMC", "VTG")
+GPS_SENTENCES = ("GGA", "RMC", "VTG", "GST")
 HEADING_SENTENCES = ("HDT", "HDG", "THS")
 MAX_SENTENCE = 120  # NMEA 0183 allows 82 characters; some receivers send longer proprietary ones
 KNOT_M_S = 1852.0 / 3600.0

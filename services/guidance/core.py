@@ -88,6 +88,7 @@ class GuidanceState:
     closest_to_goal_m: float = math.inf
     picture_stamp_s: float = -math.inf  # stamp of the ping the latest plan was made on
     clearance_m: float = math.inf  # the latest plan's, at its pose
+    goal_unreachable: bool = False  # the latest plan's verdict
     arrived_by: str = ""
 
 
@@ -97,7 +98,8 @@ def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
 
 
 def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float,
-                  found: bool = True, picture_stamp_s: float | None = None, clearance_m: float = math.inf) -> None:
+                  found: bool = True, picture_stamp_s: float | None = None, clearance_m: float = math.inf,
+                  goal_unreachable: bool = False) -> None:
     """Take the planner's latest answer. A new plan restarts at its first waypoint. A
     failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
     waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
@@ -106,6 +108,7 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.waypoints_stamp_s = stamp_s
     state.picture_stamp_s = stamp_s if picture_stamp_s is None else picture_stamp_s
     state.clearance_m = clearance_m
+    state.goal_unreachable = goal_unreachable
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
     if same or (not found and (len(waypoints) == 0 or plan_id == state.plan_id)):
@@ -166,7 +169,7 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         wp = np.asarray(goal_m, float)  # the path ends at the goal: steer for the goal itself, inside the hit radius
     elif last and np.hypot(*(position - wp)) <= hit_radius_m:
         # the end of a path that stops short of the goal: wait there for a better plan
-        return Output(0, 0, "holding", heading_rad=heading_rad, active_waypoint=state.active,
+        return Output(0, 0, "goal_unreachable" if state.goal_unreachable else "holding", heading_rad=heading_rad, active_waypoint=state.active,
                       waypoint_m=(float(wp[0]), float(wp[1])), distance_to_goal_m=dist_goal)
     psi_r = bearing(position, wp)
     psi = heading_deviation(heading_rad, psi_r)

@@ -44,7 +44,8 @@ class Guidance(Service):
         elif suffix == "planning/path":
             core.set_waypoints(self.state, msg.waypoints_world_m, msg.plan_id, now, found=msg.path_found,
                                picture_stamp_s=msg.stamp_s,
-                               clearance_m=msg.clearance_m if msg.clearance_m >= 0 else math.inf)
+                               clearance_m=msg.clearance_m if msg.clearance_m >= 0 else math.inf,
+                               goal_unreachable=msg.goal_unreachable)
             self.plan_ping = msg.ping_number
             self.iterate(now)  # answer a new plan at once, not at the next tick
 

@@ -1,5 +1,6 @@
 """mission: holds the mission in force, publishes it (and again every second, for
-services that start later), and answers the shore's mission commands on mission/ack."""
+services that start later), answers the shore's mission commands on mission/ack, and tells
+the shore there, unasked, when the planner finds the goal unreachable (and reachable again)."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ class MissionParams:
 class MissionManager(Service):
     name = "mission"
     Params = MissionParams
-    subscribes = ("mission/command", "nav/pose")
+    subscribes = ("mission/command", "nav/pose", "planning/path")
     publishes = ("mission/current", "mission/ack")
     period_s = 1.0
     watch_alive = "shore-$*"  # the shore station's liveliness: the state of the radio link
@@ -41,16 +42,31 @@ class MissionManager(Service):
         self.shore: set[str] = set()
         self.link_changes = 0
         self.link_since = 0.0
+        self.goal_unreachable = False
 
     def on_message(self, suffix, msg, now):
         if suffix == "nav/pose":
             self.position = (msg.x_m, msg.y_m)
+            return
+        if suffix == "planning/path":
+            if msg.goal_unreachable != self.goal_unreachable:
+                self.goal_unreachable = msg.goal_unreachable
+                where = f" at ({self.position[0]:.1f}, {self.position[1]:.1f}) m" if self.position else ""
+                if msg.goal_unreachable:
+                    text = (f"goal {list(self.mission.goal_m)} unreachable ({msg.reason}): holding{where}; "
+                            "send a new goal or stop")
+                    log.warning("mission: %s", text)
+                else:
+                    text = f"goal {list(self.mission.goal_m)} reachable again: going on"
+                    log.info("mission: %s", text)
+                self._ack(now, "", True, text, event="goal_unreachable" if msg.goal_unreachable else "goal_reachable")
             return
         self.commands += 1
         new, accepted, reason = apply(self.mission, msg, self.position, self.params.limits, self.revision + 1)
         if accepted:
             if new.mission_id != self.mission.mission_id:
                 self.revision += 1
+                self.goal_unreachable = False  # a new goal: the planner judges it afresh
             self.mission = new
             log.info("mission: %s accepted (%s)", msg.command, new.mission_id)
             self.iterate(now)
@@ -76,13 +92,15 @@ class MissionManager(Service):
             self.refused += 1
             self._ack(now, "", False, f"malformed command: {error}")
 
-    def _ack(self, now, command_id, accepted, reason):
+    def _ack(self, now, command_id, accepted, reason, event=""):
         self.bus.publish("mission/ack", m.MissionAck(stamp_s=max(0.0, now), command_id=command_id, accepted=accepted,
-                                                     reason=reason[:500], mission_id=self.mission.mission_id))
+                                                     reason=reason[:500], mission_id=self.mission.mission_id,
+                                                     event=event))
 
     def iterate(self, now):
         self.bus.publish("mission/current", self.mission)
 
     def detail(self):
         return {"commands": self.commands, "refused": self.refused, "revision": self.revision,
-                "shore_link_up": 1.0 if self.shore else 0.0, "shore_link_changes": self.link_changes}
+                "shore_link_up": 1.0 if self.shore else 0.0, "shore_link_changes": self.link_changes,
+                "goal_unreachable": float(self.goal_unreachable)}

@@ -230,6 +230,12 @@ class Monitor(Service):
         self.rec.log("plots/planner/time_ms", rr.Scalars(msg.plan_time_ms))
         self.rec.log("plots/planner/path_length_m", rr.Scalars(msg.path_length_m))
 
+    def _log_mission_ack(self, msg: m.MissionAck):
+        self._time(msg.stamp_s)
+        level = "INFO" if msg.accepted and msg.event != "goal_unreachable" else "WARN"
+        what = msg.event or ("accepted" if msg.accepted else "refused")
+        self.rec.log("log/mission", self.rr.TextLog(f"{what}: {msg.reason}" if msg.reason else what, level=level))
+
     # -- the world -----------------------------------------------------------------------------
     def _log_mission_current(self, msg: m.Mission):
         rr = self.rr

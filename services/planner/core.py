@@ -33,6 +33,7 @@ APPROACH_UNREACHABLE = "approach_unreachable"
 # obstacle grown by the vehicle's radius (beyond the paper, where the vehicle keeps its
 # previous waypoints; with none yet, at a berth, it would never move).
 LEAVING_ZONE = "leaving_zone"
+APPROACH_TOLERANCE_M = 0.3  # approaching a goal out of reach: as near as this to the nearest is near enough
 
 
 @dataclass(frozen=True)
@@ -128,12 +129,17 @@ def goal_in_view(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose) -> t
 
 
 def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, int],
-                      goal: tuple[int, int]) -> tuple[int, int] | None:
-    """The free cell connected to `start` that is nearest to `goal`."""
+                      goal: tuple[int, int], tolerance_px: float = 0.0) -> tuple[int, int] | None:
+    """The free cell connected to `start` that is nearest to `goal`; of the cells within
+    `tolerance_px` of that nearest distance, the one nearest to `start`. Round a goal walled
+    in on every side, the nearest cells form a ring: without the tolerance, each plan picks
+    another point of it and the vehicle orbits the goal instead of holding."""
     rows, cols = np.nonzero(labels == labels[start])
     if len(rows) <= 1:
         return None
-    i = int(np.argmin((rows - goal[0]) ** 2 + (cols - goal[1]) ** 2))
+    d = np.sqrt((rows - goal[0]) ** 2 + (cols - goal[1]) ** 2)
+    near = np.nonzero(d <= d.min() + tolerance_px)[0]
+    i = near[int(np.argmin((rows[near] - start[0]) ** 2 + (cols[near] - start[1]) ** 2))]
     return int(rows[i]), int(cols[i])
 
 
@@ -205,7 +211,8 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
         _, labels = cv2.connectedComponents(free, connectivity=8)
         if not free[goal] or labels[start] != labels[goal]:
             reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
-            target = nearest_reachable(free, labels, start, goal) if approach else None
+            target = nearest_reachable(free, labels, start, goal, APPROACH_TOLERANCE_M / geometry.resolution_m) \
+                if approach else None
             if target is not None:
                 result = astar(free, start, target, neighbours)
                 reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
@@ -318,6 +325,57 @@ def restore_record(record: dict, state: PlannerState, memory: ObstacleMemory) ->
 
 
 # --- moving obstacles and commitment (beyond the paper) --------------------------------------
+
+
+GOAL_OUT_OF_REACH = (GOAL_BLOCKED, UNREACHABLE, APPROACH_BLOCKED, APPROACH_UNREACHABLE)
+
+
+@dataclass
+class Reachability:
+    """Whether the goal is out of reach: every plan for `after_s` found it blocked or walled
+    off while the goal itself was in the sonar's view (the evidence is about the goal, not
+    about the edge of the view it is projected onto when farther away), and the vehicle,
+    approaching as near as is safe, has come no nearer for half that time (so it holds near
+    the goal, not where the wall was first seen). Plans that reach the goal clear the
+    verdict; plans made with the goal out of view leave it as it is."""
+
+    since_s: float | None = None
+    unreachable: bool = False
+    reached_in_a_row: int = 0
+    clear_after: int = 3  # plans reaching the goal in a row that clear the verdict (one is a missed echo)
+    nearest_m: float = math.inf
+    nearer_at_s: float = -math.inf
+    progress_m: float = 0.5  # coming this much nearer is progress
+
+    def update(self, reason: str, goal_in_view: bool, now: float, after_s: float, distance_m: float = 0.0) -> bool:
+        """Returns whether the verdict changed. `distance_m`: from the vehicle to the goal."""
+        if distance_m < self.nearest_m - self.progress_m or now < self.nearer_at_s:
+            self.nearest_m, self.nearer_at_s = distance_m, now
+        if after_s <= 0:
+            return False
+        if goal_in_view and reason != START_BLOCKED:  # otherwise no evidence either way
+            if reason not in GOAL_OUT_OF_REACH:
+                self.reached_in_a_row += 1
+                if self.reached_in_a_row >= self.clear_after:
+                    self.since_s = None
+            else:
+                self.reached_in_a_row = 0
+                if self.since_s is None or now < self.since_s:
+                    self.since_s = now
+        verdict = self.since_s is not None and now - self.since_s >= after_s and now - self.nearer_at_s >= after_s / 2
+        changed, self.unreachable = verdict != self.unreachable, verdict
+        return changed
+
+
+def hold_plan(plan_: Plan, hold_w: np.ndarray, zones: list[Zone], pose: Pose) -> Plan | None:
+    """A goal out of reach: hold at `hold_w` (world) rather than chase the nearest reachable
+    point, which moves as the view does (round a ringed goal the vehicle would orbit it).
+    None when a zone now covers the hold point: then the plan as it was."""
+    hold_v = world_to_vehicle(np.asarray(hold_w, float), pose.position, pose.heading_rad)
+    if any(inside_zone(hold_v, z) for z in zones):
+        return None
+    return replace(plan_, found=True, path_px=np.empty((0, 2), np.int32),
+                   waypoints_world_m=np.asarray(hold_w, float).reshape(1, 2), path_length_m=float(np.hypot(*hold_v)))
 
 
 def clearance(zones: list[Zone], point_m=(0.0, 0.0)) -> float:

@@ -47,12 +47,15 @@ class PlannerServiceParams:
     # fault drills only: sleep this long before each plan, as a computer too slow for the
     # pipeline would take (0 in any real use)
     drill_delay_s: float = 0.0
+    # the goal is declared unreachable (Path.goal_unreachable; the mission service tells the
+    # shore) after this long of plans finding it blocked or walled off in view; 0: never
+    unreachable_after_s: float = 30.0
     tracking: TrackerParams = TrackerParams()
 
     def __post_init__(self):
         if self.neighbours not in astar.NEIGHBOURHOODS:
             raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
-        for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s"):
+        for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s", "unreachable_after_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -105,6 +108,8 @@ class Planner(Service):
         self.skipped_no_pose = 0
         self.last_ms = 0.0
         self.restored_zones = 0
+        self.reach = core.Reachability()
+        self.hold_w: np.ndarray | None = None  # where to hold while the goal is out of reach
 
     def on_message(self, suffix, msg, now):
         if suffix == "mission/current":
@@ -114,6 +119,8 @@ class Planner(Service):
                 self.tracker = Tracker(self.params.tracking)
                 self.commitments = {}
                 self.last_plan_stamp = None
+                self.reach = core.Reachability()
+                self.hold_w = None
                 self._restore(msg.mission_id)
         elif suffix == "nav/pose":
             self.poses.add(msg)
@@ -148,6 +155,20 @@ class Planner(Service):
         self.last_plan_stamp = msg.stamp_s
         self._save()
         # where obstacles are now, not where a moving one's swept zone says it will be
+        _, clamped = core.goal_in_view(self.geometry, np.array(mission.goal_m, float), pose)
+        if self.reach.update(result.reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
+                             float(np.hypot(*(pose.position - np.asarray(mission.goal_m, float))))):
+            if self.reach.unreachable:
+                # where the vehicle is, or if that is inside a zone, the end of the approach
+                inside = any(core.inside_zone(np.zeros(2), z) for z in zones)
+                self.hold_w = result.waypoints_world_m[-1] if inside and result.found else pose.position
+                log.warning("planner: goal %s unreachable: every plan for %.0f s found it %s; holding at (%.1f, %.1f) m",
+                            list(mission.goal_m), self.params.unreachable_after_s, result.reason, *self.hold_w)
+            else:
+                self.hold_w = None
+                log.info("planner: goal %s reachable again", list(mission.goal_m))
+        if self.reach.unreachable and self.hold_w is not None and result.reason != core.START_BLOCKED:
+            result = core.hold_plan(result, self.hold_w, zones, pose) or result
         gap = core.clearance(zones if not self.params.velocity_aware else
                              [z for z, i in zip(zones, ids) if i is not None])
         self.bus.publish("planning/path", m.Path(
@@ -156,7 +177,7 @@ class Planner(Service):
             waypoints_world_m=np.asarray(result.waypoints_world_m, dtype="<f8").reshape(-1, 2),
             goal_view_px=result.goal_px, pose_x_m=pose.x_m, pose_y_m=pose.y_m, pose_heading_rad=pose.heading_rad,
             path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded,
-            clearance_m=min(1e6, gap) if math.isfinite(gap) else -1.0))
+            clearance_m=min(1e6, gap) if math.isfinite(gap) else -1.0, goal_unreachable=self.reach.unreachable))
 
     def _track(self, msg: m.Obstacles, pose: core.Pose) -> list:
         """Carries the ping's obstacles to the world, updates the tracks, publishes them;
@@ -251,6 +272,7 @@ class Planner(Service):
     def detail(self):
         return {"plans": self.state.plans, "no_path": self.state.no_path, "skipped_no_pose": self.skipped_no_pose,
                 "last_ms": self.last_ms,
-                "restored_zones": self.restored_zones, "state_errors": self.state_errors,
+                "restored_zones": self.restored_zones, "goal_unreachable": float(self.reach.unreachable),
+                "state_errors": self.state_errors,
                 "tracks": len(self.tracker.tracks), "moving_tracks": sum(self._moving(t) for t in self.tracker.tracks),
                 "side_kept": self.sides["kept"], "side_switched": self.sides["switched"]}

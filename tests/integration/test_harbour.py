@@ -55,3 +55,50 @@ def test_arriving_with_a_metre_of_gps_noise_over_zenoh(tmp_path):
     assert r["reached_goal"] and r["final_position_error_m"] <= 0.5, r["ended"]
     assert r["estimate_error_m"] < 0.6
     assert "ended" in sim.summary_text(r)
+
+
+def ring_toml() -> str:
+    """harbour-shallow with the goal 20 m ahead inside a ring of twelve piles (see test_inproc)."""
+    import math
+
+    piles = "".join(f"[[obstacles]]\nx_m = {3.0 * math.sin(2 * math.pi * k / 12):.3f}\n"
+                    f"y_m = {20.0 + 3.0 * math.cos(2 * math.pi * k / 12):.3f}\nradius_m = 0.4\n\n" for k in range(12))
+    text = scenario.builtin_text("harbour-shallow")
+    text = re.sub(r"\[\[obstacles\]\].*?(?=\[sensors\])", piles, text, flags=re.S)
+    return text.replace('name = "harbour-shallow"', 'name = "ring"').replace(
+        "goal_m = [0.0, 25.0]", "goal_m = [0.0, 20.0]").replace("time_limit_s = 300.0", "time_limit_s = 250.0")
+
+
+def test_a_goal_inside_a_ring_is_reported_unreachable_over_zenoh(tmp_path):
+    path = tmp_path / "ring.toml"
+    path.write_text(ring_toml())
+    assert len(scenario.load(str(path)).obstacles) == 12
+    r = sim.run(str(path), str(tmp_path / "run"), speed=5.0, vehicle="ring", quiet=True)
+    assert r["error"] == "" and not r["collided"] and r["min_inoffensive_distance_m"] > 0.3, r
+    assert r["outcome"] == "goal_unreachable" and not r["reached_goal"], r["ended"]
+    assert 3.4 < r["final_position_error_m"] < 7.0, r["ended"]
+    assert "unreachable: every plan for 30 s" in (tmp_path / "run" / "logs" / "planner.log").read_text()
+    assert "found the goal unreachable" in sim.summary_text(r)
+
+
+def test_the_mission_service_tells_the_shore_when_the_goal_is_unreachable(cluster):
+    """The mission service as a process: a plan that declares the goal out of reach becomes
+    one unasked MissionAck on mission/ack, and its status says so."""
+    from dataclasses import replace
+
+    from conftest import Listener, put, wait_alive, wait_status
+    from samples import samples
+
+    cluster.start_service("mission")
+    with cluster.session() as s:
+        acks = Listener(s, "mission/ack")
+        wait_alive(s, {"mission"})
+        path = samples()["Path"]
+        for _ in range(3):
+            put(s, "planning/path", replace(path, goal_unreachable=True, reason="approach_unreachable"))
+        _, ack = acks.wait_for(lambda a: a.event == "goal_unreachable")
+        assert ack.command_id == "" and "holding" in ack.reason
+        wait_status(s, "mission", lambda st: st.detail.get("goal_unreachable") == 1.0)
+        put(s, "planning/path", replace(path, goal_unreachable=False))
+        acks.wait_for(lambda a: a.event == "goal_reachable")
+        assert [a.event for _, a in acks.all()] == ["goal_unreachable", "goal_reachable"]
