@@ -7,8 +7,11 @@ import time
 
 import numpy as np
 import pytest
+import zenoh
 
-from conftest import Listener, free_port, put, wait_alive
+from conftest import VEHICLE, Listener, free_port, put, wait_alive, wait_status
+from sonarnav.schemas import encode
+from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
 from sonarnav.services.registry import SERVICES
 
@@ -45,11 +48,14 @@ def test_a_monitor_far_behind_still_stops_within_2s(cluster):
     image = render_ping(sp, np.zeros(2), 0.0, [(0.0, 10.0, 0.5)], np.random.default_rng(1))
     with cluster.session() as s:
         wait_alive(s, {"monitor"})
+        # BLOCK: a dropped ping would be no backlog at all (a busy machine drops by default)
+        pub = s.declare_publisher(K.key(VEHICLE, "sensors/sonar/ping"), congestion_control=zenoh.CongestionControl.BLOCK)
         for i in range(1500):  # each costs a scan conversion and a JPEG: seconds of work
-            put(s, "sensors/sonar/ping", m.SonarPing(stamp_s=float(i), ping_number=i, intensities=image,
-                                                     beam_angles_rad=sp.beam_angles_rad,
-                                                     range_resolution_m=sp.range_resolution_m,
-                                                     sound_speed_m_s=sp.sound_speed_m_s))
+            pub.put(encode(m.SonarPing(stamp_s=float(i), ping_number=i, intensities=image,
+                                       beam_angles_rad=sp.beam_angles_rad, range_resolution_m=sp.range_resolution_m,
+                                       sound_speed_m_s=sp.sound_speed_m_s)))
+        # every ping in its queue before the signal: a backlog of seconds
+        wait_status(s, "monitor", lambda st: st.received.get("sensors/sonar/ping", 0) >= 1500, timeout=60.0)
     p = cluster.procs["monitor"]
     t0 = time.monotonic()
     p.send_signal(signal.SIGTERM)
