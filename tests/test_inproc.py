@@ -110,6 +110,20 @@ def test_leaving_a_berth_inside_a_protection_zone():
     assert r["slowed_for"].get("clearance", 0) > 0  # it left the berth slowly
 
 
+def test_leaving_from_between_two_piles():
+    """A berth between two piles 1.2 m off either beam: the vehicle starts inside both zones."""
+    from dataclasses import replace
+
+    from sonarnav.services.plant.core import ObstacleSpec
+
+    sc = berth(leave=True, time_limit_s=200.0)
+    sc = replace(sc, name="between", obstacles=(ObstacleSpec(x_m=-1.2, y_m=0.3, radius_m=0.4),
+                                                ObstacleSpec(x_m=1.2, y_m=0.3, radius_m=0.4)))
+    r = inproc.run(sc).result
+    assert r["reached_goal"] and not r["collided"], r["ended"]
+    assert r["min_inoffensive_distance_m"] > 0.0
+
+
 def noisy_gps(noise_m: float, surge_ref: int, report_sigma: bool = True):
     """harbour-shallow (four piles, the realistic sonar) with a GPS of `noise_m` sigma per axis."""
     from dataclasses import replace

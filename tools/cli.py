@@ -93,11 +93,19 @@ def _parser() -> argparse.ArgumentParser:
                         description="Runs a study on the deterministic in-process runner (the same service cores) in "
                         "parallel, and writes OUT/results.csv, results.json, report.md, recording.rrd and PNG plots. "
                         "radius: Fig. 7a; speed: Fig. 7b; geometry: 4- vs 8-geometry and line-of-sight smoothing; "
-                        "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper.")
-    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper"])
+                        "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper; "
+                        "montecarlo: a safety study on random harbour scenarios (--runs, --seed, --classes), which "
+                        "writes OUT/runs.csv, runs.json, summary.json, report.md, plots and every run's scenario file "
+                        "(replay one with sonarnav sim FILE).")
+    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper", "montecarlo"])
     st.add_argument("--out", required=True, help="output directory")
     st.add_argument("--workers", type=int, default=None, help="parallel runs (default: the number of cores)")
     st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")
+    st.add_argument("--runs", type=int, default=100, help="montecarlo: how many random runs (default 100)")
+    st.add_argument("--seed", type=int, default=1, help="montecarlo: the same seed draws the same scenarios")
+    st.add_argument("--classes", default="",
+                    help="montecarlo: comma-separated classes to draw from (default all: scattered, channel, "
+                         "quay_wall, berth, head_on, crossing, overtaking, unreachable)")
 
     dp = sub.add_parser("deploy", help="boat and shore installations: make their keys, check their files")
     dp_sub = dp.add_subparsers(dest="action", required=True, metavar="ACTION")
@@ -281,6 +289,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.path}: valid scenario {sc.name!r}")
         return 0
     if args.command == "study":
+        if args.study == "montecarlo":
+            from . import montecarlo
+
+            classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
+            unknown = [c for c in classes if c not in montecarlo.CLASSES]
+            if unknown or args.runs < 1:
+                print(f"sonarnav study montecarlo: {'unknown class ' + ', '.join(unknown) if unknown else '--runs must be at least 1'}"
+                      f"; the classes are: {', '.join(montecarlo.CLASSES)}", file=sys.stderr)
+                return 2
+            montecarlo.run_study(args.out, args.runs, seed=args.seed, classes=classes, workers=args.workers)
+            return 0
         from . import study
 
         study.run_study(args.study, args.out, workers=args.workers, quick=args.quick)

@@ -1,0 +1,61 @@
+"""The Monte Carlo safety study: its draws, and a small study end to end."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from sonarnav.tools import montecarlo, scenario
+
+
+@pytest.mark.parametrize("cls", montecarlo.CLASSES)
+def test_every_class_draws_a_valid_scenario_that_round_trips_as_a_file(cls, tmp_path):
+    sc = montecarlo.draw(7, cls, seed=3)
+    assert sc == montecarlo.draw(7, cls, seed=3)  # the same arguments, the same scenario
+    assert sc != montecarlo.draw(8, cls, seed=3)
+    from sonarnav.services.config import to_dict, to_toml
+
+    path = tmp_path / "run.toml"
+    path.write_text(to_toml(to_dict(sc)))
+    assert scenario.load(str(path)) == sc  # what `sonarnav sim FILE` would run
+    assert 22 <= sc.mission.surge_ref <= 100 and 0.3 <= sc.sensors.gps_noise_m <= 1.0
+    moving = [o for o in sc.obstacles if o.vx_m_s or o.vy_m_s]
+    assert bool(moving) == (cls in ("head_on", "crossing", "overtaking"))
+
+
+def test_the_crossing_vessel_comes_from_starboard_and_meets_the_track():
+    sc = montecarlo.draw(2, "crossing", seed=1)
+    (o,) = sc.obstacles
+    assert o.x_m > 0 and o.vx_m_s < 0 and o.vy_m_s == 0  # from starboard, heading west
+    speed = sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref
+    assert o.x_m / -o.vx_m_s == pytest.approx(o.y_m / speed, rel=1e-2)  # both at (0, y) at the same time
+
+
+def test_a_small_study_writes_rows_scenarios_and_a_report(tmp_path):
+    out = tmp_path / "mc"
+    r = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "study", "montecarlo", "--runs", "2",
+                        "--classes", "berth,unreachable", "--workers", "2", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((out / "runs.json").read_text())
+    assert [x["class"] for x in rows] == ["berth", "unreachable"]
+    for x in rows:
+        assert (out / x["scenario"]).exists() and not x["collided"], x
+        assert x["min_id_m"] > 0
+    assert rows[0]["reached_goal"] and rows[0]["time_over_straight"] >= 1.0
+    assert rows[1]["outcome"] == "goal_unreachable" and rows[1]["success"]
+    text = (out / "report.md").read_text()
+    assert "collisions: **0**" in text and "| berth | 1 | 0 | 100.0 % |" in text
+    assert (out / "distributions.png").stat().st_size > 0
+    assert "2/2" in r.stderr  # the progress bar
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["all"]["runs"] == 2 and summary["unreachable"]["unreachable_reported"] == 1.0
+    assert not math.isnan(summary["berth"]["final_error_median_m"])
+
+
+def test_an_unknown_class_is_refused_with_the_list(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "study", "montecarlo", "--runs", "2",
+                        "--classes", "fog", "--out", str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "unknown class fog" in r.stderr and "head_on" in r.stderr

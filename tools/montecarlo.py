@@ -1,0 +1,279 @@
+"""`sonarnav study montecarlo --runs N --out DIR`: a safety study on random harbour
+scenarios, run in parallel on the deterministic in-process runner.
+
+Each run draws a class of situation (scattered piles, a narrow channel, a quay wall of piles
+with a way round, a start at a berth, a vessel head-on, crossing or being overtaken, a goal
+inside a ring of piles), a speed of 0.22-1 m/s and a GPS of 0.3-1 m noise, with the
+realistic sonar in 2.5 m of water. Every run's scenario is written as a file, so that any
+failure can be replayed with `sonarnav sim FILE`. The report gives, per class and overall:
+collisions, arrival (of the runs whose goal can be reached; a ring's run succeeds by
+declaring its goal unreachable without touching anything), the minimum inoffensive distance
+and final error, and the time to the goal over the straight-line time.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..services.config import to_dict, to_toml
+from ..services.plant.core import ObstacleSpec
+from . import inproc
+from . import scenario as scenario_mod
+from .scenario import Scenario
+
+CLASSES = ("scattered", "channel", "quay_wall", "berth", "head_on", "crossing", "overtaking", "unreachable")
+UNREACHABLE = ("unreachable",)  # classes whose goal cannot be reached: success is saying so, safely
+TARGETS = {"collisions": 0, "arrival": 0.98, "median_final_error_m": 0.5}
+
+
+def draw(run: int, cls: str, seed: int) -> Scenario:
+    """Run `run`'s scenario of class `cls`, from a generator seeded by (seed, run): the same
+    arguments give the same scenario."""
+    rng = np.random.default_rng([seed, run])
+    base = scenario_mod.load("harbour-shallow")
+    speed = float(rng.uniform(0.22, 1.0))
+    surge = int(round(speed / 0.01))
+    length = float(rng.uniform(20.0, 30.0))
+    goal = (0.0, length)
+    obstacles: list[ObstacleSpec] = []
+
+    def pile(x, y, r=None):
+        obstacles.append(ObstacleSpec(x_m=round(float(x), 3), y_m=round(float(y), 3),
+                                      radius_m=round(float(r if r is not None else rng.uniform(0.25, 0.6)), 3)))
+
+    if cls == "scattered":
+        for _ in range(int(rng.integers(3, 9))):
+            pile(rng.uniform(-5, 5), rng.uniform(5, length - 3))
+    elif cls == "channel":  # two rows of piles, a channel 6-8 m wide between them
+        half = rng.uniform(3.0, 4.0)
+        for y in np.arange(6.0, length - 4.0, 1.6):
+            pile(-half + rng.normal(0, 0.2), y, 0.3)
+            pile(half + rng.normal(0, 0.2), y, 0.3)
+        pile(rng.uniform(-1.0, 1.0), rng.uniform(10, length - 6))  # and one in the fairway
+    elif cls == "quay_wall":  # a row of piles across the way, a way round one end
+        y = rng.uniform(9.0, length - 6.0)
+        gap_side = rng.choice([-1.0, 1.0])
+        for x in np.arange(-6.0, 6.01, 1.5):
+            pile(gap_side * -x - gap_side * 3.0, y, 0.35)
+    elif cls == "berth":  # alongside a pile, inside its protection zone
+        side = rng.choice([-1.0, 1.0])
+        pile(side * rng.uniform(1.05, 1.6), rng.uniform(0.0, 1.2), 0.4)
+        for _ in range(int(rng.integers(1, 4))):
+            pile(rng.uniform(-4, 4), rng.uniform(8, length - 3))
+    elif cls in ("head_on", "crossing", "overtaking"):
+        other = float(rng.uniform(0.5, 1.5)) if cls != "overtaking" else float(rng.uniform(0.1, 0.6) * speed)
+        meet_y = rng.uniform(10.0, length - 5.0)
+        t_meet = meet_y / speed
+        if cls == "head_on":
+            x0, vx, vy = rng.normal(0, 0.3), 0.0, -other
+            y0 = meet_y + other * t_meet
+        elif cls == "crossing":  # from starboard, heading west
+            x0, vx, vy = other * t_meet, -other, 0.0
+            y0 = meet_y
+        else:  # a slower vessel ahead, the same way
+            x0, vx, vy = rng.normal(0, 0.3), 0.0, other
+            y0 = rng.uniform(6.0, 10.0)
+        obstacles.append(ObstacleSpec(x_m=round(float(x0), 3), y_m=round(float(y0), 3),
+                                      radius_m=round(float(rng.uniform(0.5, 1.0)), 3),
+                                      vx_m_s=round(vx, 3), vy_m_s=round(vy, 3)))
+    elif cls == "unreachable":  # the goal inside a ring of piles
+        for k in range(12):
+            a = 2 * math.pi * k / 12
+            pile(3.0 * math.sin(a), length + 3.0 * math.cos(a), 0.4)
+    else:
+        raise KeyError(f"unknown class {cls!r}; the classes are: {', '.join(CLASSES)}")
+    time_limit = max(150.0, 4.0 * length / speed + 60.0)
+    return replace(base, name=f"montecarlo-{run:04d}-{cls}", description=f"Monte Carlo run {run} ({cls})",
+                   seed=int(rng.integers(1, 2 ** 31)), time_limit_s=round(time_limit, 1),
+                   obstacles=tuple(obstacles),
+                   mission=replace(base.mission, goal_m=goal, surge_ref=surge),
+                   sensors=replace(base.sensors, gps_noise_m=round(float(rng.uniform(0.3, 1.0)), 3)))
+
+
+def run_one(args: tuple[int, str, Scenario]) -> dict:
+    run, cls, sc = args
+    import cv2
+
+    cv2.setNumThreads(1)  # one run per core: OpenCV's own threads would only contend
+    t0 = time.monotonic()
+    r = inproc.run(sc).result
+    distance = math.dist(sc.mission.start_m, sc.mission.goal_m)
+    straight_s = distance / (sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref)
+    reachable = cls not in UNREACHABLE
+    success = (r["reached_goal"] if reachable else r["outcome"] == "goal_unreachable") and not r["collided"]
+    return {"run": run, "class": cls, "reachable": reachable, "success": success, "outcome": r["outcome"],
+            "reached_goal": r["reached_goal"], "collided": r["collided"],
+            "min_id_m": r["min_inoffensive_distance_m"], "final_error_m": r["final_position_error_m"],
+            "time_to_goal_s": r["time_to_goal_s"],
+            "time_over_straight": round(r["time_to_goal_s"] / straight_s, 3) if r["time_to_goal_s"] else None,
+            "speed_m_s": round(sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref, 3),
+            "gps_noise_m": sc.sensors.gps_noise_m, "obstacles": len(sc.obstacles), "ended": r["ended"],
+            "wall_s": round(time.monotonic() - t0, 1), "scenario": f"scenarios/{sc.name}.toml"}
+
+
+def _progress(done: int, total: int, t0: float, failures: int) -> None:
+    width = 30
+    filled = int(width * done / total)
+    eta = (time.monotonic() - t0) / done * (total - done) if done else 0.0
+    sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total}  "
+                     f"{failures} failed  eta {eta / 60:.1f} min ")
+    sys.stderr.flush()
+
+
+def _pct(values, q):
+    v = [x for x in values if x is not None]
+    return float(np.percentile(v, q)) if v else None
+
+
+def summarise(rows: list[dict]) -> dict[str, dict]:
+    """Per class and overall ("all")."""
+    out = {}
+    for cls in [c for c in CLASSES if any(r["class"] == c for r in rows)] + ["all"]:
+        rs = [r for r in rows if cls == "all" or r["class"] == cls]
+        reach = [r for r in rs if r["reachable"]]
+        out[cls] = {
+            "runs": len(rs), "collisions": sum(r["collided"] for r in rs),
+            "arrival": (sum(r["reached_goal"] for r in reach) / len(reach)) if reach else None,
+            "unreachable_reported": (sum(r["outcome"] == "goal_unreachable" for r in rs if not r["reachable"])
+                                     / max(1, sum(not r["reachable"] for r in rs))) if any(
+                not r["reachable"] for r in rs) else None,
+            "min_id_p5_m": _pct([r["min_id_m"] for r in rs], 5), "min_id_median_m": _pct([r["min_id_m"] for r in rs], 50),
+            "min_id_min_m": min((r["min_id_m"] for r in rs if r["min_id_m"] is not None), default=None),
+            "final_error_median_m": _pct([r["final_error_m"] for r in reach if r["reached_goal"]], 50),
+            "final_error_p95_m": _pct([r["final_error_m"] for r in reach if r["reached_goal"]], 95),
+            "time_over_straight_median": _pct([r["time_over_straight"] for r in reach], 50),
+        }
+    return out
+
+
+def _f(v, digits=2):
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def report(rows: list[dict], summary: dict, args: dict, wall_s: float, plots: list[str]) -> str:
+    a = summary["all"]
+    verdict = [
+        f"- collisions: **{a['collisions']}** (target {TARGETS['collisions']})",
+        f"- arrival of the runs whose goal can be reached: **{_f(a['arrival'] * 100 if a['arrival'] is not None else None, 1)} %** "
+        f"(target ≥ {TARGETS['arrival'] * 100:.0f} %)",
+        f"- median final error of the arrivals: **{_f(a['final_error_median_m'])} m** "
+        f"(target ≤ {TARGETS['median_final_error_m']} m)",
+    ]
+    lines = ["# sonarnav study: montecarlo", "",
+             f"{len(rows)} random runs (seed {args['seed']}, classes {', '.join(args['classes'])}) on the deterministic "
+             f"in-process runner, {wall_s / 60:.1f} min on {args['workers']} workers. Generated by `sonarnav study "
+             f"montecarlo --runs {len(rows)} --seed {args['seed']}`; every number below comes from these runs. "
+             "Realistic sonar in 2.5 m of water, speeds 0.22-1 m/s, GPS noise 0.3-1 m (sigma per axis).", "",
+             *verdict, "",
+             "| class | runs | collisions | arrival | unreachable reported | min ID min / p5 / median (m) | final error median / p95 (m) | time / straight-line |",
+             "|---|---|---|---|---|---|---|---|"]
+    for cls, s in summary.items():
+        lines.append(f"| {cls} | {s['runs']} | {s['collisions']} | "
+                     f"{_f(s['arrival'] * 100 if s['arrival'] is not None else None, 1)}{' %' if s['arrival'] is not None else ''} | "
+                     f"{_f(s['unreachable_reported'] * 100 if s['unreachable_reported'] is not None else None, 0)}"
+                     f"{' %' if s['unreachable_reported'] is not None else ''} | "
+                     f"{_f(s['min_id_min_m'])} / {_f(s['min_id_p5_m'])} / {_f(s['min_id_median_m'])} | "
+                     f"{_f(s['final_error_median_m'])} / {_f(s['final_error_p95_m'])} | {_f(s['time_over_straight_median'])} |")
+    failed = [r for r in rows if not r["success"]]
+    lines += ["", f"## Runs that failed ({len(failed)})", ""]
+    if failed:
+        lines += ["Replay any of them with `sonarnav sim DIR/SCENARIO --out runs/replay`.", "",
+                  "| run | class | speed (m/s) | GPS noise (m) | outcome | min ID (m) | how it ended | scenario |", "|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {r['run']} | {r['class']} | {r['speed_m_s']:.2f} | {r['gps_noise_m']:.2f} | {r['outcome']} | "
+                  f"{_f(r['min_id_m'])} | {r['ended']} | `{r['scenario']}` |" for r in failed]
+    else:
+        lines.append("None.")
+    lines += ["", "## Plots", ""] + [f"![{p}]({p})" for p in plots] + [
+        "", "Columns: `min ID` the minimum inoffensive distance (eq. 12, from the truth: below 0 is a collision); "
+        "`final error` the distance from the goal at the end of the runs that arrived; `time / straight-line` the "
+        "time to the goal over the straight distance at the commanded speed; `unreachable reported` the share of "
+        "ring runs that ended by declaring the goal unreachable.", ""]
+    return "\n".join(lines)
+
+
+def plots(rows: list[dict], out: Path) -> list[str]:
+    from .study import _plt
+
+    plt = _plt()
+    files = []
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    ids = [r["min_id_m"] for r in rows if r["min_id_m"] is not None]
+    axes[0].hist(ids, bins=30, color="tab:blue")
+    axes[0].axvline(0.0, color="red", lw=1)
+    axes[0].set(xlabel="minimum inoffensive distance (m)", ylabel="runs", title="Clearance (0: contact)")
+    errs = [r["final_error_m"] for r in rows if r["reached_goal"]]
+    axes[1].hist(errs, bins=30, color="tab:green")
+    axes[1].axvline(0.5, color="grey", lw=1, ls="--")
+    axes[1].set(xlabel="final error (m)", ylabel="runs", title="Final error of the arrivals")
+    fig.tight_layout()
+    fig.savefig(out / "distributions.png", dpi=110)
+    plt.close(fig)
+    files.append("distributions.png")
+    fig, ax = plt.subplots(figsize=(11, 4))
+    classes = [c for c in CLASSES if any(r["class"] == c for r in rows)]
+    data = [[r["min_id_m"] for r in rows if r["class"] == c and r["min_id_m"] is not None] for c in classes]
+    ax.boxplot(data, tick_labels=classes)
+    ax.axhline(0.0, color="red", lw=1)
+    ax.set(ylabel="minimum inoffensive distance (m)", title="Clearance per class")
+    fig.tight_layout()
+    fig.savefig(out / "clearance_per_class.png", dpi=110)
+    plt.close(fig)
+    files.append("clearance_per_class.png")
+    return files
+
+
+def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] = CLASSES,
+              workers: int | None = None) -> dict:
+    for c in classes:
+        if c not in CLASSES:
+            raise KeyError(f"unknown class {c!r}; the classes are: {', '.join(CLASSES)}")
+    out = Path(out_dir)
+    (out / "scenarios").mkdir(parents=True, exist_ok=True)
+    todo = []
+    for i in range(runs):
+        cls = classes[i % len(classes)]
+        sc = draw(i, cls, seed)
+        (out / "scenarios" / f"{sc.name}.toml").write_text(
+            f"# sonarnav study montecarlo --seed {seed}: run {i}, class {cls}\n" + to_toml(to_dict(sc)))
+        todo.append((i, cls, sc))
+    workers = workers or min(runs, os.cpu_count() or 1)
+    print(f"sonarnav study montecarlo: {runs} runs of {', '.join(classes)} on {workers} worker"
+          f"{'s' if workers > 1 else ''}; scenarios in {out}/scenarios", file=sys.stderr, flush=True)
+    t0 = time.monotonic()
+    rows: list[dict] = []
+    failures = 0
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run_one, t) for t in todo]
+        for f in as_completed(futures):
+            rows.append(f.result())
+            failures += not rows[-1]["success"]
+            _progress(len(rows), runs, t0, failures)
+    sys.stderr.write("\n")
+    rows.sort(key=lambda r: r["run"])
+    wall = time.monotonic() - t0
+    summary = summarise(rows)
+    (out / "runs.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    with open(out / "runs.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    pngs = plots(rows, out)
+    (out / "report.md").write_text(report(rows, summary, {"seed": seed, "classes": classes, "workers": workers},
+                                          wall, pngs))
+    print(f"wrote {out}/report.md, runs.csv, runs.json, summary.json and {len(pngs)} plots", file=sys.stderr)
+    return {"rows": rows, "summary": summary}
