@@ -232,9 +232,10 @@ class GuidanceCommand:
     waypoint_m: tuple[float, ...] = spec((0.0, 0.0), **METRES)
     distance_to_goal_m: float = spec(-1.0, lo=-1.0, unit="m")
     ping_number: int = spec(-1, lo=-1, doc="ping of the plan being followed (latency tracing)")
-    slowed_for: str = spec("", choices=("", "lag", "clearance", "approach"),
+    slowed_for: str = spec("", choices=("", "lag", "clearance", "approach", "turn"),
                            doc="why the surge was scaled down: lag, the plan's picture is old; clearance, an "
-                               "obstacle is near; approach, the final approach to the goal")
+                               "obstacle is near; approach, the final approach to the goal (or to where a path "
+                               "short of it ends); turn, the waypoint is far off the bow")
     picture_age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e6, doc="age of the ping the plan was made on")
     arrived_by: str = spec("", choices=("", "hit_radius", "slip_radius"),
                            doc="once arrived: within the hit radius, or getting farther within the slip radius")

@@ -136,7 +136,7 @@ def test_the_approach_is_judged_along_the_path_not_as_the_crow_flies():
     # the goal is 3 m away, behind a wall: the path goes 10 m round it, at full speed
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[5.0, 0.0], [5.0, 3.0], [0.0, 3.0]]), 1, 10.0)
-    assert step(s, position=(0.0, 0.0), goal=(0.0, 3.0)).surge_ref == 22
+    assert step(s, position=(0.0, 0.0), heading=math.pi / 2, goal=(0.0, 3.0)).surge_ref == 22
 
 
 @pytest.mark.parametrize("clearance, surge", [(math.inf, 22), (1.5, 22), (0.5, 15), (0.0, 8)])
@@ -173,3 +173,13 @@ def test_an_uncertain_estimate_aims_inside_the_hit_radius():
     sure = core.GuidanceState()
     core.set_waypoints(sure, np.array([[0.0, 20.0]]), 1, 10.0)
     assert step(sure, position=(0.0, 19.6)).state == "arrived"  # no sigma: the hit radius as it is
+
+
+def test_a_sharp_turn_is_made_slowly_and_a_short_paths_end_is_approached_slowly():
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, -5.0], [0.0, -10.0]]), 1, 10.0)  # a waypoint astern
+    out = step(s)
+    assert (out.surge_ref, out.slowed_for) == (8, "turn")  # 22 * 0.35
+    short = core.GuidanceState()  # a path that stops 8 m short of the goal, where the vehicle will hold
+    core.set_waypoints(short, np.array([[0.0, 10.5], [0.0, 12.0]]), 1, 10.0)
+    assert step(short, position=(0.0, 10.0)).slowed_for == "approach"

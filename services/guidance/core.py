@@ -44,6 +44,10 @@ class GuidanceParams:
     # (0: off). Leaving a berth, or squeezed past a pile, the vehicle goes slowly.
     slow_clearance_m: float = 1.0
     min_surge_fraction: float = 0.35
+    # A sharp turn (the waypoint more than slow_turn_deg off the bow, as when turning back
+    # to a point overshot) is made at min_surge_fraction: at full surge the turning circle
+    # of a boat without brakes sweeps metres sideways (0: off)
+    slow_turn_deg: float = 60.0
     # The picture the waypoints come from (the ping the latest plan was made on) ages when the
     # computer falls behind or the sonar drops pings: beyond slow_picture_age_s the surge is
     # scaled down, linearly to nothing at stop_picture_age_s, where the vehicle stops until a
@@ -54,7 +58,7 @@ class GuidanceParams:
     def __post_init__(self):
         if not (0 < self.slow_picture_age_s < self.stop_picture_age_s):
             raise ValueError("slow_picture_age_s must be positive and below stop_picture_age_s")
-        for name in ("slip_margin_m", "slip_sigmas", "approach_distance_m", "slow_clearance_m"):
+        for name in ("slip_margin_m", "slip_sigmas", "approach_distance_m", "slow_clearance_m", "slow_turn_deg"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative")
         if not 1 <= self.approach_surge_ref <= 100:
@@ -74,7 +78,7 @@ class Output:
     active_waypoint: int = -1
     waypoint_m: tuple[float, float] = (0.0, 0.0)
     distance_to_goal_m: float = -1.0
-    slowed_for: str = ""  # why the surge was scaled down: "lag" (an old picture), "clearance", "approach"
+    slowed_for: str = ""  # why the surge was scaled down: "lag" (an old picture), "clearance", "approach", "turn"
     arrived_by: str = ""  # "hit_radius" or "slip_radius" once arrived
 
 
@@ -177,12 +181,17 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     if age > params.stop_picture_age_s:
         return Output(0, 0, "stale_picture", psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])),
                       dist_goal, "lag")
-    # the approach is judged on the way left to go: a goal 3 m away behind a wall is not near
+    # the approach is judged on the way left to go: a goal 3 m away behind a wall is not near;
+    # a path that stops short of the goal ends where the vehicle will hold, approached alike
     legs = state.waypoints[state.active:]
-    to_go = float(np.hypot(*(position - wp)) + np.sum(np.hypot(*np.diff(legs, axis=0).T))
-                  + np.hypot(*(legs[-1] - goal_m)))
+    to_go = float(np.hypot(*(position - wp)) + np.sum(np.hypot(*np.diff(legs, axis=0).T)))
+    if np.hypot(*(legs[-1] - goal_m)) <= hit_radius_m:
+        to_go += float(np.hypot(*(legs[-1] - goal_m)))
     scale, slowed = surge_scale(params, age, state.clearance_m, to_go, hit_radius_m,
                                 approach_fraction=min(1.0, params.approach_surge_ref / max(1, abs(surge_ref))))
+    if params.slow_turn_deg > 0 and abs(math.degrees(psi)) > params.slow_turn_deg \
+            and params.min_surge_fraction < scale:
+        scale, slowed = params.min_surge_fraction, "turn"
     surge = int(round(surge_ref * scale))
     return Output(surge, head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
                   psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal, slowed)
