@@ -176,5 +176,7 @@ def test_a_goal_inside_a_ring_of_piles_is_reported_unreachable_and_the_vehicle_h
     assert 3.4 < r["final_position_error_m"] < 7.0, r["ended"]
     flagged = [p for p in run.paths if p.goal_unreachable]
     assert flagged and flagged[0].stamp_s > 60.0
-    held = {tuple(p.waypoints_world_m[-1]) for p in flagged if p.path_found}
-    assert len(held) == 1  # one place to hold, not the orbit of a point that moves with the view
+    # it holds at one place, not orbiting a nearest point that moves with the view
+    end = run.evaluation.trace[-1]
+    after = [t for t in run.evaluation.trace if t[0] >= r["goal_unreachable_at_s"]]
+    assert max(math.hypot(t[1] - end[1], t[2] - end[2]) for t in after) < 1.0

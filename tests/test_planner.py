@@ -264,10 +264,11 @@ def test_nearest_reachable_holds_near_the_vehicle_among_equally_near_cells():
     assert math.dist(plain, goal) == pytest.approx(11.0) and math.dist(near, goal) <= 11.0 + 1.0
 
 
-def test_holding_replaces_the_approach_unless_a_zone_covers_the_hold_point():
-    plan = core.Plan(True, core.APPROACH_UNREACHABLE, np.zeros((3, 2), np.int32), np.array([[0.0, 5.0], [0.0, 9.0]]),
-                     (0, 0), 9.0, 10, 4)
+def test_goal_reason_judges_the_goal_without_planning():
     pose = core.Pose(0.0, 0.0, 0.0)
-    held = core.hold_plan(plan, np.array([0.0, 1.0]), [], pose)
-    assert held.found and held.waypoints_world_m.tolist() == [[0.0, 1.0]] and held.plan_id == 4
-    assert core.hold_plan(plan, np.array([0.0, 1.0]), [core.Zone((0.0, 2.0), (1.5, 1.5))], pose) is None
+    goal = np.array([0.0, 20.0])
+    assert core.goal_reason(GEOM, [], pose, goal) == ""
+    assert core.goal_reason(GEOM, [core.Zone((0.0, 20.0), (2.0, 2.0))], pose, goal) == core.GOAL_BLOCKED
+    ring = [core.Zone((3.0 * math.sin(a), 20.0 + 3.0 * math.cos(a)), (1.5, 1.5)) for a in np.linspace(0, 2 * math.pi, 13)]
+    assert core.goal_reason(GEOM, ring, pose, goal) == core.UNREACHABLE
+    assert core.goal_reason(GEOM, [core.Zone((0.0, 0.5), (2.0, 2.0))], pose, goal) == core.START_BLOCKED

@@ -367,15 +367,21 @@ class Reachability:
         return changed
 
 
-def hold_plan(plan_: Plan, hold_w: np.ndarray, zones: list[Zone], pose: Pose) -> Plan | None:
-    """A goal out of reach: hold at `hold_w` (world) rather than chase the nearest reachable
-    point, which moves as the view does (round a ringed goal the vehicle would orbit it).
-    None when a zone now covers the hold point: then the plan as it was."""
-    hold_v = world_to_vehicle(np.asarray(hold_w, float), pose.position, pose.heading_rad)
-    if any(inside_zone(hold_v, z) for z in zones):
-        return None
-    return replace(plan_, found=True, path_px=np.empty((0, 2), np.int32),
-                   waypoints_world_m=np.asarray(hold_w, float).reshape(1, 2), path_length_m=float(np.hypot(*hold_v)))
+def goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world: np.ndarray) -> str:
+    """Whether the goal could be planned to now, without planning: "" (it could),
+    START_BLOCKED, GOAL_BLOCKED or UNREACHABLE. A vehicle holding while its goal is out of
+    reach plans to the hold point; this keeps judging the goal itself (a millisecond)."""
+    free = free_space(geometry, zones)
+    start = geometry.origin_px
+    if not free[start]:
+        return START_BLOCKED
+    goal_v, _ = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
+    g = np.floor(geometry.vehicle_to_pixel(goal_v) + 0.5).astype(int)
+    goal = (int(min(max(g[0], 0), geometry.rows - 1)), int(min(max(g[1], 0), geometry.cols - 1)))
+    if not free[goal]:
+        return GOAL_BLOCKED
+    _, labels = cv2.connectedComponents(free, connectivity=8)
+    return "" if labels[start] == labels[goal] else UNREACHABLE
 
 
 def clearance(zones: list[Zone], point_m=(0.0, 0.0)) -> float:

@@ -146,8 +146,11 @@ class Planner(Service):
         zones, ids = self._zones(msg, pose, tracks)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
                        neighbours=self.params.neighbours, leave_zones=self.params.leave_zones)
+        goal_w = np.array(mission.goal_m, float)
+        holding = self.reach.unreachable and self.hold_w is not None
+        # a goal out of reach: plan to the hold point (round the zones, as to any goal)
         result, outcome = core.plan_with_commitment(
-            self.geometry, self.state, zones, ids, self.commitments, pose, np.array(mission.goal_m),
+            self.geometry, self.state, zones, ids, self.commitments, pose, self.hold_w if holding else goal_w,
             mission.waypoint_spacing_m, self.params.side_hysteresis, **options)
         if outcome:
             self.sides[outcome] += 1
@@ -155,9 +158,10 @@ class Planner(Service):
         self.last_plan_stamp = msg.stamp_s
         self._save()
         # where obstacles are now, not where a moving one's swept zone says it will be
-        _, clamped = core.goal_in_view(self.geometry, np.array(mission.goal_m, float), pose)
-        if self.reach.update(result.reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
-                             float(np.hypot(*(pose.position - np.asarray(mission.goal_m, float))))):
+        _, clamped = core.goal_in_view(self.geometry, goal_w, pose)
+        goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w) if holding else result.reason
+        if self.reach.update(goal_reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
+                             float(np.hypot(*(pose.position - goal_w)))):
             if self.reach.unreachable:
                 # where the vehicle is, or if that is inside a zone, the end of the approach
                 inside = any(core.inside_zone(np.zeros(2), z) for z in zones)
@@ -167,13 +171,15 @@ class Planner(Service):
             else:
                 self.hold_w = None
                 log.info("planner: goal %s reachable again", list(mission.goal_m))
-        if self.reach.unreachable and self.hold_w is not None and result.reason != core.START_BLOCKED:
-            result = core.hold_plan(result, self.hold_w, zones, pose) or result
+        reason = result.reason
+        if holding and result.found and goal_reason in (core.GOAL_BLOCKED, core.UNREACHABLE):
+            # the path goes to the hold point: what it says of the goal is that it stops short
+            reason = core.APPROACH_BLOCKED if goal_reason == core.GOAL_BLOCKED else core.APPROACH_UNREACHABLE
         gap = core.clearance(zones if not self.params.velocity_aware else
                              [z for z, i in zip(zones, ids) if i is not None])
         self.bus.publish("planning/path", m.Path(
             stamp_s=msg.stamp_s, ping_number=msg.ping_number, plan_id=result.plan_id, path_found=result.found,
-            reason=result.reason, sonar_path_px=result.path_px.astype("<i4"),
+            reason=reason, sonar_path_px=result.path_px.astype("<i4"),
             waypoints_world_m=np.asarray(result.waypoints_world_m, dtype="<f8").reshape(-1, 2),
             goal_view_px=result.goal_px, pose_x_m=pose.x_m, pose_y_m=pose.y_m, pose_heading_rad=pose.heading_rad,
             path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded,
