@@ -293,12 +293,11 @@ def main(argv: list[str] | None = None) -> int:
             from . import montecarlo
 
             classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
-            unknown = [c for c in classes if c not in montecarlo.CLASSES]
-            if unknown or args.runs < 1:
-                print(f"sonarnav study montecarlo: {'unknown class ' + ', '.join(unknown) if unknown else '--runs must be at least 1'}"
-                      f"; the classes are: {', '.join(montecarlo.CLASSES)}", file=sys.stderr)
+            try:
+                montecarlo.run_study(args.out, args.runs, seed=args.seed, classes=classes, workers=args.workers)
+            except ValueError as exc:
+                print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
                 return 2
-            montecarlo.run_study(args.out, args.runs, seed=args.seed, classes=classes, workers=args.workers)
             return 0
         from . import study
 

@@ -238,9 +238,10 @@ def plots(rows: list[dict], out: Path) -> list[str]:
 
 def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] = CLASSES,
               workers: int | None = None) -> dict:
-    for c in classes:
-        if c not in CLASSES:
-            raise KeyError(f"unknown class {c!r}; the classes are: {', '.join(CLASSES)}")
+    unknown = [c for c in classes if c not in CLASSES]
+    if unknown or runs < 1:
+        raise ValueError(f"{'unknown class ' + ', '.join(unknown) if unknown else '--runs must be at least 1'}; "
+                         f"the classes are: {', '.join(CLASSES)}")
     out = Path(out_dir)
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
     todo = []

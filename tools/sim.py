@@ -106,7 +106,6 @@ class Evaluation:
     arrived_at_s: float | None = None
     guidance_state: str = ""
     guidance_states: set[str] = field(default_factory=set)  # every state guidance was in
-    slowed_for_lag: int = 0  # guidance commands whose surge was cut because the picture was old
     slowed_for: dict[str, int] = field(default_factory=dict)  # guidance commands per reason the surge was cut
     arrived_by: str = ""
     unreachable_at_s: float | None = None  # when guidance held with the goal declared unreachable
@@ -146,7 +145,6 @@ class Evaluation:
     def on_guidance(self, g: m.GuidanceCommand) -> None:
         self.guidance_state = g.state
         self.guidance_states.add(g.state)
-        self.slowed_for_lag += g.slowed_for == "lag"
         if g.slowed_for:
             self.slowed_for[g.slowed_for] = self.slowed_for.get(g.slowed_for, 0) + 1
         self.max_picture_age_s = max(self.max_picture_age_s, g.picture_age_s)
@@ -503,8 +501,8 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "heading_at_26s_deg": round(heading_26, 2) if math.isfinite(heading_26) else None,
         "guidance_states": sorted(ev.guidance_states),
         # a computer (or a sonar) that fell behind: guidance slowed down, or stopped, for it
-        "slowed_for_lag": ev.slowed_for_lag > 0,
-        "slowed_for_lag_commands": ev.slowed_for_lag,
+        "slowed_for_lag": ev.slowed_for.get("lag", 0) > 0,
+        "slowed_for_lag_commands": ev.slowed_for.get("lag", 0),
         "slowed_for": dict(sorted(ev.slowed_for.items())),
         "max_picture_age_s": round(ev.max_picture_age_s, 2),
     }

@@ -6,7 +6,7 @@ through it square to the leg (MOOS-IvP's capture line), so an overshoot never ma
 vehicle turn back; the goal also when the vehicle, within the slip radius of it, starts to
 get farther (MOOS-IvP's slip radius) by more than the estimate's own noise; the surge is
 scaled down on the final approach (a vehicle without brakes coasts past a goal it reaches at
-full speed), near obstacles, and when the plan's picture is old; and the controller stops
+full speed), near obstacles, in sharp turns, and when the plan's picture is old; and the controller stops
 when its inputs go stale.
 """
 
@@ -173,8 +173,9 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         wp = np.asarray(goal_m, float)  # the path ends at the goal: steer for the goal itself, inside the hit radius
     elif last and np.hypot(*(position - wp)) <= hit_radius_m:
         # the end of a path that stops short of the goal: wait there for a better plan
-        return Output(0, 0, "goal_unreachable" if state.goal_unreachable else "holding", heading_rad=heading_rad, active_waypoint=state.active,
-                      waypoint_m=(float(wp[0]), float(wp[1])), distance_to_goal_m=dist_goal)
+        return Output(0, 0, "goal_unreachable" if state.goal_unreachable else "holding", heading_rad=heading_rad,
+                      active_waypoint=state.active, waypoint_m=(float(wp[0]), float(wp[1])),
+                      distance_to_goal_m=dist_goal)
     psi_r = bearing(position, wp)
     psi = heading_deviation(heading_rad, psi_r)
     age = now - state.picture_stamp_s
@@ -187,20 +188,18 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     to_go = float(np.hypot(*(position - wp)) + np.sum(np.hypot(*np.diff(legs, axis=0).T)))
     if np.hypot(*(legs[-1] - goal_m)) <= hit_radius_m:
         to_go += float(np.hypot(*(legs[-1] - goal_m)))
-    scale, slowed = surge_scale(params, age, state.clearance_m, to_go, hit_radius_m,
+    scale, slowed = surge_scale(params, age, state.clearance_m, to_go, hit_radius_m, psi,
                                 approach_fraction=min(1.0, params.approach_surge_ref / max(1, abs(surge_ref))))
-    if params.slow_turn_deg > 0 and abs(math.degrees(psi)) > params.slow_turn_deg \
-            and params.min_surge_fraction < scale:
-        scale, slowed = params.min_surge_fraction, "turn"
     surge = int(round(surge_ref * scale))
     return Output(surge, head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
                   psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal, slowed)
 
 
 def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float, dist_goal_m: float,
-                hit_radius_m: float, approach_fraction: float = 0.35) -> tuple[float, str]:
+                hit_radius_m: float, psi_rad: float, *, approach_fraction: float) -> tuple[float, str]:
     """The fraction of SurgeRef to drive at, and why it is below 1 (the strongest reason).
-    `approach_fraction`: the fraction to reach the hit radius at."""
+    `psi_rad`: the waypoint off the bow; `approach_fraction`: the fraction to reach the hit
+    radius at."""
     reasons = []
     if picture_age_s > params.slow_picture_age_s:
         reasons.append(((params.stop_picture_age_s - picture_age_s)
@@ -211,6 +210,8 @@ def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float
     if params.approach_distance_m > hit_radius_m and dist_goal_m < params.approach_distance_m:
         f = (dist_goal_m - hit_radius_m) / (params.approach_distance_m - hit_radius_m)
         reasons.append((approach_fraction + (1 - approach_fraction) * max(0.0, f), "approach"))
+    if params.slow_turn_deg > 0 and abs(math.degrees(psi_rad)) > params.slow_turn_deg:
+        reasons.append((low, "turn"))
     if not reasons:
         return 1.0, ""
     scale, why = min(reasons)

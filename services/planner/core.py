@@ -128,6 +128,13 @@ def goal_in_view(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose) -> t
     return (gv, False) if inside else (geometry.clamp_into_view(gv), True)
 
 
+def goal_pixel(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose) -> tuple[int, int]:
+    """The goal's cell (row, col) in the view, on the fan's edge when outside it."""
+    goal_v, _ = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
+    g_row, g_col = np.floor(geometry.vehicle_to_pixel(goal_v) + 0.5).astype(int)
+    return int(min(max(g_row, 0), geometry.rows - 1)), int(min(max(g_col, 0), geometry.cols - 1))
+
+
 def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, int],
                       goal: tuple[int, int], tolerance_px: float = 0.0) -> tuple[int, int] | None:
     """The free cell connected to `start` that is nearest to `goal`; of the cells within
@@ -195,11 +202,7 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
         if shrunk is not None:
             free = free_space(geometry, shrunk, barriers)
             leaving = bool(free[start])
-    goal_v, _ = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
-    g_row, g_col = np.floor(geometry.vehicle_to_pixel(goal_v) + 0.5).astype(int)
-    g_row = int(min(max(g_row, 0), geometry.rows - 1))
-    g_col = int(min(max(g_col, 0), geometry.cols - 1))
-    goal = (g_row, g_col)
+    goal = goal_pixel(geometry, goal_world, pose)
 
     reason = ""
     result = None
@@ -375,9 +378,7 @@ def goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world
     start = geometry.origin_px
     if not free[start]:
         return START_BLOCKED
-    goal_v, _ = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
-    g = np.floor(geometry.vehicle_to_pixel(goal_v) + 0.5).astype(int)
-    goal = (int(min(max(g[0], 0), geometry.rows - 1)), int(min(max(g[1], 0), geometry.cols - 1)))
+    goal = goal_pixel(geometry, goal_world, pose)
     if not free[goal]:
         return GOAL_BLOCKED
     _, labels = cv2.connectedComponents(free, connectivity=8)

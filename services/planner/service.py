@@ -147,7 +147,7 @@ class Planner(Service):
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
                        neighbours=self.params.neighbours, leave_zones=self.params.leave_zones)
         goal_w = np.array(mission.goal_m, float)
-        holding = self.reach.unreachable and self.hold_w is not None
+        holding = self.hold_w is not None  # set exactly while the goal is declared unreachable
         # a goal out of reach: plan to the hold point (round the zones, as to any goal)
         result, outcome = core.plan_with_commitment(
             self.geometry, self.state, zones, ids, self.commitments, pose, self.hold_w if holding else goal_w,
@@ -157,7 +157,6 @@ class Planner(Service):
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
         self._save()
-        # where obstacles are now, not where a moving one's swept zone says it will be
         _, clamped = core.goal_in_view(self.geometry, goal_w, pose)
         goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w) if holding else result.reason
         if self.reach.update(goal_reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
@@ -167,7 +166,7 @@ class Planner(Service):
                 inside = any(core.inside_zone(np.zeros(2), z) for z in zones)
                 self.hold_w = result.waypoints_world_m[-1] if inside and result.found else pose.position
                 log.warning("planner: goal %s unreachable: every plan for %.0f s found it %s; holding at (%.1f, %.1f) m",
-                            list(mission.goal_m), self.params.unreachable_after_s, result.reason, *self.hold_w)
+                            list(mission.goal_m), self.params.unreachable_after_s, goal_reason, *self.hold_w)
             else:
                 self.hold_w = None
                 log.info("planner: goal %s reachable again", list(mission.goal_m))
@@ -175,6 +174,7 @@ class Planner(Service):
         if holding and result.found and goal_reason in (core.GOAL_BLOCKED, core.UNREACHABLE):
             # the path goes to the hold point: what it says of the goal is that it stops short
             reason = core.APPROACH_BLOCKED if goal_reason == core.GOAL_BLOCKED else core.APPROACH_UNREACHABLE
+        # where obstacles are now, not where a moving one's swept zone says it will be
         gap = core.clearance(zones if not self.params.velocity_aware else
                              [z for z, i in zip(zones, ids) if i is not None])
         self.bus.publish("planning/path", m.Path(

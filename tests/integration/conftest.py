@@ -54,6 +54,9 @@ class Cluster:
         self.procs: dict[str, subprocess.Popen] = {}
 
     def spawn(self, name: str, args: list[str]) -> subprocess.Popen:
+        running = self.procs.get(name)
+        if running is not None and running.poll() is None:  # it would be orphaned: stop_all stops the latest
+            raise RuntimeError(f"{name} is already running (pid {running.pid})")
         log = open(self.tmp / f"{name}.log", "wb")
         p = subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", *args], stdout=log, stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL, env=child_env(self.tmp))
