@@ -2,23 +2,31 @@
 
 A message is a frozen dataclass; each field may carry a `spec(...)` in its metadata
 (unit, range, array dtype and shape). On the wire a message is a MessagePack map
-``{"type": <name>, "v": <schema version>, <field>: <value>, ...}``; numpy arrays are
+``{<field>: <value>, ..., "type": <name>, "v": <schema version>}``; numpy arrays are
 maps ``{"dtype": "<u1", "shape": [...], "data": <bytes>}``.
 
 Evolution rules (after msgspec's): fields added later must have defaults, decoders skip
 fields they do not know, and a payload of a newer *major* version is rejected.
+
+Two decoders read the same specs. The fast one (`decode`) is compiled once per message
+class into a msgspec Struct whose types carry the ranges, so msgspec checks them in C;
+arrays are checked with a few numpy calls. When it refuses a payload, the reference
+decoder (`decode_reference`, field by field in Python) runs on it to name the field and
+the reason. Both accept and refuse the same payloads; tests/test_messages.py holds them to it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import types
 import typing
 from dataclasses import dataclass, field
 from typing import Any
 
 import msgpack
+import msgspec
 import numpy as np
 
 
@@ -69,7 +77,8 @@ def _to_wire(value: Any) -> Any:
     return value
 
 
-def encode(msg: Any) -> bytes:
+def encode_reference(msg: Any) -> bytes:
+    """The encoder in Python, kept as the benchmark's reference; same bytes as `encode`."""
     cls = type(msg)
     body = _to_wire(msg)
     body["type"] = cls.__name__
@@ -202,8 +211,8 @@ def _decode_fields(cls: type, raw: Any, prefix: str = "", message_name: str | No
     return obj
 
 
-def decode(cls: type, payload: bytes) -> Any:
-    """Decode and validate `payload` as a `cls` message; raises DecodeError."""
+def decode_reference(cls: type, payload: bytes) -> Any:
+    """Decode and validate `payload` as a `cls` message field by field; raises DecodeError."""
     name = cls.__name__
     try:
         raw = msgpack.unpackb(payload, raw=False, strict_map_key=False)
@@ -219,6 +228,192 @@ def decode(cls: type, payload: bytes) -> Any:
     if v > cls.SCHEMA_VERSION:
         raise DecodeError(name, "v", f"schema version {v} is newer than this decoder's {cls.SCHEMA_VERSION}")
     return _decode_fields(cls, raw)
+
+
+
+# --- the compiled codec -----------------------------------------------------------------
+
+
+def _enc_hook(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        arr = np.ascontiguousarray(value)
+        return {"dtype": arr.dtype.str, "shape": list(arr.shape), "data": arr.data}
+    if isinstance(value, np.generic):
+        return value.item()
+    raise NotImplementedError(f"the codec cannot encode a {type(value).__name__}")
+
+
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+
+
+def encode(msg: Any) -> bytes:
+    cls = type(msg)
+    # A dataclass's __dict__ holds its fields in order (messages set no other attributes), so
+    # the map is the reference encoder's, byte for byte, with "type" and "v" last.
+    return _ENCODER.encode({**msg.__dict__, "type": cls.__name__, "v": cls.SCHEMA_VERSION})
+
+
+class _Refused(Exception):
+    """The compiled decoder will not take a payload; the reference decoder says why."""
+
+
+class _WireArray(msgspec.Struct, forbid_unknown_fields=True):
+    dtype: str
+    shape: list[typing.Annotated[int, msgspec.Meta(ge=0)]]
+    data: memoryview  # a view into the payload: the array is not copied out of it
+
+
+_FLOAT_LIMIT = sys.float_info.max  # a bound on every float, so NaN and infinity fail in C
+
+
+def _wire_type(tp: Any, s: Spec) -> tuple[Any, Any]:
+    """(msgspec type, converter from the decoded value or None) for a field type and its spec."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        (inner, *_rest) = [a for a in typing.get_args(tp) if a is not type(None)]
+        wire, convert = _wire_type(inner, s)
+        return wire | None, convert and (lambda v: None if v is None else convert(v))
+    if tp is float:
+        lo = -_FLOAT_LIMIT if s.lo is None else s.lo
+        hi = _FLOAT_LIMIT if s.hi is None else s.hi
+        return typing.Annotated[float, msgspec.Meta(ge=lo, le=hi)], None
+    if tp is int:
+        bounds = {}
+        if s.lo is not None:
+            bounds["ge"] = math.ceil(s.lo)
+        if s.hi is not None:
+            bounds["le"] = math.floor(s.hi)
+        return (typing.Annotated[int, msgspec.Meta(**bounds)] if bounds else int), None
+    if tp is str:
+        return (typing.Literal[s.choices] if s.choices else str), None
+    if tp in (bool, bytes):
+        return tp, None
+    if tp is np.ndarray:
+        return _WireArray, _array_builder(s)
+    if origin in (list, tuple):
+        (item_tp, *_rest) = typing.get_args(tp)
+        item, convert = _wire_type(item_tp, Spec(unit=s.unit, lo=s.lo, hi=s.hi))
+        wire = list[item] if origin is list else tuple[item, ...]
+        if convert is None:
+            return wire, None
+        container = list if origin is list else tuple
+        return wire, lambda v: container([convert(x) for x in v])
+    if origin is dict:
+        key_tp, val_tp = typing.get_args(tp)
+        key, key_convert = _wire_type(key_tp, Spec())
+        val, val_convert = _wire_type(val_tp, s)
+        if key_convert or val_convert:
+            raise TypeError(f"codec cannot decode field type {tp!r}")  # no message needs it
+        return dict[key, val], None
+    if dataclasses.is_dataclass(tp):
+        compiled = _compiled(tp, top_level=False)
+        return compiled.struct, compiled.build
+    raise TypeError(f"codec cannot decode field type {tp!r}")  # a bug in a message definition
+
+
+def _array_builder(s: Spec):
+    want = np.dtype(s.dtype) if s.dtype is not None else None
+    n_dims = None if s.shape is None else len(s.shape)
+    fixed = [] if s.shape is None else [(i, n) for i, n in enumerate(s.shape) if n is not None]
+    lo, hi = s.lo, s.hi
+    ranged = lo is not None or hi is not None
+    smallest, largest = np.minimum.reduce, np.maximum.reduce  # arr.min() without its Python wrapper
+
+    def build(w: _WireArray) -> np.ndarray:
+        dtype = want if want is not None and w.dtype == want.str else np.dtype(w.dtype)
+        if want is not None and dtype != want:
+            raise _Refused
+        shape = w.shape
+        if n_dims is not None and len(shape) != n_dims:
+            raise _Refused
+        for i, n in fixed:
+            if shape[i] != n:
+                raise _Refused
+        arr = np.ndarray(shape, dtype, w.data)  # read-only, as the payload is; refuses too little data
+        if arr.nbytes != w.data.nbytes:
+            raise _Refused
+        if arr.size:
+            # A NaN fails both comparisons, and an infinity the one on its side.
+            if ranged and not ((lo is None or smallest(arr, None) >= lo) and (hi is None or largest(arr, None) <= hi)):
+                raise _Refused
+            if dtype.kind == "f" and (lo is None or hi is None) and not np.isfinite(arr).all():
+                raise _Refused
+        return arr
+
+    return build
+
+
+@dataclass(frozen=True)
+class _Compiled:
+    struct: type
+    build: Any  # wire struct -> message
+    decoder: Any = None
+
+
+_COMPILED: dict[tuple[type, bool], _Compiled] = {}
+
+
+def _compiled(cls: type, top_level: bool = True) -> _Compiled:
+    """The compiled decoder of a message (`top_level`: with its "type" and "v") or of a part of one."""
+    if (cls, top_level) in _COMPILED:
+        return _COMPILED[cls, top_level]
+    hints = _hints(cls)
+    fields, converters = [], []
+    for f in dataclasses.fields(cls):
+        wire, convert = _wire_type(hints[f.name], f.metadata.get("spec", Spec()))
+        if f.default is not dataclasses.MISSING:
+            fields.append((f.name, wire, f.default))
+        elif f.default_factory is not dataclasses.MISSING:
+            fields.append((f.name, wire, msgspec.field(default_factory=f.default_factory)))
+        else:
+            fields.append((f.name, wire))
+        if convert is not None:
+            converters.append((f.name, convert))
+    if top_level:
+        fields += [("type", str), ("v", int)]
+    struct = msgspec.defstruct(f"Wire{cls.__name__}", fields, kw_only=True)
+    as_dict = msgspec.structs.asdict
+    new = object.__new__
+    post_init = getattr(cls, "__post_init__", None)
+
+    def build(wire: Any) -> Any:
+        kwargs = as_dict(wire)
+        if top_level:
+            if kwargs.pop("type") != cls.__name__ or kwargs.pop("v") > cls.SCHEMA_VERSION:
+                raise _Refused
+        for name, convert in converters:
+            kwargs[name] = convert(kwargs[name])
+        # What a frozen dataclass's __init__ does, without its object.__setattr__ per field:
+        # the wire struct has given every field a value.
+        msg = new(cls)
+        msg.__dict__.update(kwargs)
+        if post_init is not None:
+            post_init(msg)
+        return msg
+
+    compiled = _Compiled(struct, build, msgspec.msgpack.Decoder(struct) if top_level else None)
+    _COMPILED[cls, top_level] = compiled
+    return compiled
+
+
+_REFUSALS = (msgspec.MsgspecError, _Refused, ValueError, TypeError)
+
+
+def _decode_compiled(cls: type, payload: bytes) -> Any:
+    """The compiled decoder alone; raises one of _REFUSALS, without saying why."""
+    compiled = _compiled(cls)
+    return compiled.build(compiled.decoder.decode(payload))
+
+
+def decode(cls: type, payload: bytes) -> Any:
+    """Decode and validate `payload` as a `cls` message; raises DecodeError naming the field."""
+    try:
+        return _decode_compiled(cls, payload)
+    except _REFUSALS:
+        pass
+    # Refused: the reference decoder names the field and the reason. Were it to accept what the
+    # compiled one refused (the tests say it does not), its result is as good.
+    return decode_reference(cls, payload)
 
 
 def describe(cls: type) -> list[tuple[str, str, str]]:

@@ -50,7 +50,8 @@ class SonarPing:
             raise ValueError(f"{self.beam_angles_rad.shape[0]} beam angles for {n_beams} beams")
         if n_beams < 2 or self.intensities.shape[1] < 2:
             raise ValueError(f"a ping needs at least 2 beams and 2 bins, got {self.intensities.shape}")
-        if np.any(np.diff(self.beam_angles_rad) <= 0):
+        angles = self.beam_angles_rad
+        if (angles[1:] <= angles[:-1]).any():
             raise ValueError("beam angles must be strictly ascending")
 
     @property

@@ -119,3 +119,99 @@ def test_keys_carry_the_vehicle():
         K.key("boat/7", "control/thrust")
     with pytest.raises(KeyError):
         K.key("boat7", "control/warp")
+
+
+# --- the compiled decoder and the reference decoder agree ------------------------------
+
+ODD_VALUES = [None, True, False, 0, -1, 1, 2**40, -2**62, 0.5, -1e300, 1e300, math.nan, math.inf, -math.inf,
+              "", "circle", "x" * 3, b"\x00\x01", [], [1.0], [1.0, 2.0], [0.0, 0.0, 0.0], ["a", 1], {},
+              {"a": 1}, {"dtype": "<f8", "shape": [0, 2], "data": b""},
+              {"dtype": "<f8", "shape": [1, 2], "data": b"\x00" * 16},
+              {"dtype": "<f8", "shape": [1, 2], "data": b"\x00" * 15},
+              {"dtype": "|u1", "shape": [2, 2], "data": b"\x00" * 4},
+              {"dtype": "zz", "shape": [1], "data": b"\x00"},
+              {"dtype": "<f8", "shape": [-1], "data": b""}]
+
+
+def both_decoders(cls, payload):
+    """(compiled result or None, reference result or None)."""
+    from sonarnav.schemas import codec
+    try:
+        fast = codec._decode_compiled(cls, payload)
+    except codec._REFUSALS:
+        fast = None
+    try:
+        slow = codec.decode_reference(cls, payload)
+    except DecodeError:
+        slow = None
+    return fast, slow
+
+
+def mutations(name, rng):
+    """Payloads one change away from a valid message: a field, a nested field or an array part replaced."""
+    base = raw(name)
+    for key in list(base):
+        for value in ODD_VALUES:
+            yield dict(base, **{key: value})
+        value = base[key]
+        if isinstance(value, dict) and "data" in value:  # an array: its parts
+            for part, odd in [("dtype", "<f4"), ("dtype", "<i8"), ("shape", [1]), ("shape", [value["shape"][0], 3]),
+                              ("data", value["data"][:-1]), ("data", value["data"] + b"\x00")]:
+                yield dict(base, **{key: dict(value, **{part: odd})})
+            if value["dtype"].endswith("f8") or value["dtype"].endswith("f4"):
+                arr = np.frombuffer(value["data"], value["dtype"]).copy()
+                for odd in (math.nan, math.inf, -1e12, 1e12):
+                    if arr.size:
+                        arr.flat[rng.integers(arr.size)] = odd
+                        yield dict(base, **{key: dict(value, data=arr.tobytes())})
+        if isinstance(value, list) and value and isinstance(value[0], dict):  # nested messages
+            for inner in list(value[0]):
+                for odd in ODD_VALUES[:16]:
+                    yield dict(base, **{key: [dict(value[0], **{inner: odd})] + value[1:]})
+    yield {k: v for k, v in base.items() if k != "type"}
+    yield dict(base, unknown_field=[1, 2])
+
+
+@pytest.mark.parametrize("name", sorted(samples()))
+def test_the_compiled_decoder_agrees_with_the_reference(name):
+    """They accept and refuse the same payloads and build the same message: the fast one may
+    not let through what the reference refuses, nor refuse what it takes."""
+    rng = np.random.default_rng(7)
+    cls = TYPES[name]
+    n = 0
+    for changed in mutations(name, rng):
+        payload = msgpack.packb(changed, use_bin_type=True)
+        fast, slow = both_decoders(cls, payload)
+        assert (fast is None) == (slow is None), (name, {k: changed[k] for k in changed if changed[k] != raw(name).get(k)})
+        if fast is not None:
+            same(fast, slow)
+        n += 1
+    payload = encode(samples()[name])
+    for i in range(0, len(payload), max(1, len(payload) // 64)):  # corrupt bytes
+        broken = payload[:i] + bytes([payload[i] ^ 0x5A]) + payload[i + 1:]
+        fast, slow = both_decoders(cls, broken)
+        assert (fast is None) == (slow is None), (name, i)
+        n += 1
+    assert n > 50
+
+
+@pytest.mark.parametrize("name", sorted(samples()))
+def test_the_compiled_encoder_writes_the_reference_bytes(name):
+    from sonarnav.schemas import codec
+    msg = samples()[name]
+    assert encode(msg) == codec.encode_reference(msg)
+
+
+def test_numpy_scalars_encode_as_numbers():
+    msg = m.Heading(stamp_s=np.float64(1.5), heading_rad=np.float32(0.25))
+    assert decode(m.Heading, encode(msg)).heading_rad == 0.25
+    thrust = m.ThrustCommand(stamp_s=1.0, left=np.int64(150), right=np.uint8(190))
+    assert decode(m.ThrustCommand, encode(thrust)).right == 190
+
+
+@pytest.mark.parametrize("name", sorted(samples()))
+def test_valid_payloads_take_the_compiled_path(name):
+    """The fast decoder takes every valid message and every version-1 fixture itself."""
+    from sonarnav.schemas import codec
+    same(codec._decode_compiled(TYPES[name], encode(samples()[name])), samples()[name])
+    same(codec._decode_compiled(TYPES[name], (FIXTURES / f"{name}.v1.msgpack").read_bytes()), samples()[name])
