@@ -16,12 +16,15 @@ PAPER = SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_
 REALISTIC = SonarParams()
 
 
-def segment(obstacles, params=PAPER, seed=0, sonar=SONAR, pose=((0.0, 0.0), 0.0)):
+DOMAINS = pytest.mark.parametrize("domain", ["polar", "fan"])
+
+
+def segment(obstacles, params=PAPER, seed=0, sonar=SONAR, pose=((0.0, 0.0), 0.0), domain="polar"):
     rng = np.random.default_rng(seed)
     ping = render_ping(sonar, np.array(pose[0]), pose[1], obstacles, rng)
-    seg = Segmenter(GEOM, params)
+    seg = Segmenter(GEOM, dataclasses.replace(params, domain=domain))
     fan = seg.fan_image(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m)
-    return seg.segment(fan, 3.5)[0], ping, fan
+    return seg.segment_ping(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m, 3.5)[0], ping, fan
 
 
 def test_ping_geometry_is_the_deltat_s():
@@ -38,8 +41,9 @@ def test_fan_image_shape_and_empty_outside():
 
 
 @pytest.mark.parametrize("x, y, r", [(0.0, 10.0, 0.5), (-4.0, 15.0, 1.0), (6.0, 22.0, 0.5), (2.0, 5.0, 0.2)])
-def test_one_obstacle_found_where_it_is(x, y, r):
-    dets, _, _ = segment([(x, y, r)], seed=int(abs(10 * x) + y))
+@DOMAINS
+def test_one_obstacle_found_where_it_is(x, y, r, domain):
+    dets, _, _ = segment([(x, y, r)], seed=int(abs(10 * x) + y), domain=domain)
     assert len(dets) == 1
     d = dets[0]
     assert math.hypot(d.center_m[0] - x, d.center_m[1] - y) < 0.15
@@ -49,11 +53,12 @@ def test_one_obstacle_found_where_it_is(x, y, r):
 
 @pytest.mark.parametrize("x, y, r", [(0.0, 10.0, 0.5), (-4.0, 15.0, 1.0), (6.0, 22.0, 0.5), (1.0, 3.0, 0.5)])
 @pytest.mark.parametrize("depth", [0.0, 1.5])
-def test_realistic_sonar_obstacle_found_behind_its_front(x, y, r, depth):
+@DOMAINS
+def test_realistic_sonar_obstacle_found_behind_its_front(x, y, r, depth, domain):
     # the sonar sees the near side only and its sides fade at oblique incidence: the radius
     # comes out short, and the centre short by as much (a quarter metre, or 0.4 r)
     sonar = SonarParams(water_depth_m=depth)
-    dets, _, _ = segment([(x, y, r)], params=SegmentationParams(), sonar=sonar, seed=int(abs(10 * x) + y))
+    dets, _, _ = segment([(x, y, r)], params=SegmentationParams(), sonar=sonar, seed=int(abs(10 * x) + y), domain=domain)
     assert len(dets) == 1, [d.center_m for d in dets]
     d = dets[0]
     assert math.hypot(d.center_m[0] - x, d.center_m[1] - y) < max(0.25, 0.4 * r)
@@ -98,15 +103,17 @@ def test_realistic_effects_switch_off():
 @pytest.mark.parametrize("sonar, params", [(SONAR, PAPER), (REALISTIC, SegmentationParams()),
                                            (SonarParams(water_depth_m=1.5), SegmentationParams())],
                          ids=["paper", "realistic-deep", "realistic-shallow"])
-def test_noise_alone_gives_nothing(sonar, params):
+@DOMAINS
+def test_noise_alone_gives_nothing(sonar, params, domain):
     for seed in range(5):
-        assert segment([], seed=seed, sonar=sonar, params=params)[0] == []
+        assert segment([], seed=seed, sonar=sonar, params=params, domain=domain)[0] == []
 
 
-def test_several_obstacles_and_seen_from_a_moved_vehicle():
+@DOMAINS
+def test_several_obstacles_and_seen_from_a_moved_vehicle(domain):
     truth = [(1.0, 12.0, 0.5), (-3.0, 8.0, 0.8), (4.0, 20.0, 1.2)]
     pos, heading = (2.0, -1.0), math.radians(10)
-    dets, _, _ = segment(truth, pose=(pos, heading))
+    dets, _, _ = segment(truth, pose=(pos, heading), domain=domain)
     assert len(dets) == 3
     from sonarnav.services.geometry import world_to_vehicle
     expected = [world_to_vehicle(np.array(t[:2]), np.array(pos), heading) for t in truth]
@@ -114,10 +121,11 @@ def test_several_obstacles_and_seen_from_a_moved_vehicle():
         assert min(math.hypot(d.center_m[0] - e[0], d.center_m[1] - e[1]) for d in dets) < 0.2
 
 
-def test_ellipse_fit_of_a_wall():
+@DOMAINS
+def test_ellipse_fit_of_a_wall(domain):
     # a row of touching discs across the view: a wide, shallow blob
     wall = [(x, 12.0, 0.4) for x in np.arange(-2.0, 2.01, 0.4)]
-    dets, _, _ = segment(wall, params=SegmentationParams(shape="ellipse"))
+    dets, _, _ = segment(wall, params=SegmentationParams(shape="ellipse"), domain=domain)
     assert len(dets) == 1
     d = dets[0]
     assert d.shape == "ellipse"
@@ -136,3 +144,41 @@ def test_bad_parameters_are_refused():
         Segmenter(GEOM, SegmentationParams(shape="blob"))
     with pytest.raises(ValueError, match="odd"):
         Segmenter(GEOM, SegmentationParams(median_kernel_px=4))
+    with pytest.raises(ValueError, match="domain"):
+        SegmentationParams(domain="cartesian")
+
+
+@pytest.mark.parametrize("k", [3, 5, 7])
+def test_the_median_along_range_is_the_median(k):
+    from sonarnav.services.segmentation.core import median_along_range
+    ping = np.random.default_rng(k).integers(0, 256, (7, 40), dtype=np.uint8)
+    padded = np.pad(ping, ((0, 0), (k // 2, k // 2)), mode="edge")
+    expected = np.median(np.lib.stride_tricks.sliding_window_view(padded, k, axis=1), axis=-1)
+    assert np.array_equal(median_along_range(ping, k), expected.astype(np.uint8))
+
+
+def test_on_the_papers_images_both_domains_find_the_same_obstacles():
+    rng = np.random.default_rng(1)
+    for _ in range(15):
+        obstacles = [(rng.uniform(-8, 8), rng.uniform(3, 28), rng.uniform(0.3, 1.5)) for _ in range(3)]
+        seed = int(rng.integers(1000))
+        polar, _, _ = segment(obstacles, seed=seed)
+        fan, _, _ = segment(obstacles, seed=seed, domain="fan")
+        assert sorted(d.center_m + d.semi_axes_m for d in polar) == sorted(d.center_m + d.semi_axes_m for d in fan)
+
+
+def test_on_realistic_pings_the_polar_domain_finds_what_the_fan_finds():
+    """The polar pipeline is the fan's, run where there is something; on realistic shallow-water
+    pings its detections are the fan's ones, give or take a marginal echo."""
+    sonar = SonarParams(water_depth_m=1.5)
+    rng = np.random.default_rng(3)
+    same = total = 0
+    for seed in range(20):
+        obstacles = [(rng.uniform(-6, 6), rng.uniform(4, 24), 0.5) for _ in range(3)]
+        polar, _, _ = segment(obstacles, params=SegmentationParams(), sonar=sonar, seed=seed)
+        fan, _, _ = segment(obstacles, params=SegmentationParams(), sonar=sonar, seed=seed, domain="fan")
+        for d in fan:
+            total += 1
+            same += any(math.hypot(d.center_m[0] - e.center_m[0], d.center_m[1] - e.center_m[1]) < 0.05 for e in polar)
+        assert abs(len(polar) - len(fan)) <= 1
+    assert same >= 0.95 * total and total >= 50

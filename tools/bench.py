@@ -87,6 +87,51 @@ def bench_no_path(repeat: int) -> dict:
     }
 
 
+def bench_codec(repeat: int) -> dict:
+    """Encode + decode (with validation) of a SonarPing and a Path: the compiled codec against
+    the field-by-field Python codec it replaced, in the same run. Each sample is the mean of a
+    batch of 50 round trips, so the timer's resolution does not count."""
+    from ..schemas import codec
+    from ..schemas import messages as m
+
+    ping = m.SonarPing(stamp_s=12.5, ping_number=125, intensities=np.random.default_rng(0).integers(
+        0, 256, (120, 500), dtype=np.uint8), beam_angles_rad=np.linspace(-1.0385, 1.0385, 120).astype("<f4"),
+        range_resolution_m=0.06, sound_speed_m_s=1500.0)
+    line = np.linspace((499, 433), (100, 300), 30).astype("<i4")
+    path = m.Path(stamp_s=4.0, ping_number=40, plan_id=3, path_found=True, sonar_path_px=line,
+                  waypoints_world_m=np.linspace((0.0, 1.3), (3.0, 20.0), 15), clearance_m=1.2)
+    batch = 50
+
+    def per_trip(encode, decode, msg):
+        cls = type(msg)
+
+        def run():
+            for _ in range(batch):
+                decode(cls, encode(msg))
+        run()
+        return [s / batch for s in timed(run, max(5, repeat // 5))]
+
+    out = {}
+    for name, msg in (("ping", ping), ("path", path)):
+        assert codec.encode(msg) == codec.encode_reference(msg), "the two encoders disagree"
+        out[f"{name}_compiled"] = stats_us(per_trip(codec.encode, codec.decode, msg))
+        out[f"{name}_reference_python"] = stats_us(per_trip(codec.encode_reference, codec.decode_reference, msg))
+    ratios = {name: round(out[f"{name}_reference_python"]["median_us"] / out[f"{name}_compiled"]["median_us"], 1)
+              for name in ("ping", "path")}
+    return {
+        "what": "encode + decode with validation of a SonarPing (120x500) and a Path (30 pixels, 15 waypoints)",
+        **out, "ratio_reference_over_compiled_ping": ratios["ping"],
+        "ratio_reference_over_compiled_path": ratios["path"],
+        "target": ">= 10x faster than the Python codec, ping and path", "met": min(ratios.values()) >= 10.0,
+    }
+
+
+def stats_us(samples_s: list[float]) -> dict:
+    us = sorted(x * 1e6 for x in samples_s)
+    p95 = us[min(len(us) - 1, math.ceil(0.95 * len(us)) - 1)]
+    return {"n": len(us), "median_us": round(statistics.median(us), 2), "p95_us": round(p95, 2)}
+
+
 def bench_sonar(repeat: int) -> dict:
     """Rendering one simulated ping: the realistic model in shallow water against the
     paper's clean model, four obstacles (harbour-shallow's). At --speed 5 and 10 pings a
@@ -110,36 +155,38 @@ def bench_sonar(repeat: int) -> dict:
 
 
 def bench_segmentation(repeat: int) -> dict:
-    """Per-ping segmentation (scan conversion included) of realistic pings in shallow water
-    (seabed, shadows, speckle; adaptive threshold), against the paper's clean image with its
-    fixed threshold, in the same run."""
+    """Per-ping segmentation of realistic pings in shallow water (seabed, shadows, speckle;
+    adaptive threshold): on the ping's beams x bins with only what is found carried into the
+    fan, against the whole-fan pipeline it replaced (scan conversion, median and threshold on
+    433 000 pixels), in the same run; and the paper's clean image with its fixed threshold."""
     from ..services.segmentation.core import SegmentationParams, Segmenter
     from ..services.sonar.core import SonarParams, render_ping
 
     rng = np.random.default_rng(0)
     obstacles = [(0.0, 10.0, 0.5), (-4.0, 18.0, 0.5), (5.0, 24.0, 1.0)]
+    paper = SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0, domain="fan")
     cases = {}
     for name, sonar, params in [
-            ("realistic", SonarParams(water_depth_m=1.5), SegmentationParams()),
-            ("paper_clean", SonarParams(model="clean"),
-             SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0))]:
+            ("realistic_polar", SonarParams(water_depth_m=1.5), SegmentationParams(domain="polar")),
+            ("realistic_fan", SonarParams(water_depth_m=1.5), SegmentationParams(domain="fan")),
+            ("paper_clean_fan", SonarParams(model="clean"), paper)]:
         seg = Segmenter(GEOM, params)
         pings = [render_ping(sonar, np.zeros(2), 0.0, obstacles, rng) for _ in range(10)]
         it = iter(range(10**9))
 
         def one():
             ping = pings[next(it) % len(pings)]
-            fan = seg.fan_image(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m)
-            seg.segment(fan, 3.5)
+            seg.segment_ping(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m, 3.5)
 
         one()  # remap tables
         cases[name] = stats(timed(one, repeat))
     return {
-        "what": "segmentation of one ping (scan conversion, median, threshold, components, fits): realistic "
-                "shallow-water pings with the adaptive threshold, against the paper's clean image",
-        "segmentation_realistic": cases["realistic"], "segmentation_paper_clean": cases["paper_clean"],
-        "ratio_realistic_over_paper_clean": round(cases["realistic"]["median_ms"] / cases["paper_clean"]["median_ms"], 2),
-        "target": "realistic median <= 10 ms", "met": cases["realistic"]["median_ms"] <= 10.0,
+        "what": "segmentation of one ping: realistic shallow-water pings with the adaptive threshold, on the "
+                "ping's samples (polar) and on the whole fan image (fan, the reference); the paper's clean image",
+        "segmentation_realistic_polar": cases["realistic_polar"],
+        "segmentation_realistic_fan": cases["realistic_fan"], "segmentation_paper_clean_fan": cases["paper_clean_fan"],
+        "ratio_fan_over_polar": round(cases["realistic_fan"]["median_ms"] / cases["realistic_polar"]["median_ms"], 2),
+        "target": "realistic polar median <= 2 ms", "met": cases["realistic_polar"]["median_ms"] <= 2.0,
     }
 
 
@@ -271,6 +318,8 @@ def _print(name: str, r: dict) -> None:
     for k, v in r.items():
         if isinstance(v, dict) and "median_ms" in v:
             print(f"  {k:40s} median {v['median_ms']:9.3f} ms   p95 {v['p95_ms']:9.3f} ms   (n={v['n']})")
+        elif isinstance(v, dict) and "median_us" in v:
+            print(f"  {k:40s} median {v['median_us']:9.2f} µs   p95 {v['p95_us']:9.2f} µs   (n={v['n']})")
     for k, v in r.items():
         if k.startswith("ratio"):
             print(f"  {k:40s} {v}×")
@@ -278,11 +327,11 @@ def _print(name: str, r: dict) -> None:
 
 
 def main(args) -> int:
-    only = set(args.only or ["astar", "no-path", "sonar", "segmentation", "latency", "instruments"])
+    only = set(args.only or ["codec", "astar", "no-path", "sonar", "segmentation", "latency", "instruments"])
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
-    benchmarks = (("astar", lambda: bench_astar(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
+    benchmarks = (("codec", lambda: bench_codec(args.repeat)), ("astar", lambda: bench_astar(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
                   ("sonar", lambda: bench_sonar(args.repeat)),
                   ("segmentation", lambda: bench_segmentation(args.repeat)),
                   ("latency", lambda: bench_latency(args.pings)),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -165,6 +166,9 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--pings", type=int, default=20, help="pings per scene (default 20)")
     ev.add_argument("--seed", type=int, default=7)
     ev.add_argument("--quick", action="store_true", help="a few scenes only, to try it out")
+    ev.add_argument("--domain", choices=["polar", "fan"],
+                    help="segment each ping on its beams x bins (polar) or on the whole fan image (fan, the "
+                    "paper's way); default: the scenario's, else polar")
 
     ins = sub.add_parser("instruments", help="the boat's instruments: check them on the dock, or simulate them",
                          description="check: open every instrument a deployment configures (GPS, heading, thrusters, "
@@ -201,14 +205,14 @@ def _parser() -> argparse.ArgumentParser:
                       help="a fault from T0 to T1 seconds after start (repeatable), e.g. unplug@5-8")
     isim.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: never)")
 
-    b = sub.add_parser("bench", help="benchmarks: A*, no-path answers, sonar rendering, segmentation, pipeline latency, "
-                       "instrument adapters",
+    b = sub.add_parser("bench", help="benchmarks: message codec, A*, no-path answers, sonar rendering, segmentation, "
+                       "pipeline latency, instrument adapters",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--repeat", type=int, default=50, help="repetitions of the planner benchmarks (default 50)")
     b.add_argument("--pings", type=int, default=200, help="pings sent in the latency benchmark (default 200)")
-    b.add_argument("--only", choices=["astar", "no-path", "sonar", "segmentation", "latency", "instruments"],
+    b.add_argument("--only", choices=["codec", "astar", "no-path", "sonar", "segmentation", "latency", "instruments"],
                    action="append",
                    help="run only these benchmarks")
     return p
@@ -376,6 +380,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"sonarnav eval: {exc}", file=sys.stderr)
                 return 2
             sonar, seg = sc.sonar, sc.segmentation
+        if args.domain:
+            seg = dataclasses.replace(seg, domain=args.domain)
 
         def progress(i, n, scene, tally):
             s = tally.summary()

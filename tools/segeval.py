@@ -115,8 +115,7 @@ def run_scene(scene: Scene, sonar: SonarParams, seg: SegmentationParams, pings: 
         rng_m = min(scene.range_m, sonar.max_range_m - 0.2)
         tx, ty = rng_m * math.sin(bearing), rng_m * math.cos(bearing)
         ping = render_ping(params, np.zeros(2), 0.0, [(tx, ty, scene.radius_m)], rng)
-        fan = segmenter.fan_image(ping, params.beam_angles_rad, 0.0, params.range_resolution_m)
-        detections, _ = segmenter.segment(fan, 3.5)
+        detections, _ = segmenter.segment_ping(ping, params.beam_angles_rad, 0.0, params.range_resolution_m, 3.5)
         tally.add(match(detections, [(tx, ty, scene.radius_m)]))
     return tally
 

@@ -22,6 +22,13 @@ from ..fan import FanGeometry, ScanConverter
 
 
 THRESHOLDS = ("fixed", "adaptive")
+DOMAINS = ("polar", "fan")
+# In the polar domain a ping's samples are thresholded this much below the fan's criteria to
+# find candidates; the median and the interpolation into the fan move an echo's level by a few
+# counts, and the fan's own pixels have the last word.
+CANDIDATE_SLACK = 15
+SEED_SLACK = 5
+COARSE = 4  # the adaptive threshold's background is found on a fan this many times coarser
 
 
 @dataclass(frozen=True)
@@ -39,8 +46,13 @@ class SegmentationParams:
     # sonar sees only an obstacle's near side); "enclosing": the paper's enclosing circle
     circle_fit: str = "front"
     beam_width_deg: float = 1.0  # the sonar's horizontal beam width; 0: no size correction or margin
+    # where a ping is filtered and thresholded: "polar", on its beams x bins (60 000 samples), only
+    # what is found carried into the fan; "fan", on the whole 500 x 866 fan image (433 000 pixels)
+    domain: str = "polar"
 
     def __post_init__(self):
+        if self.domain not in DOMAINS:
+            raise ValueError(f"domain must be one of {', '.join(DOMAINS)}, not {self.domain!r}")
         if self.threshold_mode not in THRESHOLDS:
             raise ValueError(f"threshold_mode must be one of {', '.join(THRESHOLDS)}, not {self.threshold_mode!r}")
         if self.shape not in ("circle", "ellipse"):
@@ -75,10 +87,24 @@ class Segmenter:
         self.scan_convert = ScanConverter(geometry)
         k = max(1, params.open_kernel_px)
         self._open_kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+        self._across_beams = np.ones((3, 1), np.uint8)  # a sample and its neighbours on either beam
+        self._one_pixel = np.ones((3, 3), np.uint8)
         self._fan_mask = geometry.mask.astype(np.float32)
+        self._polar_key = None
+        self._polar: PolarTables | None = None
 
     def fan_image(self, intensities, beam_angles_rad, start_range_m, range_resolution_m) -> np.ndarray:
         return self.scan_convert(intensities, beam_angles_rad, start_range_m, range_resolution_m)
+
+    def segment_ping(self, intensities: np.ndarray, beam_angles_rad: np.ndarray, start_range_m: float,
+                     range_resolution_m: float, protection_radius_m: float) -> tuple[list[Detection], np.ndarray]:
+        """Obstacles in one ping, in the domain the params name, and the binary mask they came
+        from (beams x bins in the polar domain, the fan image in the fan domain)."""
+        if self.params.domain == "fan":
+            fan = self.fan_image(intensities, beam_angles_rad, start_range_m, range_resolution_m)
+            return self.segment(fan, protection_radius_m)
+        return self._segment_polar(intensities, beam_angles_rad, start_range_m, range_resolution_m,
+                                   protection_radius_m)
 
     def segment(self, fan: np.ndarray, protection_radius_m: float) -> tuple[list[Detection], np.ndarray]:
         """Obstacles in a fan image (vehicle frame, metres), and the binary mask they came
@@ -89,7 +115,6 @@ class Segmenter:
         if p.open_kernel_px > 1:
             binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, self._open_kernel)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
-        res = self.geometry.resolution_m
         detections = []
         for i in range(1, n):
             area = int(stats[i, cv2.CC_STAT_AREA])
@@ -101,35 +126,133 @@ class Segmenter:
             ys, xs = np.nonzero(blob)
             pts = np.column_stack([xs + x0, ys + y0]).astype(np.float32)
             mean_intensity = float(filtered[y0:y0 + h, x0:x0 + w][blob].mean())
-            if p.shape == "ellipse" and len(pts) >= 5:
-                (cx, cy), (d1, d2), angle = cv2.fitEllipse(pts)
-                # cv2 gives full axis lengths; the pixel grid adds half a pixel all round
-                a, b = (max(d1, d2) / 2 + 0.5) * res, (min(d1, d2) / 2 + 0.5) * res
-                # angle of the first axis (d1) from image +x, clockwise on screen; ours is
-                # the major axis from +y (up on screen), clockwise
-                major_angle = angle if d1 >= d2 else angle + 90.0
-                orientation = math.radians(major_angle + 90.0)
-                orientation = (orientation + math.pi / 2) % math.pi - math.pi / 2
-                shape = "ellipse"
-                centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
-                footprint = self.footprint_m(float(np.hypot(*centre)))
-            elif p.circle_fit == "enclosing":
-                (cx, cy), r = cv2.minEnclosingCircle(pts)
-                a = b = (r + 0.5) * res
-                centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
-                footprint = self.footprint_m(float(np.hypot(*centre)))
-                orientation = 0.0
-                shape = "circle"
-            else:
-                centre, a, footprint = self._circle_behind_front(pts)
-                b = a
-                orientation = 0.0
-                shape = "circle"
-            protection = protection_axes(a, b, protection_radius_m)
-            protection = (protection[0] + footprint, protection[1] + footprint)
-            detections.append(Detection(shape, (float(centre[0]), float(centre[1])), (float(a), float(b)),
-                                        float(orientation), protection, area, mean_intensity))
+            detections.append(self._detection(pts, area, mean_intensity, protection_radius_m))
         return detections, binary
+
+    def _segment_polar(self, intensities, beam_angles_rad, start_range_m, range_resolution_m,
+                       protection_radius_m) -> tuple[list[Detection], np.ndarray]:
+        """The fan pipeline, run only where there is something to find. On the ping's own
+        samples: a median along each beam, the threshold against the fan's local background
+        (found on a coarse fan), components. Each component big enough is then scan-converted
+        alone and segmented in its fan pixels as `segment` would, and fitted the same way."""
+        p = self.params
+        tables = self._tables(beam_angles_rad, start_range_m, range_resolution_m, intensities.shape)
+        # Near the sonar the fan's median reaches across beams, and an echo on two neighbouring
+        # beams survives it: the candidates' filter takes each sample with its neighbours across
+        # (their maximum) before the median along range, to miss none of what the fan keeps.
+        across = cv2.dilate(intensities, self._across_beams)
+        filtered = median_along_range(across, p.median_kernel_px)
+        smoothed = median_along_range(intensities, p.median_kernel_px)  # the background's: as the fan's
+        # Candidates: components of the samples within some slack of the fan's criteria that hold
+        # at least one sample meeting them (hysteresis); the fan decides, on its own pixels.
+        slack = CANDIDATE_SLACK
+        if p.threshold_mode == "fixed":
+            strong = (filtered > p.threshold - SEED_SLACK) & (smoothed > p.threshold - slack)
+            weak = filtered > p.threshold - slack
+        else:
+            background = tables.background(smoothed)
+            local = tables.background_at_samples(background)
+            excess = filtered - local
+            # seeds: the criteria nearly met with the neighbours across (the fan's median, taken
+            # after interpolation, can stand a little above any one beam's), while the beam's own
+            # median comes within the slack of them
+            seed = SEED_SLACK
+            strong = (excess > p.adaptive_margin - seed) & (filtered > p.adaptive_floor - seed) \
+                & (smoothed > local + (p.adaptive_margin - slack)) & (smoothed > p.adaptive_floor - slack)
+            weak = (excess > p.adaptive_margin - slack) & (filtered > p.adaptive_floor - slack)
+        binary = weak.astype(np.uint8) * 255
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(binary, connectivity=8)
+        if n <= 1:
+            return [], binary
+        flat = labels.ravel()
+        # a component's area in fan pixels (samples x their mean range x the beam spacing): the
+        # small ones are dropped here
+        # (and so are those whose seeds cover less: the fan's blob grows from them)
+        sample_area = tables.area_px_at_bin(centroids[:, 0])
+        area = stats[:, cv2.CC_STAT_AREA] * sample_area
+        seed_area = np.bincount(labels[strong], minlength=n) * sample_area
+        candidates = np.nonzero((area >= p.min_area_px) & (seed_area >= p.min_area_px))[0]
+        candidates = candidates[candidates > 0]
+        labels_or_none = np.append(flat, 0)  # fan pixels off the ping point past the end, at 0
+        pad = p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1
+        detections = []
+        for i, (r0, r1, c0, c1) in zip(candidates, tables.fan_boxes(stats[candidates], pad)):
+            # Into the fan: the ping scan-converted on the component's pixels (and a margin), and
+            # there the fan pipeline itself: median, threshold (against the local mean found in
+            # the ping), opening, on the pixels whose nearest sample is the component's.
+            map_bin, map_beam = tables.map_bin[r0:r1, c0:c1], tables.map_beam[r0:r1, c0:c1]
+            samples = tables.sample_of_pixel[r0:r1, c0:c1]
+            values = cv2.remap(intensities, map_bin, map_beam, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+            if p.median_kernel_px > 1:
+                # the same median; OpenCV's float path (a sorting network) is 10x its 8-bit one
+                # on small images, whose histograms cost as much as a whole row of the fan's
+                values = cv2.medianBlur(values.astype(np.float32), p.median_kernel_px) \
+                    if p.median_kernel_px <= 5 else cv2.medianBlur(values, p.median_kernel_px)
+            if p.threshold_mode == "fixed":
+                above = values > p.threshold
+            else:
+                near = tables.background_at_pixels(background, r0, r1, c0, c1)
+                above = (values > near + p.adaptive_margin) & (values > p.adaptive_floor)
+            # the component's own pixels, and one more all round (an opening must not lose its
+            # edge, which another sample may show)
+            own = cv2.dilate((labels_or_none[samples] == i).astype(np.uint8), self._one_pixel)
+            blob = (above & (own > 0)).astype(np.uint8)
+            if p.open_kernel_px > 1:
+                blob = cv2.morphologyEx(blob, cv2.MORPH_OPEN, self._open_kernel)
+            if cv2.countNonZero(blob) < p.min_area_px:
+                continue
+            # the fan may see apart what the ping's samples joined: each of its blobs is one
+            n_fan, fan_labels, fan_stats, _ = cv2.connectedComponentsWithStats(blob, connectivity=8)
+            for j in range(1, n_fan):
+                if fan_stats[j, cv2.CC_STAT_AREA] < p.min_area_px:
+                    continue
+                ys, xs = np.nonzero(fan_labels == j)
+                pts = np.column_stack([xs + c0, ys + r0]).astype(np.float32)
+                mean_intensity = float(values[ys, xs].mean())
+                detections.append(self._detection(pts, len(xs), mean_intensity, protection_radius_m))
+        return detections, binary
+
+    def _tables(self, beam_angles_rad, start_range_m, range_resolution_m, shape) -> "PolarTables":
+        key = (beam_angles_rad.tobytes(), start_range_m, range_resolution_m, shape)
+        if key != self._polar_key:
+            self._polar = PolarTables(self.geometry, self.params, beam_angles_rad, start_range_m,
+                                      range_resolution_m, shape)
+            self._polar_key = key
+        return self._polar
+
+    def _detection(self, pts: np.ndarray, area: int, mean_intensity: float,
+                   protection_radius_m: float) -> Detection:
+        """The fitted circle or ellipse of a blob given as fan pixels (x = col, y = row)."""
+        p = self.params
+        res = self.geometry.resolution_m
+        if p.shape == "ellipse" and len(pts) >= 5:
+            (cx, cy), (d1, d2), angle = cv2.fitEllipse(pts)
+            # cv2 gives full axis lengths; the pixel grid adds half a pixel all round
+            a, b = (max(d1, d2) / 2 + 0.5) * res, (min(d1, d2) / 2 + 0.5) * res
+            # angle of the first axis (d1) from image +x, clockwise on screen; ours is
+            # the major axis from +y (up on screen), clockwise
+            major_angle = angle if d1 >= d2 else angle + 90.0
+            orientation = math.radians(major_angle + 90.0)
+            orientation = (orientation + math.pi / 2) % math.pi - math.pi / 2
+            shape = "ellipse"
+            centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
+            footprint = self.footprint_m(float(np.hypot(*centre)))
+        elif p.circle_fit == "enclosing":
+            (cx, cy), r = cv2.minEnclosingCircle(pts)
+            a = b = (r + 0.5) * res
+            centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
+            footprint = self.footprint_m(float(np.hypot(*centre)))
+            orientation = 0.0
+            shape = "circle"
+        else:
+            centre, a, footprint = self._circle_behind_front(pts)
+            b = a
+            orientation = 0.0
+            shape = "circle"
+        protection = protection_axes(a, b, protection_radius_m)
+        protection = (protection[0] + footprint, protection[1] + footprint)
+        return Detection(shape, (float(centre[0]), float(centre[1])), (float(a), float(b)),
+                         float(orientation), protection, area, mean_intensity)
 
     def _circle_behind_front(self, pts: np.ndarray) -> tuple[np.ndarray, float, float]:
         """A sonar sees the near side of an obstacle (the far side is in its own shadow), so
@@ -144,10 +267,17 @@ class Segmenter:
         sb, cb = math.sin(beta), math.cos(beta)
         along = xy[:, 0] * sb + xy[:, 1] * cb
         across = xy[:, 0] * cb - xy[:, 1] * sb
-        footprint = self.footprint_m(float(np.median(along)))
-        radius = max((across.max() - across.min() + res) / 2, res)
-        front = float(np.percentile(along, 2)) - res / 2
-        u, c = front + radius, (across.max() + across.min()) / 2
+        ordered = np.sort(along)  # its median and 2nd percentile, as np.median and np.percentile give them
+        n = len(ordered)
+        median = float(ordered[n // 2]) if n % 2 else float(ordered[n // 2 - 1] + ordered[n // 2]) / 2
+        k, frac = divmod(0.02 * (n - 1), 1.0)
+        k = int(k)
+        second_percentile = float(ordered[k] + frac * (ordered[min(k + 1, n - 1)] - ordered[k]))
+        footprint = self.footprint_m(median)
+        lo, hi = float(across.min()), float(across.max())
+        radius = max((hi - lo + res) / 2, res)
+        front = second_percentile - res / 2
+        u, c = front + radius, (hi + lo) / 2
         return np.array([u * sb + c * cb, u * cb - c * sb]), float(radius), footprint
 
     def threshold(self, filtered: np.ndarray) -> np.ndarray:
@@ -172,3 +302,114 @@ def protection_axes(a_m: float, b_m: float, protection_radius_m: float) -> tuple
     semi-axis is at least that radius, its major axis grown by as much."""
     grow = max(0.0, protection_radius_m - b_m)
     return (a_m + grow, b_m + grow)
+
+
+def median_along_range(intensities: np.ndarray, k: int) -> np.ndarray:
+    """The median of `k` bins along each beam (edges repeated): the fan's k x k median seen from
+    the ping, where beyond 3.4 m a beam is already wider than a fan pixel, so the fan's median
+    barely reaches across beams."""
+    if k <= 1:
+        return intensities
+    n = intensities.shape[1]
+    padded = cv2.copyMakeBorder(intensities, 0, 0, k // 2, k // 2, cv2.BORDER_REPLICATE)
+    if k == 5:  # a min/max network: 7 comparisons, no sort
+        a0, a1, a2, a3, a4 = (padded[:, i:i + n] for i in range(5))
+        lo, hi = np.minimum, np.maximum
+        c0 = hi(lo(a0, a1), lo(a2, a3))
+        c1 = lo(hi(a0, a1), hi(a2, a3))
+        return hi(lo(c0, c1), lo(hi(c0, c1), a4))
+    windows = np.lib.stride_tricks.sliding_window_view(padded, k, axis=1)
+    return np.partition(windows, k // 2, axis=-1)[..., k // 2]
+
+
+class PolarTables:
+    """What the polar pipeline needs of a ping's geometry, computed once: each sample's area in
+    fan pixels, a coarse fan for the adaptive threshold's background, and for each fan pixel the
+    sample it shows."""
+
+    def __init__(self, geometry: FanGeometry, params: SegmentationParams, beam_angles_rad: np.ndarray,
+                 start_range_m: float, range_resolution_m: float, shape: tuple[int, int]):
+        n_beams, n_bins = shape
+        self.geometry = geometry
+        angles = np.asarray(beam_angles_rad, dtype=float)
+        spacing = np.gradient(angles) if n_beams > 1 else np.array([1.0])
+        self.edges = np.concatenate([[angles[0] - spacing[0] / 2], (angles[1:] + angles[:-1]) / 2,
+                                     [angles[-1] + spacing[-1] / 2]])
+        self.start_m, self.step_m = start_range_m, range_resolution_m
+        centres = start_range_m + (np.arange(n_bins) + 0.5) * range_resolution_m
+        res = geometry.resolution_m
+        self._beam_spacing, self._pixel_area = float(np.mean(np.abs(spacing))), res ** 2
+        # The adaptive threshold's background is the fan's: the mean of a block of fan pixels
+        # inside the fan, here on a fan COARSE times coarser, drawn from the ping.
+        rows, cols = geometry.shape
+        self._coarse_shape = (-(-rows // COARSE), -(-cols // COARSE))
+        k = max(1, int(round(params.adaptive_block_px / COARSE)))
+        self._coarse_block = (k + 1 - k % 2,) * 2  # odd
+        offset = (COARSE - 1) / 2  # a coarse pixel's centre, in fine pixels
+        rc = np.stack(np.meshgrid(np.arange(self._coarse_shape[0]) * COARSE + offset,
+                                  np.arange(self._coarse_shape[1]) * COARSE + offset, indexing="ij"), axis=-1)
+        xy = geometry.pixel_to_vehicle(rc)
+        rng, brg = np.hypot(xy[..., 0], xy[..., 1]), np.arctan2(xy[..., 0], xy[..., 1])
+        self._coarse_beam = np.interp(brg, angles, np.arange(n_beams), left=-10.0, right=-10.0).astype(np.float32)
+        coarse_bin = (rng - start_range_m) / range_resolution_m - 0.5
+        coarse_bin[coarse_bin > n_bins - 0.5] = -10.0
+        self._coarse_bin = coarse_bin.astype(np.float32)
+        inside = ((rng <= geometry.max_range_m) & (np.abs(brg) <= geometry.half_angle_rad)).astype(np.float32)
+        self._coarse_count = np.maximum(cv2.boxFilter(inside, -1, self._coarse_block, normalize=False,
+                                                      borderType=cv2.BORDER_CONSTANT), 1.0)
+        # where each sample lies on the coarse fan
+        sample_xy = np.stack([centres[None, :] * np.sin(angles)[:, None], centres[None, :] * np.cos(angles)[:, None]],
+                             axis=-1)
+        sample_rc = (geometry.vehicle_to_pixel(sample_xy) - offset) / COARSE
+        self._sample_row, self._sample_col = sample_rc[..., 0].astype(np.float32), sample_rc[..., 1].astype(np.float32)
+        # and where each fan pixel does
+        self._pixel_row = np.repeat(((np.arange(rows, dtype=np.float32) - offset) / COARSE)[:, None], cols, axis=1)
+        self._pixel_col = np.repeat(((np.arange(cols, dtype=np.float32) - offset) / COARSE)[None, :], rows, axis=0)
+        # each fan pixel's nearest sample, as a flat index; n_beams * n_bins for none
+        map_bin, map_beam = geometry.remap_tables(angles.astype(np.float32), start_range_m, range_resolution_m,
+                                                  n_bins)
+        self.map_bin, self.map_beam = map_bin, map_beam
+        beam = np.rint(map_beam).astype(np.int64)
+        bin_ = np.rint(map_bin).astype(np.int64)
+        inside = (map_beam >= -0.5) & (beam >= 0) & (beam < n_beams) & (map_bin >= -0.5) & (bin_ < n_bins) \
+            & (geometry.mask > 0)
+        self.sample_of_pixel = np.where(inside, beam * n_bins + bin_, n_beams * n_bins).astype(np.int32)
+
+    def area_px_at_bin(self, bin_: np.ndarray) -> np.ndarray:
+        """The area in fan pixels of a sample at (fractional) bin `bin_`, beams evenly spaced."""
+        return (self.start_m + (bin_ + 0.5) * self.step_m) * self._beam_spacing * self.step_m / self._pixel_area
+
+    def background(self, filtered: np.ndarray) -> np.ndarray:
+        """The local background on the coarse fan: the mean of each block inside the fan."""
+        coarse = cv2.remap(filtered, self._coarse_bin, self._coarse_beam, cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_CONSTANT).astype(np.float32)
+        return cv2.boxFilter(coarse, -1, self._coarse_block, normalize=False,
+                             borderType=cv2.BORDER_CONSTANT) / self._coarse_count
+
+    def background_at_samples(self, background: np.ndarray) -> np.ndarray:
+        return cv2.remap(background, self._sample_col, self._sample_row, cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+
+    def background_at_pixels(self, background: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        return cv2.remap(background, self._pixel_col[r0:r1, c0:c1], self._pixel_row[r0:r1, c0:c1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+
+    def fan_boxes(self, stats: np.ndarray, pad: int) -> np.ndarray:
+        """The fan pixels (rows r0:r1, cols c0:c1, one row each) that components' beams x bins
+        boxes cover, `pad` more all round."""
+        j0, b0 = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
+        j1, b1 = j0 + stats[:, cv2.CC_STAT_WIDTH], b0 + stats[:, cv2.CC_STAT_HEIGHT]
+        th0, th1 = self.edges[b0], self.edges[b1]
+        r_lo, r_hi = self.start_m + j0 * self.step_m, self.start_m + j1 * self.step_m
+        nearest_ahead = np.where((th0 < 0) & (th1 > 0), 0.0, np.minimum(np.abs(th0), np.abs(th1)))
+        y_max = r_hi * np.cos(nearest_ahead)
+        y_min = r_lo * np.cos(np.maximum(np.abs(th0), np.abs(th1)))
+        x_max = np.where(th1 > 0, r_hi, r_lo) * np.sin(th1)
+        x_min = np.where(th0 < 0, r_hi, r_lo) * np.sin(th0)
+        g = self.geometry
+        rows, cols = g.shape
+        r0 = np.floor(rows - 0.5 - y_max / g.resolution_m).astype(int) - pad
+        r1 = np.ceil(rows - 0.5 - y_min / g.resolution_m).astype(int) + pad + 1
+        c0 = np.floor(x_min / g.resolution_m + cols / 2 - 0.5).astype(int) - pad
+        c1 = np.ceil(x_max / g.resolution_m + cols / 2 - 0.5).astype(int) + pad + 1
+        return np.column_stack([np.clip(r0, 0, rows), np.clip(r1, 0, rows), np.clip(c0, 0, cols), np.clip(c1, 0, cols)])

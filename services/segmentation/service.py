@@ -34,10 +34,9 @@ class Segmentation(Service):
             self.take_mission(msg)
             return
         t0 = time.perf_counter()
-        fan = self.segmenter.fan_image(msg.intensities, msg.beam_angles_rad, msg.start_range_m,
-                                       msg.range_resolution_m)
         r_pro = self.mission.protection_radius_m if self.mission else self.params.default_protection_radius_m
-        detections, _ = self.segmenter.segment(fan, r_pro)
+        detections, _ = self.segmenter.segment_ping(msg.intensities, msg.beam_angles_rad, msg.start_range_m,
+                                                    msg.range_resolution_m, r_pro)
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.pings += 1
         self.bus.publish("perception/obstacles", m.Obstacles(
