@@ -18,6 +18,7 @@ Obstacles are vertical cylinders (piles, buoys, hulls) that fill the vertical be
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -100,6 +101,12 @@ class SonarParams:
         return r[None, :] * np.sin(a), r[None, :] * np.cos(a)
 
     @cached_property
+    def receiver_noise_var(self) -> np.ndarray:
+        """Per bin: the variance of the receiver's noise, raised by the TVG as r^2."""
+        r = self.bin_ranges_m.astype(np.float32)
+        return np.square(np.float32(self.receiver_noise) * (r / np.float32(self.max_range_m)) ** 2)[None, :]
+
+    @cached_property
     def ray_angles_rad(self) -> np.ndarray:
         """The fine rays, over the sector plus the reach of the side lobes beyond it."""
         margin = math.radians(8 * self.beam_width_deg if self.side_lobes else 2 * self.beam_width_deg)
@@ -163,10 +170,37 @@ def render_ping(params: SonarParams, position: np.ndarray, heading_rad: float,
 
 
 def _speckle(params: SonarParams, shape, rng) -> np.ndarray:
+    """The amplitude of an L-look intensity of mean 1, sqrt(Gamma(L, 1/L)), drawn by its
+    quantile table (a uniform draw and a lookup: a fifth of the cost of numpy's gamma)."""
     if params.speckle_looks <= 0:
         return np.ones(shape, np.float32)
-    looks = params.speckle_looks
-    return np.sqrt(rng.standard_gamma(np.float32(looks), shape, dtype=np.float32) / np.float32(looks))
+    table = speckle_quantiles(float(params.speckle_looks))
+    u = rng.random(shape, dtype=np.float32)
+    return table.take((u * np.float32(len(table))).astype(np.int32).clip(0, len(table) - 1))
+
+
+@functools.lru_cache(maxsize=8)
+def speckle_quantiles(looks: float, levels: int = 1 << 16) -> np.ndarray:
+    """sqrt(x / L) at the mid-quantiles (k + 1/2) / levels of x ~ Gamma(L, 1). For whole L the
+    gamma CDF has a closed form, inverted by bisection; otherwise the quantiles of a large
+    fixed sample."""
+    q = (np.arange(levels) + 0.5) / levels
+    if looks == int(looks):
+        n = int(looks)
+        lo, hi = np.zeros(levels), np.full(levels, 10.0 * n + 50.0)
+        for _ in range(60):
+            x = (lo + hi) / 2
+            term, total = np.ones(levels), np.ones(levels)
+            for k in range(1, n):
+                term = term * x / k
+                total += term
+            cdf = 1.0 - np.exp(-x) * total
+            below = cdf < q
+            lo, hi = np.where(below, x, lo), np.where(below, hi, x)
+        x = (lo + hi) / 2
+    else:
+        x = np.quantile(np.random.default_rng(0).standard_gamma(looks, 1 << 22), q)
+    return np.sqrt(x / looks).astype(np.float32)
 
 
 def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
@@ -213,6 +247,20 @@ def _envelope(u: np.ndarray) -> np.ndarray:
     return np.where((u >= 0) & (u <= 1), np.minimum(1.0, 1.5 * np.sin(np.pi * np.clip(u, 0, 1))), 0.0)
 
 
+def _add_pulse(echo: np.ndarray, r: np.ndarray, start: np.ndarray, amp: np.ndarray, length_m: float) -> None:
+    """echo[i] += amp[i] * envelope((r - start[i]) / length), computed on the few bins a pulse
+    covers (it is zero elsewhere)."""
+    n_bins = echo.shape[1]
+    step = float(r[1] - r[0]) if len(r) > 1 else length_m
+    width = int(math.ceil(length_m / step)) + 2
+    first = np.clip(np.searchsorted(r, start[:, 0]) - 1, 0, n_bins)[:, None]
+    cols = first + np.arange(width)[None, :]
+    inside = cols < n_bins
+    cols = np.minimum(cols, n_bins - 1)
+    values = amp * _envelope((r[cols] - start) / length_m) * inside
+    np.add.at(echo, (np.arange(len(echo))[:, None], cols), values.astype(np.float32))
+
+
 def _render_realistic(params: SonarParams, local, rng) -> np.ndarray:
     r = params.bin_ranges_m.astype(np.float32)
     hit, cos_inc = first_hits(params.ray_angles_rad, local)
@@ -227,25 +275,22 @@ def _render_realistic(params: SonarParams, local, rng) -> np.ndarray:
         t = hit[hit_rays][:, None].astype(np.float32)
         amp = (params.echo_level * np.sqrt(cos_inc[hit_rays]) * params.absorption(hit[hit_rays]))[:, None]
         # the echo starts at the front face and lasts one pulse
-        echo = amp * _envelope((r[None, :] - t) / params.pulse_length_m)
+        echo = np.zeros((len(hit_rays), params.n_bins), np.float32)
+        _add_pulse(echo, r, t, amp, params.pulse_length_m)
         if params.ghost_level > 0:
             bins = np.clip(np.searchsorted(r, hit[hit_rays]), 0, params.n_bins - 1)
             tg = t + params.ghost_delay_m[bins][:, None]
-            echo += params.ghost_level * amp * _envelope((r[None, :] - tg) / params.pulse_length_m)
+            _add_pulse(echo, r, tg, params.ghost_level * amp, params.pulse_length_m)
         sub = pattern[:, hit_rays]
-        beams += sub @ echo.astype(np.float32)
+        beams += sub @ echo
         if params.shadows:
-            shadowed = (r[None, :] >= t + params.pulse_length_m).astype(np.float32)
-            lit -= sub @ shadowed
-            beams -= (sub @ shadowed) * params.seabed_profile[None, :]  # no seabed behind an obstacle
+            shade = sub @ (r[None, :] >= t + params.pulse_length_m).astype(np.float32)
+            lit -= shade
+            beams -= shade * params.seabed_profile[None, :]  # no seabed behind an obstacle
     image = beams * _speckle(params, beams.shape, rng)
     # reverberation (shadowed with the seabed) and TVG-raised receiver noise add as powers
-    noise_var = np.zeros(lit.shape, np.float32)
-    if params.noise_floor > 0:
-        noise_var += (params.noise_floor * np.clip(lit, 0.0, 1.0)) ** 2
-    if params.receiver_noise > 0:
-        noise_var += (params.receiver_noise * (r / params.max_range_m) ** 2)[None, :] ** 2
     if params.noise_floor > 0 or params.receiver_noise > 0:
+        noise_var = np.square(np.clip(lit, 0.0, 1.0) * np.float32(params.noise_floor)) + params.receiver_noise_var
         u = rng.random(image.shape, dtype=np.float32)
         image += np.sqrt(-2.0 * noise_var * np.log1p(-u))  # Rayleigh of that variance
     return np.clip(image, 0, 255).astype(np.uint8)
