@@ -97,3 +97,36 @@ def test_tracks_survive_a_restart_through_their_record():
     assert t.id == a.id  # the restarted tracker carries on with the same id
     with pytest.raises(ValueError, match="malformed"):
         restore_tracker({"next_id": 3, "tracks": [{"id": 1}]}, Tracker())
+
+
+def test_vectorised_prediction_and_gating_are_the_per_pair_arithmetic():
+    """predict_all and the closed-form gate give what `predict` and np.linalg give pair by pair."""
+    import math
+
+    from sonarnav.services.tracking.core import CHI2_2DOF_999, Measurement, Tracker, sonar_covariance
+
+    rng = np.random.default_rng(4)
+    tracker = Tracker()
+    for k in range(6):  # tracks of different ages and covariances
+        meas = [Measurement((float(x), float(y)), (0.4, 0.4), (2.5, 2.5),
+                            covariance=sonar_covariance(rng.uniform(-1, 1), 10.0, 0.15, math.radians(1)))
+                for x, y in rng.uniform(-10, 10, (8, 2))]
+        tracker.update(meas, 0.1 * k, lambda xy: True)
+    now = 0.75
+    for (x, P), track in zip(tracker.predict_all(now), tracker.tracks):
+        x1, P1 = tracker.predict(track, now)
+        assert np.allclose(x, x1) and np.allclose(P, P1)
+    meas = [Measurement((float(x), float(y)), (0.4, 0.4), (2.5, 2.5)) for x, y in rng.uniform(-10, 10, (12, 2))]
+    R = [0.15 ** 2 * np.eye(2)] * len(meas)
+    predicted = tracker.predict_all(now)
+    expected = []
+    for ti, (x, P) in enumerate(predicted):
+        for mi, m in enumerate(meas):
+            S = P[:2, :2] + R[mi]
+            y = np.asarray(m.center_w) - x[:2]
+            d2 = float(y @ np.linalg.inv(S) @ y)
+            if d2 <= CHI2_2DOF_999 and float(np.hypot(*y)) <= tracker.params.max_gate_m:
+                expected.append((d2 + math.log(np.linalg.det(S)), ti, mi))
+    got = tracker._gated_pairs(predicted, meas, R)
+    assert [(t, m) for _, t, m in got] == [(t, m) for _, t, m in expected] and len(got) > 0
+    assert np.allclose([c for c, _, _ in got], [c for c, _, _ in expected])

@@ -66,6 +66,57 @@ def bench_astar(repeat: int) -> dict:
     }
 
 
+def bench_planner(repeat: int) -> dict:
+    """The planner service's work on one ping of ten obstacles, as it does it (no transport):
+    the tracker's update with ten tracks, and the whole plan (zones, reachability, A*,
+    smoothing, waypoints, clearance), re-planning every ping. The reference is the A* search
+    alone on the paper's one obstacle, in the same run."""
+    from ..schemas import messages as m
+    from ..services.planner.service import Planner, PlannerServiceParams
+
+    class Discard:
+        def publish(self, suffix, msg):
+            pass
+
+    planner = Planner(PlannerServiceParams(), Discard())
+    planner.on_message("mission/current", m.Mission(mission_id="bench", start_m=(0.0, 0.0), goal_m=(0.0, 28.0),
+                                                    replan_period_s=0.0), 0.0)
+    rng = np.random.default_rng(0)
+    piles = [(float(x), float(y)) for x, y in zip(rng.uniform(-9, 9, 10), np.linspace(5, 26, 10))]
+    track_s, plan_s = [], []
+    update = planner.tracker.update
+
+    def timed_update(*a, **kw):
+        t0 = time.perf_counter()
+        out = update(*a, **kw)
+        track_s.append(time.perf_counter() - t0)
+        return out
+
+    planner.tracker.update = timed_update
+    for k in range(repeat + 20):
+        stamp = 0.1 * (k + 1)
+        planner.on_message("nav/pose", m.PoseEstimate(stamp_s=stamp, x_m=0.0, y_m=0.0, heading_rad=0.0, source="gps"),
+                           stamp)
+        obstacles = [m.Obstacle(shape="circle", center_m=(x + rng.normal(0, 0.05), y + rng.normal(0, 0.05)),
+                                semi_axes_m=(0.4, 0.4), protection_semi_axes_m=(2.5, 2.5)) for x, y in piles]
+        t0 = time.perf_counter()
+        planner.on_message("perception/obstacles", m.Obstacles(stamp_s=stamp, ping_number=k, obstacles=obstacles),
+                           stamp)
+        plan_s.append(time.perf_counter() - t0 - track_s[-1])
+    tracks = len(planner.tracker.tracks)
+    free = core.free_space(GEOM, [PAPER_ZONE])
+    search = stats(timed(lambda: A.astar(free, GEOM.origin_px, (166, 433)), repeat))
+    tracker, plan = stats(track_s[20:]), stats(plan_s[20:])  # past the tracks' confirmation
+    return {
+        "what": f"the planner on one ping of ten obstacles ({tracks} tracks): tracker update and the whole plan, "
+                "against the A* search alone on the paper-static view",
+        "tracker_update": tracker, "plan_whole": plan, "reference_astar_paper_static": search,
+        "ratio_plan_over_astar": round(plan["median_ms"] / search["median_ms"], 2),
+        "target": "tracker median <= 0.5 ms with ten tracks, whole plan median <= 3 ms",
+        "met": tracker["median_ms"] <= 0.5 and plan["median_ms"] <= 3.0,
+    }
+
+
 def bench_no_path(repeat: int) -> dict:
     wall = [core.Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
     free = core.free_space(GEOM, wall)
@@ -134,8 +185,7 @@ def stats_us(samples_s: list[float]) -> dict:
 
 def bench_sonar(repeat: int) -> dict:
     """Rendering one simulated ping: the realistic model in shallow water against the
-    paper's clean model, four obstacles (harbour-shallow's). At --speed 5 and 10 pings a
-    simulated second the sonar has 20 ms of wall time per ping, on a core it shares."""
+    paper's clean model, four obstacles (harbour-shallow's)."""
     from ..services.sonar.core import SonarParams, render_ping
 
     obstacles = [(0.5, 6.0, 0.5), (-3.0, 11.0, 0.8), (2.5, 14.0, 0.3), (-0.5, 19.0, 0.6)]
@@ -149,8 +199,7 @@ def bench_sonar(repeat: int) -> dict:
                 "paper's clean model",
         "render_realistic": out["realistic"], "render_paper_clean": out["clean"],
         "ratio_realistic_over_clean": round(out["realistic"]["median_ms"] / out["clean"]["median_ms"], 2),
-        "target": "realistic median <= 10 ms (half the 20 ms a ping has at --speed 5)",
-        "met": out["realistic"]["median_ms"] <= 10.0,
+        "target": "realistic median <= 2 ms", "met": out["realistic"]["median_ms"] <= 2.0,
     }
 
 
@@ -327,11 +376,12 @@ def _print(name: str, r: dict) -> None:
 
 
 def main(args) -> int:
-    only = set(args.only or ["codec", "astar", "no-path", "sonar", "segmentation", "latency", "instruments"])
+    only = set(args.only or ["codec", "astar", "planner", "no-path", "sonar", "segmentation", "latency", "instruments"])
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
-    benchmarks = (("codec", lambda: bench_codec(args.repeat)), ("astar", lambda: bench_astar(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
+    benchmarks = (("codec", lambda: bench_codec(args.repeat)), ("astar", lambda: bench_astar(args.repeat)),
+                  ("planner", lambda: bench_planner(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
                   ("sonar", lambda: bench_sonar(args.repeat)),
                   ("segmentation", lambda: bench_segmentation(args.repeat)),
                   ("latency", lambda: bench_latency(args.pings)),

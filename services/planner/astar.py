@@ -43,20 +43,22 @@ class SearchResult:
 
 
 @njit(cache=True)
-def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, octile, kappa):
+def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, octile, kappa,
+           g, parent, seen, closed, gen):
     """A* with a bucket queue (Dial): with integer costs and a consistent heuristic, F of a
     new entry lies within [F, F + 2 * max_units] of the entry being expanded, so a ring of
     2 * max_units + 1 LIFO buckets orders the open list in O(1). `padded` has a border of
     blocked cells (two wide), so neighbours need no bounds checks. A move longer than one
-    cell also needs the cells it passes free."""
+    cell also needs the cells it passes free.
+
+    `g`, `parent`, `seen` and `closed` are a workspace kept between searches: a cell's G and
+    parent hold for this search only where `seen` is `gen`, and it is closed where `closed`
+    is, so nothing is cleared: a search costs what it expands, not the grid's size."""
     rows, cols = padded.shape
     free = padded.ravel()
     n_nb = d_row.shape[0]
     offsets = d_row * cols + d_col
     big = np.iinfo(np.int32).max
-    g = np.full(rows * cols, big, dtype=np.int32)
-    parent = np.full(rows * cols, -1, dtype=np.int32)
-    closed = np.zeros(rows * cols, dtype=np.uint8)
     n_buckets = 2 * max_units + 1
     head = np.full(n_buckets, -1, dtype=np.int64)
     cap = 1 << 15
@@ -69,6 +71,7 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
     start = sr * cols + sc
     goal = gr * cols + gc
     g[start] = 0
+    seen[start] = gen
     f = _heuristic(sr, sc, gr, gc, octile, kappa)
     entry_cell[0] = start
     entry_next[0] = -1
@@ -86,9 +89,9 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
         head[b] = entry_next[k]
         pending -= 1
         u = entry_cell[k]
-        if closed[u]:
+        if closed[u] == gen:
             continue  # a stale entry: u was reached more cheaply since
-        closed[u] = 1
+        closed[u] = gen
         expanded += 1
         if u == goal:
             found = True
@@ -98,13 +101,14 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
         uc = u - ur * cols
         for i in range(n_nb):
             v = u + offsets[i]
-            if free[v] == 0 or closed[v]:
+            if free[v] == 0 or closed[v] == gen:
                 continue
             if long_move[i] and not _line_free(padded, ur, uc, ur + d_row[i], uc + d_col[i]):
                 continue
             ng = gu + units[i]
-            if ng < g[v]:
+            if ng < (g[v] if seen[v] == gen else big):
                 g[v] = ng
+                seen[v] = gen
                 parent[v] = u
                 if used == cap:
                     cap *= 2
@@ -199,11 +203,37 @@ def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
         raise ValueError(f"neighbours must be one of {sorted(NEIGHBOURHOODS)}, not {neighbours}")
     nb = NEIGHBOURHOODS[neighbours]
     d_row, d_col, units, long, kappa = _ARRAYS[neighbours]
-    padded = np.pad(np.asarray(free, dtype=np.uint8), PAD)
-    path, g, expanded = _astar(padded, int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1]),
-                               d_row, d_col, units, long, int(units.max()), nb.octile, kappa)
+    work = _workspace(free.shape)
+    work.padded[PAD:-PAD, PAD:-PAD] = free != 0
+    work.gen += 1
+    path, g, expanded = _astar(work.padded, int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1]),
+                               d_row, d_col, units, long, int(units.max()), nb.octile, kappa,
+                               work.g, work.parent, work.seen, work.closed, work.gen)
     cost = g / nb.units_per_px if g >= 0 else math.inf
     return SearchResult(path, cost, int(expanded))
+
+
+class _Workspace:
+    """The search's arrays for one grid size, allocated once (see `_astar`)."""
+
+    def __init__(self, shape: tuple[int, int]):
+        rows, cols = shape[0] + 2 * PAD, shape[1] + 2 * PAD
+        self.padded = np.zeros((rows, cols), np.uint8)  # the border stays blocked
+        self.g = np.zeros(rows * cols, np.int32)
+        self.parent = np.zeros(rows * cols, np.int32)
+        self.seen = np.zeros(rows * cols, np.int32)
+        self.closed = np.zeros(rows * cols, np.int32)
+        self.gen = 0
+
+
+_WORKSPACES: dict[tuple[int, int], _Workspace] = {}
+
+
+def _workspace(shape: tuple[int, int]) -> _Workspace:
+    work = _WORKSPACES.get(shape)
+    if work is None or work.gen >= np.iinfo(np.int32).max - 1:
+        work = _WORKSPACES[shape] = _Workspace(shape)
+    return work
 
 
 def warm_up() -> None:

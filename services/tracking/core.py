@@ -111,6 +111,43 @@ class Tracker:
                           [dt ** 3 / 2, 0, dt ** 2, 0], [0, dt ** 3 / 2, 0, dt ** 2]])
         return F @ track.x, F @ track.P @ F.T + Q
 
+    def predict_all(self, t: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """`predict` of every track at once (the same arithmetic, vectorised)."""
+        if not self.tracks:
+            return []
+        dt = np.maximum(0.0, t - np.array([tr.stamp_s for tr in self.tracks]))
+        X = np.stack([tr.x for tr in self.tracks])
+        P = np.stack([tr.P for tr in self.tracks])
+        F = np.broadcast_to(np.eye(4), (len(dt), 4, 4)).copy()
+        F[:, 0, 2] = F[:, 1, 3] = dt
+        q = self.params.acceleration_noise_m_s2 ** 2
+        Q = np.zeros((len(dt), 4, 4))
+        Q[:, 0, 0] = Q[:, 1, 1] = dt ** 4 / 4
+        Q[:, 0, 2] = Q[:, 2, 0] = Q[:, 1, 3] = Q[:, 3, 1] = dt ** 3 / 2
+        Q[:, 2, 2] = Q[:, 3, 3] = dt ** 2
+        Xp = np.einsum("tij,tj->ti", F, X)
+        Pp = F @ P @ F.transpose(0, 2, 1) + q * Q
+        return list(zip(Xp, Pp))
+
+    def _gated_pairs(self, predicted, measurements: list[Measurement],
+                     R: list[np.ndarray]) -> list[tuple[float, int, int]]:
+        """(cost, track, measurement) of every pair inside the gate, the cost the negative
+        log-likelihood d2 + log det S, with S = P_pos + R inverted in closed form (2 x 2)."""
+        if not predicted or not measurements:
+            return []
+        X = np.stack([x[:2] for x, _ in predicted])  # (T, 2)
+        S = np.stack([P[:2, :2] for _, P in predicted])[:, None] + np.stack(R)[None]  # (T, M, 2, 2)
+        Z = np.array([m.center_w for m in measurements], float)  # (M, 2)
+        y = Z[None, :, :] - X[:, None, :]
+        a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
+        det = a * d - b * c
+        d2 = (d * y[..., 0] ** 2 - (b + c) * y[..., 0] * y[..., 1] + a * y[..., 1] ** 2) / det
+        inside = (d2 <= CHI2_2DOF_999) & (np.hypot(y[..., 0], y[..., 1]) <= self.params.max_gate_m)
+        # the negative log-likelihood: an uncertain new track does not steal a detection from
+        # an established one just because its gate is wide
+        cost = d2 + np.log(det)
+        return [(float(cost[ti, mi]), int(ti), int(mi)) for ti, mi in zip(*np.nonzero(inside))]
+
     def update(self, measurements: list[Measurement], now: float,
                in_view: Callable[[np.ndarray], bool]) -> list[Track | None]:
         """One ping's detections. Returns, for each measurement, the track it now belongs to
@@ -121,19 +158,8 @@ class Tracker:
         R = [m.covariance if m.covariance is not None else r2 * np.eye(2) for m in measurements]
         H = np.zeros((2, 4))
         H[0, 0] = H[1, 1] = 1.0
-        predicted = [self.predict(t, now) for t in self.tracks]
-        pairs = []
-        for ti, (x, P) in enumerate(predicted):
-            for mi, meas in enumerate(measurements):
-                S = P[:2, :2] + R[mi]
-                S_inv = np.linalg.inv(S)
-                log_det = math.log(np.linalg.det(S))
-                y = np.asarray(meas.center_w) - x[:2]
-                d2 = float(y @ S_inv @ y)
-                if d2 <= CHI2_2DOF_999 and float(np.hypot(*y)) <= p.max_gate_m:
-                    # the negative log-likelihood: an uncertain new track does not steal a
-                    # detection from an established one just because its gate is wide
-                    pairs.append((d2 + log_det, ti, mi))
+        predicted = self.predict_all(now)
+        pairs = self._gated_pairs(predicted, measurements, R)
         assigned: list[Track | None] = [None] * len(measurements)
         used_tracks = set()
         for _, ti, mi in sorted(pairs):  # most likely first: a greedy assignment, enough for a few obstacles
