@@ -319,6 +319,10 @@ class Status:
     last_error: str = spec("")
     detail: dict[str, float] = spec(factory=dict, doc="service-specific counters")
     instance: str = spec("", doc="the process's name when it is not the service's (a second sonar, say)")
+    input_age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e9,
+                              doc="the oldest input acted on since the last status: the clock once it was handled, "
+                                  "less its stamp (-1: none); what a service lags its sources by")
+    max_input_age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e9, doc="the same, since the service started")
 
 
 # --- simulation only (never read by a control service) --------------------------------------

@@ -336,6 +336,28 @@ class ZenohBus(Bus):
         self.published += 1
 
 
+class InputAges:
+    """How old a service's inputs are by the time it has acted on them: the clock then, less
+    the stamp of the data (sensor, ping or plan). In a simulation it is how far the service
+    lags the simulated clock; on a boat, how stale what it acted on was. Missions carry no stamp."""
+
+    def __init__(self):
+        self.window_s = -1.0  # since the last status
+        self.max_s = -1.0
+
+    def add(self, suffix: str, msg: Any, now: float) -> None:
+        stamp = getattr(msg, "stamp_s", None)
+        if stamp is None or suffix == "mission/current" or abs(now - stamp) > 1e6:
+            return  # no stamp, or another clock's (simulated seconds seen by a wall-clock monitor)
+        age = max(0.0, now - stamp)
+        self.window_s = max(self.window_s, age)
+        self.max_s = max(self.max_s, age)
+
+    def take_window(self) -> float:
+        age, self.window_s = self.window_s, -1.0
+        return round(age, 4)
+
+
 def _rate_limited(count: int) -> bool:
     return count <= 5 or count % 100 == 0
 
@@ -349,6 +371,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
     vehicle = rt.vehicle
     mailbox = Mailbox(keep_all=service_cls.keep_all)
     clock = SimClockSource() if rt.clock == "sim" else None
+    ages = InputAges()
 
     def now() -> float | None:
         return clock.now if clock is not None else time.time()
@@ -401,7 +424,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                           mission_id=service.mission_id, received=dict(mailbox.received),
                           rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),
                           published=bus.published, last_error=mailbox.last_error[:500],
-                          detail={k: float(v) for k, v in service.detail().items()}, instance=rt.instance)
+                          detail={k: float(v) for k, v in service.detail().items()}, instance=rt.instance,
+                          input_age_s=ages.take_window(), max_input_age_s=round(ages.max_s, 4))
             status_pub.put(encode(st))
 
         log.info("%s: running (vehicle %s, clock %s)", service_cls.name, vehicle, rt.clock)
@@ -435,6 +459,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                         log.warning("%s: stopping with %d message(s) not processed", service_cls.name, len(mail) - i)
                         break
                     service.on_message(suffix, msg, t)
+                    ages.add(suffix, msg, now() or t)  # once acted on: a service's own slowness counts
                 service.poll(t)
                 period = service.period_s
                 if period:

@@ -41,6 +41,10 @@ START_LIMIT_BURST = 5
 START_LIMIT_INTERVAL_S = 60.0
 NOT_RESTARTED = ("plant",)  # the simulated world itself: restarting it would reset the world
 SETTLE_S = 3.0  # simulated seconds run on after arrival, so the recording shows the vehicle at rest
+# A service acting on inputs older than this (simulated seconds: five pings) has fallen behind
+# the simulated clock: the machine does not keep up with the run's --speed.
+BEHIND_S = 0.5
+PING_KEYS = ("sensors/sonar/ping", "perception/obstacles")  # one per ping, for segmentation and the planner
 
 
 class SimError(RuntimeError):
@@ -113,6 +117,20 @@ class Evaluation:
     max_picture_age_s: float = 0.0
     estimate: tuple[float, float] | None = None
     statuses: dict[str, m.Status] = field(default_factory=dict)
+    behind_windows: dict[str, int] = field(default_factory=dict)  # statuses in a row over BEHIND_S, by service
+    behind_s: dict[str, float] = field(default_factory=dict)  # the oldest input while behind, by service
+
+    def on_status(self, st: m.Status) -> None:
+        """Behind is sustained: two statuses in a row (a second each) over BEHIND_S. One alone
+        is a hiccup, such as the first ping of a run while every process starts at once."""
+        name = st.instance or st.service
+        self.statuses[name] = st
+        if st.input_age_s > BEHIND_S:
+            self.behind_windows[name] = self.behind_windows.get(name, 0) + 1
+            if self.behind_windows[name] >= 2:
+                self.behind_s[name] = max(self.behind_s.get(name, 0.0), st.input_age_s)
+        else:
+            self.behind_windows[name] = 0
     trace: list[tuple] = field(default_factory=list)
     last_trace_s: float = -math.inf
 
@@ -342,7 +360,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 except DecodeError:
                     return
                 with lock:
-                    ev.statuses[st.instance or st.service] = st
+                    ev.on_status(st)
 
             def on_alive(sample):
                 name = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -396,6 +414,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 time.sleep(0.2)
             start_wall = time.monotonic()
             next_mission = next_progress = start_wall
+            warned: dict[str, float] = {}
             wall_limit = start_wall + sc.time_limit_s / speed * 4 + 60
             outcome = "time_limit"
             todo_faults = sorted(faults, key=lambda f: f[1])
@@ -425,6 +444,13 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                     break
                 if t >= sc.time_limit_s:
                     break
+                with lock:
+                    behind = {n: ev.statuses[n].input_age_s for n, k in ev.behind_windows.items() if k >= 2}
+                for name, age in sorted(behind.items()):
+                    if now >= warned.get(name, 0.0):
+                        _say(quiet, f"  BEHIND: {name} acts on inputs {age:.2f} s old (simulated): this machine does "
+                                    f"not keep up with --speed {speed:g}")
+                        warned[name] = now + 5.0
                 while todo_faults and t >= todo_faults[0][1]:
                     name, _ = todo_faults.pop(0)
                     pid = launcher.kill(name)
@@ -444,6 +470,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             for s in subs:
                 s.undeclare()
         result["rejected_messages"] = {n: sum(s.rejected.values()) for n, s in statuses.items()}
+        result.update(lag_summary(statuses, ev.behind_s))
         if adapters:
             result["instrument_status"] = {n: statuses[n].detail for n in adapters if n in statuses}
     except SimError as exc:
@@ -526,6 +553,17 @@ def _ended(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, err: float) 
     return f"{outcome.replace('_', ' ')} ({ev.guidance_state or 'no guidance'}), {err:.2f} m from the goal"
 
 
+def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float]) -> dict:
+    """How far each service lagged the simulated clock (the oldest input it acted on), which
+    fell behind (over BEHIND_S, sustained) and by how much, and the pings skipped for a newer one."""
+    ages = {n: st.max_input_age_s for n, st in sorted(statuses.items()) if st.max_input_age_s >= 0}
+    return {"max_input_age_s": ages,
+            "fell_behind": {n: round(a, 3) for n, a in sorted(behind_s.items())},
+            # pings the pipeline skipped for a newer one (latest-only): what falling behind costs
+            "skipped_pings": {n: sum(st.overwritten.get(k, 0) for k in PING_KEYS) for n, st in sorted(statuses.items())
+                              if any(st.overwritten.get(k, 0) for k in PING_KEYS)}}
+
+
 def summary_text(result: dict) -> str:
     if result.get("error") and "outcome" not in result:
         return f"sonarnav sim {result['scenario']}: FAILED: {result['error']}"
@@ -547,6 +585,11 @@ def summary_text(result: dict) -> str:
     if result.get("slowed_for_lag"):
         lines.append(f"  SLOWED FOR LAG         {result['slowed_for_lag_commands']} guidance commands: the plans' pictures "
                      f"were up to {result['max_picture_age_s']:.1f} s old (the computer fell behind)")
+    if result.get("fell_behind"):
+        worst = max(result["fell_behind"], key=result["fell_behind"].get)
+        lines.append(f"  FELL BEHIND            {', '.join(result['fell_behind'])}: {worst} acted on inputs up to "
+                     f"{result['fell_behind'][worst]:.2f} s old (simulated); the machine did not keep up with the "
+                     f"speed")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
     unclean = [n for n, r in result.get("shutdown", {}).items() if not r["clean"]]
     if unclean:

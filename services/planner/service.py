@@ -98,6 +98,9 @@ class Planner(Service):
         astar.warm_up()
         astar.smooth_path(np.ones((3, 3), np.uint8), np.array([[0, 0], [1, 1], [2, 2]], np.int32))
         self.geometry = FanGeometry()
+        # a first plan here, so that the first ping's is not late (the view's tables, the
+        # search's arrays)
+        core.plan(self.geometry, core.PlannerState(), [], core.Pose(0.0, 0.0, 0.0), np.array([0.0, 10.0]), 1.3)
         self.state = core.PlannerState()
         self.poses = PoseHistory(params.pose_history_s)
         self.memory = core.ObstacleMemory(self.geometry, params.obstacle_memory_s)

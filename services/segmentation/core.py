@@ -212,6 +212,12 @@ class Segmenter:
                 detections.append(self._detection(pts, len(xs), mean_intensity, protection_radius_m))
         return detections, binary
 
+    def prepare(self, beam_angles_rad, start_range_m, range_resolution_m, shape) -> None:
+        """Compute the tables of a ping geometry ahead of its first ping (scan conversion too)."""
+        self._tables(np.asarray(beam_angles_rad, np.float32), start_range_m, range_resolution_m, tuple(shape))
+        self.scan_convert(np.zeros(shape, np.uint8), np.asarray(beam_angles_rad, np.float32), start_range_m,
+                          range_resolution_m)
+
     def _tables(self, beam_angles_rad, start_range_m, range_resolution_m, shape) -> "PolarTables":
         key = (beam_angles_rad.tobytes(), start_range_m, range_resolution_m, shape)
         if key != self._polar_key:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from ...schemas import messages as m
 from ..fan import FanGeometry
 from ..runtime import Service
+from ..sonar.core import SonarParams
 from .core import SegmentationParams, Segmenter
 
 
@@ -26,6 +27,10 @@ class Segmentation(Service):
     def __init__(self, params: SegmentationServiceParams, bus):
         super().__init__(params, bus)
         self.segmenter = Segmenter(FanGeometry(), params.segmentation)
+        # the tables for the usual ping (the DeltaT's, and the simulator's), so that the first
+        # ping is not late: a late ping is a service behind its sonar
+        usual = SonarParams()
+        self.segmenter.prepare(usual.beam_angles_rad, 0.0, usual.range_resolution_m, (usual.n_beams, usual.n_bins))
         self.pings = 0
         self.last_ms = 0.0
 

@@ -21,23 +21,30 @@ def test_leaving_a_berth_over_zenoh(tmp_path):
     assert scenario.load(str(path)).obstacles[0].x_m == 1.2  # the pile, 1.56 m off the starboard bow
     r = sim.run(str(path), str(tmp_path / "run"), speed=5.0, vehicle="berth", quiet=True)
     assert r["error"] == "" and r["reached_goal"] and not r["collided"], r
+    assert r["fell_behind"] == {} and "FELL BEHIND" not in sim.summary_text(r), r["max_input_age_s"]
     assert r["min_inoffensive_distance_m"] > 0.0
     assert all(s["clean"] for s in r["shutdown"].values())
 
 
-def test_a_computer_too_slow_for_the_pipeline_slows_the_boat_instead_of_hitting(tmp_path):
-    """harbour-shallow's four piles with a planner that takes 0.45 s of wall time per plan
-    (2.25 s simulated at x5): every plan comes from an old picture. Guidance scales the surge
-    down, stops when the picture is too old, and nothing is hit."""
+def test_a_computer_too_slow_for_the_pipeline_slows_the_boat_instead_of_hitting(tmp_path, capfd):
+    """harbour-shallow's four piles with a planner that takes 0.8 s of wall time per plan
+    (4 s simulated at x5): every plan comes from an old picture, 4 to 8 s old by the next.
+    Guidance scales the surge down past 3 s, stops past 6 s, and nothing is hit."""
     text = scenario.builtin_text("harbour-shallow").replace("time_limit_s = 300.0", "time_limit_s = 200.0")
     path = tmp_path / "slow.toml"
-    path.write_text(text + "\n[planner]\ndrill_delay_s = 0.45\n")
-    r = sim.run(str(path), str(tmp_path / "run"), speed=5.0, vehicle="slow", quiet=True)
+    path.write_text(text + "\n[planner]\ndrill_delay_s = 0.8\n")
+    r = sim.run(str(path), str(tmp_path / "run"), speed=5.0, vehicle="slow")
     assert r["error"] == "", r["error"]
     assert not r["collided"] and r["min_inoffensive_distance_m"] > 0.5, r
     assert r["slowed_for_lag"] and r["max_picture_age_s"] > 3.0, r
     assert "stale_picture" in r["guidance_states"]
     assert "SLOWED FOR LAG" in sim.summary_text(r)
+    # and the launcher said so while it happened, and says by how much: the planner sleeps
+    # 0.8 s of wall time per plan, its obstacles are 4 s old (simulated) once planned on
+    assert r["fell_behind"]["planner"] > 3.0 and r["max_input_age_s"]["planner"] >= r["fell_behind"]["planner"], r
+    assert r["skipped_pings"]["planner"] > 0
+    assert "FELL BEHIND" in sim.summary_text(r)
+    assert "BEHIND: planner acts on inputs" in capfd.readouterr().err
 
 
 def test_arriving_with_a_metre_of_gps_noise_over_zenoh(tmp_path):
