@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import statistics
 import sys
@@ -239,6 +240,61 @@ def bench_segmentation(repeat: int) -> dict:
     }
 
 
+SPEED_SCENARIOS = ("harbour-shallow", "harbour-ten")
+
+
+def _pin_to_one_core() -> None:
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+
+def _speed_run(name: str, every_ping: bool) -> dict:
+    """One in-process run (in a child pinned to one core): simulated seconds per wall second
+    over each 10 s of simulated time, past the first 10 s (compilation, tables)."""
+    import dataclasses
+
+    import cv2
+
+    from . import inproc, scenario
+
+    cv2.setNumThreads(1)
+    sc = scenario.load(name)
+    if every_ping:
+        sc = dataclasses.replace(sc, mission=dataclasses.replace(sc.mission, replan_period_s=0.0))
+    marks = [(0.0, time.perf_counter())]
+    t0 = time.perf_counter()
+    run = inproc.run(sc, on_progress=lambda t: marks.append((t, time.perf_counter())))
+    wall = time.perf_counter() - t0
+    factors = [(t1 - t0_) / (w1 - w0) for (t0_, w0), (t1, w1) in zip(marks[1:], marks[2:])]
+    return {"factors": factors, "sim_s": run.result["sim_time_s"], "wall_s": wall, "outcome": run.result["outcome"]}
+
+
+def bench_speed() -> dict:
+    """The in-process runner's speed (simulated seconds per wall second) on one core, re-planning
+    on every ping with the realistic sonar; the reference is the same scenario re-planning at
+    its mission's period (1.6 s), in the same run."""
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
+    os.environ["OMP_NUM_THREADS"] = os.environ["OPENBLAS_NUM_THREADS"] = "1"  # inherited by the child
+    out = {}
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_pin_to_one_core) as pool:
+        for name in SPEED_SCENARIOS:
+            for every in (True, False):
+                r = pool.submit(_speed_run, name, every).result()
+                f = sorted(r["factors"])
+                key = f"{name}_{'every_ping' if every else 'replan_period'}"
+                out[key] = {"n": len(f), "median_x": round(statistics.median(f), 1),
+                            "p5_x": round(f[max(0, math.floor(0.05 * (len(f) - 1)))], 1),
+                            "sim_s": r["sim_s"], "wall_s": round(r["wall_s"], 1), "outcome": r["outcome"]}
+    ratios = {f"ratio_every_ping_over_period_{n}": round(out[f"{n}_every_ping"]["median_x"]
+                                                         / out[f"{n}_replan_period"]["median_x"], 2)
+              for n in SPEED_SCENARIOS}
+    worst = min(out[f"{n}_every_ping"]["median_x"] for n in SPEED_SCENARIOS)
+    return {"what": "in-process speed, one core: simulated seconds per wall second over each 10 s (median and the "
+                    "slowest 5 %), re-planning every ping, against re-planning every 1.6 s",
+            **out, **ratios, "target": ">= 30x real time re-planning every ping, both scenarios", "met": worst >= 30.0}
+
+
 def wait_for_services(session, vehicle: str, names, launcher, timeout_s: float = 120.0) -> None:
     """Until every one of `names` holds its liveliness token (a benchmark's processes are up)."""
     from ..schemas import keys as K
@@ -254,10 +310,23 @@ def wait_for_services(session, vehicle: str, names, launcher, timeout_s: float =
         time.sleep(0.1)
 
 
-def bench_latency(n_pings: int, rate_hz: float = 10.0) -> dict:
+def rss_kb(pid: int) -> int:
+    """Resident memory of a process (kB), from /proc."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def bench_latency(n_pings: int, rate_hz: float = 10.0, target_p95_ms: float = 50.0, settle_s: float = 0.0) -> dict:
     """Pings published at `rate_hz` into segmentation -> planner (re-planning every ping) ->
     guidance -> actuator, each its own process, through a router on loopback; the latency
-    is from a ping's publication to the thrust command that answers it."""
+    is from a ping's publication to the thrust command that answers it. Each service's
+    resident memory is sampled through the run: after `settle_s` and at the end."""
     import zenoh
 
     from ..schemas import decode, encode
@@ -315,7 +384,19 @@ def bench_latency(n_pings: int, rate_hz: float = 10.0) -> dict:
             warmup = 10
             period = 1.0 / rate_hz
             next_t = time.perf_counter()
+            pids = {n: launcher.procs[n].pid for n in chain}
+            rss = {n: {"first_kb": rss_kb(pid), "settled_kb": 0, "max_kb": 0, "last_kb": 0} for n, pid in pids.items()}
+            t_start, next_sample = time.perf_counter(), 0.0
             for i in range(n_pings + warmup):
+                if time.perf_counter() >= next_sample:
+                    elapsed = time.perf_counter() - t_start
+                    for n, pid in pids.items():
+                        kb = rss_kb(pid)
+                        rss[n]["max_kb"] = max(rss[n]["max_kb"], kb)
+                        rss[n]["last_kb"] = kb
+                        if elapsed <= settle_s or not rss[n]["settled_kb"]:
+                            rss[n]["settled_kb"] = kb
+                    next_sample = time.perf_counter() + 1.0
                 now = time.time()
                 nav(now)
                 ping = m.SonarPing(stamp_s=now, ping_number=i, intensities=pings[i % len(pings)],
@@ -358,8 +439,20 @@ def bench_latency(n_pings: int, rate_hz: float = 10.0) -> dict:
         "pipeline": pipeline, "unanswered_pings": len(lost), "pings": n_pings,
         "reference_zenoh_loopback_same_payload": transport,
         "ratio_pipeline_over_transport": round(pipeline["median_ms"] / transport["median_ms"], 1) if transport else None,
-        "target": "p95 <= 50 ms", "met": pipeline["p95_ms"] <= 50.0,
+        "resident_memory_kb": rss,
+        "target": f"p95 <= {target_p95_ms:g} ms", "met": pipeline["p95_ms"] <= target_p95_ms,
     }
+
+
+def bench_memory(minutes: float) -> dict:
+    """The latency run at 25 Hz for `minutes`: each service's resident memory after its
+    first minute and at the end. Latest-only mailboxes and bounded state: nothing should grow."""
+    r = bench_latency(int(minutes * 60 * 25), 25.0, target_p95_ms=20.0, settle_s=60.0)
+    growth = {n: v["last_kb"] - v["settled_kb"] for n, v in r["resident_memory_kb"].items()}
+    return {"what": f"resident memory of each service over {minutes:g} min at 25 Hz (after the first minute, at the end)",
+            "pipeline_25hz": r["pipeline"], "resident_memory_kb": r["resident_memory_kb"], "growth_kb": growth,
+            "target": "no service grows by more than 5 MB after its first minute",
+            "met": max(growth.values()) <= 5 * 1024}
 
 
 def _print(name: str, r: dict) -> None:
@@ -367,8 +460,15 @@ def _print(name: str, r: dict) -> None:
     for k, v in r.items():
         if isinstance(v, dict) and "median_ms" in v:
             print(f"  {k:40s} median {v['median_ms']:9.3f} ms   p95 {v['p95_ms']:9.3f} ms   (n={v['n']})")
+        elif isinstance(v, dict) and "median_x" in v:
+            print(f"  {k:40s} median {v['median_x']:7.1f}x   slowest 5% {v['p5_x']:7.1f}x   ({v['sim_s']:.0f} s "
+                  f"simulated in {v['wall_s']:.0f} s, {v['outcome']})")
         elif isinstance(v, dict) and "median_us" in v:
             print(f"  {k:40s} median {v['median_us']:9.2f} µs   p95 {v['p95_us']:9.2f} µs   (n={v['n']})")
+    if "resident_memory_kb" in r:
+        for k, v in r["resident_memory_kb"].items():
+            print(f"  memory {k:33s} {v['first_kb'] / 1024:7.1f} MB at start, {v['settled_kb'] / 1024:7.1f} settled, "
+                  f"{v['last_kb'] / 1024:7.1f} at the end (max {v['max_kb'] / 1024:.1f})")
     for k, v in r.items():
         if k.startswith("ratio"):
             print(f"  {k:40s} {v}×")
@@ -376,15 +476,18 @@ def _print(name: str, r: dict) -> None:
 
 
 def main(args) -> int:
-    only = set(args.only or ["codec", "astar", "planner", "no-path", "sonar", "segmentation", "latency", "instruments"])
+    only = set(args.only or ["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed", "latency",
+                             "latency-25hz", "instruments"])  # memory takes its --minutes: on request
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
     benchmarks = (("codec", lambda: bench_codec(args.repeat)), ("astar", lambda: bench_astar(args.repeat)),
                   ("planner", lambda: bench_planner(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
                   ("sonar", lambda: bench_sonar(args.repeat)),
-                  ("segmentation", lambda: bench_segmentation(args.repeat)),
+                  ("segmentation", lambda: bench_segmentation(args.repeat)), ("speed", bench_speed),
                   ("latency", lambda: bench_latency(args.pings)),
+                  ("latency-25hz", lambda: bench_latency(args.pings, 25.0, target_p95_ms=20.0)),
+                  ("memory", lambda: bench_memory(args.minutes)),
                   ("instruments", lambda: bench_instruments(min(args.pings, 100))))
     for name, run in benchmarks:
         if name in only:

@@ -206,14 +206,16 @@ def _parser() -> argparse.ArgumentParser:
     isim.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: never)")
 
     b = sub.add_parser("bench", help="benchmarks: message codec, A*, the planner's ping, no-path answers, sonar rendering, segmentation, "
-                       "pipeline latency, instrument adapters",
+                       "in-process speed, pipeline latency, instrument adapters",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     b.add_argument("--repeat", type=int, default=50, help="repetitions of the planner benchmarks (default 50)")
     b.add_argument("--pings", type=int, default=200, help="pings sent in the latency benchmark (default 200)")
-    b.add_argument("--only", choices=["codec", "astar", "planner", "no-path", "sonar", "segmentation", "latency",
-                                      "instruments"],
+    b.add_argument("--minutes", type=float, default=10.0,
+                   help="length of the memory benchmark's 25 Hz run (default 10; run it with --only memory)")
+    b.add_argument("--only", choices=["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed",
+                                      "latency", "latency-25hz", "memory", "instruments"],
                    action="append",
                    help="run only these benchmarks")
     return p
