@@ -449,7 +449,8 @@ def bench_memory(minutes: float) -> dict:
     first minute and at the end. Latest-only mailboxes and bounded state: nothing should grow."""
     r = bench_latency(int(minutes * 60 * 25), 25.0, target_p95_ms=20.0, settle_s=60.0)
     growth = {n: v["last_kb"] - v["settled_kb"] for n, v in r["resident_memory_kb"].items()}
-    return {"what": f"resident memory of each service over {minutes:g} min at 25 Hz (after the first minute, at the end)",
+    return {"what": f"resident memory of each service over {minutes:g} min at 25 Hz (after the first minute, at "
+                    "the end)",
             "pipeline_25hz": r["pipeline"], "resident_memory_kb": r["resident_memory_kb"], "growth_kb": growth,
             "target": "no service grows by more than 5 MB after its first minute",
             "met": max(growth.values()) <= 5 * 1024}

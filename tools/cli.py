@@ -205,8 +205,9 @@ def _parser() -> argparse.ArgumentParser:
                       help="a fault from T0 to T1 seconds after start (repeatable), e.g. unplug@5-8")
     isim.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: never)")
 
-    b = sub.add_parser("bench", help="benchmarks: message codec, A*, the planner's ping, no-path answers, sonar rendering, segmentation, "
-                       "in-process speed, pipeline latency, instrument adapters",
+    b = sub.add_parser("bench", help="benchmarks: message codec, A*, the planner's ping, no-path answers, sonar "
+                       "rendering, segmentation, in-process speed, pipeline latency (10 and 25 Hz), memory, "
+                       "instrument adapters",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")

@@ -44,21 +44,23 @@ class SearchResult:
 
 @njit(cache=True)
 def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, octile, kappa,
-           g, parent, seen, closed, gen):
+           g, parent, mark, gen):
     """A* with a bucket queue (Dial): with integer costs and a consistent heuristic, F of a
     new entry lies within [F, F + 2 * max_units] of the entry being expanded, so a ring of
     2 * max_units + 1 LIFO buckets orders the open list in O(1). `padded` has a border of
     blocked cells (two wide), so neighbours need no bounds checks. A move longer than one
     cell also needs the cells it passes free.
 
-    `g`, `parent`, `seen` and `closed` are a workspace kept between searches: a cell's G and
-    parent hold for this search only where `seen` is `gen`, and it is closed where `closed`
-    is, so nothing is cleared: a search costs what it expands, not the grid's size."""
+    `g`, `parent` and `mark` are a workspace kept between searches: a cell's G and parent hold
+    for this search only where `mark` is 2 gen (reached) or 2 gen + 1 (closed), so nothing is
+    cleared: a search costs what it expands, not the grid's size."""
     rows, cols = padded.shape
     free = padded.ravel()
     n_nb = d_row.shape[0]
     offsets = d_row * cols + d_col
     big = np.iinfo(np.int32).max
+    reached = 2 * gen
+    done = reached + 1
     n_buckets = 2 * max_units + 1
     head = np.full(n_buckets, -1, dtype=np.int64)
     cap = 1 << 15
@@ -71,7 +73,7 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
     start = sr * cols + sc
     goal = gr * cols + gc
     g[start] = 0
-    seen[start] = gen
+    mark[start] = reached
     f = _heuristic(sr, sc, gr, gc, octile, kappa)
     entry_cell[0] = start
     entry_next[0] = -1
@@ -89,9 +91,9 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
         head[b] = entry_next[k]
         pending -= 1
         u = entry_cell[k]
-        if closed[u] == gen:
+        if mark[u] == done:
             continue  # a stale entry: u was reached more cheaply since
-        closed[u] = gen
+        mark[u] = done
         expanded += 1
         if u == goal:
             found = True
@@ -101,14 +103,17 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
         uc = u - ur * cols
         for i in range(n_nb):
             v = u + offsets[i]
-            if free[v] == 0 or closed[v] == gen:
+            if free[v] == 0:
+                continue
+            mv = mark[v]
+            if mv == done:
                 continue
             if long_move[i] and not _line_free(padded, ur, uc, ur + d_row[i], uc + d_col[i]):
                 continue
             ng = gu + units[i]
-            if ng < (g[v] if seen[v] == gen else big):
+            if ng < (g[v] if mv == reached else big):
                 g[v] = ng
-                seen[v] = gen
+                mark[v] = reached
                 parent[v] = u
                 if used == cap:
                     cap *= 2
@@ -208,7 +213,7 @@ def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
     work.gen += 1
     path, g, expanded = _astar(work.padded, int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1]),
                                d_row, d_col, units, long, int(units.max()), nb.octile, kappa,
-                               work.g, work.parent, work.seen, work.closed, work.gen)
+                               work.g, work.parent, work.mark, work.gen)
     cost = g / nb.units_per_px if g >= 0 else math.inf
     return SearchResult(path, cost, int(expanded))
 
@@ -221,8 +226,7 @@ class _Workspace:
         self.padded = np.zeros((rows, cols), np.uint8)  # the border stays blocked
         self.g = np.zeros(rows * cols, np.int32)
         self.parent = np.zeros(rows * cols, np.int32)
-        self.seen = np.zeros(rows * cols, np.int32)
-        self.closed = np.zeros(rows * cols, np.int32)
+        self.mark = np.zeros(rows * cols, np.int32)
         self.gen = 0
 
 
@@ -231,7 +235,7 @@ _WORKSPACES: dict[tuple[int, int], _Workspace] = {}
 
 def _workspace(shape: tuple[int, int]) -> _Workspace:
     work = _WORKSPACES.get(shape)
-    if work is None or work.gen >= np.iinfo(np.int32).max - 1:
+    if work is None or 2 * work.gen + 3 >= np.iinfo(np.int32).max:
         work = _WORKSPACES[shape] = _Workspace(shape)
     return work
 
