@@ -439,7 +439,7 @@ def bench_latency(n_pings: int, rate_hz: float = 10.0, target_p95_ms: float = 50
         "pipeline": pipeline, "unanswered_pings": len(lost), "pings": n_pings,
         "reference_zenoh_loopback_same_payload": transport,
         "ratio_pipeline_over_transport": round(pipeline["median_ms"] / transport["median_ms"], 1) if transport else None,
-        "resident_memory_kb": rss,
+        "resident_memory_kb": rss, "settle_s": settle_s,
         "target": f"p95 <= {target_p95_ms:g} ms", "met": pipeline["p95_ms"] <= target_p95_ms,
     }
 
@@ -451,7 +451,8 @@ def bench_memory(minutes: float) -> dict:
     growth = {n: v["last_kb"] - v["settled_kb"] for n, v in r["resident_memory_kb"].items()}
     return {"what": f"resident memory of each service over {minutes:g} min at 25 Hz (after the first minute, at "
                     "the end)",
-            "pipeline_25hz": r["pipeline"], "resident_memory_kb": r["resident_memory_kb"], "growth_kb": growth,
+            "pipeline_25hz": r["pipeline"], "resident_memory_kb": r["resident_memory_kb"], "settle_s": 60.0,
+            "growth_kb": growth,
             "target": "no service grows by more than 5 MB after its first minute",
             "met": max(growth.values()) <= 5 * 1024}
 
@@ -468,7 +469,8 @@ def _print(name: str, r: dict) -> None:
             print(f"  {k:40s} median {v['median_us']:9.2f} µs   p95 {v['p95_us']:9.2f} µs   (n={v['n']})")
     if "resident_memory_kb" in r:
         for k, v in r["resident_memory_kb"].items():
-            print(f"  memory {k:33s} {v['first_kb'] / 1024:7.1f} MB at start, {v['settled_kb'] / 1024:7.1f} settled, "
+            settled = f"{v['settled_kb'] / 1024:7.1f} after the first minute, " if r.get("settle_s") else ""
+            print(f"  memory {k:33s} {v['first_kb'] / 1024:7.1f} MB at start, {settled}"
                   f"{v['last_kb'] / 1024:7.1f} at the end (max {v['max_kb'] / 1024:.1f})")
     for k, v in r.items():
         if k.startswith("ratio"):
