@@ -272,3 +272,28 @@ def test_goal_reason_judges_the_goal_without_planning():
     ring = [core.Zone((3.0 * math.sin(a), 20.0 + 3.0 * math.cos(a)), (1.5, 1.5)) for a in np.linspace(0, 2 * math.pi, 13)]
     assert core.goal_reason(GEOM, ring, pose, goal) == core.UNREACHABLE
     assert core.goal_reason(GEOM, [core.Zone((0.0, 0.5), (2.0, 2.0))], pose, goal) == core.START_BLOCKED
+
+
+def test_passing_sides_of_many_points_is_passing_side_of_each():
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        m = int(rng.integers(1, 30))
+        path = np.cumsum(rng.normal(0, 1, (m, 2)) + [0, 1], axis=0)
+        centres = rng.uniform(-5, 5, (7, 2)) + [0, m / 2]
+        near = rng.uniform(0.5, 4, 7)
+        expected = [core.passing_side(path, c, r) for c, r in zip(centres, near)]
+        assert core.passing_sides_of(path, centres, near).tolist() == expected
+
+
+def test_clearance_is_the_distance_to_the_nearest_core_outline():
+    import math
+
+    zones = [core.Zone((3.0, 10.0), (3.0, 3.0), 0.0, (1.0, 1.0)), core.Zone((-4.0, 6.0), (3.0, 2.0), 0.5, (2.0, 1.0)),
+             core.Zone((0.0, 2.0), (3.0, 3.0))]  # no core: not counted
+    expected = min(math.hypot(3.0, 10.0) - 1.0,
+                   min(math.hypot(*(np.array([-4.0, 6.0]) + 2.0 * math.cos(t) * np.array([math.sin(0.5), math.cos(0.5)])
+                                    + 1.0 * math.sin(t) * np.array([math.cos(0.5), -math.sin(0.5)])))
+                       for t in np.linspace(0, 2 * math.pi, 72, endpoint=False)))
+    assert core.clearance(zones) == pytest.approx(expected, abs=1e-9)
+    assert core.clearance(zones, (3.0, 10.5)) == 0.0  # inside a core
+    assert core.clearance([core.Zone((0.0, 5.0), (2.0, 2.0))]) == math.inf

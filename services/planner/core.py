@@ -385,25 +385,33 @@ def goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world
     return "" if labels[start] == labels[goal] else UNREACHABLE
 
 
+_OUTLINE = np.linspace(0.0, 2 * math.pi, 72, endpoint=False)
+_OUTLINE_COS, _OUTLINE_SIN = np.cos(_OUTLINE), np.sin(_OUTLINE)
+
+
 def clearance(zones: list[Zone], point_m=(0.0, 0.0)) -> float:
     """Distance from `point_m` (vehicle frame; the vehicle by default) to the nearest zone's
     core, i.e. the inoffensive distance the zones foresee (0 inside one; inf with none known).
-    An ellipse's distance is taken on 72 points of its outline: within a few centimetres."""
-    best = math.inf
-    angles = np.linspace(0.0, 2 * math.pi, 72, endpoint=False)
+    An ellipse's distance is taken on 72 points of its outline: within a few centimetres.
+    (All zones at once: the arithmetic of `inside_zone` and of each outline, vectorised.)"""
+    cores = [z for z in zones if z.core_semi_axes_m is not None]
+    if not cores:
+        return math.inf
     p = np.asarray(point_m, float)
-    for z in zones:
-        if z.core_semi_axes_m is None:
-            continue
-        ca, cb = z.core_semi_axes_m
-        core = replace(z, semi_axes_m=(ca, cb))
-        if inside_zone(p, core):
-            return 0.0
-        u = np.array([math.sin(z.orientation_rad), math.cos(z.orientation_rad)])  # the major axis
-        v = np.array([u[1], -u[0]])
-        outline = np.asarray(z.center_m) + np.outer(ca * np.cos(angles), u) + np.outer(cb * np.sin(angles), v)
-        best = min(best, float(np.min(np.hypot(*(outline - p).T))))
-    return best
+    c = np.array([z.center_m for z in cores], float)  # (Z, 2)
+    ab = np.array([z.core_semi_axes_m for z in cores], float)
+    theta = np.array([z.orientation_rad for z in cores], float)
+    u = np.stack([np.sin(theta), np.cos(theta)], axis=1)  # the major axis
+    v = np.stack([u[:, 1], -u[:, 0]], axis=1)
+    d = p - c
+    along = d[:, 0] * u[:, 0] + d[:, 1] * u[:, 1]
+    across = d[:, 0] * u[:, 1] - d[:, 1] * u[:, 0]
+    if np.any((along / ab[:, 0]) ** 2 + (across / ab[:, 1]) ** 2 <= 1.0):
+        return 0.0
+    outline = (c[:, None, :] + (ab[:, 0, None] * _OUTLINE_COS[None, :])[..., None] * u[:, None, :]
+               + (ab[:, 1, None] * _OUTLINE_SIN[None, :])[..., None] * v[:, None, :])
+    off = outline - p
+    return float(np.min(np.hypot(off[..., 0], off[..., 1])))
 
 
 def inside_zone(point: np.ndarray, zone: Zone) -> bool:
@@ -478,11 +486,33 @@ def passing_sides(geometry: FanGeometry, plan_: Plan, zones: list[Zone], ids: li
                   near_m: float) -> dict[int, int]:
     """Track id -> the side (`passing_side`) a found plan passes each tracked zone on."""
     pts = path_points_m(geometry, plan_)
-    sides = {}
-    for zone, tid in zip(zones, ids):
-        if tid is not None:
-            sides[tid] = passing_side(pts, zone.center_m, max(zone.semi_axes_m) + near_m)
-    return sides
+    tracked = [(zone, tid) for zone, tid in zip(zones, ids) if tid is not None]
+    if not tracked:
+        return {}
+    sides = passing_sides_of(pts, np.array([z.center_m for z, _ in tracked], float),
+                             np.array([max(z.semi_axes_m) + near_m for z, _ in tracked], float))
+    return {tid: int(side) for (_, tid), side in zip(tracked, sides)}
+
+
+def passing_sides_of(path_v: np.ndarray, centres: np.ndarray, near_m: np.ndarray) -> np.ndarray:
+    """`passing_side` of each of several points (with its own `near_m`) at once: the same
+    arithmetic, vectorised over the points."""
+    if len(path_v) < 2:
+        return np.zeros(len(centres), int)
+    a, b = path_v[:-1], path_v[1:]
+    seg = b - a
+    length2 = np.maximum((seg ** 2).sum(axis=1), 1e-12)
+    rel = centres[:, None, :] - a[None, :, :]  # (points, segments, 2)
+    t = np.clip((rel * seg[None]).sum(axis=2) / length2[None], 0.0, 1.0)
+    closest = a[None] + seg[None] * t[..., None]
+    off = centres[:, None, :] - closest
+    dist = np.hypot(off[..., 0], off[..., 1])
+    i = np.argmin(dist, axis=1)
+    k = np.arange(len(centres))
+    ti = t[k, i]
+    passed = ~((dist[k, i] > near_m) | ((i == len(seg) - 1) & (ti >= 1.0)) | ((i == 0) & (ti <= 0.0)))
+    cross = seg[i, 0] * off[k, i, 1] - seg[i, 1] * off[k, i, 0]
+    return np.where(passed, np.where(cross < 0, 1, -1), 0)
 
 
 def plan_with_commitment(geometry: FanGeometry, state: PlannerState, zones: list[Zone], ids: list[int | None],
