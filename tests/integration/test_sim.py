@@ -123,7 +123,11 @@ def test_realistic_sonar_scenario_over_zenoh(tmp_path):
     """harbour-shallow, each service its own process: the realistic sonar (seabed, shadows,
     speckle, ghosts), the adaptive segmentation, the tracker and the velocity-aware planner
     agree with the in-process run. (Whether the sonar keeps its pace is a matter for
-    `sonarnav bench --only sonar`, not for a timed test.)"""
+    `sonarnav bench --only sonar`, not for a timed test.) The first pile is nearly dead ahead:
+    which side it is rounded on tips with the pipeline's timing, and the two runs need not
+    take the same one (on 2026-12-15 the in-process run went to starboard with 1.87 m of
+    clearance; the two runs over Zenoh whose tracks I looked at went to port, with 1.69 and
+    1.33 m). Both must keep clear by a metre and take about the same time."""
     from rerun.chunk import RrdReader
 
     from sonarnav.tools import inproc
@@ -135,8 +139,9 @@ def test_realistic_sonar_scenario_over_zenoh(tmp_path):
     r = json.loads((out / "result.json").read_text())
     assert r["reached_goal"] and not r["collided"], r
     same = inproc.run("harbour-shallow").result
-    assert abs(r["min_inoffensive_distance_m"] - same["min_inoffensive_distance_m"]) < 0.4, (r, same)
-    assert abs(r["time_to_goal_s"] - same["time_to_goal_s"]) < 8.0
+    assert same["reached_goal"] and not same["collided"]
+    assert min(r["min_inoffensive_distance_m"], same["min_inoffensive_distance_m"]) > 1.0, (r, same)
+    assert abs(r["time_to_goal_s"] - same["time_to_goal_s"]) < 0.1 * same["time_to_goal_s"], (r, same)
     assert all(v == 0 for v in r["rejected_messages"].values())
     rows = Counter()
     for chunk in RrdReader(out / "recording.rrd").store().stream():
