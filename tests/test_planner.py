@@ -243,12 +243,26 @@ def test_the_goal_is_declared_unreachable_only_on_evidence_held_long_enough():
     assert not r.update(out, True, 0.0, 30.0, distance_m=20.0)
     assert not r.update(out, True, 20.0, 30.0, distance_m=6.0)  # coming nearer: keep approaching
     assert not r.update(out, True, 31.0, 30.0, distance_m=5.8)  # 31 s of evidence, but progress 11 s ago
-    assert not r.update(core.START_BLOCKED, True, 33.0, 30.0, distance_m=5.9)
     assert r.update(out, False, 36.0, 30.0, distance_m=5.7)  # goal abeam, out of view: the verdict stands on the evidence
+    assert r.unreachable
+    assert not r.update(core.START_BLOCKED, True, 37.0, 30.0, distance_m=5.7)  # a verdict given stands
     assert r.unreachable
     assert not r.update("", True, 38.0, 30.0, distance_m=5.7)  # one clear plan is a missed echo
     assert not r.update("", True, 40.0, 30.0, distance_m=5.7)
     assert r.update("", True, 42.0, 30.0, distance_m=5.7) and not r.unreachable  # three in a row: reachable
+
+
+def test_plans_from_inside_a_zone_break_the_evidence():
+    """A vehicle inside a zone learns nothing of its goal: one old "walled off" followed by
+    half a minute of such plans, without progress, is no verdict (it was one over Zenoh)."""
+    r = core.Reachability()
+    assert not r.update(core.UNREACHABLE, True, 0.0, 30.0, distance_m=17.0)
+    for t in np.arange(1.0, 50.0, 1.6):
+        assert not r.update(core.START_BLOCKED, True, float(t), 30.0, distance_m=17.0)
+    assert not r.unreachable
+    # the evidence starts again: 30 s of it, and no progress, make the verdict
+    assert not r.update(core.UNREACHABLE, True, 50.0, 30.0, distance_m=17.0)
+    assert r.update(core.UNREACHABLE, True, 80.0, 30.0, distance_m=17.0) and r.unreachable
 
 
 def test_nearest_reachable_holds_near_the_vehicle_among_equally_near_cells():

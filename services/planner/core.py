@@ -349,6 +349,12 @@ class Reachability:
     nearest_m: float = math.inf
     nearer_at_s: float = -math.inf
     progress_m: float = 0.5  # coming this much nearer is progress
+    blocked_from_s: float | None = None  # since when every plan has started inside a zone
+
+    def _evidence_s(self, now: float) -> float:
+        """How long the goal has been judged out of reach, less the time spent inside zones."""
+        inside = now - self.blocked_from_s if self.blocked_from_s is not None else 0.0
+        return now - self.since_s - inside
 
     def update(self, reason: str, goal_in_view: bool, now: float, after_s: float, distance_m: float = 0.0) -> bool:
         """Returns whether the verdict changed. `distance_m`: from the vehicle to the goal."""
@@ -356,6 +362,16 @@ class Reachability:
             self.nearest_m, self.nearer_at_s = distance_m, now
         if after_s <= 0:
             return False
+        # Inside a zone nothing is learnt of the goal, and that time does not count as evidence:
+        # it had let one old "walled off" ripen over half a minute of such plans into a verdict,
+        # and a boat held 17 m short of a goal it could reach (harbour-shallow over Zenoh).
+        if reason == START_BLOCKED and not self.unreachable:
+            if self.blocked_from_s is None:
+                self.blocked_from_s = now
+        elif self.blocked_from_s is not None:
+            if self.since_s is not None:
+                self.since_s += now - self.blocked_from_s
+            self.blocked_from_s = None
         if goal_in_view and reason != START_BLOCKED:  # otherwise no evidence either way
             if reason not in GOAL_OUT_OF_REACH:
                 self.reached_in_a_row += 1
@@ -365,7 +381,8 @@ class Reachability:
                 self.reached_in_a_row = 0
                 if self.since_s is None or now < self.since_s:
                     self.since_s = now
-        verdict = self.since_s is not None and now - self.since_s >= after_s and now - self.nearer_at_s >= after_s / 2
+        verdict = self.since_s is not None and self._evidence_s(now) >= after_s \
+            and now - self.nearer_at_s >= after_s / 2
         changed, self.unreachable = verdict != self.unreachable, verdict
         return changed
 
