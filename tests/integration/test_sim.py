@@ -127,8 +127,8 @@ def test_realistic_sonar_scenario_over_zenoh(tmp_path):
     which side it is rounded on tips with the pipeline's timing, and the two runs need not
     take the same one (on 2026-12-15 the in-process run went to starboard with 1.87 m of
     clearance in 136 s; the two runs over Zenoh whose tracks I looked at went to port, with
-    1.69 and 1.33 m). Over six runs over Zenoh: 1.13-1.69 m, 140-160 s. Both must keep clear
-    by a metre, and the Zenoh run must not take a quarter longer."""
+    1.69 and 1.33 m). The runs over Zenoh I saw: 1.13-1.69 m, 140.7-159.6 s to the goal. Both
+    must keep clear by a metre, and the Zenoh run must not take a quarter longer."""
     from rerun.chunk import RrdReader
 
     from sonarnav.tools import inproc
