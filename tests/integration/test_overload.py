@@ -11,15 +11,9 @@ from sonarnav.schemas import encode
 from sonarnav.schemas import messages as m
 from sonarnav.schemas import keys as K
 from sonarnav.services.sonar.core import SonarParams, render_ping
+from sonarnav.tools.bench import rss_kb
 
 pytestmark = pytest.mark.integration
-
-
-def rss_kb(pid: int) -> int:
-    for line in open(f"/proc/{pid}/status"):
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1])
-    return 0
 
 
 def test_five_times_the_ping_rate(cluster):
