@@ -29,6 +29,8 @@ from ..schemas import messages as m
 from .config import ConfigError, from_dict, load_toml, to_dict, to_toml
 from .sdnotify import Notifier
 
+PASS_BUDGET_S = 0.2  # a queued service's work per pass of the loop, before it looks up again
+
 log = logging.getLogger("sonarnav")
 
 
@@ -283,6 +285,20 @@ class Mailbox:
             self._latest.clear()
         return [(s, msg) for s, (_, msg) in items]
 
+    def requeue(self, items: list[tuple[str, Any]]) -> None:
+        """Put back, at the front and in order, what a budgeted pass did not reach."""
+        with self._lock:
+            assert self._queue is not None, "only a queue has a backlog to put back"
+            self._queue.extendleft(reversed(items))
+            while len(self._queue) > self._capacity:
+                dropped, _ = self._queue.popleft()
+                self.overwritten[dropped] = self.overwritten.get(dropped, 0) + 1
+        self.wake.set()
+
+    def pending(self) -> int:
+        with self._lock:
+            return len(self._queue) if self._queue is not None else len(self._latest)
+
     def drain_rejections(self) -> list[tuple[str, str]]:
         with self._lock:
             out, self.rejections = self.rejections, []
@@ -454,9 +470,12 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                 for suffix, error in mailbox.drain_rejections():
                     service.on_rejected(suffix, error, t)
                 mail = mailbox.drain()
+                budget_end = time.monotonic() + PASS_BUDGET_S
                 for i, (suffix, msg) in enumerate(mail):
-                    if stop.event.is_set():  # a backlog (the monitor's) must not hold up a stop
-                        log.warning("%s: stopping with %d message(s) not processed", service_cls.name, len(mail) - i)
+                    if stop.event.is_set() or (service_cls.keep_all and i and time.monotonic() > budget_end):
+                        # a backlog (the monitor's) must not hold up a stop, a status or the watchdog
+                        if service_cls.keep_all:
+                            mailbox.requeue(mail[i:])
                         break
                     service.on_message(suffix, msg, t)
                     ages.add(suffix, msg, now() or t)  # once acted on: a service's own slowness counts
@@ -476,6 +495,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
             log.exception("%s: failed", service_cls.name)
             exit_code = 1
         finally:
+            if service_cls.keep_all and mailbox.pending():
+                log.warning("%s: stopping with %d message(s) not processed", service_cls.name, mailbox.pending())
             notifier.stopping()
             try:
                 service.shutdown(now())

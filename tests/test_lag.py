@@ -39,3 +39,19 @@ def test_behind_means_two_statuses_in_a_row_over_the_limit():
                              "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
                              "sim_time_s": 1.0, "wall_time_s": 1.0, **r})
     assert "FELL BEHIND            planner: planner acted on inputs up to 2.10 s old" in text
+
+
+def test_a_queue_puts_back_what_a_pass_did_not_reach_in_order_and_within_capacity():
+    from sonarnav.services.runtime import Mailbox
+
+    box = Mailbox(keep_all=True, capacity=3)
+    for i in range(3):
+        box.put("sensors/sonar/ping", i)
+    mail = box.drain()
+    box.put("sensors/sonar/ping", 3)  # arrived while the pass worked
+    box.requeue(mail[1:])  # the pass ran out of time after the first
+    assert box.pending() == 3 and [msg for _, msg in box.drain()] == [1, 2, 3]
+    box.put("nav/pose", 4)
+    box.requeue([("sensors/sonar/ping", 1), ("sensors/sonar/ping", 2), ("sensors/sonar/ping", 3)])
+    assert [msg for _, msg in box.drain()] == [2, 3, 4]  # full: the oldest goes, and is counted
+    assert box.overwritten == {"sensors/sonar/ping": 1}
