@@ -140,13 +140,28 @@ def _parser() -> argparse.ArgumentParser:
                     help="the router (default tcp/127.0.0.1:7447)")
     rp.add_argument("--speed", type=float, default=1.0, help="times the recorded pace (default 1)")
 
-    sg = sub.add_parser("segment", help="segment a folder of recorded fan images (PNG) from any sonar",
-                        description="Runs sonarnav's segmentation on Cartesian fan images, as published FLS data "
-                        "sets are distributed: grey-level PNG frames with the sonar at the middle of the bottom "
-                        "edge. Writes detections.csv (metres, sonar frame) and, with --overlays, annotated frames.")
+    sg = sub.add_parser("segment", help="segment a folder of recorded frames (PNG) from any sonar",
+                        description="Runs sonarnav's segmentation on another sonar's frames, as published FLS data "
+                        "sets are distributed: grey-level PNG Cartesian fans (the apex on or below the image) or "
+                        "polar frames (--polar). Give the fan's geometry, or --auto to find it from the images. "
+                        "Writes detections.csv (metres in the sonar's frame, and the frame's own pixels) and, with "
+                        "--overlays, the frames with their detections drawn.")
     sg.add_argument("folder")
-    sg.add_argument("--sector-deg", type=float, required=True, help="the fan's opening angle")
-    sg.add_argument("--range-m", type=float, required=True, help="the range the image height spans")
+    sg.add_argument("--sector-deg", type=float, help="the fan's opening angle")
+    sg.add_argument("--range-m", type=float, help="the maximum range (the far arc)")
+    sg.add_argument("--min-range-m", type=float, default=0.0, help="where the window starts (default 0)")
+    sg.add_argument("--apex", type=float, nargs=2, metavar=("ROW", "COL"),
+                    help="the sonar's pixel in the image, off the image allowed (default: the fan centred, its "
+                    "far arc touching the top edge)")
+    sg.add_argument("--resolution-m", type=float,
+                    help="metres per pixel (default: the fan's height fills the image; polar: the range sample)")
+    sg.add_argument("--auto", action="store_true",
+                    help="find the fan (apex, sector, window) from the images' edges and arcs and print it; "
+                    "--range-m or --resolution-m gives the scale")
+    sg.add_argument("--polar", choices=["beams", "ranges"],
+                    help="the frames are polar, their rows the beams (port first) or the range samples (near first)")
+    sg.add_argument("--beam-angles", metavar="FILE",
+                    help="polar: the beams' bearings in degrees, one per line, port negative (default: even)")
     sg.add_argument("--out", required=True)
     sg.add_argument("--threshold-mode", choices=["adaptive", "fixed"], default="adaptive")
     sg.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
@@ -362,12 +377,17 @@ def main(argv: list[str] | None = None) -> int:
         try:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
                                         shape=args.shape, beam_width_deg=args.beam_width_deg)
-            r = frames.segment_folder(args.folder, args.sector_deg, args.range_m, args.out, params,
-                                      args.protection_radius_m, args.overlays,
+            layout = frames.FrameLayout(sector_deg=args.sector_deg, max_range_m=args.range_m,
+                                        min_range_m=args.min_range_m, apex_px=tuple(args.apex) if args.apex else None,
+                                        resolution_m=args.resolution_m, auto=args.auto, polar=args.polar,
+                                        beam_angles_deg=frames.read_beam_angles(args.beam_angles)
+                                        if args.beam_angles else None)
+            r = frames.segment_folder(args.folder, layout, args.out, params, args.protection_radius_m, args.overlays,
                                       say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
             print(f"sonarnav segment: {exc}", file=sys.stderr)
             return 2
+        print(f"fan: {r['geometry']}")
         print(f"{r['frames']} frames, {r['detections']} detections: wrote {r['csv']}")
         return 0
     if args.command == "eval":

@@ -1,10 +1,11 @@
-"""`sonarnav segment FOLDER`: sonarnav's segmentation on recorded Cartesian fan images from
-any forward-looking sonar, as published FLS data sets are distributed: a folder of
-grey-level PNG frames, each a fan with the sonar at the middle of the bottom edge, plus the
-sector angle and the range that the image height spans.
+"""`sonarnav segment FOLDER`: sonarnav's segmentation on another sonar's recorded frames, as
+published FLS data sets are distributed: a folder of grey-level PNG frames, either Cartesian
+fans (the sonar's apex anywhere, on or below the image) or polar frames (beams x range
+samples).
 
-Writes detections.csv (one row per obstacle per frame, in metres in the sonar's frame: x
-to starboard, y ahead) and, with --overlays, each frame with its detections drawn.
+Writes detections.csv (one row per obstacle per frame: in metres in the sonar's frame, x to
+starboard and y ahead, and in the frame's own pixels) and, with --overlays, each frame with its
+detections drawn.
 """
 
 from __future__ import annotations
@@ -12,90 +13,147 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ..services.fan import FanGeometry
 from ..services.segmentation.core import SegmentationParams, Segmenter
+from ..services.segmentation.frames import (CartesianFan, FrameGeometryError, PolarFrame, ellipse_in_image,
+                                            extent_px, find_fan)
+
+AUTO_FRAMES = 50  # frames looked at to find the fan
+
+CSV_FIELDS = ["frame", "shape", "x_m", "y_m", "range_m", "bearing_deg", "semi_major_m", "semi_minor_m",
+              "orientation_rad", "protection_major_m", "protection_minor_m", "row_px", "col_px", "height_px",
+              "width_px", "area_px", "mean_intensity"]
 
 
 class FramesError(ValueError):
     pass
 
 
-def geometry_for(shape: tuple[int, int], sector_deg: float, range_m: float) -> FanGeometry:
-    if not 0 < sector_deg <= 180:
-        raise FramesError(f"sector must be in (0, 180] degrees, not {sector_deg}")
-    if range_m <= 0:
-        raise FramesError(f"range must be positive, not {range_m}")
-    rows = shape[0]
-    return FanGeometry(max_range_m=range_m, half_angle_rad=math.radians(sector_deg / 2), resolution_m=range_m / rows)
+@dataclass(frozen=True)
+class FrameLayout:
+    """What the user says about the frames; `geometry_for` turns it into a geometry."""
+
+    sector_deg: float | None = None
+    max_range_m: float | None = None
+    min_range_m: float = 0.0
+    apex_px: tuple[float, float] | None = None  # (row, col) in the image's pixels, off the image allowed
+    resolution_m: float | None = None  # metres per pixel; default: the fan's height fills the image
+    auto: bool = False  # find the fan in the images
+    polar: str | None = None  # None: Cartesian fans; "beams" or "ranges": what a polar frame's rows hold
+    beam_angles_deg: tuple[float, ...] | None = None
 
 
-def fit_width(image: np.ndarray, cols: int) -> np.ndarray:
-    """Pads or crops the image about its centre column to the fan's width."""
-    w = image.shape[1]
-    if w == cols:
-        return image
-    if w > cols:
-        left = (w - cols) // 2
-        return image[:, left:left + cols]
-    left = (cols - w) // 2
-    return cv2.copyMakeBorder(image, 0, 0, left, cols - w - left, cv2.BORDER_CONSTANT, value=0)
+def read_beam_angles(path: str | Path) -> tuple[float, ...]:
+    values = []
+    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
+        line = line.split("#")[0].strip()
+        if line:
+            try:
+                values.append(float(line))
+            except ValueError:
+                raise FramesError(f"{path}:{n}: not an angle in degrees: {line!r}") from None
+    if len(values) < 2:
+        raise FramesError(f"{path}: fewer than two beam angles")
+    return tuple(values)
 
 
-def segment_folder(folder: str | Path, sector_deg: float, range_m: float, out: str | Path,
-                   params: SegmentationParams, protection_radius_m: float = 3.5, overlays: bool = False,
-                   say: Callable[[str], None] = print) -> dict:
-    folder, out = Path(folder), Path(out)
+def list_frames(folder: str | Path) -> list[Path]:
+    folder = Path(folder)
     frames = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".png") if folder.is_dir() else []
     if not frames:
         raise FramesError(f"{folder}: no .png frames")
+    return frames
+
+
+def read_frame(path: Path, layout: FrameLayout) -> np.ndarray:
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise FramesError(f"{path}: not a readable image")
+    return image.T.copy() if layout.polar == "ranges" else image  # polar: beams x samples from here on
+
+
+def geometry_for(frames: list[Path], layout: FrameLayout) -> CartesianFan | PolarFrame:
+    first = read_frame(frames[0], layout)
+    try:
+        if layout.polar:
+            if layout.sector_deg is None and layout.beam_angles_deg is None:
+                raise FramesError("polar frames need --sector-deg or --beam-angles")
+            if layout.max_range_m is None:
+                raise FramesError("polar frames need --range-m")
+            sector = layout.sector_deg
+            if sector is None:
+                sector = layout.beam_angles_deg[-1] - layout.beam_angles_deg[0]
+            return PolarFrame.evenly(first.shape, sector, layout.max_range_m, layout.min_range_m,
+                                     layout.beam_angles_deg, layout.resolution_m)
+        if layout.auto:
+            if layout.max_range_m is None and layout.resolution_m is None:
+                raise FramesError("--auto finds the fan's shape, not its scale: give --range-m or --resolution-m")
+            return find_fan((read_frame(p, layout) for p in frames[:AUTO_FRAMES]), layout.max_range_m,
+                            layout.resolution_m)
+        if layout.sector_deg is None or layout.max_range_m is None:
+            raise FramesError("give the fan's --sector-deg and --range-m, or --auto to find it")
+        return CartesianFan.fitted(first.shape, layout.sector_deg, layout.max_range_m, layout.min_range_m,
+                                   layout.apex_px, layout.resolution_m)
+    except FrameGeometryError as exc:
+        raise FramesError(str(exc)) from None
+
+
+def segment_folder(folder: str | Path, layout: FrameLayout, out: str | Path, params: SegmentationParams,
+                   protection_radius_m: float = 3.5, overlays: bool = False,
+                   say: Callable[[str], None] = print) -> dict:
+    frames = list_frames(folder)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if overlays:
         (out / "overlays").mkdir(exist_ok=True)
-    segmenter = geometry = None
+    geometry = geometry_for(frames, layout)
+    segmenter = Segmenter(geometry.fan, params)
+    say(f"  {len(frames)} frames of {geometry.shape[1]}x{geometry.shape[0]} px: {geometry.describe()}")
+    transposed = layout.polar == "ranges"  # the frame's own pixels are (sample, beam)
     rows_written = 0
     with open(out / "detections.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["frame", "shape", "x_m", "y_m", "semi_major_m", "semi_minor_m", "orientation_rad",
-                    "protection_major_m", "protection_minor_m", "area_px", "mean_intensity"])
+        w.writerow(CSV_FIELDS)
         for i, path in enumerate(frames):
-            image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-            if image is None:
-                raise FramesError(f"{path}: not a readable image")
-            if geometry is None:
-                geometry = geometry_for(image.shape, sector_deg, range_m)
-                segmenter = Segmenter(geometry, params)
-                say(f"  {len(frames)} frames of {image.shape[1]}x{image.shape[0]} px: {geometry.resolution_m * 100:.1f} "
-                    f"cm per pixel, {sector_deg:g} deg, {range_m:g} m")
-            if image.shape[0] != geometry.rows:
-                raise FramesError(f"{path}: {image.shape[0]} rows, the first frame had {geometry.rows}")
-            fan = fit_width(image, geometry.cols) * geometry.mask  # nothing outside the sector
+            image = read_frame(path, layout)
+            try:
+                fan = geometry.to_fan(image)
+            except FrameGeometryError as exc:
+                raise FramesError(f"{path}: {exc}") from None
             detections, _ = segmenter.segment(fan, protection_radius_m)
             for d in detections:
-                w.writerow([path.name, d.shape, f"{d.center_m[0]:.3f}", f"{d.center_m[1]:.3f}",
-                            f"{d.semi_axes_m[0]:.3f}", f"{d.semi_axes_m[1]:.3f}", f"{d.orientation_rad:.4f}",
-                            f"{d.protection_semi_axes_m[0]:.3f}", f"{d.protection_semi_axes_m[1]:.3f}", d.area_px,
-                            f"{d.mean_intensity:.1f}"])
+                w.writerow(detection_row(path.name, d, geometry, transposed))
                 rows_written += 1
             if overlays:
-                cv2.imwrite(str(out / "overlays" / path.name), draw(fan, geometry, detections))
+                cv2.imwrite(str(out / "overlays" / path.name), draw(image, geometry, detections, transposed))
             if (i + 1) % 100 == 0:
                 say(f"  {i + 1}/{len(frames)} frames, {rows_written} detections")
-    return {"frames": len(frames), "detections": rows_written, "csv": str(out / "detections.csv")}
+    return {"frames": len(frames), "detections": rows_written, "csv": str(out / "detections.csv"),
+            "geometry": geometry.describe()}
 
 
-def draw(fan: np.ndarray, geometry: FanGeometry, detections) -> np.ndarray:
-    img = cv2.cvtColor(fan, cv2.COLOR_GRAY2BGR)
+def detection_row(name: str, d, geometry, transposed: bool = False) -> list:
+    row, col = geometry.to_image(np.asarray(d.center_m))
+    height, width = extent_px(geometry, d.center_m, d.semi_axes_m, d.orientation_rad)
+    if transposed:
+        row, col, height, width = col, row, width, height
+    x, y = d.center_m
+    return [name, d.shape, f"{x:.3f}", f"{y:.3f}", f"{math.hypot(x, y):.3f}", f"{math.degrees(math.atan2(x, y)):.2f}",
+            f"{d.semi_axes_m[0]:.3f}", f"{d.semi_axes_m[1]:.3f}", f"{d.orientation_rad:.4f}",
+            f"{d.protection_semi_axes_m[0]:.3f}", f"{d.protection_semi_axes_m[1]:.3f}", f"{row:.1f}", f"{col:.1f}",
+            f"{height:.1f}", f"{width:.1f}", d.area_px, f"{d.mean_intensity:.1f}"]
+
+
+def draw(image: np.ndarray, geometry, detections, transposed: bool = False) -> np.ndarray:
+    """The frame as it came, each obstacle (red) and its protection zone (green) on it."""
+    img = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
     for d in detections:
-        row, col = geometry.vehicle_to_pixel(np.asarray(d.center_m))
-        centre = (int(round(col)), int(round(row)))
-        axes = tuple(max(1, int(round(a / geometry.resolution_m))) for a in d.semi_axes_m)
-        angle = math.degrees(d.orientation_rad) - 90.0
-        cv2.ellipse(img, centre, axes, angle, 0, 360, (0, 0, 255), 1)
-        paxes = tuple(max(1, int(round(a / geometry.resolution_m))) for a in d.protection_semi_axes_m)
-        cv2.ellipse(img, centre, paxes, angle, 0, 360, (0, 200, 0), 1)
-    return img
+        for axes, colour in ((d.semi_axes_m, (0, 0, 255)), (d.protection_semi_axes_m, (0, 200, 0))):
+            rc = ellipse_in_image(geometry, d.center_m, axes, d.orientation_rad)
+            cv2.polylines(img, [np.round(rc[:, ::-1]).astype(np.int32)], True, colour, 1)
+    return np.ascontiguousarray(img.transpose(1, 0, 2)) if transposed else img
