@@ -17,11 +17,43 @@ EPILOG = """examples:
   sonarnav service planner --config planner.toml  run one service (as systemd does)
   sonarnav sim harbour-shallow --out runs/h --sonar-83b   the realistic sonar, its pings as DeltaT 83B over UDP
   sonarnav eval segmentation --out runs/seg       segmentation scored against the truth
+  sonarnav segment FRAMES --auto --range-m 10 --out runs/seg   another sonar's recorded fans, the fan found
+  sonarnav export frames harbour-shallow --out runs/set   the simulator's pings as a labelled set
+  sonarnav eval frames runs/set/frames --masks runs/set/masks --sector-deg 120 --range-m 30 --out runs/ev
   sonarnav replay field.83B --connect tcp/127.0.0.1:7447   a DeltaT recording onto the bus
   sonarnav sim paper-static --out runs/hil --instruments nmea,maestro   the boat's instruments in the loop
   sonarnav instruments check /etc/sonarnav --thrusters   on the dock: is every instrument there?
   sonarnav bench --json bench.json                benchmarks
 """
+
+
+def add_frame_options(parser: argparse.ArgumentParser) -> None:
+    """How another sonar's frames lie in their images (sonarnav segment, sonarnav eval frames)."""
+    parser.add_argument("--sector-deg", type=float, help="the fan's opening angle")
+    parser.add_argument("--range-m", type=float, help="the maximum range (the far arc)")
+    parser.add_argument("--min-range-m", type=float, default=0.0, help="where the window starts (default 0)")
+    parser.add_argument("--apex", type=float, nargs=2, metavar=("ROW", "COL"),
+                    help="the sonar's pixel in the image, off the image allowed (default: the fan centred, its "
+                    "far arc touching the top edge)")
+    parser.add_argument("--resolution-m", type=float,
+                    help="metres per pixel (default: the fan's height fills the image; polar: the range sample)")
+    parser.add_argument("--auto", action="store_true",
+                    help="find the fan (apex, sector, window) from the images' edges and arcs and print it; "
+                    "--range-m or --resolution-m gives the scale")
+    parser.add_argument("--polar", choices=["beams", "ranges"],
+                    help="the frames are polar, their rows the beams (port first) or the range samples (near first)")
+    parser.add_argument("--beam-angles", metavar="FILE",
+                    help="polar: the beams' bearings in degrees, one per line, port negative (default: even)")
+
+
+def frame_layout(args):
+    from . import frames
+
+    return frames.FrameLayout(sector_deg=args.sector_deg, max_range_m=args.range_m, min_range_m=args.min_range_m,
+                              apex_px=tuple(args.apex) if args.apex else None, resolution_m=args.resolution_m,
+                              auto=args.auto, polar=getattr(args, "polar", None),
+                              beam_angles_deg=frames.read_beam_angles(args.beam_angles)
+                              if getattr(args, "beam_angles", None) else None)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -147,21 +179,7 @@ def _parser() -> argparse.ArgumentParser:
                         "Writes detections.csv (metres in the sonar's frame, and the frame's own pixels) and, with "
                         "--overlays, the frames with their detections drawn.")
     sg.add_argument("folder")
-    sg.add_argument("--sector-deg", type=float, help="the fan's opening angle")
-    sg.add_argument("--range-m", type=float, help="the maximum range (the far arc)")
-    sg.add_argument("--min-range-m", type=float, default=0.0, help="where the window starts (default 0)")
-    sg.add_argument("--apex", type=float, nargs=2, metavar=("ROW", "COL"),
-                    help="the sonar's pixel in the image, off the image allowed (default: the fan centred, its "
-                    "far arc touching the top edge)")
-    sg.add_argument("--resolution-m", type=float,
-                    help="metres per pixel (default: the fan's height fills the image; polar: the range sample)")
-    sg.add_argument("--auto", action="store_true",
-                    help="find the fan (apex, sector, window) from the images' edges and arcs and print it; "
-                    "--range-m or --resolution-m gives the scale")
-    sg.add_argument("--polar", choices=["beams", "ranges"],
-                    help="the frames are polar, their rows the beams (port first) or the range samples (near first)")
-    sg.add_argument("--beam-angles", metavar="FILE",
-                    help="polar: the beams' bearings in degrees, one per line, port negative (default: even)")
+    add_frame_options(sg)
     sg.add_argument("--out", required=True)
     sg.add_argument("--threshold-mode", choices=["adaptive", "fixed"], default="adaptive")
     sg.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
@@ -170,20 +188,52 @@ def _parser() -> argparse.ArgumentParser:
     sg.add_argument("--protection-radius-m", type=float, default=3.5)
     sg.add_argument("--overlays", action="store_true", help="also write each frame with its detections drawn")
 
-    ev = sub.add_parser("eval", help="score a stage against the simulated truth",
-                        description="sonarnav eval segmentation: render pings of an obstacle at ranges 2-30 m, "
-                        "noise levels, water depths and sizes, segment them and score precision, recall, centre "
-                        "and size error; writes result.json, report.md and by_range.png.")
-    ev.add_argument("stage", choices=["segmentation"])
-    ev.add_argument("--out", required=True, help="output directory")
-    ev.add_argument("--scenario", help="take the sonar and segmentation settings from this scenario "
+    ev = sub.add_parser("eval", help="score the segmentation: against the simulated truth, or labelled frames",
+                        description="segmentation: pings of an obstacle rendered at ranges 2-30 m, noise levels, "
+                        "water depths and sizes, segmented and scored. frames: a folder of frames with PNG label "
+                        "masks (any sonar's, or `sonarnav export frames`), scored object by object.")
+    ev_sub = ev.add_subparsers(dest="stage", required=True, metavar="STAGE")
+    es = ev_sub.add_parser("segmentation", help="score against the simulated truth (precision, recall, centre and "
+                           "size error); writes result.json, report.md and by_range.png")
+    es.add_argument("--out", required=True, help="output directory")
+    es.add_argument("--scenario", help="take the sonar and segmentation settings from this scenario "
                     "(default: the realistic model with its defaults)")
-    ev.add_argument("--pings", type=int, default=20, help="pings per scene (default 20)")
-    ev.add_argument("--seed", type=int, default=7)
-    ev.add_argument("--quick", action="store_true", help="a few scenes only, to try it out")
-    ev.add_argument("--domain", choices=["polar", "fan"],
+    es.add_argument("--pings", type=int, default=20, help="pings per scene (default 20)")
+    es.add_argument("--seed", type=int, default=7)
+    es.add_argument("--quick", action="store_true", help="a few scenes only, to try it out")
+    es.add_argument("--domain", choices=["polar", "fan"],
                     help="segment each ping on its beams x bins (polar) or on the whole fan image (fan, the "
                     "paper's way); default: the scenario's, else polar")
+    ef = ev_sub.add_parser("frames", help="score against labelled frames (PNG masks, one value per class, 0 the "
+                           "background)",
+                           description="Segments every frame of FOLDER and scores it against the mask of the same "
+                           "name in MASKS: object-level recall per class (an object is found when a detection's "
+                           "centre falls on it, or within --tolerance-m), false alarms per frame, precision, and "
+                           "the pixel IoU of the detected shapes. Writes result.json, report.md and examples/ (the "
+                           "worst frames drawn). MASKS/classes.txt, if there, names the classes: VALUE NAME per line.")
+    ef.add_argument("folder")
+    ef.add_argument("--masks", required=True, help="the folder of label masks, named as the frames")
+    ef.add_argument("--out", required=True, help="output directory")
+    add_frame_options(ef)
+    ef.add_argument("--tolerance-m", type=float, default=0.2,
+                    help="a detection's centre this close to an object finds it (default 0.2 m)")
+    ef.add_argument("--within-m", type=float, help="score only objects and detections within this range")
+    ef.add_argument("--threshold-mode", choices=["adaptive", "fixed"], default="adaptive")
+    ef.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
+    ef.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
+    ef.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
+
+    ex = sub.add_parser("export", help="write the simulator's pings as a labelled set of frames",
+                        description="export frames: runs a scenario in one process and writes every N-th ping as "
+                        "a fan image (frames/) with its label mask drawn from the truth (masks/, class 1 obstacle), "
+                        "plus geometry.json: the fan, as `sonarnav eval frames` and `sonarnav segment` take it.")
+    ex_sub = ex.add_subparsers(dest="what", required=True, metavar="WHAT")
+    exf = ex_sub.add_parser("frames", help="fans and label masks of a scenario's pings")
+    exf.add_argument("scenario", help="a built-in scenario's name or a scenario file")
+    exf.add_argument("--out", required=True, help="output directory")
+    exf.add_argument("--every", type=int, default=5, help="every N-th ping (default 5)")
+    exf.add_argument("--max-frames", type=int, help="stop writing after this many frames")
+    exf.add_argument("--time-limit-s", type=float, help="simulated seconds (default: the scenario's limit)")
 
     ins = sub.add_parser("instruments", help="the boat's instruments: check them on the dock, or simulate them",
                          description="check: open every instrument a deployment configures (GPS, heading, thrusters, "
@@ -377,18 +427,48 @@ def main(argv: list[str] | None = None) -> int:
         try:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
                                         shape=args.shape, beam_width_deg=args.beam_width_deg)
-            layout = frames.FrameLayout(sector_deg=args.sector_deg, max_range_m=args.range_m,
-                                        min_range_m=args.min_range_m, apex_px=tuple(args.apex) if args.apex else None,
-                                        resolution_m=args.resolution_m, auto=args.auto, polar=args.polar,
-                                        beam_angles_deg=frames.read_beam_angles(args.beam_angles)
-                                        if args.beam_angles else None)
-            r = frames.segment_folder(args.folder, layout, args.out, params, args.protection_radius_m, args.overlays,
+            r = frames.segment_folder(args.folder, frame_layout(args), args.out, params, args.protection_radius_m, args.overlays,
                                       say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
             print(f"sonarnav segment: {exc}", file=sys.stderr)
             return 2
         print(f"fan: {r['geometry']}")
         print(f"{r['frames']} frames, {r['detections']} detections: wrote {r['csv']}")
+        return 0
+    if args.command == "eval" and args.stage == "frames":
+        from . import frames, labelled
+        from ..services.segmentation.core import SegmentationParams
+
+        try:
+            params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
+                                        shape=args.shape, beam_width_deg=args.beam_width_deg)
+            r = labelled.eval_frames(args.folder, args.masks, frame_layout(args), args.out, params,
+                                     tolerance_m=args.tolerance_m, within_m=args.within_m,
+                                     say=lambda text: print(text, file=sys.stderr))
+        except (ValueError, OSError) as exc:
+            print(f"sonarnav eval frames: {exc}", file=sys.stderr)
+            return 2
+        print(f"{r['frames']} frames, {r['objects']} objects: recall {labelled._fmt(r['recall'])}, "
+              f"{r['false_alarms_per_frame']:.3f} false alarms per frame, precision {labelled._fmt(r['precision'])}, "
+              f"pixel IoU {labelled._fmt(r['pixel_iou'])}")
+        print(f"wrote {Path(args.out) / 'report.md'}, result.json, examples/")
+        return 0
+    if args.command == "export":
+        from . import frames, labelled, scenario
+        from ..services.config import ConfigError
+
+        try:
+            sc = scenario.load(args.scenario)
+            r = labelled.export_frames(sc, args.out, every=args.every, max_frames=args.max_frames,
+                                       time_limit_s=args.time_limit_s, say=lambda text: print(text, file=sys.stderr))
+        except (ConfigError, ValueError, OSError) as exc:
+            print(f"sonarnav export frames: {exc}", file=sys.stderr)
+            return 2
+        lay = r["layout"]
+        print(f"{r['frames']} frames of {r['pings']} pings, {r['objects']} labelled objects ({r['outcome']}): "
+              f"wrote {args.out}/frames, masks, geometry.json")
+        print(f"score them: sonarnav eval frames {args.out}/frames --masks {args.out}/masks --out EVAL "
+              f"--sector-deg {lay['sector_deg']:g} --range-m {lay['range_m']:g}")
         return 0
     if args.command == "eval":
         from . import scenario, segeval

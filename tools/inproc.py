@@ -60,7 +60,8 @@ class InprocRun:
 
 
 def run(sc: scenario_mod.Scenario | str, *, time_limit_s: float | None = None,
-        on_progress: Callable[[float], None] | None = None, taps: dict[str, Callable[[Any], None]] | None = None) -> InprocRun:
+        on_progress: Callable[[float], None] | None = None, taps: dict[str, Callable[[Any], None]] | None = None,
+        stop_when: Callable[[], bool] | None = None) -> InprocRun:
     if isinstance(sc, str):
         sc = scenario_mod.load(sc)
     from pathlib import Path
@@ -111,7 +112,7 @@ def run(sc: scenario_mod.Scenario | str, *, time_limit_s: float | None = None,
         if ev.unreachable_at_s is not None and t >= ev.unreachable_at_s + SETTLE_S:
             outcome = "goal_unreachable"
             break
-        if t >= limit - 1e-9:
+        if t >= limit - 1e-9 or (stop_when is not None and stop_when()):
             break
     result = _summarise(sc, ev, outcome, wall_run_s=math.nan)
     result["scenario"] = sc.name

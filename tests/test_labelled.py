@@ -1,0 +1,107 @@
+"""Labelled frame sets: `sonarnav export frames` writes them from the simulator, `sonarnav eval
+frames` scores the segmentation on them (or on any sonar's set) object by object."""
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+
+from sonarnav.services.segmentation.core import SegmentationParams
+from sonarnav.services.segmentation.frames import CartesianFan
+from sonarnav.tools import labelled
+from sonarnav.tools.frames import FrameLayout, FramesError
+
+SHAPE, APEX, RES = (320, 180), (400.0, 89.5), 0.025  # an ARIS-like fan, its apex below the image
+FAN = CartesianFan(SHAPE, 30.0, 10.0, 2.25, APEX[0], APEX[1], RES)
+LAYOUT = FrameLayout(sector_deg=30.0, max_range_m=10.0, min_range_m=2.25, apex_px=APEX, resolution_m=RES)
+
+
+def labelled_frame(seed, echoes, labels):
+    """A speckled fan with bright discs at `echoes` and label discs at `labels`, each (x, y,
+    radius px, class) in metres and pixels."""
+    rows, cols = np.mgrid[0:SHAPE[0], 0:SHAPE[1]]
+    xy = FAN.to_vehicle(np.stack([rows, cols], axis=-1))
+    rng_m, bearing = np.hypot(xy[..., 0], xy[..., 1]), np.degrees(np.arctan2(xy[..., 0], xy[..., 1]))
+    inside = (rng_m >= 2.25) & (rng_m <= 10.0) & (np.abs(bearing) <= 15.0)
+    image = (np.random.default_rng(seed).integers(5, 50, SHAPE) * inside).astype(np.uint8)
+    mask = np.zeros(SHAPE, np.uint8)
+    for target, value in ((echoes, 230), (labels, None)):
+        for x, y, radius_px, cls in target:
+            row, col = FAN.to_image(np.array([x, y]))
+            cv2.circle(image if value else mask, (int(round(col)), int(round(row))), radius_px, value or cls, -1)
+    return image, mask
+
+
+def write_set(folder, frames):
+    (folder / "frames").mkdir(parents=True)
+    (folder / "masks").mkdir()
+    for i, (image, mask) in enumerate(frames):
+        cv2.imwrite(str(folder / "frames" / f"{i:03d}.png"), image)
+        cv2.imwrite(str(folder / "masks" / f"{i:03d}.png"), mask)
+
+
+def test_objects_found_missed_and_false_alarms_are_counted_per_class(tmp_path):
+    # per frame: a can (class 2) and a tyre (class 5) that echo, a bottle (class 2) that does
+    # not, and an echo on nothing
+    echoes = [(-0.5, 4.0, 6, 0), (0.6, 7.0, 8, 0), (0.0, 9.0, 6, 0)]
+    labels = [(-0.5, 4.0, 6, 2), (0.6, 7.0, 8, 5), (0.3, 5.5, 5, 2)]
+    write_set(tmp_path, [labelled_frame(s, echoes, labels) for s in range(3)])
+    (tmp_path / "masks" / "classes.txt").write_text("# value name\n2 can\n5 tyre\n")
+    r = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "ev", SegmentationParams(),
+                             say=lambda _: None)
+    assert r["objects"] == 9 and r["found"] == 6 and abs(r["recall"] - 2 / 3) < 1e-9
+    assert r["by_class"]["can"] == {"value": 2, "objects": 6, "found": 3, "recall": 0.5}
+    assert r["by_class"]["tyre"]["recall"] == 1.0
+    assert r["detections"] == 9 and r["false_alarms"] == 3 and r["false_alarms_per_frame"] == 1.0
+    assert abs(r["precision"] - 2 / 3) < 1e-9
+    assert 0.2 < r["pixel_iou"] < 0.9  # the shapes overlap the objects, not all of them (a bottle missed)
+    assert len(r["examples"]) == 3 and all(cv2.imread(p).shape[:2] == SHAPE for p in r["examples"])
+    assert "| can | 2 | 6 | 3 | 0.500 |" in (tmp_path / "ev" / "report.md").read_text()
+    # within 8 m: the far echo (9 m) is no longer scored, nor is any object beyond
+    r = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "ev8", SegmentationParams(),
+                             within_m=8.0, say=lambda _: None)
+    assert r["false_alarms"] == 0 and r["objects"] == 9 and r["precision"] == 1.0
+
+
+def test_a_frame_without_its_mask_is_named(tmp_path):
+    write_set(tmp_path, [labelled_frame(0, [], []), labelled_frame(1, [], [])])
+    (tmp_path / "masks" / "001.png").unlink()
+    try:
+        labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "ev", SegmentationParams(),
+                             say=lambda _: None)
+    except FramesError as exc:
+        assert "1 frame(s) have no mask" in str(exc) and "001.png" in str(exc)
+    else:
+        raise AssertionError("a missing mask went unnoticed")
+
+
+def test_an_obstacle_in_anothers_shadow_is_not_labelled():
+    near, hidden, aside = (0.0, 5.0, 0.6), (0.0, 10.0, 0.4), (4.0, 10.0, 0.4)
+    assert labelled.visible([near, hidden, aside], np.radians(120.0), 30.0) == [near, aside]
+    assert labelled.visible([(0.0, 35.0, 0.5)], np.radians(120.0), 30.0) == []  # beyond the range
+
+
+def test_the_simulators_pings_exported_as_a_labelled_set_score_back(tmp_path):
+    out = tmp_path / "set"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "export", "frames", "paper-multi", "--out",
+                           str(out), "--every", "20", "--max-frames", "6"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "6 frames of" in proc.stdout and "sonarnav eval frames" in proc.stdout
+    geometry = json.loads((out / "geometry.json").read_text())
+    assert geometry["sector_deg"] == 120.0 and geometry["range_m"] == 30.0
+    names = sorted(p.name for p in (out / "frames").iterdir())
+    assert len(names) == 6 and names == sorted(p.name for p in (out / "masks").glob("*.png"))
+    fan = cv2.imread(str(out / "frames" / names[0]), cv2.IMREAD_GRAYSCALE)
+    mask = cv2.imread(str(out / "masks" / names[0]), cv2.IMREAD_GRAYSCALE)
+    assert fan.shape == mask.shape == (500, 866) and set(np.unique(mask)) == {0, 1}
+    assert fan[mask > 0].mean() > 4 * fan[mask == 0].mean()  # the labels lie on the echoes
+    ev = tmp_path / "ev"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "eval", "frames", str(out / "frames"),
+                           "--masks", str(out / "masks"), "--out", str(ev), "--sector-deg", "120", "--range-m", "30"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads((ev / "result.json").read_text())
+    assert r["objects"] >= 6 and r["recall"] == 1.0 and r["false_alarms"] == 0, r
+    assert r["by_class"]["obstacle"]["objects"] == r["objects"]

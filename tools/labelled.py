@@ -1,0 +1,312 @@
+"""Labelled sets of sonar frames, in the common format of published FLS data sets: a folder of
+grey-level PNG frames and a folder of PNG label masks of the same names (one value per class,
+0 the background).
+
+`sonarnav export frames SCENARIO --out DIR` writes the simulator's pings as such a set: each
+ping scan-converted into sonarnav's fan, and its mask drawn from the simulated world's truth
+(the footprint of every obstacle the sonar can see, class 1, clipped to the fan's sector and
+range; through the realistic model, one wholly in another's shadow is left out).
+
+`sonarnav eval frames FOLDER --masks MASKS --out DIR` scores sonarnav's segmentation on such a
+set. An object is a connected region of one class in a mask. It is found when a detection's
+centre falls on it (or within `tolerance_m` of it: a sonar sees an object's near face, and the
+labels of real sets outline what the labeller saw); a detection whose centre falls on no object
+is a false alarm. Reported: recall per class, false alarms per frame, precision, and the pixel
+IoU of the detected shapes against the objects, with examples drawn.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..services.fan import FanGeometry, ScanConverter
+from ..services.geometry import world_to_vehicle
+from ..services.segmentation.core import SegmentationParams, Segmenter
+from ..services.segmentation.frames import ellipse_in_image
+from ..services.sonar.core import first_hits
+from . import frames as frames_mod
+from . import inproc
+from . import scenario as scenario_mod
+
+OBSTACLE_CLASS = 1
+EXAMPLES = 8  # frames drawn in the report, the worst first
+
+
+# --- export -------------------------------------------------------------------------------
+
+def obstacle_mask(geometry: FanGeometry, obstacles_vehicle) -> np.ndarray:
+    """Class OBSTACLE_CLASS where a pixel's centre lies on an obstacle (vehicle-frame x, y,
+    radius), inside the fan."""
+    mask = np.zeros(geometry.shape, np.uint8)
+    for x, y, radius in obstacles_vehicle:
+        (r0, c0), (r1, c1) = geometry.vehicle_to_pixel(np.array([[x - radius, y + radius], [x + radius, y - radius]]))
+        rows = np.arange(max(0, math.floor(r0)), min(geometry.rows, math.ceil(r1) + 1))
+        cols = np.arange(max(0, math.floor(c0)), min(geometry.cols, math.ceil(c1) + 1))
+        if not len(rows) or not len(cols):
+            continue
+        rr, cc = np.meshgrid(rows, cols, indexing="ij")
+        xy = geometry.pixel_to_vehicle(np.stack([rr, cc], axis=-1))
+        on = np.hypot(xy[..., 0] - x, xy[..., 1] - y) <= radius
+        mask[rr[on], cc[on]] = OBSTACLE_CLASS
+    return mask * geometry.mask
+
+
+def visible(obstacles_vehicle, sector_rad: float, max_range_m: float, rays: int = 1000) -> list:
+    """The obstacles the sonar can see: the first hit along some ray across the sector within
+    range. One hidden in the shadow of a nearer one is not labelled, as a labeller could not."""
+    angles = np.linspace(-sector_rad / 2, sector_rad / 2, rays)
+    nearest, _ = first_hits(angles, obstacles_vehicle)
+    seen = []
+    for obstacle in obstacles_vehicle:
+        own, _ = first_hits(angles, [obstacle])
+        if np.any((own <= nearest + 1e-9) & (own <= max_range_m)):
+            seen.append(obstacle)
+    return seen
+
+
+def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, max_frames: int | None = None,
+                  time_limit_s: float | None = None, say: Callable[[str], None] = print) -> dict:
+    """Runs the scenario in-process and writes every `every`-th ping as out/frames/NNNNNN.png,
+    its mask as out/masks/NNNNNN.png, and out/geometry.json (the fan, as `segment` and `eval
+    frames` take it)."""
+    if every < 1:
+        raise frames_mod.FramesError(f"--every must be at least 1, not {every}")
+    out = Path(out)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    (out / "masks").mkdir(exist_ok=True)
+    sonar = sc.sonar
+    geometry = FanGeometry(max_range_m=sonar.max_range_m, half_angle_rad=sonar.sector_rad / 2)
+    convert = ScanConverter(geometry)
+    state = {"truth": None, "pings": 0, "written": 0, "objects": 0}
+
+    def on_truth(msg):
+        state["truth"] = msg
+
+    def on_ping(msg):
+        state["pings"] += 1
+        t = state["truth"]
+        if t is None or (state["pings"] - 1) % every or (max_frames is not None and state["written"] >= max_frames):
+            return
+        fan = convert(msg.intensities, msg.beam_angles_rad, 0.0, msg.range_resolution_m)
+        local = [(*world_to_vehicle(np.array([o.x_m, o.y_m]), np.array([t.x_m, t.y_m]), t.heading_rad), o.radius_m)
+                 for o in t.obstacles]
+        if sonar.model != "clean":  # the paper's clean model draws every disc, shadows or not
+            local = visible(local, sonar.sector_rad, sonar.max_range_m)
+        mask = obstacle_mask(geometry, local)
+        name = f"{msg.ping_number:06d}.png"
+        cv2.imwrite(str(out / "frames" / name), fan)
+        cv2.imwrite(str(out / "masks" / name), mask)
+        state["written"] += 1
+        state["objects"] += count_objects(mask)
+        if state["written"] % 50 == 0:
+            say(f"  {state['written']} frames written (t = {t.stamp_s:.0f} s)")
+
+    run = inproc.run(sc, time_limit_s=time_limit_s,
+                     taps={"sim/truth": on_truth, "sensors/sonar/ping": on_ping},
+                     stop_when=lambda: max_frames is not None and state["written"] >= max_frames)
+    if not state["written"]:
+        raise frames_mod.FramesError(f"{sc.name}: no pings were made")
+    layout = {"sector_deg": round(math.degrees(sonar.sector_rad), 6), "range_m": sonar.max_range_m,
+              "resolution_m": geometry.resolution_m, "classes": {str(OBSTACLE_CLASS): "obstacle"}}
+    (out / "geometry.json").write_text(json.dumps(layout, indent=1) + "\n")
+    (out / "masks" / "classes.txt").write_text(f"{OBSTACLE_CLASS} obstacle\n")
+    return {"frames": state["written"], "objects": state["objects"], "pings": state["pings"],
+            "outcome": run.result["outcome"], "layout": layout}
+
+
+def count_objects(mask: np.ndarray) -> int:
+    return sum(len(objects_of_class(mask, value)) for value in np.unique(mask) if value)
+
+
+# --- evaluation ---------------------------------------------------------------------------
+
+def objects_of_class(mask: np.ndarray, value: int) -> list[np.ndarray]:
+    """Each connected region (8-connected) of one class: its pixels as a boolean image."""
+    n, labels = cv2.connectedComponents((mask == value).astype(np.uint8), connectivity=8)
+    return [labels == i for i in range(1, n)]
+
+
+def read_classes(masks: Path) -> dict[int, str]:
+    """masks/classes.txt, if there: `VALUE NAME` per line."""
+    path = masks / "classes.txt"
+    names = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            parts = line.split("#")[0].split(None, 1)
+            if len(parts) == 2 and parts[0].isdigit():
+                names[int(parts[0])] = parts[1].strip()
+    return names
+
+
+@dataclass
+class ClassTally:
+    objects: int = 0
+    found: int = 0
+
+    @property
+    def recall(self) -> float:
+        return self.found / self.objects if self.objects else math.nan
+
+
+@dataclass
+class FrameScore:
+    name: str
+    objects: int
+    missed: list = field(default_factory=list)  # boolean images of the objects not found
+    false_alarms: list = field(default_factory=list)  # the detections on nothing
+    detections: int = 0
+
+
+def score_frame(name, detections, mask, geometry, tolerance_px: float, by_class: dict[int, ClassTally],
+                within_m: float | None) -> tuple[FrameScore, int, int]:
+    """Matches one frame's detections to its mask's objects; returns the frame's score and the
+    intersection and union (pixels) of the detected shapes with the objects."""
+    h, w = mask.shape
+    if within_m is not None:
+        detections = [d for d in detections if math.hypot(*d.center_m) <= within_m]
+    centres = [geometry.to_image(np.asarray(d.center_m)) for d in detections]
+    on_detection = np.zeros((h, w), bool)
+    for d in detections:
+        outline = ellipse_in_image(geometry, d.center_m, d.semi_axes_m, d.orientation_rad)
+        shape = np.zeros((h, w), np.uint8)
+        cv2.fillPoly(shape, [np.round(outline[:, ::-1]).astype(np.int32)], 1)
+        on_detection |= shape > 0
+    kernel = None
+    if tolerance_px >= 1:
+        k = 2 * int(round(tolerance_px)) + 1
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    score = FrameScore(name, 0, detections=len(detections))
+    matched = [False] * len(detections)
+    objects_px = np.zeros((h, w), bool)
+    for value in (int(v) for v in np.unique(mask) if v):
+        tally = by_class.setdefault(value, ClassTally())
+        for obj in objects_of_class(mask, value):
+            if within_m is not None:
+                ys, xs = np.nonzero(obj)
+                if np.hypot(*geometry.to_vehicle(np.array([ys.mean(), xs.mean()]))) > within_m:
+                    continue
+            objects_px |= obj
+            reach = cv2.dilate(obj.astype(np.uint8), kernel) > 0 if kernel is not None else obj
+            hit = False
+            for i, (row, col) in enumerate(centres):
+                r, c = int(round(row)), int(round(col))
+                if 0 <= r < h and 0 <= c < w and reach[r, c]:
+                    matched[i] = hit = True
+            tally.objects += 1
+            score.objects += 1
+            if hit:
+                tally.found += 1
+            else:
+                score.missed.append(obj)
+    score.false_alarms = [d for d, m in zip(detections, matched) if not m]
+    return score, int((on_detection & objects_px).sum()), int((on_detection | objects_px).sum())
+
+
+def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, params: SegmentationParams,
+                tolerance_m: float = 0.2, within_m: float | None = None, protection_radius_m: float = 3.5,
+                say: Callable[[str], None] = print) -> dict:
+    frames = frames_mod.list_frames(folder)
+    masks = Path(masks)
+    if not masks.is_dir():
+        raise frames_mod.FramesError(f"{masks}: not a folder of masks")
+    missing = [p.name for p in frames if not (masks / p.name).exists()]
+    if missing:
+        raise frames_mod.FramesError(f"{len(missing)} frame(s) have no mask of the same name in {masks}, "
+                                     f"e.g. {missing[0]}")
+    geometry = frames_mod.geometry_for(frames, layout)
+    transposed = layout.polar == "ranges"  # frame and mask are (sample, beam): turned as segment turns them
+    segmenter = Segmenter(geometry.fan, params)
+    say(f"  {len(frames)} frames: {geometry.describe()}")
+    tolerance_px = tolerance_m / geometry.resolution_m
+    by_class: dict[int, ClassTally] = {}
+    scores: list[FrameScore] = []
+    inter = union = 0
+    out = Path(out)
+    (out / "examples").mkdir(parents=True, exist_ok=True)
+    examples = []
+    for i, path in enumerate(frames):
+        image = frames_mod.read_frame(path, layout)
+        mask = cv2.imread(str(masks / path.name), cv2.IMREAD_GRAYSCALE)
+        if mask is None:
+            raise frames_mod.FramesError(f"{masks / path.name}: not a readable image")
+        if transposed:
+            mask = mask.T.copy()
+        if mask.shape != image.shape:
+            raise frames_mod.FramesError(f"{path.name}: the mask is {mask.shape[1]}x{mask.shape[0]} px, the frame "
+                                         f"{image.shape[1]}x{image.shape[0]}")
+        detections, _ = segmenter.segment(geometry.to_fan(image), protection_radius_m)
+        score, i_px, u_px = score_frame(path.name, detections, mask, geometry, tolerance_px, by_class, within_m)
+        inter, union = inter + i_px, union + u_px
+        scores.append(score)
+        badness = len(score.missed) + len(score.false_alarms)
+        if badness:
+            examples.append((badness, i, path, image, score, detections))
+            examples = sorted(examples, key=lambda e: (-e[0], e[1]))[:EXAMPLES]
+        if (i + 1) % 100 == 0:
+            say(f"  {i + 1}/{len(frames)} frames")
+    for _, _, path, image, score, detections in examples:
+        drawn = draw_score(image, geometry, score, detections)
+        cv2.imwrite(str(out / "examples" / path.name), drawn.transpose(1, 0, 2).copy() if transposed else drawn)
+    names = read_classes(masks)
+    objects = sum(t.objects for t in by_class.values())
+    found = sum(t.found for t in by_class.values())
+    n_det = sum(s.detections for s in scores)
+    n_fa = sum(len(s.false_alarms) for s in scores)
+    result = {
+        "frames": len(frames), "geometry": geometry.describe(), "tolerance_m": tolerance_m, "within_m": within_m,
+        "objects": objects, "found": found, "recall": found / objects if objects else None,
+        "detections": n_det, "false_alarms": n_fa, "false_alarms_per_frame": n_fa / len(frames),
+        "precision": (n_det - n_fa) / n_det if n_det else None, "pixel_iou": inter / union if union else None,
+        "by_class": {names.get(v, str(v)): {"value": v, "objects": t.objects, "found": t.found,
+                                            "recall": t.recall if t.objects else None}
+                     for v, t in sorted(by_class.items())},
+        "examples": [str(out / "examples" / e[2].name) for e in examples],
+    }
+    (out / "result.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out / "report.md").write_text(report(result))
+    return result
+
+
+def draw_score(image, geometry, score: FrameScore, detections) -> np.ndarray:
+    """Missed objects outlined in magenta, detections on an object in green, false alarms in red."""
+    img = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    for obj in score.missed:
+        contours, _ = cv2.findContours(obj.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(img, contours, -1, (255, 0, 255), 1)
+    false = {id(d) for d in score.false_alarms}
+    for d in detections:
+        outline = ellipse_in_image(geometry, d.center_m, d.semi_axes_m, d.orientation_rad)
+        colour = (0, 0, 255) if id(d) in false else (0, 200, 0)
+        cv2.polylines(img, [np.round(outline[:, ::-1]).astype(np.int32)], True, colour, 1)
+    return img
+
+
+def _fmt(v, spec=".3f") -> str:
+    return "–" if v is None else format(v, spec)
+
+
+def report(r: dict) -> str:
+    lines = ["# sonarnav eval frames", "",
+             f"{r['frames']} frames; fan: {r['geometry']}. An object is found when a detection's centre falls on it "
+             f"or within {r['tolerance_m']:g} m of it"
+             + (f"; objects and detections beyond {r['within_m']:g} m are not scored." if r["within_m"] else "."), "",
+             "| objects | found | recall | detections | false alarms per frame | precision | pixel IoU |",
+             "|---|---|---|---|---|---|---|",
+             f"| {r['objects']} | {r['found']} | {_fmt(r['recall'])} | {r['detections']} | "
+             f"{r['false_alarms_per_frame']:.3f} | {_fmt(r['precision'])} | {_fmt(r['pixel_iou'])} |", "",
+             "## By class", "", "| class | value | objects | found | recall |", "|---|---|---|---|---|"]
+    for name, c in r["by_class"].items():
+        lines.append(f"| {name} | {c['value']} | {c['objects']} | {c['found']} | {_fmt(c['recall'])} |")
+    lines += ["", "## Examples", "",
+              "The frames with the most misses and false alarms: missed objects outlined in magenta, detections "
+              "on an object in green, false alarms in red.", ""]
+    lines += [f"![{Path(p).name}](examples/{Path(p).name})" for p in r["examples"]] or ["None: nothing missed, "
+                                                                                        "no false alarm."]
+    return "\n".join(lines) + "\n"
