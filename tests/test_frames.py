@@ -171,3 +171,28 @@ def test_what_the_frames_lack_is_said(tmp_path):
                        (["--sector-deg", 60, "--range-m", 10, "--min-range-m", 12], "minimum range")):
         proc = run_segment(folder, *args, "--out", tmp_path / "o")
         assert proc.returncode == 2 and says in proc.stderr, (args, proc.stderr)
+
+
+def test_the_protection_zone_grows_with_the_boat_its_speed_and_the_pixel(tmp_path):
+    from sonarnav.services.segmentation.core import ProtectionZone
+
+    small_slow = ProtectionZone(vehicle_radius_m=0.3, speed_m_s=0.2, resolution_m=0.025).radius_m
+    assert abs(small_slow - (0.5 + 0.3 + 0.6 + 0.05)) < 1e-9
+    assert ProtectionZone(0.6, 0.2, 0.025).radius_m > small_slow
+    assert ProtectionZone(0.3, 1.0, 0.025).radius_m > small_slow
+    assert ProtectionZone(0.3, 0.2, 0.10).radius_m > small_slow
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    fan = CartesianFan((320, 180), 30.0, 10.0, 2.25, 400.0, 89.5, 0.025)
+    row, col = fan.to_image(np.array([0.0, 6.0]))
+    cv2.imwrite(str(folder / "a.png"), drawn_fan((320, 180), (400.0, 89.5), 30.0, 90.0, 400.0, blobs=[(row, col, 8)]))
+    common = ["--sector-deg", 30, "--range-m", 10, "--min-range-m", 2.25, "--apex", 400.0, 89.5]
+    proc = run_segment(folder, *common, "--vehicle-radius-m", 0.3, "--speed-m-s", 0.2, "--out", tmp_path / "o")
+    assert proc.returncode == 0, proc.stderr
+    assert "protection zone 1.45 m = obstacle 0.5 m + vehicle 0.3 m + 0.2 m/s x 3 s" in proc.stdout, proc.stdout
+    with open(tmp_path / "o" / "detections.csv") as f:
+        (det,) = list(csv.DictReader(f))
+    # the zone, grown by the beam's footprint at 6 m (1 degree: 0.1 m)
+    assert 1.45 < float(det["protection_minor_m"]) < 1.45 + 0.11, det
+    proc = run_segment(folder, *common, "--protection-radius-m", 3.5, "--out", tmp_path / "p")
+    assert proc.returncode == 0 and "protection zone 3.50 m (given)" in proc.stdout, proc.stdout

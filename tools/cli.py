@@ -46,6 +46,21 @@ def add_frame_options(parser: argparse.ArgumentParser) -> None:
                     help="polar: the beams' bearings in degrees, one per line, port negative (default: even)")
 
 
+def add_zone_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vehicle-radius-m", type=float, default=0.5,
+                        help="the boat the protection zones are drawn for (default 0.5 m)")
+    parser.add_argument("--speed-m-s", type=float, default=0.5, help="and its speed (default 0.5 m/s)")
+    parser.add_argument("--protection-radius-m", type=float,
+                        help="the zone's radius outright (default: from the boat's radius and speed and the "
+                        "frames' pixel size; the paper used 3.5 m)")
+
+
+def zone_choice(args):
+    from . import frames
+
+    return frames.ZoneChoice(args.vehicle_radius_m, args.speed_m_s, args.protection_radius_m)
+
+
 def frame_layout(args):
     from . import frames
 
@@ -185,7 +200,7 @@ def _parser() -> argparse.ArgumentParser:
     sg.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
     sg.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
     sg.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
-    sg.add_argument("--protection-radius-m", type=float, default=3.5)
+    add_zone_options(sg)
     sg.add_argument("--overlays", action="store_true", help="also write each frame with its detections drawn")
 
     ev = sub.add_parser("eval", help="score the segmentation: against the simulated truth, or labelled frames",
@@ -222,6 +237,7 @@ def _parser() -> argparse.ArgumentParser:
     ef.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
     ef.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
     ef.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
+    add_zone_options(ef)
 
     ex = sub.add_parser("export", help="write the simulator's pings as a labelled set of frames",
                         description="export frames: runs a scenario in one process and writes every N-th ping as "
@@ -427,12 +443,13 @@ def main(argv: list[str] | None = None) -> int:
         try:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
                                         shape=args.shape, beam_width_deg=args.beam_width_deg)
-            r = frames.segment_folder(args.folder, frame_layout(args), args.out, params, args.protection_radius_m, args.overlays,
+            r = frames.segment_folder(args.folder, frame_layout(args), args.out, params, zone_choice(args), args.overlays,
                                       say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
             print(f"sonarnav segment: {exc}", file=sys.stderr)
             return 2
         print(f"fan: {r['geometry']}")
+        print(r["zone"])
         print(f"{r['frames']} frames, {r['detections']} detections: wrote {r['csv']}")
         return 0
     if args.command == "eval" and args.stage == "frames":
@@ -443,7 +460,7 @@ def main(argv: list[str] | None = None) -> int:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
                                         shape=args.shape, beam_width_deg=args.beam_width_deg)
             r = labelled.eval_frames(args.folder, args.masks, frame_layout(args), args.out, params,
-                                     tolerance_m=args.tolerance_m, within_m=args.within_m,
+                                     tolerance_m=args.tolerance_m, within_m=args.within_m, zones=zone_choice(args),
                                      say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
             print(f"sonarnav eval frames: {exc}", file=sys.stderr)

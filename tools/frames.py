@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..services.segmentation.core import SegmentationParams, Segmenter
+from ..services.segmentation.core import ProtectionZone, SegmentationParams, Segmenter
 from ..services.segmentation.frames import (CartesianFan, FrameGeometryError, PolarFrame, ellipse_in_image,
                                             extent_px, find_fan)
 
@@ -103,8 +103,25 @@ def geometry_for(frames: list[Path], layout: FrameLayout) -> CartesianFan | Pola
         raise FramesError(str(exc)) from None
 
 
+@dataclass(frozen=True)
+class ZoneChoice:
+    """The boat the zones are drawn for; a protection radius given outright overrides it."""
+
+    vehicle_radius_m: float = 0.5
+    speed_m_s: float = 0.5
+    protection_radius_m: float | None = None
+
+    def for_frames(self, geometry) -> tuple[float, str]:
+        if self.protection_radius_m is not None:
+            if self.protection_radius_m <= 0:
+                raise FramesError(f"the protection radius must be positive, not {self.protection_radius_m:g}")
+            return self.protection_radius_m, f"protection zone {self.protection_radius_m:.2f} m (given)"
+        zone = ProtectionZone(self.vehicle_radius_m, self.speed_m_s, geometry.resolution_m)
+        return zone.radius_m, zone.describe()
+
+
 def segment_folder(folder: str | Path, layout: FrameLayout, out: str | Path, params: SegmentationParams,
-                   protection_radius_m: float = 3.5, overlays: bool = False,
+                   zones: ZoneChoice = ZoneChoice(), overlays: bool = False,
                    say: Callable[[str], None] = print) -> dict:
     frames = list_frames(folder)
     out = Path(out)
@@ -114,6 +131,8 @@ def segment_folder(folder: str | Path, layout: FrameLayout, out: str | Path, par
     geometry = geometry_for(frames, layout)
     segmenter = Segmenter(geometry.fan, params)
     say(f"  {len(frames)} frames of {geometry.shape[1]}x{geometry.shape[0]} px: {geometry.describe()}")
+    protection_radius_m, zone_text = zones.for_frames(geometry)
+    say(f"  {zone_text}")
     transposed = layout.polar == "ranges"  # the frame's own pixels are (sample, beam)
     rows_written = 0
     with open(out / "detections.csv", "w", newline="") as f:
@@ -134,7 +153,7 @@ def segment_folder(folder: str | Path, layout: FrameLayout, out: str | Path, par
             if (i + 1) % 100 == 0:
                 say(f"  {i + 1}/{len(frames)} frames, {rows_written} detections")
     return {"frames": len(frames), "detections": rows_written, "csv": str(out / "detections.csv"),
-            "geometry": geometry.describe()}
+            "geometry": geometry.describe(), "zone": zone_text}
 
 
 def detection_row(name: str, d, geometry, transposed: bool = False) -> list:

@@ -210,8 +210,8 @@ def score_frame(name, detections, mask, geometry, tolerance_px: float, by_class:
 
 
 def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, params: SegmentationParams,
-                tolerance_m: float = 0.2, within_m: float | None = None, protection_radius_m: float = 3.5,
-                say: Callable[[str], None] = print) -> dict:
+                tolerance_m: float = 0.2, within_m: float | None = None,
+                zones: frames_mod.ZoneChoice = frames_mod.ZoneChoice(), say: Callable[[str], None] = print) -> dict:
     frames = frames_mod.list_frames(folder)
     masks = Path(masks)
     if not masks.is_dir():
@@ -224,6 +224,8 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
     transposed = layout.polar == "ranges"  # frame and mask are (sample, beam): turned as segment turns them
     segmenter = Segmenter(geometry.fan, params)
     say(f"  {len(frames)} frames: {geometry.describe()}")
+    protection_radius_m, zone_text = zones.for_frames(geometry)
+    say(f"  {zone_text}")
     tolerance_px = tolerance_m / geometry.resolution_m
     by_class: dict[int, ClassTally] = {}
     scores: list[FrameScore] = []
@@ -260,7 +262,7 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
     n_det = sum(s.detections for s in scores)
     n_fa = sum(len(s.false_alarms) for s in scores)
     result = {
-        "frames": len(frames), "geometry": geometry.describe(), "tolerance_m": tolerance_m, "within_m": within_m,
+        "frames": len(frames), "geometry": geometry.describe(), "zone": zone_text, "tolerance_m": tolerance_m, "within_m": within_m,
         "objects": objects, "found": found, "recall": found / objects if objects else None,
         "detections": n_det, "false_alarms": n_fa, "false_alarms_per_frame": n_fa / len(frames),
         "precision": (n_det - n_fa) / n_det if n_det else None, "pixel_iou": inter / union if union else None,
@@ -275,16 +277,18 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
 
 
 def draw_score(image, geometry, score: FrameScore, detections) -> np.ndarray:
-    """Missed objects outlined in magenta, detections on an object in green, false alarms in red."""
+    """Missed objects outlined in magenta, detections on an object in green, false alarms in red,
+    each detection's protection zone in teal."""
     img = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
     for obj in score.missed:
         contours, _ = cv2.findContours(obj.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         cv2.drawContours(img, contours, -1, (255, 0, 255), 1)
     false = {id(d) for d in score.false_alarms}
     for d in detections:
-        outline = ellipse_in_image(geometry, d.center_m, d.semi_axes_m, d.orientation_rad)
         colour = (0, 0, 255) if id(d) in false else (0, 200, 0)
-        cv2.polylines(img, [np.round(outline[:, ::-1]).astype(np.int32)], True, colour, 1)
+        for axes, tint in ((d.semi_axes_m, colour), (d.protection_semi_axes_m, (160, 160, 0))):
+            outline = ellipse_in_image(geometry, d.center_m, axes, d.orientation_rad)
+            cv2.polylines(img, [np.round(outline[:, ::-1]).astype(np.int32)], True, tint, 1)
     return img
 
 
@@ -294,7 +298,7 @@ def _fmt(v, spec=".3f") -> str:
 
 def report(r: dict) -> str:
     lines = ["# sonarnav eval frames", "",
-             f"{r['frames']} frames; fan: {r['geometry']}. An object is found when a detection's centre falls on it "
+             f"{r['frames']} frames; fan: {r['geometry']}; {r['zone']}. An object is found when a detection's centre falls on it "
              f"or within {r['tolerance_m']:g} m of it"
              + (f"; objects and detections beyond {r['within_m']:g} m are not scored." if r["within_m"] else "."), "",
              "| objects | found | recall | detections | false alarms per frame | precision | pixel IoU |",
@@ -306,7 +310,7 @@ def report(r: dict) -> str:
         lines.append(f"| {name} | {c['value']} | {c['objects']} | {c['found']} | {_fmt(c['recall'])} |")
     lines += ["", "## Examples", "",
               "The frames with the most misses and false alarms: missed objects outlined in magenta, detections "
-              "on an object in green, false alarms in red.", ""]
+              "on an object in green, false alarms in red, their protection zones in teal.", ""]
     lines += [f"![{Path(p).name}](examples/{Path(p).name})" for p in r["examples"]] or ["None: nothing missed, "
                                                                                         "no false alarm."]
     return "\n".join(lines) + "\n"

@@ -302,6 +302,37 @@ class Segmenter:
         return range_m * math.radians(self.params.beam_width_deg)
 
 
+REACTION_S = 3.0  # a ping to see it, a plan, and the heading loop's turn: the way the boat makes before it veers
+TYPICAL_OBSTACLE_RADIUS_M = 0.5  # the paper's piles: zones are drawn about centres, this much inside
+
+
+@dataclass(frozen=True)
+class ProtectionZone:
+    """The protection radius (paper §4.3, r_pro) for a given boat and sonar, instead of the
+    paper's fixed 3.5 m: the obstacle's own radius, the boat's, the way it makes at its speed
+    before it steers clear, and two of the sonar's pixels for where the echo's edge falls."""
+
+    vehicle_radius_m: float = 0.5
+    speed_m_s: float = 0.5
+    resolution_m: float = 0.06
+    obstacle_radius_m: float = TYPICAL_OBSTACLE_RADIUS_M
+
+    def __post_init__(self):
+        for name in ("vehicle_radius_m", "speed_m_s", "resolution_m", "obstacle_radius_m"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
+
+    @property
+    def radius_m(self) -> float:
+        return (self.obstacle_radius_m + self.vehicle_radius_m + self.speed_m_s * REACTION_S
+                + 2 * self.resolution_m)
+
+    def describe(self) -> str:
+        return (f"protection zone {self.radius_m:.2f} m = obstacle {self.obstacle_radius_m:g} m + vehicle "
+                f"{self.vehicle_radius_m:g} m + {self.speed_m_s:g} m/s x {REACTION_S:g} s + 2 pixels of "
+                f"{self.resolution_m * 100:.1f} cm")
+
+
 def protection_axes(a_m: float, b_m: float, protection_radius_m: float) -> tuple[float, float]:
     """The protection zone (paper §4.3, r_pro): a circle of the mission's protection radius
     around a circular obstacle; around an ellipse, the ellipse grown so that its minor
