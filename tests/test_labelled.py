@@ -2,6 +2,7 @@
 frames` scores the segmentation on them (or on any sonar's set) object by object."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -52,7 +53,8 @@ def test_objects_found_missed_and_false_alarms_are_counted_per_class(tmp_path):
     r = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "ev", SegmentationParams(),
                              say=lambda _: None)
     assert r["objects"] == 9 and r["found"] == 6 and abs(r["recall"] - 2 / 3) < 1e-9
-    assert r["by_class"]["can"] == {"value": 2, "objects": 6, "found": 3, "recall": 0.5}
+    assert r["by_class"]["can"] == {"value": 2, "objects": 6, "found": 3, "recall": 0.5, "whole_recall": 0.5}
+    assert r["whole_objects"] == 9 and r["recall_by_range"] == {"0-10 m": 2 / 3}
     assert r["by_class"]["tyre"]["recall"] == 1.0
     assert r["detections"] == 9 and r["false_alarms"] == 3 and r["false_alarms_per_frame"] == 1.0
     assert abs(r["precision"] - 2 / 3) < 1e-9
@@ -63,6 +65,17 @@ def test_objects_found_missed_and_false_alarms_are_counted_per_class(tmp_path):
     r = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "ev8", SegmentationParams(),
                              within_m=8.0, say=lambda _: None)
     assert r["false_alarms"] == 0 and r["objects"] == 9 and r["precision"] == 1.0
+
+
+def test_an_object_cut_by_the_fans_edge_is_scored_apart(tmp_path):
+    # a tyre half outside the sector (bearing 15 deg at 6 m) and a can wholly inside, both echoing
+    edge_xy = (6.0 * math.sin(math.radians(15.0)), 6.0 * math.cos(math.radians(15.0)))
+    echoes = [(0.0, 5.0, 6, 0)]
+    labels = [(0.0, 5.0, 6, 2), (*edge_xy, 8, 5)]
+    write_set(tmp_path, [labelled_frame(0, echoes, labels)])
+    r = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "ev", SegmentationParams(),
+                             say=lambda _: None)
+    assert r["objects"] == 2 and r["found"] == 1 and r["whole_objects"] == 1 and r["whole_recall"] == 1.0
 
 
 def test_a_frame_without_its_mask_is_named(tmp_path):
@@ -89,6 +102,8 @@ def test_the_simulators_pings_exported_as_a_labelled_set_score_back(tmp_path):
                            str(out), "--every", "20", "--max-frames", "6"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "6 frames of" in proc.stdout and "sonarnav eval frames" in proc.stdout
+    poses = labelled.read_poses(out / "poses.csv")
+    assert len(poses) == 6 and all(abs(x) < 5 and -1 < y < 30 for _, x, y, _ in poses.values())
     geometry = json.loads((out / "geometry.json").read_text())
     assert geometry["sector_deg"] == 120.0 and geometry["range_m"] == 30.0
     names = sorted(p.name for p in (out / "frames").iterdir())
@@ -105,3 +120,38 @@ def test_the_simulators_pings_exported_as_a_labelled_set_score_back(tmp_path):
     r = json.loads((ev / "result.json").read_text())
     assert r["objects"] >= 6 and r["recall"] == 1.0 and r["false_alarms"] == 0, r
     assert r["by_class"]["obstacle"]["objects"] == r["objects"]
+
+
+def test_persistence_over_frames_drops_what_is_seen_once_and_keeps_what_stays(tmp_path):
+    """A fish at 8 m in one frame of five, a can in all of them: with 2 of 3 the fish is no
+    false alarm and the can is found from its second frame; a fish within 5 m counts at once."""
+    can = (0.0, 7.0, 6, 2)
+    frames = []
+    for k in range(5):
+        echoes = [can[:3] + (0,)]
+        if k == 2:
+            echoes.append((0.6, 8.5, 4, 0))  # the fish, not labelled
+        if k == 3:
+            echoes.append((-0.4, 4.0, 4, 0))  # a close one: one frame is enough to avoid it
+        frames.append(labelled_frame(k, echoes, [can]))
+    write_set(tmp_path, frames)
+    plain = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "a", SegmentationParams(),
+                                 say=lambda _: None)
+    assert plain["found"] == 5 and plain["false_alarms"] == 2
+    kept = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "b", SegmentationParams(),
+                                persistence=labelled.Persistence(2, 3), say=lambda _: None)
+    assert kept["found"] == 4 and kept["false_alarms"] == 1  # the first frame's can waits; the close fish stays
+    assert kept["persistence"] == "2 of 3 frames (sonar frame), at once within 5 m"
+    # in the world frame, from the poses (the sonar held still)
+    poses = {f"{k:03d}.png": (0.1 * k, 0.0, 0.0, 0.0) for k in range(5)}
+    world = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "c", SegmentationParams(),
+                                 persistence=labelled.Persistence(2, 3), poses=poses, say=lambda _: None)
+    assert world["found"] == 4 and "world frame" in world["persistence"]
+    del poses["004.png"]
+    try:
+        labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "d", SegmentationParams(),
+                             persistence=labelled.Persistence(2, 3), poses=poses, say=lambda _: None)
+    except FramesError as exc:
+        assert "1 frame(s) have no pose" in str(exc)
+    else:
+        raise AssertionError("a frame without its pose went unnoticed")

@@ -193,3 +193,29 @@ def test_on_realistic_pings_the_polar_domain_finds_what_the_fan_finds():
             same += any(math.hypot(d.center_m[0] - e.center_m[0], d.center_m[1] - e.center_m[1]) < 0.05 for e in polar)
         assert abs(len(polar) - len(fan)) <= 1
     assert same >= 0.95 * total and total >= 50
+
+
+@DOMAINS
+def test_small_blobs_are_judged_by_their_contrast_against_their_surroundings(domain):
+    """A textured seabed: a bright patch among bright patches is not an obstacle; a pile in
+    dark water is, however faint the rest of the scene."""
+    sonar = SonarParams(water_depth_m=2.5, seabed_texture=0.6)
+    rng = np.random.default_rng(4)
+    pile = (2.0, 12.0, 0.5)
+    adaptive = SegmentationParams(domain=domain)
+    judged = dataclasses.replace(adaptive, contrast_min=3.0)
+    kept_piles, far_before, far_after = 0, 0, 0
+    for k in range(10):
+        ping = render_ping(sonar, np.array([0.0, 0.3 * k]), 0.0, [(pile[0], pile[1] + 0.3 * k, pile[2])], rng)
+        for params, counts in ((adaptive, "before"), (judged, "after")):
+            seg = Segmenter(GEOM, params)
+            found = seg.segment_ping(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m, 3.5)[0]
+            on_pile = [d for d in found if math.dist(d.center_m, pile[:2]) < 1.0]
+            far = sum(math.hypot(*d.center_m) > 24 for d in found)  # the seabed's texture, where the beam meets it
+            if counts == "before":
+                far_before += far
+            else:
+                far_after += far
+                kept_piles += len(on_pile) == 1
+    assert kept_piles == 10
+    assert far_before >= 30 and far_after <= far_before / 4, (far_before, far_after)

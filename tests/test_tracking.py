@@ -130,3 +130,29 @@ def test_vectorised_prediction_and_gating_are_the_per_pair_arithmetic():
     got = tracker._gated_pairs(predicted, meas, R)
     assert [(t, m) for _, t, m in got] == [(t, m) for _, t, m in expected] and len(got) > 0
     assert np.allclose([c for c, _, _ in got], [c for c, _, _ in expected])
+
+
+def test_a_track_is_persistent_after_m_of_the_last_n_pings_in_view_and_stays_so():
+    tr = Tracker(TrackerParams(persist_hits=3, persist_of=5))
+    seen = [True, False, False, True, False, True, False, True]  # 3 of the last 5 first at the last ping
+    states = []
+    for k, hit in enumerate(seen):
+        tr.update([meas(0.0, 10.0)] if hit else [], 0.1 * k, always)
+        states.append(tr.tracks[0].persistent)
+    assert states == [False] * 7 + [True]
+    for k in range(8, 11):  # missed since: still real (a pile does not vanish because a ping missed it)
+        tr.update([], 0.1 * k, always)
+    assert tr.tracks[0].persistent
+    # a fish: seen once, gone, never avoided; out of view a miss does not count against it
+    tr = Tracker(TrackerParams(persist_hits=2, persist_of=3))
+    tr.update([meas(5.0, 5.0)], 0.0, always)
+    tr.update([], 0.1, lambda xy: False)
+    tr.update([meas(5.0, 5.0)], 0.2, always)
+    assert tr.tracks[0].persistent and tr.tracks[0].recent == 0b11
+    assert Tracker().update([meas(1.0, 1.0)], 0.0, always)[0].persistent  # 1 of 1: every detection is
+
+
+def test_persistence_parameters_are_checked():
+    for hits, of in ((0, 3), (4, 3), (3, 40)):
+        with pytest.raises(ValueError, match="persistence"):
+            TrackerParams(persist_hits=hits, persist_of=of)

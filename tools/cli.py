@@ -201,6 +201,8 @@ def _parser() -> argparse.ArgumentParser:
     sg.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
     sg.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
     add_zone_options(sg)
+    sg.add_argument("--contrast-min", type=float, default=0.0,
+                    help="judge small blobs by their contrast against their surroundings (default 0: off)")
     sg.add_argument("--overlays", action="store_true", help="also write each frame with its detections drawn")
 
     ev = sub.add_parser("eval", help="score the segmentation: against the simulated truth, or labelled frames",
@@ -238,6 +240,18 @@ def _parser() -> argparse.ArgumentParser:
     ef.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
     ef.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
     add_zone_options(ef)
+    ef.add_argument("--contrast-min", type=float, default=0.0,
+                    help="judge small blobs by their contrast against their surroundings: this many times "
+                    "brighter than the ring around them (default 0: off; 3 suits a textured seabed)")
+    ef.add_argument("--persistence", metavar="M/N",
+                    help="count a detection once its track is seen in M of the last N frames (the planner's filter; "
+                    "default off)")
+    ef.add_argument("--one-ping-within-m", type=float, default=5.0,
+                    help="with --persistence: within this range one frame is enough (default 5 m)")
+    ef.add_argument("--poses", metavar="CSV", help="with --persistence: each frame's pose (frame, stamp_s, x_m, y_m, "
+                    "heading_rad; export frames writes poses.csv), to track in the world frame")
+    ef.add_argument("--frame-period-s", type=float, default=0.1,
+                    help="with --persistence and no --poses: the time between frames (default 0.1 s)")
 
     ex = sub.add_parser("export", help="write the simulator's pings as a labelled set of frames",
                         description="export frames: runs a scenario in one process and writes every N-th ping as "
@@ -442,7 +456,8 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
-                                        shape=args.shape, beam_width_deg=args.beam_width_deg)
+                                        shape=args.shape, beam_width_deg=args.beam_width_deg,
+                                        contrast_min=args.contrast_min)
             r = frames.segment_folder(args.folder, frame_layout(args), args.out, params, zone_choice(args), args.overlays,
                                       say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
@@ -458,9 +473,21 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
-                                        shape=args.shape, beam_width_deg=args.beam_width_deg)
+                                        shape=args.shape, beam_width_deg=args.beam_width_deg,
+                                        contrast_min=args.contrast_min)
+            persistence = None
+            if args.persistence:
+                try:
+                    hits, of = (int(v) for v in args.persistence.split("/"))
+                except ValueError:
+                    raise frames.FramesError(f"--persistence takes M/N, as 3/5, not {args.persistence!r}") from None
+                if not 1 <= hits <= of <= 32:
+                    raise frames.FramesError(f"--persistence M/N needs 1 <= M <= N <= 32, not {args.persistence}")
+                persistence = labelled.Persistence(hits, of, args.one_ping_within_m, args.frame_period_s)
+            poses = labelled.read_poses(args.poses) if args.poses else None
             r = labelled.eval_frames(args.folder, args.masks, frame_layout(args), args.out, params,
                                      tolerance_m=args.tolerance_m, within_m=args.within_m, zones=zone_choice(args),
+                                     persistence=persistence, poses=poses,
                                      say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
             print(f"sonarnav eval frames: {exc}", file=sys.stderr)

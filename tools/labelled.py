@@ -5,7 +5,7 @@ grey-level PNG frames and a folder of PNG label masks of the same names (one val
 `sonarnav export frames SCENARIO --out DIR` writes the simulator's pings as such a set: each
 ping scan-converted into sonarnav's fan, and its mask drawn from the simulated world's truth
 (the footprint of every obstacle the sonar can see, class 1, clipped to the fan's sector and
-range; through the realistic model, one wholly in another's shadow is left out).
+range; through the realistic model, one mostly in another's shadow is left out).
 
 `sonarnav eval frames FOLDER --masks MASKS --out DIR` scores sonarnav's segmentation on such a
 set. An object is a connected region of one class in a mask. It is found when a detection's
@@ -58,15 +58,18 @@ def obstacle_mask(geometry: FanGeometry, obstacles_vehicle) -> np.ndarray:
     return mask * geometry.mask
 
 
-def visible(obstacles_vehicle, sector_rad: float, max_range_m: float, rays: int = 1000) -> list:
-    """The obstacles the sonar can see: the first hit along some ray across the sector within
-    range. One hidden in the shadow of a nearer one is not labelled, as a labeller could not."""
+def visible(obstacles_vehicle, sector_rad: float, max_range_m: float, rays: int = 1000,
+            least_seen: float = 0.5) -> list:
+    """The obstacles the sonar can see: of the rays across the sector that meet one within
+    range, at least `least_seen` of them meet it first. One mostly hidden in the shadow of a
+    nearer one is not labelled, as a labeller would not see it either."""
     angles = np.linspace(-sector_rad / 2, sector_rad / 2, rays)
     nearest, _ = first_hits(angles, obstacles_vehicle)
     seen = []
     for obstacle in obstacles_vehicle:
         own, _ = first_hits(angles, [obstacle])
-        if np.any((own <= nearest + 1e-9) & (own <= max_range_m)):
+        meets = own <= max_range_m
+        if meets.any() and np.mean(own[meets] <= nearest[meets] + 1e-9) >= least_seen:
             seen.append(obstacle)
     return seen
 
@@ -74,8 +77,8 @@ def visible(obstacles_vehicle, sector_rad: float, max_range_m: float, rays: int 
 def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, max_frames: int | None = None,
                   time_limit_s: float | None = None, say: Callable[[str], None] = print) -> dict:
     """Runs the scenario in-process and writes every `every`-th ping as out/frames/NNNNNN.png,
-    its mask as out/masks/NNNNNN.png, and out/geometry.json (the fan, as `segment` and `eval
-    frames` take it)."""
+    its mask as out/masks/NNNNNN.png, out/geometry.json (the fan, as `segment` and `eval
+    frames` take it) and out/poses.csv (each frame's true pose, for persistence in the world)."""
     if every < 1:
         raise frames_mod.FramesError(f"--every must be at least 1, not {every}")
     out = Path(out)
@@ -85,6 +88,7 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
     geometry = FanGeometry(max_range_m=sonar.max_range_m, half_angle_rad=sonar.sector_rad / 2)
     convert = ScanConverter(geometry)
     state = {"truth": None, "pings": 0, "written": 0, "objects": 0}
+    poses = [("frame", "stamp_s", "x_m", "y_m", "heading_rad")]  # the true pose of each frame
 
     def on_truth(msg):
         state["truth"] = msg
@@ -103,6 +107,7 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
         name = f"{msg.ping_number:06d}.png"
         cv2.imwrite(str(out / "frames" / name), fan)
         cv2.imwrite(str(out / "masks" / name), mask)
+        poses.append((name, f"{msg.stamp_s:.3f}", f"{t.x_m:.4f}", f"{t.y_m:.4f}", f"{t.heading_rad:.6f}"))
         state["written"] += 1
         state["objects"] += count_objects(mask)
         if state["written"] % 50 == 0:
@@ -116,6 +121,7 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
     layout = {"sector_deg": round(math.degrees(sonar.sector_rad), 6), "range_m": sonar.max_range_m,
               "resolution_m": geometry.resolution_m, "classes": {str(OBSTACLE_CLASS): "obstacle"}}
     (out / "geometry.json").write_text(json.dumps(layout, indent=1) + "\n")
+    (out / "poses.csv").write_text("".join(",".join(row) + "\n" for row in poses))
     (out / "masks" / "classes.txt").write_text(f"{OBSTACLE_CLASS} obstacle\n")
     return {"frames": state["written"], "objects": state["objects"], "pings": state["pings"],
             "outcome": run.result["outcome"], "layout": layout}
@@ -145,14 +151,43 @@ def read_classes(masks: Path) -> dict[int, str]:
     return names
 
 
+RANGE_BANDS_M = (10.0, 20.0, 30.0)  # recall is also given by range, to each of these
+
+
 @dataclass
 class ClassTally:
     objects: int = 0
     found: int = 0
+    whole: int = 0  # objects wholly inside the sector and window (none of them on the fan's edge)
+    whole_found: int = 0
+    by_band: dict = field(default_factory=dict)  # upper edge of the band -> [objects, found]
 
     @property
     def recall(self) -> float:
         return self.found / self.objects if self.objects else math.nan
+
+    def add(self, found: bool, whole: bool, range_m: float) -> None:
+        self.objects += 1
+        self.found += found
+        self.whole += whole
+        self.whole_found += found and whole
+        band = next((b for b in RANGE_BANDS_M if range_m <= b), math.inf)
+        counts = self.by_band.setdefault(band, [0, 0])
+        counts[0] += 1
+        counts[1] += found
+
+
+def fan_edge(geometry, shape) -> np.ndarray:
+    """The pixels of a frame within two pixels of the fan's edge (its sides and arcs): an
+    object touching them is cut by the sector or the window."""
+    rows, cols = np.mgrid[0:shape[0], 0:shape[1]]
+    xy = geometry.to_vehicle(np.stack([rows, cols], axis=-1).astype(float))
+    fan = geometry.fan
+    rng = np.hypot(xy[..., 0], xy[..., 1])
+    inside = ((rng <= fan.max_range_m) & (rng >= geometry.min_range_m)
+              & (np.abs(np.arctan2(xy[..., 0], xy[..., 1])) <= fan.half_angle_rad)).astype(np.uint8)
+    ring = cv2.dilate(1 - inside, np.ones((5, 5), np.uint8)) > 0
+    return ring | (cv2.dilate(inside, np.ones((5, 5), np.uint8)) == 0)
 
 
 @dataclass
@@ -161,11 +196,12 @@ class FrameScore:
     objects: int
     missed: list = field(default_factory=list)  # boolean images of the objects not found
     false_alarms: list = field(default_factory=list)  # the detections on nothing
+    scored: list = field(default_factory=list)  # the detections within the scored range
     detections: int = 0
 
 
 def score_frame(name, detections, mask, geometry, tolerance_px: float, by_class: dict[int, ClassTally],
-                within_m: float | None) -> tuple[FrameScore, int, int]:
+                within_m: float | None, edge: np.ndarray | None = None) -> tuple[FrameScore, int, int]:
     """Matches one frame's detections to its mask's objects; returns the frame's score and the
     intersection and union (pixels) of the detected shapes with the objects."""
     h, w = mask.shape
@@ -182,16 +218,16 @@ def score_frame(name, detections, mask, geometry, tolerance_px: float, by_class:
     if tolerance_px >= 1:
         k = 2 * int(round(tolerance_px)) + 1
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-    score = FrameScore(name, 0, detections=len(detections))
+    score = FrameScore(name, 0, detections=len(detections), scored=list(detections))
     matched = [False] * len(detections)
     objects_px = np.zeros((h, w), bool)
     for value in (int(v) for v in np.unique(mask) if v):
         tally = by_class.setdefault(value, ClassTally())
         for obj in objects_of_class(mask, value):
-            if within_m is not None:
-                ys, xs = np.nonzero(obj)
-                if np.hypot(*geometry.to_vehicle(np.array([ys.mean(), xs.mean()]))) > within_m:
-                    continue
+            ys, xs = np.nonzero(obj)
+            range_m = float(np.hypot(*geometry.to_vehicle(np.array([ys.mean(), xs.mean()]))))
+            if within_m is not None and range_m > within_m:
+                continue
             objects_px |= obj
             reach = cv2.dilate(obj.astype(np.uint8), kernel) > 0 if kernel is not None else obj
             hit = False
@@ -199,19 +235,66 @@ def score_frame(name, detections, mask, geometry, tolerance_px: float, by_class:
                 r, c = int(round(row)), int(round(col))
                 if 0 <= r < h and 0 <= c < w and reach[r, c]:
                     matched[i] = hit = True
-            tally.objects += 1
+            tally.add(hit, edge is None or not edge[ys, xs].any(), range_m)
             score.objects += 1
-            if hit:
-                tally.found += 1
-            else:
+            if not hit:
                 score.missed.append(obj)
     score.false_alarms = [d for d, m in zip(detections, matched) if not m]
     return score, int((on_detection & objects_px).sum()), int((on_detection | objects_px).sum())
 
 
+@dataclass(frozen=True)
+class Persistence:
+    """The planner's persistence filter, run over a sequence of frames: a detection counts once
+    its track has been seen in `hits` of the last `of` frames that had it in view, or at once
+    within `one_ping_within_m`. Tracks live in the world frame when the frames' poses are known,
+    else in the sonar's (a sonar moving slowly between frames)."""
+
+    hits: int = 3
+    of: int = 5
+    one_ping_within_m: float = 5.0
+    frame_period_s: float = 0.1  # without poses, the time between frames
+
+
+class PersistenceFilter:
+    def __init__(self, persistence: Persistence, fan):
+        from ..services.tracking.core import Tracker, TrackerParams
+
+        self.p = persistence
+        self.fan = fan
+        self.tracker = Tracker(TrackerParams(persist_hits=persistence.hits, persist_of=persistence.of))
+
+    def __call__(self, detections, t: float, pose: tuple[float, float, float] | None) -> list:
+        from ..services.geometry import vehicle_to_world
+        from ..services.tracking.core import Measurement
+
+        position, heading = (np.array(pose[:2]), pose[2]) if pose else (np.zeros(2), 0.0)
+        meas = [Measurement(tuple(vehicle_to_world(np.asarray(d.center_m), position, heading)), d.semi_axes_m,
+                            d.protection_semi_axes_m, d.orientation_rad + heading) for d in detections]
+        tracks = self.tracker.update(meas, t, lambda xy: self.fan.contains(world_to_vehicle(xy, position, heading)))
+        return [d for d, tr in zip(detections, tracks)
+                if tr.persistent or math.hypot(*d.center_m) <= self.p.one_ping_within_m]
+
+
+def read_poses(path: str | Path) -> dict[str, tuple[float, float, float, float]]:
+    """poses.csv (as `export frames` writes it): frame, stamp_s, x_m, y_m, heading_rad."""
+    import csv
+
+    poses = {}
+    with open(path, newline="") as f:
+        for n, row in enumerate(csv.DictReader(f), 2):
+            try:
+                poses[row["frame"]] = (float(row["stamp_s"]), float(row["x_m"]), float(row["y_m"]),
+                                       float(row["heading_rad"]))
+            except (KeyError, TypeError, ValueError):
+                raise frames_mod.FramesError(f"{path}:{n}: needs frame, stamp_s, x_m, y_m, heading_rad") from None
+    return poses
+
+
 def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, params: SegmentationParams,
                 tolerance_m: float = 0.2, within_m: float | None = None,
-                zones: frames_mod.ZoneChoice = frames_mod.ZoneChoice(), say: Callable[[str], None] = print) -> dict:
+                zones: frames_mod.ZoneChoice = frames_mod.ZoneChoice(), persistence: Persistence | None = None,
+                poses: dict | None = None, say: Callable[[str], None] = print) -> dict:
     frames = frames_mod.list_frames(folder)
     masks = Path(masks)
     if not masks.is_dir():
@@ -227,6 +310,12 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
     protection_radius_m, zone_text = zones.for_frames(geometry)
     say(f"  {zone_text}")
     tolerance_px = tolerance_m / geometry.resolution_m
+    if poses is not None:
+        unposed = [p.name for p in frames if p.name not in poses]
+        if unposed:
+            raise frames_mod.FramesError(f"{len(unposed)} frame(s) have no pose, e.g. {unposed[0]}")
+    persist = PersistenceFilter(persistence, geometry.fan) if persistence else None
+    edge = None
     by_class: dict[int, ClassTally] = {}
     scores: list[FrameScore] = []
     inter = union = 0
@@ -244,7 +333,13 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
             raise frames_mod.FramesError(f"{path.name}: the mask is {mask.shape[1]}x{mask.shape[0]} px, the frame "
                                          f"{image.shape[1]}x{image.shape[0]}")
         detections, _ = segmenter.segment(geometry.to_fan(image), protection_radius_m)
-        score, i_px, u_px = score_frame(path.name, detections, mask, geometry, tolerance_px, by_class, within_m)
+        if persist is not None:
+            pose = poses[path.name] if poses else None
+            detections = persist(detections, pose[0] if pose else i * persistence.frame_period_s,
+                                 pose[1:] if pose else None)
+        if edge is None:
+            edge = fan_edge(geometry, image.shape)
+        score, i_px, u_px = score_frame(path.name, detections, mask, geometry, tolerance_px, by_class, within_m, edge)
         inter, union = inter + i_px, union + u_px
         scores.append(score)
         badness = len(score.missed) + len(score.false_alarms)
@@ -259,15 +354,25 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
     names = read_classes(masks)
     objects = sum(t.objects for t in by_class.values())
     found = sum(t.found for t in by_class.values())
+    whole = sum(t.whole for t in by_class.values())
+    whole_found = sum(t.whole_found for t in by_class.values())
     n_det = sum(s.detections for s in scores)
     n_fa = sum(len(s.false_alarms) for s in scores)
     result = {
-        "frames": len(frames), "geometry": geometry.describe(), "zone": zone_text, "tolerance_m": tolerance_m, "within_m": within_m,
+        "frames": len(frames), "geometry": geometry.describe(), "zone": zone_text, "tolerance_m": tolerance_m,
+        "within_m": within_m, "contrast_min": params.contrast_min,
+        "persistence": None if persistence is None else
+        f"{persistence.hits} of {persistence.of} frames ({'world' if poses else 'sonar'} frame), at once within "
+        f"{persistence.one_ping_within_m:g} m",
         "objects": objects, "found": found, "recall": found / objects if objects else None,
+        "whole_objects": whole, "whole_recall": whole_found / whole if whole else None,
+        "recall_by_range": {f"{lo:g}-{hi:g} m": (band[1] / band[0] if band[0] else None)
+                            for lo, hi, band in _bands(by_class)},
         "detections": n_det, "false_alarms": n_fa, "false_alarms_per_frame": n_fa / len(frames),
         "precision": (n_det - n_fa) / n_det if n_det else None, "pixel_iou": inter / union if union else None,
         "by_class": {names.get(v, str(v)): {"value": v, "objects": t.objects, "found": t.found,
-                                            "recall": t.recall if t.objects else None}
+                                            "recall": t.recall if t.objects else None,
+                                            "whole_recall": t.whole_found / t.whole if t.whole else None}
                      for v, t in sorted(by_class.items())},
         "examples": [str(out / "examples" / e[2].name) for e in examples],
     }
@@ -276,16 +381,27 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
     return result
 
 
+def _bands(by_class: dict[int, ClassTally]):
+    """(low, high, [objects, found]) per range band, every class together."""
+    lo = 0.0
+    for hi in (*RANGE_BANDS_M, math.inf):
+        counts = [sum(t.by_band.get(hi, [0, 0])[k] for t in by_class.values()) for k in (0, 1)]
+        if counts[0]:
+            yield lo, hi, counts
+        lo = hi
+
+
 def draw_score(image, geometry, score: FrameScore, detections) -> np.ndarray:
     """Missed objects outlined in magenta, detections on an object in green, false alarms in red,
-    each detection's protection zone in teal."""
+    detections beyond the scored range in grey, each detection's protection zone in teal."""
     img = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
     for obj in score.missed:
         contours, _ = cv2.findContours(obj.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         cv2.drawContours(img, contours, -1, (255, 0, 255), 1)
     false = {id(d) for d in score.false_alarms}
+    scored = {id(d) for d in score.scored}
     for d in detections:
-        colour = (0, 0, 255) if id(d) in false else (0, 200, 0)
+        colour = (0, 0, 255) if id(d) in false else (0, 200, 0) if id(d) in scored else (128, 128, 128)
         for axes, tint in ((d.semi_axes_m, colour), (d.protection_semi_axes_m, (160, 160, 0))):
             outline = ellipse_in_image(geometry, d.center_m, axes, d.orientation_rad)
             cv2.polylines(img, [np.round(outline[:, ::-1]).astype(np.int32)], True, tint, 1)
@@ -300,17 +416,25 @@ def report(r: dict) -> str:
     lines = ["# sonarnav eval frames", "",
              f"{r['frames']} frames; fan: {r['geometry']}; {r['zone']}. An object is found when a detection's centre falls on it "
              f"or within {r['tolerance_m']:g} m of it"
-             + (f"; objects and detections beyond {r['within_m']:g} m are not scored." if r["within_m"] else "."), "",
-             "| objects | found | recall | detections | false alarms per frame | precision | pixel IoU |",
-             "|---|---|---|---|---|---|---|",
-             f"| {r['objects']} | {r['found']} | {_fmt(r['recall'])} | {r['detections']} | "
-             f"{r['false_alarms_per_frame']:.3f} | {_fmt(r['precision'])} | {_fmt(r['pixel_iou'])} |", "",
-             "## By class", "", "| class | value | objects | found | recall |", "|---|---|---|---|---|"]
+             + (f"; objects and detections beyond {r['within_m']:g} m are not scored." if r["within_m"] else ".")
+             + f" Contrast test: {r['contrast_min']:g} (0: off). Persistence: {r['persistence'] or 'off'}.", "",
+             "| objects | found | recall | recall, objects wholly in view | detections | false alarms per frame | "
+             "precision | pixel IoU |",
+             "|---|---|---|---|---|---|---|---|",
+             f"| {r['objects']} | {r['found']} | {_fmt(r['recall'])} | {_fmt(r['whole_recall'])} "
+             f"({r['whole_objects']}) | {r['detections']} | {r['false_alarms_per_frame']:.3f} | "
+             f"{_fmt(r['precision'])} | {_fmt(r['pixel_iou'])} |", "",
+             "An object not wholly in view touches the fan's sides or arcs: the sector or the window cuts it.", "",
+             "Recall by range: " + ", ".join(f"{band} {_fmt(v)}" for band, v in r["recall_by_range"].items()) + ".",
+             "", "## By class", "", "| class | value | objects | found | recall | recall, wholly in view |",
+             "|---|---|---|---|---|---|"]
     for name, c in r["by_class"].items():
-        lines.append(f"| {name} | {c['value']} | {c['objects']} | {c['found']} | {_fmt(c['recall'])} |")
+        lines.append(f"| {name} | {c['value']} | {c['objects']} | {c['found']} | {_fmt(c['recall'])} | "
+                     f"{_fmt(c['whole_recall'])} |")
     lines += ["", "## Examples", "",
               "The frames with the most misses and false alarms: missed objects outlined in magenta, detections "
-              "on an object in green, false alarms in red, their protection zones in teal.", ""]
+              "on an object in green, false alarms in red, those beyond the scored range in grey, the protection "
+              "zones in teal.", ""]
     lines += [f"![{Path(p).name}](examples/{Path(p).name})" for p in r["examples"]] or ["None: nothing missed, "
                                                                                         "no false alarm."]
     return "\n".join(lines) + "\n"

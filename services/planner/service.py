@@ -51,6 +51,9 @@ class PlannerServiceParams:
     # shore) after this long of plans finding it blocked or walled off in view; 0: never
     unreachable_after_s: float = 30.0
     tracking: TrackerParams = TrackerParams()
+    # with persistence on (tracking.persist_hits > 1), an obstacle this close is avoided from
+    # its first ping: there is no time to wait for a second
+    one_ping_within_m: float = 5.0
 
     def __post_init__(self):
         if self.neighbours not in astar.NEIGHBOURHOODS:
@@ -109,6 +112,7 @@ class Planner(Service):
         self.sides = {"kept": 0, "switched": 0}
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
+        self.unconfirmed = 0  # detections not avoided: not yet persistent, and not close
         self.last_ms = 0.0
         self.restored_zones = 0
         self.reach = core.Reachability()
@@ -221,6 +225,12 @@ class Planner(Service):
         r = self.mission.vehicle_radius_m
         detected = [core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad,
                               (o.semi_axes_m[0] + r, o.semi_axes_m[1] + r)) for o in msg.obstacles]
+        # persistence: what has not been seen often enough yet (a fish, a speckle) is not avoided
+        real = [t.persistent or math.hypot(*z.center_m) <= self.params.one_ping_within_m
+                for z, t in zip(detected, tracks)]
+        self.unconfirmed += real.count(False)
+        detected = [z for z, ok in zip(detected, real) if ok]
+        tracks = [t for t, ok in zip(tracks, real) if ok]
         if not self.params.velocity_aware:
             zones = self.memory.update(detected, pose, msg.stamp_s)
             return zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected))
@@ -239,7 +249,7 @@ class Planner(Service):
             add(zone, track)
         seen = {t.id for t in tracks}
         for t in self.tracker.tracks:
-            if t.id in seen:
+            if t.id in seen or not t.persistent:
                 continue
             # not in this ping (out of the sector, or missed): a static one where it was last
             # seen, a moving one where its velocity has taken it
@@ -280,6 +290,7 @@ class Planner(Service):
 
     def detail(self):
         return {"plans": self.state.plans, "no_path": self.state.no_path, "skipped_no_pose": self.skipped_no_pose,
+                "unconfirmed": self.unconfirmed,
                 "last_ms": self.last_ms,
                 "restored_zones": self.restored_zones, "goal_unreachable": float(self.reach.unreachable),
                 "state_errors": self.state_errors,

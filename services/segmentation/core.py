@@ -49,6 +49,13 @@ class SegmentationParams:
     # where a ping is filtered and thresholded: "polar", on its beams x bins (60 000 samples), only
     # what is found carried into the fan; "fan", on the whole 500 x 866 fan image (433 000 pixels)
     domain: str = "polar"
+    # small blobs (textured seabed, speckle) judged by their contrast against their surroundings:
+    # a blob under `contrast_area_px` must be `contrast_min` times brighter than the ring of
+    # `contrast_ring_m` around it (a pile stands out of dark water and its shadow; a bright patch
+    # of seabed does not stand out of the seabed); 0 disables the test
+    contrast_min: float = 0.0
+    contrast_area_px: int = 150
+    contrast_ring_m: float = 0.6
 
     def __post_init__(self):
         if self.domain not in DOMAINS:
@@ -67,6 +74,8 @@ class SegmentationParams:
             raise ValueError(f"threshold must be in 0-255, not {self.threshold}")
         if self.beam_width_deg < 0:
             raise ValueError(f"beam_width_deg must not be negative, not {self.beam_width_deg}")
+        if self.contrast_min < 0 or self.contrast_area_px < 0 or self.contrast_ring_m <= 0:
+            raise ValueError("contrast_min and contrast_area_px must not be negative, contrast_ring_m must be positive")
 
 
 @dataclass(frozen=True)
@@ -122,6 +131,10 @@ class Segmenter:
                 continue
             x0, y0, w, h = (int(stats[i, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
                                                         cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+            if p.contrast_min > 0 and area < p.contrast_area_px:
+                ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
+                if contrast(filtered, labels, i, (y0, y0 + h, x0, x0 + w), ring, ring) < p.contrast_min:
+                    continue
             blob = (labels[y0:y0 + h, x0:x0 + w] == i)
             ys, xs = np.nonzero(blob)
             pts = np.column_stack([xs + x0, ys + y0]).astype(np.float32)
@@ -175,6 +188,9 @@ class Segmenter:
         candidates = candidates[candidates > 0]
         labels_or_none = np.append(flat, 0)  # fan pixels off the ping point past the end, at 0
         pad = p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1
+        ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
+        if p.contrast_min > 0:
+            pad = max(pad, ring)  # the contrast test looks that far round a blob
         detections = []
         for i, (r0, r1, c0, c1) in zip(candidates, tables.fan_boxes(stats[candidates], pad)):
             # Into the fan: the ping scan-converted on the component's pixels (and a margin), and
@@ -204,8 +220,14 @@ class Segmenter:
             # the fan may see apart what the ping's samples joined: each of its blobs is one
             n_fan, fan_labels, fan_stats, _ = cv2.connectedComponentsWithStats(blob, connectivity=8)
             for j in range(1, n_fan):
-                if fan_stats[j, cv2.CC_STAT_AREA] < p.min_area_px:
+                fan_area = fan_stats[j, cv2.CC_STAT_AREA]
+                if fan_area < p.min_area_px:
                     continue
+                if p.contrast_min > 0 and fan_area < p.contrast_area_px:
+                    x0, y0 = int(fan_stats[j, cv2.CC_STAT_LEFT]), int(fan_stats[j, cv2.CC_STAT_TOP])
+                    box = (y0, y0 + int(fan_stats[j, cv2.CC_STAT_HEIGHT]), x0, x0 + int(fan_stats[j, cv2.CC_STAT_WIDTH]))
+                    if contrast(values, fan_labels, j, box, ring, ring) < p.contrast_min:
+                        continue
                 ys, xs = np.nonzero(fan_labels == j)
                 pts = np.column_stack([xs + c0, ys + r0]).astype(np.float32)
                 mean_intensity = float(values[ys, xs].mean())
@@ -331,6 +353,21 @@ class ProtectionZone:
         return (f"protection zone {self.radius_m:.2f} m = obstacle {self.obstacle_radius_m:g} m + vehicle "
                 f"{self.vehicle_radius_m:g} m + {self.speed_m_s:g} m/s x {REACTION_S:g} s + 2 pixels of "
                 f"{self.resolution_m * 100:.1f} cm")
+
+
+def contrast(image: np.ndarray, labels: np.ndarray, label: int, box: tuple[int, int, int, int],
+             pad_rows: int, pad_cols: int) -> float:
+    """How many times brighter a component is (its mean) than the ring of `pad_rows` rows and
+    `pad_cols` columns around its bounding box `box` (r0, r1, c0, c1), itself left out."""
+    r0, r1, c0, c1 = box
+    R0, R1 = max(0, r0 - pad_rows), min(image.shape[0], r1 + pad_rows)
+    C0, C1 = max(0, c0 - pad_cols), min(image.shape[1], c1 + pad_cols)
+    window = image[R0:R1, C0:C1].astype(np.float32)
+    own = labels[R0:R1, C0:C1] == label
+    around = window[~own]
+    if not around.size:
+        return math.inf
+    return float(window[own].mean()) / max(float(around.mean()), 1.0)
 
 
 def protection_axes(a_m: float, b_m: float, protection_radius_m: float) -> tuple[float, float]:

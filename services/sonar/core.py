@@ -56,6 +56,18 @@ class SonarParams:
     shadows: bool = True  # no reverberation or seabed behind an obstacle
     ghost_level: float = 0.3  # the surface-seabed multipath ghost, relative to its echo; 0: none
     ray_step_deg: float = 0.25  # angular step of the rays the beams are formed from
+    # clutter that real water makes and the paper's scenes do not (each 0: none, as before)
+    seabed_texture: float = 0.0  # the seabed's echo varies over it: log-normal sigma of a texture fixed in the world
+    seabed_texture_cell_m: float = 0.5  # the texture's grain
+    streak_level: float = 0.0  # a tail down the beam behind each echo (multipath, reverberation), relative to it
+    streak_length_m: float = 2.0  # the tail's e-folding length
+    ringing_level: float = 0.0  # near-field ringing at the start of the window, across every beam
+    ringing_range_m: float = 1.0  # its e-folding range
+    surface_level: float = 0.0  # returns from a rough surface where the vertical beam reaches it, on its axis
+    fish_rate_hz: float = 0.0  # fish or bubbles appearing in the view, per second (small, moving, short-lived)
+    fish_life_s: float = 1.5  # their mean life
+    fish_radius_m: float = 0.08
+    fish_level: float = 0.5  # their echo, relative to an obstacle's
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -63,11 +75,13 @@ class SonarParams:
         if self.n_beams < 2 or self.n_bins < 2:
             raise ValueError("n_beams and n_bins must be at least 2")
         for name in ("max_range_m", "sound_speed_m_s", "beam_width_deg", "vertical_beam_width_deg",
-                     "pulse_length_m", "ray_step_deg"):
+                     "pulse_length_m", "ray_step_deg", "seabed_texture_cell_m", "streak_length_m", "ringing_range_m",
+                     "fish_life_s", "fish_radius_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, not {getattr(self, name)}")
         for name in ("echo_level", "speckle_looks", "noise_floor", "seabed_level", "absorption_db_per_m",
-                     "receiver_noise", "ghost_level", "water_depth_m", "transducer_depth_m"):
+                     "receiver_noise", "ghost_level", "water_depth_m", "transducer_depth_m", "seabed_texture",
+                     "streak_level", "ringing_level", "surface_level", "fish_rate_hz", "fish_level"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
         if self.water_depth_m and self.water_depth_m <= self.transducer_depth_m:
@@ -142,6 +156,33 @@ class SonarParams:
         profile[r < h] = 0.0  # nothing before the echo of the bottom right below
         return profile.astype(np.float32)
 
+    @cached_property
+    def surface_profile(self) -> np.ndarray:
+        """Surface returns by range bin (after TVG) on the beam's axis, where the vertical beam's
+        upper side (or its side lobes) reaches the surface; zero when surface_level is 0."""
+        if self.surface_level <= 0:
+            return np.zeros(self.n_bins, np.float32)
+        r = self.bin_ranges_m
+        elevation = np.degrees(np.arcsin(np.clip(self.transducer_depth_m / np.maximum(r, 1e-6), 0.0, 1.0)))
+        off = (elevation + self.tilt_deg) / self.vertical_beam_width_deg
+        pattern = np.maximum(np.exp(-4 * math.log(2) * off ** 2), 0.03)  # the vertical side lobes
+        return (self.surface_level * pattern * self.absorption(r)).astype(np.float32)
+
+    @cached_property
+    def ringing_profile(self) -> np.ndarray:
+        """Near-field ringing by range bin: bands a few pulse lengths apart, dying out."""
+        if self.ringing_level <= 0:
+            return np.zeros(self.n_bins, np.float32)
+        r = self.bin_ranges_m
+        bands = 0.6 + 0.4 * np.cos(2 * math.pi * r / (2 * self.pulse_length_m))
+        return (self.ringing_level * np.exp(-r / self.ringing_range_m) * bands).astype(np.float32)
+
+    @cached_property
+    def texture_table(self) -> np.ndarray:
+        """The seabed's texture, one normal value per cell of a 256 x 256 tiling of the world
+        (a fixed seed: the same seabed on every run and every ping)."""
+        return np.random.default_rng(20261215).standard_normal((256, 256)).astype(np.float32)
+
     def absorption(self, r_m: np.ndarray | float) -> np.ndarray:
         """Amplitude factor of two-way absorption over range r."""
         return 10.0 ** (-2 * self.absorption_db_per_m * np.asarray(r_m) / 20.0)
@@ -156,17 +197,85 @@ class SonarParams:
 
 
 def render_ping(params: SonarParams, position: np.ndarray, heading_rad: float,
-                obstacles: list[tuple[float, float, float]], rng: np.random.Generator) -> np.ndarray:
+                obstacles: list[tuple[float, float, float]], rng: np.random.Generator,
+                transients: list[tuple[float, float, float, float]] = ()) -> np.ndarray:
     """Intensities (beams × bins, uint8) for a sonar at `position`/`heading` among
-    obstacles given as world (x, y, radius)."""
-    local = []
-    for x, y, radius in obstacles:
+    obstacles given as world (x, y, radius), and transient targets (fish, bubbles: the
+    realistic model only) as world (x, y, radius, echo relative to an obstacle's)."""
+    targets = [(*o, 1.0) for o in obstacles]
+    if params.model == "clean":  # the paper's scenes: obstacles only
+        transients = ()
+    local, levels = [], []
+    for x, y, radius, level in targets + list(transients):
         ox, oy = world_to_vehicle(np.array([x, y]), position, heading_rad)
         if math.hypot(ox, oy) - radius <= params.max_range_m and oy + radius >= 0:
             local.append((float(ox), float(oy), float(radius)))
+            levels.append(float(level))
     if params.model == "clean":
         return _render_clean(params, local, rng)
-    return _render_realistic(params, local, rng)
+    texture = seabed_texture(params, np.asarray(position, float), heading_rad) if params.seabed_texture > 0 else None
+    return _render_realistic(params, local, rng, np.array(levels, np.float32) if transients else None, texture)
+
+
+def seabed_texture(params: SonarParams, position: np.ndarray, heading_rad: float) -> np.ndarray:
+    """(beams, bins) gains of the seabed's echo: log-normal of mean 1, the texture fixed in
+    the world (it stays where it is as the boat moves), interpolated between its cells."""
+    cx, cy = params.cell_xy
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    # vehicle x starboard, y ahead; the world's heading is clockwise from north (y)
+    wx = (position[0] + cx * c + cy * s) / params.seabed_texture_cell_m
+    wy = (position[1] - cx * s + cy * c) / params.seabed_texture_cell_m
+    i0, j0 = np.floor(wx), np.floor(wy)
+    fx, fy = (wx - i0).astype(np.float32), (wy - j0).astype(np.float32)
+    i0, j0 = i0.astype(np.int64) & 255, j0.astype(np.int64) & 255
+    i1, j1 = (i0 + 1) & 255, (j0 + 1) & 255
+    t = params.texture_table
+    n = ((t[i0, j0] * (1 - fx) + t[i1, j0] * fx) * (1 - fy) + (t[i0, j1] * (1 - fx) + t[i1, j1] * fx) * fy)
+    # bilinear blending narrows the spread (by ~0.6 at the cells' centres): the sigma is of the blend
+    sigma = np.float32(params.seabed_texture)
+    return np.exp(sigma * n / np.float32(0.667) - sigma * sigma / 2).astype(np.float32)
+
+
+@dataclass
+class Transient:
+    x_m: float
+    y_m: float
+    vx_m_s: float
+    vy_m_s: float
+    dies_s: float
+    level: float
+
+
+class Shoal:
+    """Fish and bubbles: small targets that appear in the sonar's view at random (a Poisson
+    rate), drift or swim, and are gone after a while. The sonar keeps them between pings; the
+    world's truth does not know them (they are clutter, never obstacles)."""
+
+    def __init__(self, params: SonarParams, rng: np.random.Generator):
+        self.params = params
+        self.rng = rng
+        self.members: list[Transient] = []
+        self.t: float | None = None
+
+    def step(self, t: float, position: np.ndarray, heading_rad: float) -> list[tuple[float, float, float, float]]:
+        p = self.params
+        dt = 0.0 if self.t is None else max(0.0, t - self.t)
+        self.t = t
+        for f in self.members:
+            f.x_m += f.vx_m_s * dt
+            f.y_m += f.vy_m_s * dt
+        self.members = [f for f in self.members if f.dies_s > t]
+        # births: the rate is over the first life's worth at the start, so the view is not empty
+        expected = p.fish_rate_hz * (dt if dt > 0 else p.fish_life_s)
+        for _ in range(self.rng.poisson(expected)):
+            rng_m = self.rng.uniform(1.0, p.max_range_m)
+            brg = heading_rad + self.rng.uniform(-p.sector_rad / 2, p.sector_rad / 2)
+            speed, course = self.rng.uniform(0.1, 0.8), self.rng.uniform(0, 2 * math.pi)
+            self.members.append(Transient(position[0] + rng_m * math.sin(brg), position[1] + rng_m * math.cos(brg),
+                                          speed * math.sin(course), speed * math.cos(course),
+                                          t + self.rng.exponential(p.fish_life_s),
+                                          p.fish_level * self.rng.uniform(0.3, 1.0)))
+        return [(f.x_m, f.y_m, p.fish_radius_m, f.level) for f in self.members]
 
 
 def _speckle(params: SonarParams, shape, rng) -> np.ndarray:
@@ -221,13 +330,13 @@ def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
     return np.clip(image, 0, 255).astype(np.uint8)
 
 
-def first_hits(ray_angles_rad: np.ndarray, local) -> tuple[np.ndarray, np.ndarray]:
+def first_hits(ray_angles_rad: np.ndarray, local, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Range to the nearest obstacle along each ray (inf: none) and the cosine of the
-    incidence there."""
+    incidence there; `which`, if given, gets the index of the obstacle each ray hit."""
     ux, uy = np.sin(ray_angles_rad), np.cos(ray_angles_rad)
     hit = np.full(ray_angles_rad.shape, np.inf)
     cos_inc = np.zeros(ray_angles_rad.shape)
-    for ox, oy, radius in local:
+    for k, (ox, oy, radius) in enumerate(local):
         proj = ux * ox + uy * oy
         disc = radius * radius - (ox * ox + oy * oy) + proj * proj
         ok = disc >= 0
@@ -239,6 +348,8 @@ def first_hits(ray_angles_rad: np.ndarray, local) -> tuple[np.ndarray, np.ndarra
             ny = (t * uy - oy) / radius
             cos_inc = np.where(nearer, np.abs(nx * ux + ny * uy), cos_inc)
             hit = np.where(nearer, t, hit)
+            if which is not None:
+                which[nearer] = k
     return hit, cos_inc
 
 
@@ -261,19 +372,46 @@ def _add_pulse(echo: np.ndarray, r: np.ndarray, start: np.ndarray, amp: np.ndarr
     np.add.at(echo, (np.arange(len(echo))[:, None], cols), values.astype(np.float32))
 
 
-def _render_realistic(params: SonarParams, local, rng) -> np.ndarray:
+def _surface_patches(params: SonarParams, rng) -> np.ndarray:
+    """(beams, bins) gains of a rough surface this ping: coarse random patches (wave faces
+    turned to the sonar), interpolated, spiky, mean about 1."""
+    coarse = rng.random((params.n_beams // 8 + 2, params.n_bins // 25 + 2)).astype(np.float32) ** 3 * 4.0
+    a, b = _interpolation(params.n_beams, coarse.shape[0]), _interpolation(params.n_bins, coarse.shape[1])
+    return a @ coarse @ b.T
+
+
+@functools.lru_cache(maxsize=8)
+def _interpolation(n: int, k: int) -> np.ndarray:
+    """(n, k) linear interpolation from k evenly spread knots to n samples."""
+    pos = np.linspace(0, k - 1, n)
+    lo = np.minimum(np.floor(pos).astype(int), k - 2)
+    w = (pos - lo).astype(np.float32)
+    m = np.zeros((n, k), np.float32)
+    m[np.arange(n), lo] = 1 - w
+    m[np.arange(n), lo + 1] = w
+    return m
+
+
+def _render_realistic(params: SonarParams, local, rng, levels: np.ndarray | None = None,
+                      texture: np.ndarray | None = None) -> np.ndarray:
     r = params.bin_ranges_m.astype(np.float32)
-    hit, cos_inc = first_hits(params.ray_angles_rad, local)
+    which = np.zeros(params.ray_angles_rad.shape, np.int64) if levels is not None and len(levels) else None
+    hit, cos_inc = first_hits(params.ray_angles_rad, local, which)
     hit_rays = np.nonzero(np.isfinite(hit) & (hit < params.max_range_m))[0]
     pattern = params.beam_pattern
     # Only the rays that meet an obstacle differ from the open scene (seabed everywhere,
     # nothing shadowed), so the beams are formed from those rays alone: the open scene's
     # beams are the seabed profile itself (each pattern sums to 1).
     lit = np.ones((params.n_beams, params.n_bins), np.float32)  # how much of a cell's footprint is unshadowed
-    beams = np.broadcast_to(params.seabed_profile[None, :], lit.shape).copy()
+    seabed = np.broadcast_to(params.seabed_profile[None, :], lit.shape)
+    if texture is not None:
+        seabed = seabed * texture
+    beams = seabed.copy()
     if len(hit_rays):
         t = hit[hit_rays][:, None].astype(np.float32)
         amp = (params.echo_level * np.sqrt(cos_inc[hit_rays]) * params.absorption(hit[hit_rays]))[:, None]
+        if which is not None:
+            amp = amp * levels[which[hit_rays]][:, None]
         # the echo starts at the front face and lasts one pulse
         echo = np.zeros((len(hit_rays), params.n_bins), np.float32)
         _add_pulse(echo, r, t, amp, params.pulse_length_m)
@@ -281,12 +419,20 @@ def _render_realistic(params: SonarParams, local, rng) -> np.ndarray:
             bins = np.clip(np.searchsorted(r, hit[hit_rays]), 0, params.n_bins - 1)
             tg = t + params.ghost_delay_m[bins][:, None]
             _add_pulse(echo, r, tg, params.ghost_level * amp, params.pulse_length_m)
+        if params.streak_level > 0:
+            behind = np.maximum(r[None, :] - t - params.pulse_length_m, 0.0)
+            echo += (params.streak_level * amp * np.exp(-behind / params.streak_length_m)
+                     * (r[None, :] >= t + params.pulse_length_m)).astype(np.float32)
         sub = pattern[:, hit_rays]
         beams += sub @ echo
         if params.shadows:
             shade = sub @ (r[None, :] >= t + params.pulse_length_m).astype(np.float32)
             lit -= shade
-            beams -= shade * params.seabed_profile[None, :]  # no seabed behind an obstacle
+            beams -= shade * seabed  # no seabed behind an obstacle
+    if params.surface_level > 0:
+        beams += params.surface_profile[None, :] * _surface_patches(params, rng)
+    if params.ringing_level > 0:
+        beams += params.ringing_profile[None, :] * np.float32(max(0.0, rng.normal(1.0, 0.2)))
     image = beams * _speckle(params, beams.shape, rng)
     # reverberation (shadowed with the seabed) and TVG-raised receiver noise add as powers
     if params.noise_floor > 0 or params.receiver_noise > 0:

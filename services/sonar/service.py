@@ -21,7 +21,7 @@ from ..config import ConfigError
 from ..links import host_port
 from ..runtime import Service
 from . import deltat
-from .core import SonarParams, render_ping
+from .core import Shoal, SonarParams, render_ping
 
 log = logging.getLogger(__name__)
 SOURCES = ("sim", "udp", "file")
@@ -76,6 +76,10 @@ class Sonar(Service):
         super().__init__(params, bus)
         self.period_s = 1.0 / params.rate_hz if params.source == "sim" else 0.01
         self.rng = np.random.default_rng(params.seed)
+        sp = params.sonar
+        # fish and bubbles: their own random stream, so turning them on changes nothing else
+        self.shoal = Shoal(sp, np.random.default_rng([params.seed, 1])) \
+            if sp.fish_rate_hz > 0 and sp.model == "realistic" else None
         self.truth: m.Truth | None = None
         self.ping_number = 0
         self.rejected_83b = 0
@@ -115,8 +119,10 @@ class Sonar(Service):
         if t is None:
             return
         sp = self.params.sonar
-        image = render_ping(sp, np.array([t.x_m, t.y_m]), t.heading_rad,
-                            [(o.x_m, o.y_m, o.radius_m) for o in t.obstacles], self.rng)
+        position = np.array([t.x_m, t.y_m])
+        transients = self.shoal.step(t.stamp_s, position, t.heading_rad) if self.shoal else ()
+        image = render_ping(sp, position, t.heading_rad, [(o.x_m, o.y_m, o.radius_m) for o in t.obstacles],
+                            self.rng, transients)
         if self.emitter is not None:
             when = EPOCH + dt.timedelta(seconds=round(t.stamp_s, 2))
             datagram = deltat.encode(self.ping_number, when, image, sp.beam_angles_rad, sp.range_resolution_m,

@@ -27,6 +27,10 @@ class TrackerParams:
     confirm_hits: int = 3  # a track is confirmed after this many associations
     drop_misses: int = 5  # dropped after this many pings in view without a detection
     coast_s: float = 60.0  # kept this long outside the view (the planner's obstacle memory)
+    # persistence: a track is real (to be avoided) once seen in `persist_hits` of the last
+    # `persist_of` pings that had it in view, and stays so; 1 of 1: every detection is
+    persist_hits: int = 1
+    persist_of: int = 1
 
     def __post_init__(self):
         for name in ("measurement_noise_m", "acceleration_noise_m_s2", "initial_speed_sigma_m_s", "max_gate_m",
@@ -35,6 +39,9 @@ class TrackerParams:
                 raise ValueError(f"{name} must be positive, not {getattr(self, name)}")
         if self.confirm_hits < 1 or self.drop_misses < 1:
             raise ValueError("confirm_hits and drop_misses must be at least 1")
+        if not 1 <= self.persist_hits <= self.persist_of <= 32:
+            raise ValueError(f"persistence must be M of N with 1 <= M <= N <= 32, not {self.persist_hits} of "
+                             f"{self.persist_of}")
 
 
 @dataclass(frozen=True)
@@ -71,6 +78,8 @@ class Track:
     seen_position: np.ndarray  # where it was last detected
     hits: int = 1
     misses: int = 0
+    recent: int = 1  # the last pings that had it in view, newest in bit 0: 1 seen, 0 missed
+    persistent: bool = False  # seen often enough to be real (TrackerParams.persist_hits), and since
 
     @property
     def position(self) -> np.ndarray:
@@ -179,6 +188,7 @@ class Tracker:
             track.seen_position = np.asarray(meas.center_w, float)
             track.hits += 1
             track.misses = 0
+            self._remember(track, True)
             assigned[mi] = track
         kept = []
         for ti, track in enumerate(self.tracks):
@@ -187,6 +197,7 @@ class Tracker:
                 track.x, track.P, track.stamp_s = x, P, now
                 if in_view(x[:2]):
                     track.misses += 1
+                    self._remember(track, False)
                 if track.misses >= p.drop_misses or now - track.last_seen_s > p.coast_s:
                     continue
             kept.append(track)
@@ -199,10 +210,17 @@ class Tracker:
                 track = Track(self.next_id, np.array([*meas.center_w, 0.0, 0.0]), P0, now,
                               meas.semi_axes_m, meas.protection_semi_axes_m, meas.orientation_w_rad, now,
                               np.asarray(meas.center_w, float))
+                track.persistent = p.persist_hits <= 1
                 self.next_id += 1
                 self.tracks.append(track)
                 assigned[mi] = track
         return assigned
+
+    def _remember(self, track: Track, seen: bool) -> None:
+        p = self.params
+        track.recent = ((track.recent << 1) | int(seen)) & ((1 << p.persist_of) - 1)
+        if seen and bin(track.recent).count("1") >= p.persist_hits:
+            track.persistent = True
 
     def moving(self, track: Track, min_speed_m_s: float) -> bool:
         """Confirmed (seen `confirm_hits` times) and confidently moving."""
@@ -215,7 +233,7 @@ def tracker_record(tracker: Tracker) -> dict:
         {"id": t.id, "x": t.x.tolist(), "P": t.P.tolist(), "stamp_s": t.stamp_s, "semi_axes_m": list(t.semi_axes_m),
          "protection_semi_axes_m": list(t.protection_semi_axes_m), "orientation_w_rad": t.orientation_w_rad,
          "last_seen_s": t.last_seen_s, "seen_position": t.seen_position.tolist(), "hits": t.hits,
-         "misses": t.misses} for t in tracker.tracks]}
+         "misses": t.misses, "recent": t.recent, "persistent": t.persistent} for t in tracker.tracks]}
 
 
 def restore_tracker(record: dict, tracker: Tracker) -> None:
@@ -225,7 +243,8 @@ def restore_tracker(record: dict, tracker: Tracker) -> None:
                         float(d["stamp_s"]), tuple(float(v) for v in d["semi_axes_m"]),
                         tuple(float(v) for v in d["protection_semi_axes_m"]), float(d["orientation_w_rad"]),
                         float(d["last_seen_s"]), np.array(d["seen_position"], float).reshape(2), int(d["hits"]),
-                        int(d["misses"])) for d in record["tracks"]]
+                        int(d["misses"]), int(d.get("recent", 1)), bool(d.get("persistent", True)))
+                  for d in record["tracks"]]
         next_id = int(record["next_id"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"malformed tracks: {exc!r}") from None

@@ -1,0 +1,48 @@
+"""The planner service on messages: persistence decides what it avoids."""
+
+import numpy as np
+
+from sonarnav.schemas import messages as m
+from sonarnav.services.planner.service import Planner, PlannerServiceParams
+from sonarnav.services.runtime import Bus
+from sonarnav.services.tracking.core import TrackerParams
+
+
+class Recorder(Bus):
+    def __init__(self):
+        self.sent = []
+
+    def publish(self, suffix, msg):
+        self.sent.append((suffix, msg))
+
+
+def obstacle(x, y):
+    return m.Obstacle(shape="circle", center_m=(x, y), semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(2.5, 2.5))
+
+
+def planner(persist_hits, persist_of, one_ping_within_m=5.0):
+    bus = Recorder()
+    p = Planner(PlannerServiceParams(tracking=TrackerParams(persist_hits=persist_hits, persist_of=persist_of),
+                                     one_ping_within_m=one_ping_within_m), bus)
+    mission = m.Mission(mission_id="t", start_m=(0.0, 0.0), goal_m=(0.0, 25.0), replan_period_s=0.0)
+    p.on_message("mission/current", mission, 0.0)
+    return p, bus
+
+
+def plan(p, bus, k, obstacles):
+    t = 0.1 * k
+    p.on_message("nav/pose", m.PoseEstimate(stamp_s=t, x_m=0.0, y_m=0.0, heading_rad=0.0, source="gps"), t)
+    p.on_message("perception/obstacles", m.Obstacles(stamp_s=t, ping_number=k, obstacles=obstacles), t)
+    path = [msg for s, msg in bus.sent if s == "planning/path"][-1]
+    return path.clearance_m  # to the nearest zone it planned with; -1: none
+
+
+def test_a_far_detection_is_avoided_once_persistent_a_near_one_at_once():
+    p, bus = planner(3, 5)
+    far = [obstacle(0.0, 12.0)]
+    assert [plan(p, bus, k, far) for k in range(3)][:2] == [-1.0, -1.0]  # a fish would be gone by now
+    assert plan(p, bus, 3, far) > 0 and p.unconfirmed == 2
+    p, bus = planner(3, 5)
+    assert plan(p, bus, 0, [obstacle(0.5, 4.0)]) > 0  # within 5 m: no time to wait
+    p, bus = planner(1, 1)  # persistence off: every detection is avoided from its first ping
+    assert plan(p, bus, 0, far) > 0 and p.unconfirmed == 0
