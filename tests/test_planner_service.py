@@ -1,6 +1,5 @@
 """The planner service on messages: persistence decides what it avoids."""
 
-import numpy as np
 
 from sonarnav.schemas import messages as m
 from sonarnav.services.planner.service import Planner, PlannerServiceParams
