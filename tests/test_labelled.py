@@ -155,3 +155,21 @@ def test_persistence_over_frames_drops_what_is_seen_once_and_keeps_what_stays(tm
         assert "1 frame(s) have no pose" in str(exc)
     else:
         raise AssertionError("a frame without its pose went unnoticed")
+
+
+def test_the_clutter_study_scores_each_filter_on_the_same_frames(tmp_path):
+    r = labelled.clutter_study(tmp_path, max_frames=12, say=lambda _: None)
+    rows = {(row["variant"], row["within_m"]): row for row in r["rows"]}
+    assert len(rows) == 8 and r["frames"] == 12
+    for scope in (25.0, None):
+        neither, contrast = rows[("neither", scope)], rows[("contrast test", scope)]
+        persist, both = rows[("persistence 2 of 3", scope)], rows[("both", scope)]
+        # a filter only takes detections away: never more false alarms, never more recall
+        assert contrast["false_alarms_per_frame"] <= neither["false_alarms_per_frame"]
+        assert persist["false_alarms_per_frame"] <= neither["false_alarms_per_frame"]
+        assert both["false_alarms_per_frame"] <= min(contrast["false_alarms_per_frame"],
+                                                      persist["false_alarms_per_frame"])
+        assert both["recall"] <= min(contrast["recall"], persist["recall"]) <= neither["recall"]
+    assert rows[("neither", None)]["false_alarms_per_frame"] > 3  # the seabed's texture, as real water shows
+    assert "| both | within 25 m |" in (tmp_path / "study.md").read_text()
+    assert (tmp_path / "report.md").exists()

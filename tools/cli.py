@@ -144,8 +144,9 @@ def _parser() -> argparse.ArgumentParser:
                         "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper; "
                         "montecarlo: a safety study on random harbour scenarios (--runs, --seed, --classes), which "
                         "writes OUT/runs.csv, runs.json, summary.json, report.md, plots and every run's scenario file "
-                        "(replay one with sonarnav sim FILE).")
-    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper", "montecarlo"])
+                        "(replay one with sonarnav sim FILE); clutter: the harbour-clutter scenario exported as labelled frames and "
+                        "scored with and without the contrast test and the persistence filter (OUT/study.md).")
+    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper", "montecarlo", "clutter"])
     st.add_argument("--out", required=True, help="output directory")
     st.add_argument("--workers", type=int, default=None, help="parallel runs (default: the number of cores)")
     st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")
@@ -401,6 +402,13 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError as exc:
                 print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
                 return 2
+            return 0
+        if args.study == "clutter":
+            from . import labelled
+
+            labelled.clutter_study(args.out, max_frames=40 if args.quick else 300,
+                                   say=lambda text: print(text, file=sys.stderr))
+            print(f"wrote {Path(args.out) / 'study.md'}, study.json, report.md, examples/")
             return 0
         from . import study
 

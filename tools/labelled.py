@@ -17,6 +17,7 @@ IoU of the detected shapes against the objects, with examples drawn.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Callable
@@ -350,7 +351,8 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
             say(f"  {i + 1}/{len(frames)} frames")
     for _, _, path, image, score, detections in examples:
         drawn = draw_score(image, geometry, score, detections)
-        cv2.imwrite(str(out / "examples" / path.name), drawn.transpose(1, 0, 2).copy() if transposed else drawn)
+        cv2.imwrite(str(out / "examples" / f"{path.stem}.jpg"), drawn.transpose(1, 0, 2).copy() if transposed else drawn,
+                    [cv2.IMWRITE_JPEG_QUALITY, 90])  # pictures to look at, a tenth of a PNG's size
     names = read_classes(masks)
     objects = sum(t.objects for t in by_class.values())
     found = sum(t.found for t in by_class.values())
@@ -374,7 +376,7 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
                                             "recall": t.recall if t.objects else None,
                                             "whole_recall": t.whole_found / t.whole if t.whole else None}
                      for v, t in sorted(by_class.items())},
-        "examples": [str(out / "examples" / e[2].name) for e in examples],
+        "examples": [str(out / "examples" / f"{e[2].stem}.jpg") for e in examples],
     }
     (out / "result.json").write_text(json.dumps(result, indent=1) + "\n")
     (out / "report.md").write_text(report(result))
@@ -437,4 +439,66 @@ def report(r: dict) -> str:
               "zones in teal.", ""]
     lines += [f"![{Path(p).name}](examples/{Path(p).name})" for p in r["examples"]] or ["None: nothing missed, "
                                                                                         "no false alarm."]
+    return "\n".join(lines) + "\n"
+
+
+# --- the clutter study: what each filter costs in recall and gains in precision ---------------
+
+# persistence over frames 0.5 s apart: 2 of 3 spans 1-1.5 s, as the harbour-clutter planner's 10 of
+# 15 pings at 10 Hz does; a fish lives 1.5 s on average
+CLUTTER_VARIANTS = (("neither", 0.0, None), ("contrast test", 3.0, None), ("persistence 2 of 3", 0.0, (2, 3)),
+                    ("both", 3.0, (2, 3)))
+
+
+def clutter_study(out: str | Path, scenario: str = "harbour-clutter", every: int = 5, max_frames: int = 300,
+                  within_m: float = 25.0, say: Callable[[str], None] = print) -> dict:
+    """Exports the scenario's pings as a labelled set (out/set), scores the segmentation on it
+    with neither filter, each, and both, within `within_m` and over the whole range, and writes
+    out/report.md and out/result.json; the examples are those of both filters within range."""
+    import tempfile
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sc = scenario_mod.load(scenario)
+    with tempfile.TemporaryDirectory(prefix="sonarnav-clutter-") as tmp:
+        exported = export_frames(sc, Path(tmp) / "set", every=every, max_frames=max_frames, say=say)
+        say(f"  exported {exported['frames']} frames, {exported['objects']} labelled objects")
+        layout = frames_mod.FrameLayout(sector_deg=exported["layout"]["sector_deg"],
+                                        max_range_m=exported["layout"]["range_m"])
+        poses = read_poses(Path(tmp) / "set" / "poses.csv")
+        rows = []
+        for name, contrast_min, persist in CLUTTER_VARIANTS:
+            for scope in (within_m, None):
+                keep = name == "both" and scope is not None
+                r = eval_frames(Path(tmp) / "set" / "frames", Path(tmp) / "set" / "masks", layout,
+                                out if keep else Path(tmp) / "eval", dataclasses.replace(sc.segmentation,
+                                                                                      contrast_min=contrast_min),
+                                within_m=scope, persistence=Persistence(*persist) if persist else None, poses=poses,
+                                say=lambda _: None)
+                rows.append({"variant": name, "within_m": scope, **{k: r[k] for k in (
+                    "objects", "recall", "whole_recall", "false_alarms_per_frame", "precision", "pixel_iou")}})
+                say(f"  {name:20s} {'within %g m' % scope if scope else 'whole range':12s} recall "
+                    f"{r['recall']:.3f}, {r['false_alarms_per_frame']:.3f} false alarms per frame")
+    result = {"scenario": scenario, "every": every, "frames": exported["frames"], "objects": exported["objects"],
+              "rows": rows}
+    (out / "study.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out / "study.md").write_text(study_report(result))
+    return result
+
+
+def study_report(r: dict) -> str:
+    lines = ["# What the contrast test and the persistence filter cost and gain", "",
+             f"`sonarnav study clutter`: the {r['scenario']} scenario run in one process, every {r['every']}th "
+             f"ping exported as a labelled frame ({r['frames']} frames, {r['objects']} labelled objects: the 0.5 m "
+             "piles the sonar can see), and the segmentation scored on them by `sonarnav eval frames` with neither "
+             "filter, each, and both. Persistence tracks in the world frame (the frames' true poses) over these "
+             "frames, 0.5 s apart (2 of 3 frames: the 1-1.5 s of the scenario's planner, 10 of 15 pings at 10 Hz); "
+             "within 5 m one frame is enough. [report.md](report.md) is the full report of "
+             "both filters within range, with the worst frames drawn.", "",
+             "| filters | scored | recall | recall, wholly in view | false alarms per frame | precision | pixel IoU |",
+             "|---|---|---|---|---|---|---|"]
+    for row in r["rows"]:
+        scope = f"within {row['within_m']:g} m" if row["within_m"] else "whole range"
+        lines.append(f"| {row['variant']} | {scope} | {_fmt(row['recall'])} | {_fmt(row['whole_recall'])} | "
+                     f"{row['false_alarms_per_frame']:.3f} | {_fmt(row['precision'])} | {_fmt(row['pixel_iou'])} |")
     return "\n".join(lines) + "\n"

@@ -202,19 +202,22 @@ def render_ping(params: SonarParams, position: np.ndarray, heading_rad: float,
     """Intensities (beams × bins, uint8) for a sonar at `position`/`heading` among
     obstacles given as world (x, y, radius), and transient targets (fish, bubbles: the
     realistic model only) as world (x, y, radius, echo relative to an obstacle's)."""
-    targets = [(*o, 1.0) for o in obstacles]
+    local = _in_view(params, obstacles, position, heading_rad)
     if params.model == "clean":  # the paper's scenes: obstacles only
-        transients = ()
-    local, levels = [], []
-    for x, y, radius, level in targets + list(transients):
+        return _render_clean(params, local, rng)
+    fish = _in_view(params, transients, position, heading_rad)
+    texture = seabed_texture(params, np.asarray(position, float), heading_rad) if params.seabed_texture > 0 else None
+    return _render_realistic(params, local, rng, fish, texture)
+
+
+def _in_view(params: SonarParams, targets, position, heading_rad) -> list[tuple]:
+    """World (x, y, radius, ...) carried to the vehicle frame, those that can be in view."""
+    local = []
+    for x, y, radius, *rest in targets:
         ox, oy = world_to_vehicle(np.array([x, y]), position, heading_rad)
         if math.hypot(ox, oy) - radius <= params.max_range_m and oy + radius >= 0:
-            local.append((float(ox), float(oy), float(radius)))
-            levels.append(float(level))
-    if params.model == "clean":
-        return _render_clean(params, local, rng)
-    texture = seabed_texture(params, np.asarray(position, float), heading_rad) if params.seabed_texture > 0 else None
-    return _render_realistic(params, local, rng, np.array(levels, np.float32) if transients else None, texture)
+            local.append((float(ox), float(oy), float(radius), *rest))
+    return local
 
 
 def seabed_texture(params: SonarParams, position: np.ndarray, heading_rad: float) -> np.ndarray:
@@ -372,6 +375,22 @@ def _add_pulse(echo: np.ndarray, r: np.ndarray, start: np.ndarray, amp: np.ndarr
     np.add.at(echo, (np.arange(len(echo))[:, None], cols), values.astype(np.float32))
 
 
+def _fish_echoes(params: SonarParams, fish, obstacle_hit: np.ndarray, pattern: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(beams, bins) echoes of fish and bubbles (vehicle-frame x, y, radius, relative level)
+    where they are nearer than the obstacles on a ray. They cast no shadow: a fish or a cloud
+    of bubbles lets most of the sound through."""
+    which = np.zeros(params.ray_angles_rad.shape, np.int64)
+    hit, cos_inc = first_hits(params.ray_angles_rad, [f[:3] for f in fish], which)
+    rays = np.nonzero(np.isfinite(hit) & (hit < obstacle_hit) & (hit < params.max_range_m))[0]
+    if not len(rays):
+        return np.zeros((params.n_beams, params.n_bins), np.float32)
+    levels = np.array([f[3] for f in fish], np.float32)
+    amp = (params.echo_level * levels[which[rays]] * np.sqrt(cos_inc[rays]) * params.absorption(hit[rays]))[:, None]
+    echo = np.zeros((len(rays), params.n_bins), np.float32)
+    _add_pulse(echo, r, hit[rays][:, None].astype(np.float32), amp, params.pulse_length_m)
+    return pattern[:, rays] @ echo
+
+
 def _surface_patches(params: SonarParams, rng) -> np.ndarray:
     """(beams, bins) gains of a rough surface this ping: coarse random patches (wave faces
     turned to the sonar), interpolated, spiky, mean about 1."""
@@ -392,11 +411,9 @@ def _interpolation(n: int, k: int) -> np.ndarray:
     return m
 
 
-def _render_realistic(params: SonarParams, local, rng, levels: np.ndarray | None = None,
-                      texture: np.ndarray | None = None) -> np.ndarray:
+def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndarray | None = None) -> np.ndarray:
     r = params.bin_ranges_m.astype(np.float32)
-    which = np.zeros(params.ray_angles_rad.shape, np.int64) if levels is not None and len(levels) else None
-    hit, cos_inc = first_hits(params.ray_angles_rad, local, which)
+    hit, cos_inc = first_hits(params.ray_angles_rad, local)
     hit_rays = np.nonzero(np.isfinite(hit) & (hit < params.max_range_m))[0]
     pattern = params.beam_pattern
     # Only the rays that meet an obstacle differ from the open scene (seabed everywhere,
@@ -410,8 +427,6 @@ def _render_realistic(params: SonarParams, local, rng, levels: np.ndarray | None
     if len(hit_rays):
         t = hit[hit_rays][:, None].astype(np.float32)
         amp = (params.echo_level * np.sqrt(cos_inc[hit_rays]) * params.absorption(hit[hit_rays]))[:, None]
-        if which is not None:
-            amp = amp * levels[which[hit_rays]][:, None]
         # the echo starts at the front face and lasts one pulse
         echo = np.zeros((len(hit_rays), params.n_bins), np.float32)
         _add_pulse(echo, r, t, amp, params.pulse_length_m)
@@ -429,6 +444,8 @@ def _render_realistic(params: SonarParams, local, rng, levels: np.ndarray | None
             shade = sub @ (r[None, :] >= t + params.pulse_length_m).astype(np.float32)
             lit -= shade
             beams -= shade * seabed  # no seabed behind an obstacle
+    if fish:
+        beams += _fish_echoes(params, fish, hit, pattern, r)
     if params.surface_level > 0:
         beams += params.surface_profile[None, :] * _surface_patches(params, rng)
     if params.ringing_level > 0:
