@@ -98,6 +98,9 @@ def _parser() -> argparse.ArgumentParser:
                    "it as systemd would")
     s.add_argument("--link", action="append", default=[], metavar="ENDPOINT",
                    help="also let the router listen here, for a shore station (e.g. tcp/10.0.0.1:7448)")
+    s.add_argument("--sonar-oculus", action="store_true",
+                   help="the simulated sonar head is a Blueprint Subsea Oculus M-series on TCP (its status broadcast "
+                   "on UDP) and the sonar service its client, as on a boat carrying one")
     s.add_argument("--sonar-83b", action="store_true",
                    help="the simulated sonar head sends 83B datagrams over UDP (as DeltaT.exe does) and the sonar "
                    "service publishes what it receives")
@@ -346,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
                 instruments = parse_kinds(args.instruments)
             result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
                              viewer_url=args.viewer, faults=faults, link=tuple(args.link),
-                             sonar_83b=args.sonar_83b, instruments=instruments,
+                             sonar_83b=args.sonar_83b, sonar_oculus=args.sonar_oculus, instruments=instruments,
                              instrument_faults=tuple(args.instrument_fault))
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)

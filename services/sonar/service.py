@@ -1,10 +1,12 @@
 """sonar: publishes sonar pings.
 
 Sources: "sim" renders them from the simulated world's truth (the only adapter that reads
-it) and can also send each as an 83B datagram, as DeltaT.exe does; "udp" receives 83B
-datagrams from DeltaT.exe (or the simulator); "file" replays a recorded .83B file at the
-pace it was recorded. Every source publishes the same SonarPing. A datagram that is not a
-valid 83B ping is rejected with the reason logged and counted; the service carries on.
+it) and can also send each as an 83B datagram, as DeltaT.exe does, or be an Oculus head on
+TCP; "udp" receives 83B datagrams from DeltaT.exe (or the simulator); "oculus" is a client of a
+Blueprint Subsea Oculus M-series head (or the simulated one); "file" replays a recorded .83B
+file at the pace it was recorded. Every source publishes the same SonarPing. A datagram or
+message that is not a valid ping is rejected with the reason logged and counted; the service
+carries on.
 """
 
 from __future__ import annotations
@@ -20,11 +22,12 @@ from ...schemas import messages as m
 from ..config import ConfigError
 from ..links import host_port
 from ..runtime import Service
-from . import deltat
+from . import deltat, oculus
 from .core import Shoal, SonarParams, render_ping
+from .oculus_link import OculusClient, OculusHead, OculusLink
 
 log = logging.getLogger(__name__)
-SOURCES = ("sim", "udp", "file")
+SOURCES = ("sim", "udp", "oculus", "file")
 EPOCH = dt.datetime(2000, 1, 1)  # 83B time of simulated stamp 0
 
 
@@ -39,6 +42,7 @@ class SonarServiceParams:
     listen: str = "0.0.0.0:4040"  # udp: where DeltaT.exe sends its 83B datagrams
     path: str = ""  # file: the .83B file
     loop: bool = False  # file: start again at its end
+    oculus: OculusLink = OculusLink()  # oculus: the head and what to ask of it; sim: `serve` to be one
 
     def __post_init__(self):
         if self.source not in SOURCES:
@@ -53,6 +57,8 @@ class SonarServiceParams:
                 raise ValueError(f"emit_83b: 83B holds at most {deltat.MAX_BEAMS} beams, not {self.sonar.n_beams}")
         if self.source == "udp":
             host_port(self.listen, "listen")
+        if self.oculus.serve and self.source != "sim":
+            raise ValueError("oculus.serve (the simulated head) needs source 'sim'")
         if self.source == "file":
             if not self.path:
                 raise ValueError("source 'file' needs path, the .83B file to replay")
@@ -75,6 +81,11 @@ class Sonar(Service):
     def __init__(self, params: SonarServiceParams, bus):
         super().__init__(params, bus)
         self.period_s = 1.0 / params.rate_hz if params.source == "sim" else 0.01
+        self.oculus_client = OculusClient(params.oculus) if params.source == "oculus" else None
+        self.oculus_head = OculusHead(params.oculus) if params.oculus.serve else None
+        if self.oculus_client is not None:
+            log.info("sonar: Oculus client for %s", params.oculus.address if params.oculus.address != "auto" else
+                     f"the head its status broadcasts on udp {params.oculus.status_listen} give")
         self.rng = np.random.default_rng(params.seed)
         sp = params.sonar
         # fish and bubbles: their own random stream, so turning them on changes nothing else
@@ -111,6 +122,8 @@ class Sonar(Service):
             self._simulate()
         elif self.params.source == "udp":
             self._receive(now)
+        elif self.params.source == "oculus":
+            self._receive_oculus(now)
         else:
             self._replay(now)
 
@@ -131,6 +144,9 @@ class Sonar(Service):
                 self.emitter.sendto(datagram, self.emit_to)
             except OSError as exc:
                 log.warning("sonar: cannot send 83B to %s: %s", self.params.emit_83b, exc)
+        if self.oculus_head is not None:
+            self.oculus_head.send(self.ping_number, image, sp.beam_angles_rad, sp.range_resolution_m,
+                                  sp.sound_speed_m_s, sp.frequency_hz, t.stamp_s)
         if self.params.publish:
             self._publish(t.stamp_s, self.ping_number, image, sp.beam_angles_rad, sp.range_resolution_m,
                           sp.sound_speed_m_s, sp.frequency_hz)
@@ -150,6 +166,21 @@ class Sonar(Service):
                     log.warning("sonar: rejected an 83B datagram (%d so far): %s", self.rejected_83b, exc)
                 continue
             self._publish_record(r, now)
+
+    def _receive_oculus(self, now):
+        for r in self.oculus_client.poll():
+            try:
+                image = oculus.sonar_image(r)
+                angles = r.bearings_rad.astype(np.float32)
+                self.ping_number += 1
+                self._publish(now, r.ping_id, image, angles, r.range_resolution_m, r.speed_of_sound_m_s,
+                              r.frequency_hz)
+            except ValueError as exc:  # what SonarPing itself refuses (a single beam, say)
+                self.oculus_client._reject("ping", exc)
+
+    def poll(self, now):
+        if self.oculus_head is not None:
+            self.oculus_head.poll()  # a client's fire messages, between pings
 
     def _replay(self, now):
         if self.next_record >= len(self.records):
@@ -177,10 +208,15 @@ class Sonar(Service):
             range_resolution_m=resolution, sound_speed_m_s=sound_speed, frequency_hz=frequency))
 
     def shutdown(self, now):
-        for s in (self.emitter, self.receiver):
+        for s in (self.emitter, self.receiver, self.oculus_client, self.oculus_head):
             if s is not None:
                 s.close()
 
     def detail(self):
-        return {"pings": self.ping_number, "rejected_83b": self.rejected_83b,
-                "replayed": self.next_record}
+        out = {"pings": self.ping_number, "rejected_83b": self.rejected_83b, "replayed": self.next_record}
+        if self.oculus_client is not None:
+            out.update(rejected_oculus=self.oculus_client.rejected, oculus_connected=float(self.oculus_client.connected),
+                       oculus_connections=self.oculus_client.connections)
+        if self.oculus_head is not None:
+            out.update(oculus_client=float(self.oculus_head.client is not None), oculus_dropped=self.oculus_head.dropped)
+        return out
