@@ -219,3 +219,26 @@ def test_small_blobs_are_judged_by_their_contrast_against_their_surroundings(dom
                 kept_piles += len(on_pile) == 1
     assert kept_piles == 10
     assert far_before >= 30 and far_after <= far_before / 4, (far_before, far_after)
+
+
+@DOMAINS
+def test_an_extended_echo_keeps_its_extent_as_pieces(domain):
+    """A quay face (28 piles of 0.3 m, 0.3 m apart, 8 m across): one circle round it leaves
+    its ends outside every zone; in 1 m pieces, every part of the face is inside one."""
+    sonar = SonarParams(water_depth_m=2.5)
+    wall = [(-4 + 0.3 * k, 12.0 + 0.1 * k, 0.3) for k in range(28)]
+    ping = render_ping(sonar, np.zeros(2), 0.0, wall, np.random.default_rng(1))
+
+    def uncovered(piece):
+        seg = Segmenter(GEOM, SegmentationParams(domain=domain, extended_piece_m=piece))
+        found = seg.segment_ping(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m, 2.5)[0]
+        return found, [p for p in wall if not any(math.dist(p[:2], d.center_m) <= d.protection_semi_axes_m[1]
+                                                   for d in found)]
+
+    whole, left_out = uncovered(0.0)
+    assert len(whole) <= 3 and left_out  # the paper's one circle: the face's ends lie outside its zone
+    pieces, left_out = uncovered(1.0)
+    assert len(pieces) >= 8 and not left_out
+    assert all(d.semi_axes_m[0] <= 1.0 for d in pieces)  # each piece about the size asked
+    xs = sorted(d.center_m[0] for d in pieces)
+    assert xs[0] < -3.5 and xs[-1] > 3.0  # the face's whole extent

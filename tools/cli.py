@@ -207,6 +207,9 @@ def _parser() -> argparse.ArgumentParser:
     add_zone_options(sg)
     sg.add_argument("--contrast-min", type=float, default=0.0,
                     help="judge small blobs by their contrast against their surroundings (default 0: off)")
+    sg.add_argument("--extended-piece-m", type=float, default=0.0,
+                    help="an echo longer than twice this (a wall, a quay) comes out as circles over pieces this "
+                    "size, keeping its extent (default 0: one circle or ellipse per echo)")
     sg.add_argument("--overlays", action="store_true", help="also write each frame with its detections drawn")
 
     ev = sub.add_parser("eval", help="score the segmentation: against the simulated truth, or labelled frames",
@@ -247,6 +250,8 @@ def _parser() -> argparse.ArgumentParser:
     ef.add_argument("--contrast-min", type=float, default=0.0,
                     help="judge small blobs by their contrast against their surroundings: this many times "
                     "brighter than the ring around them (default 0: off; 3 suits a textured seabed)")
+    ef.add_argument("--extended-piece-m", type=float, default=0.0,
+                    help="an echo longer than twice this comes out as circles over pieces this size (default 0: off)")
     ef.add_argument("--persistence", metavar="M/N",
                     help="count a detection once its track is seen in M of the last N frames (the planner's filter; "
                     "default off)")
@@ -468,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
                                         shape=args.shape, beam_width_deg=args.beam_width_deg,
-                                        contrast_min=args.contrast_min)
+                                        contrast_min=args.contrast_min, extended_piece_m=args.extended_piece_m)
             r = frames.segment_folder(args.folder, frame_layout(args), args.out, params, zone_choice(args), args.overlays,
                                       say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
@@ -485,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
                                         shape=args.shape, beam_width_deg=args.beam_width_deg,
-                                        contrast_min=args.contrast_min)
+                                        contrast_min=args.contrast_min, extended_piece_m=args.extended_piece_m)
             persistence = None
             if args.persistence:
                 try:

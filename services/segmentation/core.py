@@ -56,6 +56,9 @@ class SegmentationParams:
     contrast_min: float = 0.0
     contrast_area_px: int = 150
     contrast_ring_m: float = 0.6
+    # an extended echo (a wall, a quay) longer than twice this comes out as circles over
+    # pieces of it this size, keeping its extent; 0: one circle or ellipse per blob (the paper's)
+    extended_piece_m: float = 0.0
 
     def __post_init__(self):
         if self.domain not in DOMAINS:
@@ -74,6 +77,8 @@ class SegmentationParams:
             raise ValueError(f"threshold must be in 0-255, not {self.threshold}")
         if self.beam_width_deg < 0:
             raise ValueError(f"beam_width_deg must not be negative, not {self.beam_width_deg}")
+        if self.extended_piece_m < 0:
+            raise ValueError(f"extended_piece_m must not be negative, not {self.extended_piece_m}")
         if self.contrast_min < 0 or self.contrast_area_px < 0 or self.contrast_ring_m <= 0:
             raise ValueError("contrast_min and contrast_area_px must not be negative, contrast_ring_m must be positive")
 
@@ -139,7 +144,7 @@ class Segmenter:
             ys, xs = np.nonzero(blob)
             pts = np.column_stack([xs + x0, ys + y0]).astype(np.float32)
             mean_intensity = float(filtered[y0:y0 + h, x0:x0 + w][blob].mean())
-            detections.append(self._detection(pts, area, mean_intensity, protection_radius_m))
+            detections.extend(self._detections(pts, area, mean_intensity, protection_radius_m))
         return detections, binary
 
     def _segment_polar(self, intensities, beam_angles_rad, start_range_m, range_resolution_m,
@@ -231,7 +236,7 @@ class Segmenter:
                 ys, xs = np.nonzero(fan_labels == j)
                 pts = np.column_stack([xs + c0, ys + r0]).astype(np.float32)
                 mean_intensity = float(values[ys, xs].mean())
-                detections.append(self._detection(pts, len(xs), mean_intensity, protection_radius_m))
+                detections.extend(self._detections(pts, len(xs), mean_intensity, protection_radius_m))
         return detections, binary
 
     def prepare(self, beam_angles_rad, start_range_m, range_resolution_m, shape) -> None:
@@ -247,6 +252,34 @@ class Segmenter:
                                       range_resolution_m, shape)
             self._polar_key = key
         return self._polar
+
+    def _detections(self, pts: np.ndarray, area: int, mean_intensity: float,
+                    protection_radius_m: float) -> list[Detection]:
+        """The blob's circle or ellipse; an extended echo (a wall, a quay) longer than twice
+        `extended_piece_m`, as circles over pieces of it that size, so that it keeps its extent
+        and its zones follow it (one ellipse round a quay's face would close the water off it)."""
+        piece = self.params.extended_piece_m
+        if piece <= 0:
+            return [self._detection(pts, area, mean_intensity, protection_radius_m)]
+        xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
+        if float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) <= 2 * piece:
+            return [self._detection(pts, area, mean_intensity, protection_radius_m)]
+        res = self.geometry.resolution_m
+        cells = np.floor(xy / piece).astype(np.int64)
+        _, group = np.unique(cells, axis=0, return_inverse=True)
+        out = []
+        for g in range(int(group.max()) + 1):
+            part = pts[group.ravel() == g]
+            if len(part) < max(3, self.params.min_area_px // 4):
+                continue
+            (cx, cy), r = cv2.minEnclosingCircle(part)
+            a = (r + 0.5) * res
+            centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
+            footprint = self.footprint_m(float(np.hypot(*centre)))
+            zone = protection_axes(a, a, protection_radius_m)
+            out.append(Detection("circle", (float(centre[0]), float(centre[1])), (float(a), float(a)), 0.0,
+                                 (zone[0] + footprint, zone[1] + footprint), len(part), mean_intensity))
+        return out
 
     def _detection(self, pts: np.ndarray, area: int, mean_intensity: float,
                    protection_radius_m: float) -> Detection:
