@@ -187,19 +187,26 @@ def stats_us(samples_s: list[float]) -> dict:
 def bench_sonar(repeat: int) -> dict:
     """Rendering one simulated ping: the realistic model in shallow water against the
     paper's clean model, four obstacles (harbour-shallow's)."""
-    from ..services.sonar.core import SonarParams, render_ping
+    from ..services.sonar.core import Shoal, SonarParams, render_ping
 
     obstacles = [(0.5, 6.0, 0.5), (-3.0, 11.0, 0.8), (2.5, 14.0, 0.3), (-0.5, 19.0, 0.6)]
     rng = np.random.default_rng(0)
     out = {}
-    for name, sonar in (("realistic", SonarParams(water_depth_m=2.5)), ("clean", SonarParams(model="clean"))):
-        render_ping(sonar, np.zeros(2), 0.0, obstacles, rng)  # the cached pattern and profiles
-        out[name] = stats(timed(lambda: render_ping(sonar, np.zeros(2), 0.0, obstacles, rng), repeat))
+    from . import scenario
+
+    cluttered = scenario.load("harbour-clutter").sonar  # textured seabed, streaks, ringing, surface, fish
+    fish = Shoal(cluttered, np.random.default_rng(1)).step(0.0, np.zeros(2), 0.0)
+    for name, sonar, transients in (("realistic", SonarParams(water_depth_m=2.5), ()),
+                                    ("clean", SonarParams(model="clean"), ()), ("clutter", cluttered, fish)):
+        render_ping(sonar, np.zeros(2), 0.0, obstacles, rng, transients)  # the cached pattern and profiles
+        out[name] = stats(timed(lambda: render_ping(sonar, np.zeros(2), 0.0, obstacles, rng, transients), repeat))
     return {
         "what": "rendering one ping (120 beams x 500 bins): the realistic model in 2.5 m of water against the "
-                "paper's clean model",
+                "paper's clean model; and with harbour-clutter's clutter (%d fish in view)" % len(fish),
         "render_realistic": out["realistic"], "render_paper_clean": out["clean"],
+        "render_realistic_with_clutter": out["clutter"],
         "ratio_realistic_over_clean": round(out["realistic"]["median_ms"] / out["clean"]["median_ms"], 2),
+        "ratio_clutter_over_realistic": round(out["clutter"]["median_ms"] / out["realistic"]["median_ms"], 2),
         "target": "realistic median <= 2 ms", "met": out["realistic"]["median_ms"] <= 2.0,
     }
 

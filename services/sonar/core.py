@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+import cv2
 import numpy as np
 
 from ..geometry import world_to_vehicle
@@ -178,6 +179,15 @@ class SonarParams:
         return (self.ringing_level * np.exp(-r / self.ringing_range_m) * bands).astype(np.float32)
 
     @cached_property
+    def texture_cells_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """Vehicle-frame centres of the coarse cells the seabed texture is computed on: every
+        TEXTURE_STEP bins, at the middle of their group (so that interpolating puts them back)."""
+        groups = -(-self.n_bins // TEXTURE_STEP)
+        r = (np.arange(groups) * TEXTURE_STEP + TEXTURE_STEP / 2) * self.range_resolution_m
+        a = self.beam_angles_rad.astype(float)[:, None]
+        return r[None, :] * np.sin(a), r[None, :] * np.cos(a)
+
+    @cached_property
     def texture_table(self) -> np.ndarray:
         """The seabed's texture, one normal value per cell of a 256 x 256 tiling of the world
         (a fixed seed: the same seabed on every run and every ping)."""
@@ -220,10 +230,13 @@ def _in_view(params: SonarParams, targets, position, heading_rad) -> list[tuple]
     return local
 
 
+TEXTURE_STEP = 4  # the texture is computed on every 4th bin (0.24 m at 6 cm: finer than its grain) and interpolated
+
+
 def seabed_texture(params: SonarParams, position: np.ndarray, heading_rad: float) -> np.ndarray:
     """(beams, bins) gains of the seabed's echo: log-normal of mean 1, the texture fixed in
     the world (it stays where it is as the boat moves), interpolated between its cells."""
-    cx, cy = params.cell_xy
+    cx, cy = params.texture_cells_xy
     c, s = math.cos(heading_rad), math.sin(heading_rad)
     # vehicle x starboard, y ahead; the world's heading is clockwise from north (y)
     wx = (position[0] + cx * c + cy * s) / params.seabed_texture_cell_m
@@ -236,7 +249,8 @@ def seabed_texture(params: SonarParams, position: np.ndarray, heading_rad: float
     n = ((t[i0, j0] * (1 - fx) + t[i1, j0] * fx) * (1 - fy) + (t[i0, j1] * (1 - fx) + t[i1, j1] * fx) * fy)
     # bilinear blending narrows the spread (by ~0.6 at the cells' centres): the sigma is of the blend
     sigma = np.float32(params.seabed_texture)
-    return np.exp(sigma * n / np.float32(0.667) - sigma * sigma / 2).astype(np.float32)
+    coarse = np.exp(sigma * n / np.float32(0.667) - sigma * sigma / 2).astype(np.float32)
+    return cv2.resize(coarse, (params.n_bins, params.n_beams), interpolation=cv2.INTER_LINEAR)
 
 
 @dataclass
