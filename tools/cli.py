@@ -46,6 +46,28 @@ def add_frame_options(parser: argparse.ArgumentParser) -> None:
                     help="polar: the beams' bearings in degrees, one per line, port negative (default: even)")
 
 
+def add_segmentation_options(parser: argparse.ArgumentParser) -> None:
+    """The segmentation's settings for recorded frames (sonarnav segment, sonarnav eval frames)."""
+    parser.add_argument("--threshold-mode", choices=["adaptive", "fixed"], default="adaptive")
+    parser.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
+    parser.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
+    parser.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
+    parser.add_argument("--contrast-min", type=float, default=0.0,
+                        help="judge small blobs by their contrast against their surroundings: this many times "
+                        "brighter than the ring around them (default 0: off; 3 suits a textured seabed)")
+    parser.add_argument("--extended-piece-m", type=float, default=0.0,
+                        help="an echo longer than twice this (a wall, a quay) comes out as circles over pieces this "
+                        "size, keeping its extent (default 0: one circle or ellipse per echo)")
+
+
+def segmentation_params(args):
+    from ..services.segmentation.core import SegmentationParams
+
+    return SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold, shape=args.shape,
+                              beam_width_deg=args.beam_width_deg, contrast_min=args.contrast_min,
+                              extended_piece_m=args.extended_piece_m)
+
+
 def add_zone_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle-radius-m", type=float, default=0.5,
                         help="the boat the protection zones are drawn for (default 0.5 m)")
@@ -200,16 +222,8 @@ def _parser() -> argparse.ArgumentParser:
     sg.add_argument("folder")
     add_frame_options(sg)
     sg.add_argument("--out", required=True)
-    sg.add_argument("--threshold-mode", choices=["adaptive", "fixed"], default="adaptive")
-    sg.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
-    sg.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
-    sg.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
+    add_segmentation_options(sg)
     add_zone_options(sg)
-    sg.add_argument("--contrast-min", type=float, default=0.0,
-                    help="judge small blobs by their contrast against their surroundings (default 0: off)")
-    sg.add_argument("--extended-piece-m", type=float, default=0.0,
-                    help="an echo longer than twice this (a wall, a quay) comes out as circles over pieces this "
-                    "size, keeping its extent (default 0: one circle or ellipse per echo)")
     sg.add_argument("--overlays", action="store_true", help="also write each frame with its detections drawn")
 
     ev = sub.add_parser("eval", help="score the segmentation: against the simulated truth, or labelled frames",
@@ -242,16 +256,8 @@ def _parser() -> argparse.ArgumentParser:
     ef.add_argument("--tolerance-m", type=float, default=0.2,
                     help="a detection's centre this close to an object finds it (default 0.2 m)")
     ef.add_argument("--within-m", type=float, help="score only objects and detections within this range")
-    ef.add_argument("--threshold-mode", choices=["adaptive", "fixed"], default="adaptive")
-    ef.add_argument("--threshold", type=int, default=100, help="the fixed threshold (0-255)")
-    ef.add_argument("--shape", choices=["circle", "ellipse"], default="circle")
-    ef.add_argument("--beam-width-deg", type=float, default=1.0, help="the sonar's horizontal beam width")
+    add_segmentation_options(ef)
     add_zone_options(ef)
-    ef.add_argument("--contrast-min", type=float, default=0.0,
-                    help="judge small blobs by their contrast against their surroundings: this many times "
-                    "brighter than the ring around them (default 0: off; 3 suits a textured seabed)")
-    ef.add_argument("--extended-piece-m", type=float, default=0.0,
-                    help="an echo longer than twice this comes out as circles over pieces this size (default 0: off)")
     ef.add_argument("--persistence", metavar="M/N",
                     help="count a detection once its track is seen in M of the last N frames (the planner's filter; "
                     "default off)")
@@ -468,12 +474,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "segment":
         from . import frames
-        from ..services.segmentation.core import SegmentationParams
 
         try:
-            params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
-                                        shape=args.shape, beam_width_deg=args.beam_width_deg,
-                                        contrast_min=args.contrast_min, extended_piece_m=args.extended_piece_m)
+            params = segmentation_params(args)
             r = frames.segment_folder(args.folder, frame_layout(args), args.out, params, zone_choice(args), args.overlays,
                                       say=lambda text: print(text, file=sys.stderr))
         except (ValueError, OSError) as exc:
@@ -485,12 +488,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "eval" and args.stage == "frames":
         from . import frames, labelled
-        from ..services.segmentation.core import SegmentationParams
 
         try:
-            params = SegmentationParams(threshold_mode=args.threshold_mode, threshold=args.threshold,
-                                        shape=args.shape, beam_width_deg=args.beam_width_deg,
-                                        contrast_min=args.contrast_min, extended_piece_m=args.extended_piece_m)
+            params = segmentation_params(args)
             persistence = None
             if args.persistence:
                 try:
