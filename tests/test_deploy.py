@@ -132,3 +132,13 @@ def test_units_verify(host, tmp_path):
     proc = subprocess.run(["systemd-analyze", "verify", *check], cwd=tmp_path, capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 0 and proc.stderr.strip() == "", proc.stderr
+
+
+@pytest.mark.parametrize("path", sorted((DEPLOY / "boat" / "alternatives").glob("*.toml")), ids=lambda p: p.name)
+def test_the_alternative_configurations_are_valid_for_their_service(path):
+    """Each is what /etc/sonarnav/SERVICE.toml becomes for other instruments (gps-gpsd.toml: gps)."""
+    from sonarnav.services.registry import service_class
+    from sonarnav.services.runtime import load_service_config
+
+    cfg = load_service_config(service_class(path.stem.split("-")[0]), str(path))
+    assert cfg.runtime.vehicle == "asv1" and cfg.zenoh.user == "boat-services"
