@@ -89,7 +89,8 @@ class OculusClient:
     def connected(self) -> bool:
         return self.sock is not None and not self.connecting
 
-    def _reject(self, what: str, exc: Exception) -> None:
+    def reject(self, what: str, exc: Exception) -> None:
+        """Counted, and logged (the first ten, then every hundredth)."""
         self.rejected += 1
         if self.rejected <= 10 or self.rejected % 100 == 0:
             log.warning("sonar: rejected an Oculus %s (%d so far): %s", what, self.rejected, exc)
@@ -103,7 +104,7 @@ class OculusClient:
             try:
                 status = oculus.decode_status(data)
             except oculus.OculusError as exc:
-                self._reject("status datagram", exc)
+                self.reject("status datagram", exc)
                 continue
             self.statuses += 1
             if self.head is None or self.head[0] != status.ip_address:
@@ -167,9 +168,9 @@ class OculusClient:
                     try:
                         pings.append(oculus.decode_ping_result(message))
                     except oculus.OculusError as exc:
-                        self._reject("message", exc)
+                        self.reject("message", exc)
                 if self.framer.skipped_bytes > skipped:
-                    self._reject("stream", oculus.OculusError(
+                    self.reject("stream", oculus.OculusError(
                         f"{self.framer.skipped_bytes - skipped} byte(s) before the next message's id skipped"))
         except BlockingIOError:
             pass

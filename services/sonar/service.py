@@ -176,7 +176,7 @@ class Sonar(Service):
                 self._publish(now, r.ping_id, image, angles, r.range_resolution_m, r.speed_of_sound_m_s,
                               r.frequency_hz)
             except ValueError as exc:  # what SonarPing itself refuses (a single beam, say)
-                self.oculus_client._reject("ping", exc)
+                self.oculus_client.reject("ping", exc)
 
     def poll(self, now):
         if self.oculus_head is not None:
