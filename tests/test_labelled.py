@@ -11,8 +11,8 @@ import numpy as np
 
 from sonarnav.services.segmentation.core import SegmentationParams
 from sonarnav.services.segmentation.frames import CartesianFan
-from sonarnav.tools import labelled
-from sonarnav.tools.frames import FrameLayout, FramesError
+from sonarnav.tools.evaluation import labelled
+from sonarnav.tools.evaluation.frames import FrameLayout, FramesError
 
 SHAPE, APEX, RES = (320, 180), (400.0, 89.5), 0.025  # an ARIS-like fan, its apex below the image
 FAN = CartesianFan(SHAPE, 30.0, 10.0, 2.25, APEX[0], APEX[1], RES)

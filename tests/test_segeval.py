@@ -5,7 +5,7 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
-from sonarnav.tools import segeval
+from sonarnav.tools.evaluation import segeval
 
 
 def det(x, y, r):

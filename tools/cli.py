@@ -78,13 +78,13 @@ def add_zone_options(parser: argparse.ArgumentParser) -> None:
 
 
 def zone_choice(args):
-    from . import frames
+    from .evaluation import frames
 
     return frames.ZoneChoice(args.vehicle_radius_m, args.speed_m_s, args.protection_radius_m)
 
 
 def frame_layout(args):
-    from . import frames
+    from .evaluation import frames
 
     return frames.FrameLayout(sector_deg=args.sector_deg, max_range_m=args.range_m, min_range_m=args.min_range_m,
                               apex_px=tuple(args.apex) if args.apex else None, resolution_m=args.resolution_m,
@@ -418,7 +418,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             return 0
         if args.study == "clutter":
-            from . import labelled
+            from .evaluation import labelled
 
             labelled.clutter_study(args.out, max_frames=40 if args.quick else 300,
                                    say=lambda text: print(text, file=sys.stderr))
@@ -473,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
             return 3
         return 0
     if args.command == "segment":
-        from . import frames
+        from .evaluation import frames
 
         try:
             params = segmentation_params(args)
@@ -487,7 +487,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['frames']} frames, {r['detections']} detections: wrote {r['csv']}")
         return 0
     if args.command == "eval" and args.stage == "frames":
-        from . import frames, labelled
+        from .evaluation import frames, labelled
 
         try:
             params = segmentation_params(args)
@@ -514,7 +514,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {Path(args.out) / 'report.md'}, result.json, examples/")
         return 0
     if args.command == "export":
-        from . import frames, labelled, scenario
+        from . import scenario
+        from .evaluation import frames, labelled
         from ..services.config import ConfigError
 
         try:
@@ -531,7 +532,8 @@ def main(argv: list[str] | None = None) -> int:
               f"--sector-deg {lay['sector_deg']:g} --range-m {lay['range_m']:g}")
         return 0
     if args.command == "eval":
-        from . import scenario, segeval
+        from . import scenario
+        from .evaluation import segeval
         from ..services.config import ConfigError
         from ..services.segmentation.core import SegmentationParams
         from ..services.sonar.core import SonarParams

@@ -19,8 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..services.segmentation.core import ProtectionZone, SegmentationParams, Segmenter
-from ..services.segmentation.frames import (CartesianFan, FrameGeometryError, PolarFrame, ellipse_in_image,
+from ...services.segmentation.core import ProtectionZone, SegmentationParams, Segmenter
+from ...services.segmentation.frames import (CartesianFan, FrameGeometryError, PolarFrame, ellipse_in_image,
                                             extent_px, find_fan)
 
 AUTO_FRAMES = 50  # frames looked at to find the fan

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..services.fan import FanGeometry
-from ..services.segmentation.core import SegmentationParams, Segmenter
-from ..services.sonar.core import SonarParams, render_ping
+from ...services.fan import FanGeometry
+from ...services.segmentation.core import SegmentationParams, Segmenter
+from ...services.sonar.core import SonarParams, render_ping
 
 GATE_M = 0.75
 RANGES_M = (2.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0)

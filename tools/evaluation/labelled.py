@@ -27,14 +27,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..services.fan import FanGeometry, ScanConverter
-from ..services.geometry import world_to_vehicle
-from ..services.segmentation.core import SegmentationParams, Segmenter
-from ..services.segmentation.frames import ellipse_in_image
-from ..services.sonar.core import first_hits
+from ...services.fan import FanGeometry, ScanConverter
+from ...services.geometry import world_to_vehicle
+from ...services.segmentation.core import SegmentationParams, Segmenter
+from ...services.segmentation.frames import ellipse_in_image
+from ...services.sonar.core import first_hits
 from . import frames as frames_mod
-from . import inproc
-from . import scenario as scenario_mod
+from .. import inproc
+from .. import scenario as scenario_mod
 
 OBSTACLE_CLASS = 1
 EXAMPLES = 8  # frames drawn in the report, the worst first
@@ -259,15 +259,15 @@ class Persistence:
 
 class PersistenceFilter:
     def __init__(self, persistence: Persistence, fan):
-        from ..services.tracking.core import Tracker, TrackerParams
+        from ...services.tracking.core import Tracker, TrackerParams
 
         self.p = persistence
         self.fan = fan
         self.tracker = Tracker(TrackerParams(persist_hits=persistence.hits, persist_of=persistence.of))
 
     def __call__(self, detections, t: float, pose: tuple[float, float, float] | None) -> list:
-        from ..services.geometry import vehicle_to_world
-        from ..services.tracking.core import Measurement
+        from ...services.geometry import vehicle_to_world
+        from ...services.tracking.core import Measurement
 
         position, heading = (np.array(pose[:2]), pose[2]) if pose else (np.zeros(2), 0.0)
         meas = [Measurement(tuple(vehicle_to_world(np.asarray(d.center_m), position, heading)), d.semi_axes_m,
