@@ -264,29 +264,21 @@ class Segmenter:
         xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
         if float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) <= 2 * piece:
             return [self._detection(pts, area, mean_intensity, protection_radius_m)]
-        res = self.geometry.resolution_m
         cells = np.floor(xy / piece).astype(np.int64)
         _, group = np.unique(cells, axis=0, return_inverse=True)
-        out = []
-        for g in range(int(group.max()) + 1):
-            part = pts[group.ravel() == g]
-            if len(part) < max(3, self.params.min_area_px // 4):
-                continue
-            (cx, cy), r = cv2.minEnclosingCircle(part)
-            a = (r + 0.5) * res
-            centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
-            footprint = self.footprint_m(float(np.hypot(*centre)))
-            zone = protection_axes(a, a, protection_radius_m)
-            out.append(Detection("circle", (float(centre[0]), float(centre[1])), (float(a), float(a)), 0.0,
-                                 (zone[0] + footprint, zone[1] + footprint), len(part), mean_intensity))
-        return out
+        pieces = [pts[group.ravel() == g] for g in range(int(group.max()) + 1)]
+        return [self._detection(part, len(part), mean_intensity, protection_radius_m, shape="circle",
+                                circle_fit="enclosing")
+                for part in pieces if len(part) >= max(3, self.params.min_area_px // 4)]
 
-    def _detection(self, pts: np.ndarray, area: int, mean_intensity: float,
-                   protection_radius_m: float) -> Detection:
-        """The fitted circle or ellipse of a blob given as fan pixels (x = col, y = row)."""
+    def _detection(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
+                   shape: str | None = None, circle_fit: str | None = None) -> Detection:
+        """The fitted circle or ellipse of a blob given as fan pixels (x = col, y = row);
+        `shape` and `circle_fit` override the params' (an extended echo's pieces)."""
         p = self.params
+        fit_shape, circle_fit = shape or p.shape, circle_fit or p.circle_fit
         res = self.geometry.resolution_m
-        if p.shape == "ellipse" and len(pts) >= 5:
+        if fit_shape == "ellipse" and len(pts) >= 5:
             (cx, cy), (d1, d2), angle = cv2.fitEllipse(pts)
             # cv2 gives full axis lengths; the pixel grid adds half a pixel all round
             a, b = (max(d1, d2) / 2 + 0.5) * res, (min(d1, d2) / 2 + 0.5) * res
@@ -298,7 +290,7 @@ class Segmenter:
             shape = "ellipse"
             centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
             footprint = self.footprint_m(float(np.hypot(*centre)))
-        elif p.circle_fit == "enclosing":
+        elif circle_fit == "enclosing":
             (cx, cy), r = cv2.minEnclosingCircle(pts)
             a = b = (r + 0.5) * res
             centre = self.geometry.pixel_to_vehicle(np.array([cy, cx]))
