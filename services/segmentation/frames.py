@@ -23,7 +23,7 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from ..fan import FanGeometry
+from ..fan import FanGeometry, ScanConverter
 
 
 class FrameGeometryError(ValueError):
@@ -170,16 +170,15 @@ class PolarFrame:
         return np.stack([beam, bin_], axis=-1)
 
     @cached_property
-    def _maps(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.fan.remap_tables(self.beam_angles_rad, self.min_range_m, self.range_resolution_m, self.shape[1])
+    def _scan_convert(self) -> ScanConverter:
+        return ScanConverter(self.fan)
 
     def to_fan(self, image: np.ndarray) -> np.ndarray:
+        """The frame scan-converted as sonarnav's own pings are."""
         if image.shape[:2] != self.shape:
             raise FrameGeometryError(f"a frame of {image.shape[0]} beams x {image.shape[1]} samples, the first "
                                      f"had {self.shape[0]} x {self.shape[1]}")
-        map_x, map_y = self._maps
-        return cv2.remap(image, map_x, map_y, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                         borderValue=0)
+        return self._scan_convert(image, self.beam_angles_rad, self.min_range_m, self.range_resolution_m)
 
     def describe(self) -> str:
         return (f"polar, {self.shape[0]} beams over {math.degrees(self.beam_angles_rad[-1] - self.beam_angles_rad[0]):.1f}"
