@@ -118,13 +118,19 @@ def _fire_from(data: bytes, version: int) -> Fire:
     return Fire(rng, gain, c, sal, mode, rate, flags, gamma, speed, version, ext)
 
 
-def decode_fire(data: bytes) -> Fire:
+def _header_of(data: bytes, msg_id: int, name: str, sizes: dict[int, int]) -> tuple[Header, int]:
+    """The header of a `name` message, and the fixed size its version has."""
     h = read_header(data)
-    if h.msg_id != MSG_SIMPLE_FIRE:
-        raise OculusError(f"msgId 0x{h.msg_id:02x}, not a SimpleFire (0x{MSG_SIMPLE_FIRE:02x})")
-    size = {1: FIRE1_SIZE, 2: FIRE2_SIZE}.get(h.version)
+    if h.msg_id != msg_id:
+        raise OculusError(f"msgId 0x{h.msg_id:02x}, not a {name} (0x{msg_id:02x})")
+    size = sizes.get(h.version)
     if size is None:
-        raise OculusError(f"SimpleFire version {h.version}: only 1 and 2 exist")
+        raise OculusError(f"{name} version {h.version}: only {' and '.join(map(str, sizes))} exist")
+    return h, size
+
+
+def decode_fire(data: bytes) -> Fire:
+    h, size = _header_of(data, MSG_SIMPLE_FIRE, "SimpleFire", {1: FIRE1_SIZE, 2: FIRE2_SIZE})
     if len(data) != size or h.payload_size != size - HEADER.size:
         raise OculusError(f"SimpleFire {h.version} of {len(data)} bytes (payloadSize {h.payload_size}): it is "
                           f"{size} bytes")
@@ -189,12 +195,7 @@ def encode_ping_result(r: PingResult) -> bytes:
 
 def decode_ping_result(data: bytes) -> PingResult:
     """A SimplePingResult (1 or 2), with every size, offset and value checked."""
-    h = read_header(data)
-    if h.msg_id != MSG_SIMPLE_PING_RESULT:
-        raise OculusError(f"msgId 0x{h.msg_id:02x}, not a SimplePingResult (0x{MSG_SIMPLE_PING_RESULT:02x})")
-    fixed = {1: RESULT1_SIZE, 2: RESULT2_SIZE}.get(h.version)
-    if fixed is None:
-        raise OculusError(f"SimplePingResult version {h.version}: only 1 and 2 exist")
+    h, fixed = _header_of(data, MSG_SIMPLE_PING_RESULT, "SimplePingResult", {1: RESULT1_SIZE, 2: RESULT2_SIZE})
     if len(data) < fixed:
         raise OculusError(f"SimplePingResult{h.version} of {len(data)} bytes: its fixed part alone is {fixed}")
     if h.payload_size != len(data) - HEADER.size:
