@@ -16,7 +16,8 @@ from ...schemas import messages as m
 from ..fan import FanGeometry
 from ..geometry import vehicle_to_world, world_to_vehicle
 from ..runtime import Service
-from ..tracking.core import Measurement, Tracker, TrackerParams, restore_tracker, sonar_covariance, tracker_record
+from ..tracking.core import (Measurement, Tracker, TrackerParams, restore_tracker, sonar_covariance, to_avoid,
+                             tracker_record)
 from . import astar, core
 
 log = logging.getLogger(__name__)
@@ -226,8 +227,7 @@ class Planner(Service):
         detected = [core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad,
                               (o.semi_axes_m[0] + r, o.semi_axes_m[1] + r)) for o in msg.obstacles]
         # persistence: what has not been seen often enough yet (a fish, a speckle) is not avoided
-        real = [t.persistent or math.hypot(*z.center_m) <= self.params.one_ping_within_m
-                for z, t in zip(detected, tracks)]
+        real = [to_avoid(t, math.hypot(*z.center_m), self.params.one_ping_within_m) for z, t in zip(detected, tracks)]
         self.unconfirmed += real.count(False)
         detected = [z for z, ok in zip(detected, real) if ok]
         tracks = [t for t, ok in zip(tracks, real) if ok]

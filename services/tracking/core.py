@@ -227,6 +227,12 @@ class Tracker:
         return track.hits >= self.params.confirm_hits and track.is_moving(min_speed_m_s)
 
 
+def to_avoid(track: Track, range_m: float, one_ping_within_m: float) -> bool:
+    """Persistence: a detection is avoided once its track is persistent, or at once when it is
+    within `one_ping_within_m` of the sonar (no time to wait for a second ping)."""
+    return track.persistent or range_m <= one_ping_within_m
+
+
 def tracker_record(tracker: Tracker) -> dict:
     """The tracks as plain types (a restarted planner takes them back)."""
     return {"next_id": tracker.next_id, "tracks": [

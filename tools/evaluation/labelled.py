@@ -267,14 +267,13 @@ class PersistenceFilter:
 
     def __call__(self, detections, t: float, pose: tuple[float, float, float] | None) -> list:
         from ...services.geometry import vehicle_to_world
-        from ...services.tracking.core import Measurement
+        from ...services.tracking.core import Measurement, to_avoid
 
         position, heading = (np.array(pose[:2]), pose[2]) if pose else (np.zeros(2), 0.0)
         meas = [Measurement(tuple(vehicle_to_world(np.asarray(d.center_m), position, heading)), d.semi_axes_m,
                             d.protection_semi_axes_m, d.orientation_rad + heading) for d in detections]
         tracks = self.tracker.update(meas, t, lambda xy: self.fan.contains(world_to_vehicle(xy, position, heading)))
-        return [d for d, tr in zip(detections, tracks)
-                if tr.persistent or math.hypot(*d.center_m) <= self.p.one_ping_within_m]
+        return [d for d, tr in zip(detections, tracks) if to_avoid(tr, math.hypot(*d.center_m), self.p.one_ping_within_m)]
 
 
 def read_poses(path: str | Path) -> dict[str, tuple[float, float, float, float]]:
