@@ -273,7 +273,8 @@ class PersistenceFilter:
         meas = [Measurement(tuple(vehicle_to_world(np.asarray(d.center_m), position, heading)), d.semi_axes_m,
                             d.protection_semi_axes_m, d.orientation_rad + heading) for d in detections]
         tracks = self.tracker.update(meas, t, lambda xy: self.fan.contains(world_to_vehicle(xy, position, heading)))
-        return [d for d, tr in zip(detections, tracks) if to_avoid(tr, math.hypot(*d.center_m), self.p.one_ping_within_m)]
+        within = self.p.one_ping_within_m
+        return [d for d, tr in zip(detections, tracks) if to_avoid(tr, math.hypot(*d.center_m), within)]
 
 
 def read_poses(path: str | Path) -> dict[str, tuple[float, float, float, float]]:
