@@ -153,6 +153,11 @@ class Track:
     misses: int = spec(0, lo=0, doc="pings in a row it should have been seen in and was not")
     moving: bool = spec(False, doc="confirmed and faster than the planner's threshold and twice its uncertainty")
     last_seen_s: float = spec(**STAMP)
+    encounter: str = spec("", choices=("", "head_on", "crossing_give_way", "crossing_stand_on", "overtaking"),
+                          doc="the rules of the road's situation with this vessel (COLREGs 13-15); empty: none")
+    cpa_m: float = spec(-1.0, unit="m", lo=-1.0, hi=1e6,
+                        doc="closest point of approach, centre to centre, for a moving track; -1: not moving")
+    tcpa_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e6, doc="time to it (0: past); -1: not moving")
 
 
 @dataclass(frozen=True, kw_only=True)

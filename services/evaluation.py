@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+from .planner import colregs
+
 
 def inoffensive_distance(vehicle_xy, vehicle_radius_m: float, obstacle_xy, obstacle_radius_m: float) -> float:
     """Clearance between the vehicle's disc and an obstacle's: the exact quantity that
@@ -26,3 +28,35 @@ def inoffensive_distance_eq12(r_pro_m: float, spacing_m: float, r_obs_m: float, 
 
 def collided(distance_m: float) -> bool:
     return distance_m < 0.0
+
+
+class EncounterLog:
+    """Each moving obstacle's encounter with the vehicle, from the truth: the rules'
+    situation when it first arose (colregs.classify on the true motions), the closest point
+    of approach reached, when, and the side of the vehicle the other passed on there."""
+
+    def __init__(self, vehicle_radius_m: float):
+        self.vehicle_radius_m = vehicle_radius_m
+        self.rows: dict[int, dict] = {}
+
+    def update(self, t: float, x: float, y: float, heading_rad: float, surge_m_s: float, obstacles) -> None:
+        own_v = (surge_m_s * math.sin(heading_rad), surge_m_s * math.cos(heading_rad))
+        for i, o in enumerate(obstacles):
+            if not (o.vx_m_s or o.vy_m_s):
+                continue
+            row = self.rows.setdefault(i, {"obstacle": i, "situation": "", "situation_at_s": None, "cpa_m": math.inf})
+            if not row["situation"]:
+                e = colregs.classify((x, y), heading_rad, own_v, (o.x_m, o.y_m), (o.vx_m_s, o.vy_m_s))
+                if e.situation:
+                    row["situation"], row["situation_at_s"] = e.situation, round(t, 2)
+            d = math.hypot(o.x_m - x, o.y_m - y)
+            if d < row["cpa_m"]:
+                bearing = math.atan2(o.x_m - x, o.y_m - y) - heading_rad
+                bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+                row.update(cpa_m=d, cpa_time_s=round(t, 2), cpa_id_m=d - o.radius_m - self.vehicle_radius_m,
+                           passed_on="starboard" if bearing > 0 else "port",
+                           cpa_bearing_deg=round(math.degrees(bearing), 1))
+
+    def summary(self) -> list[dict]:
+        return [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}
+                for _, row in sorted(self.rows.items()) if math.isfinite(row["cpa_m"])]

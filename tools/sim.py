@@ -26,7 +26,7 @@ from ..schemas import keys as K
 from ..schemas import messages as m
 from ..services.config import ConfigError, to_dict, to_toml
 from ..services.plant.faults import Fault
-from ..services.evaluation import inoffensive_distance
+from ..services.evaluation import EncounterLog, inoffensive_distance
 from ..services.registry import service_class
 from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod
@@ -133,6 +133,10 @@ class Evaluation:
             self.behind_windows[name] = 0
     trace: list[tuple] = field(default_factory=list)
     last_trace_s: float = -math.inf
+    encounters: EncounterLog | None = None
+
+    def __post_init__(self):
+        self.encounters = EncounterLog(self.vehicle_radius_m)
 
     def on_truth(self, t: m.Truth) -> None:
         self.sim_time_s = max(self.sim_time_s, t.stamp_s)
@@ -146,6 +150,7 @@ class Evaluation:
             self.min_id_m, self.min_id_time_s = d, t.stamp_s
         if d < 0 and not self.collided:
             self.collided, self.collision_time_s = True, t.stamp_s
+        self.encounters.update(t.stamp_s, t.x_m, t.y_m, t.heading_rad, t.surge_m_s, t.obstacles)
         if t.stamp_s - self.last_trace_s >= 0.1 - 1e-9:
             self.last_trace_s = t.stamp_s
             est = self.estimate or (math.nan, math.nan)
@@ -544,6 +549,8 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "slowed_for_lag_commands": ev.slowed_for.get("lag", 0),
         "slowed_for": dict(sorted(ev.slowed_for.items())),
         "max_picture_age_s": round(ev.max_picture_age_s, 2),
+        # each moving obstacle: the rules' situation, the closest approach and the side passed on
+        "encounters": ev.encounters.summary(),
     }
 
 
@@ -594,6 +601,9 @@ def summary_text(result: dict) -> str:
                  + (f", first at {result['first_no_path_s']:.1f} s" if result['first_no_path_s'] is not None else "")
                  + ")")
     lines.append(f"  max |heading|          {result['max_abs_heading_deg']:.1f} deg")
+    for e in result.get("encounters", ()):
+        lines.append(f"  vessel {e['obstacle']:<16}{(e['situation'] or 'no risk').replace('_', ' ')}: closest "
+                     f"{e['cpa_id_m']:.2f} m clear at {e['cpa_time_s']:.1f} s, passed on our {e['passed_on']}")
     if result.get("slowed_for_lag"):
         lines.append(f"  SLOWED FOR LAG         {result['slowed_for_lag_commands']} guidance commands: the plans' pictures "
                      f"were up to {result['max_picture_age_s']:.1f} s old (the computer fell behind)")

@@ -202,7 +202,8 @@ class Monitor(Service):
         self.rec.log("world/tracks", rr.Arrows3D(
             origins=self._w(pos) if pos else np.zeros((0, 3)),
             vectors=self._w([(10 * t.vx_m_s, 10 * t.vy_m_s) for t in msg.tracks]) if pos else np.zeros((0, 3)),
-            labels=[f"#{t.id}{' moving' if t.moving else ''}" for t in msg.tracks],
+            labels=[f"#{t.id}{' moving' if t.moving else ''}{' ' + t.encounter if t.encounter else ''}"
+                    for t in msg.tracks],
             colors=[OBSTACLE if t.moving else ESTIMATE for t in msg.tracks]))
         self.rec.log("plots/tracks/moving", rr.Scalars(float(sum(t.moving for t in msg.tracks))))
         if self.mission is not None:

@@ -534,25 +534,26 @@ def passing_sides_of(path_v: np.ndarray, centres: np.ndarray, near_m: np.ndarray
 
 def plan_with_commitment(geometry: FanGeometry, state: PlannerState, zones: list[Zone], ids: list[int | None],
                          commitments: dict[int, int], pose: Pose, goal_world: np.ndarray, spacing_m: float,
-                         hysteresis: float, near_m: float = 1.0, **options) -> tuple[Plan, str]:
+                         hysteresis: float, near_m: float = 1.0, barriers=(), **options) -> tuple[Plan, str]:
     """`plan`, then hold to the side each tracked obstacle was being passed on: a plan that
     would pass one on the other side is re-made with that side barred, and taken unless it
     is more than `hysteresis` (a fraction) longer or not found. `commitments` (track id ->
     side) is updated from the plan taken. Returns the plan and what happened: "" (no
     conflict), "kept" (the side held) or "switched" (held no longer: the old side got too
-    long or closed). With `hysteresis` 0 this is `plan` itself."""
+    long or closed). With `hysteresis` 0 this is `plan` itself. `barriers` (the rules of the
+    road's, see colregs.rule_barrier) bar every plan made here."""
     if hysteresis <= 0:
-        return plan(geometry, state, zones, pose, goal_world, spacing_m, **options), ""
+        return plan(geometry, state, zones, pose, goal_world, spacing_m, barriers=barriers, **options), ""
     trial = dataclasses.replace(state)
-    result = plan(geometry, trial, zones, pose, goal_world, spacing_m, **options)
+    result = plan(geometry, trial, zones, pose, goal_world, spacing_m, barriers=barriers, **options)
     chosen, outcome = trial, ""
     sides = passing_sides(geometry, result, zones, ids, near_m) if result.found else {}
     conflicts = [(zone, commitments[tid]) for zone, tid in zip(zones, ids)
                  if tid in commitments and sides.get(tid) and sides[tid] != commitments[tid]]
     if conflicts:
         held = dataclasses.replace(state)
-        barriers = [side_barrier(z, keep) for z, keep in conflicts]
-        held_plan = plan(geometry, held, zones, pose, goal_world, spacing_m, barriers=barriers, **options)
+        held_barriers = [*barriers, *(side_barrier(z, keep) for z, keep in conflicts)]
+        held_plan = plan(geometry, held, zones, pose, goal_world, spacing_m, barriers=held_barriers, **options)
         if held_plan.found and held_plan.reason == result.reason \
                 and held_plan.path_length_m <= (1.0 + hysteresis) * result.path_length_m:
             result, chosen, outcome = held_plan, held, "kept"

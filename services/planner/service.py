@@ -18,7 +18,7 @@ from ..geometry import vehicle_to_world, world_to_vehicle
 from ..runtime import Service
 from ..tracking.core import (Measurement, Tracker, TrackerParams, restore_tracker, sonar_covariance, to_avoid,
                              tracker_record)
-from . import astar, core
+from . import astar, colregs, core
 
 log = logging.getLogger(__name__)
 STATE_FILE = "planner-state.msgpack"  # in the runtime's state_dir: survives a crash and restart
@@ -52,6 +52,9 @@ class PlannerServiceParams:
     # shore) after this long of plans finding it blocked or walled off in view; 0: never
     unreachable_after_s: float = 30.0
     tracking: TrackerParams = TrackerParams()
+    # the rules of the road for tracked vessels (head-on: port to port; crossing from
+    # starboard: give way astern); a plan that cannot keep them is made without
+    colregs: colregs.ColregsParams = colregs.ColregsParams()
     # with persistence on (tracking.persist_hits > 1), an obstacle this close is avoided from
     # its first ping: there is no time to wait for a second
     one_ping_within_m: float = 5.0
@@ -83,6 +86,15 @@ class PoseHistory:
             self.stamps.popleft()
             self.poses.popleft()
 
+    def velocity(self, span_s: float = 3.0) -> np.ndarray:
+        """The vehicle's velocity over the last `span_s` of poses (world frame, m/s); zero
+        with less than a second of them."""
+        if not self.stamps or self.stamps[-1] - self.stamps[0] < 1.0:
+            return np.zeros(2)
+        i = bisect.bisect_left(self.stamps, self.stamps[-1] - span_s)
+        dt = self.stamps[-1] - self.stamps[i]
+        return (self.poses[-1].position - self.poses[i].position) / dt
+
     def at(self, stamp_s: float, max_gap_s: float) -> core.Pose | None:
         if not self.stamps:
             return None
@@ -111,6 +123,8 @@ class Planner(Service):
         self.tracker = Tracker(params.tracking)
         self.commitments: dict[int, int] = {}  # track id -> the side the last plan passed it on
         self.sides = {"kept": 0, "switched": 0}
+        self.encounters: dict[int, colregs.Encounter] = {}  # track id -> its encounter, this ping
+        self.rules = {"kept": 0, "yielded": 0}  # plans made under the rules of the road, and without them
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
         self.unconfirmed = 0  # detections not avoided: not yet persistent, and not close
@@ -126,6 +140,7 @@ class Planner(Service):
                 self.memory = core.ObstacleMemory(self.geometry, self.params.obstacle_memory_s)
                 self.tracker = Tracker(self.params.tracking)
                 self.commitments = {}
+                self.encounters = {}
                 self.last_plan_stamp = None
                 self.reach = core.Reachability()
                 self.hold_w = None
@@ -151,22 +166,32 @@ class Planner(Service):
         if self.params.drill_delay_s > 0:
             time.sleep(self.params.drill_delay_s)
         t0 = time.perf_counter()
-        zones, ids = self._zones(msg, pose, tracks)
+        zones, ids, rule_barriers = self._zones(msg, pose, tracks)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
                        neighbours=self.params.neighbours, leave_zones=self.params.leave_zones)
         goal_w = np.array(mission.goal_m, float)
         holding = self.hold_w is not None  # set exactly while the goal is declared unreachable
         # a goal out of reach: plan to the hold point (round the zones, as to any goal)
-        result, outcome = core.plan_with_commitment(
-            self.geometry, self.state, zones, ids, self.commitments, pose, self.hold_w if holding else goal_w,
-            mission.waypoint_spacing_m, self.params.side_hysteresis, **options)
+        args = (self.geometry, self.state, zones, ids, self.commitments, pose, self.hold_w if holding else goal_w,
+                mission.waypoint_spacing_m, self.params.side_hysteresis)
+        result, outcome = core.plan_with_commitment(*args, barriers=rule_barriers, **options)
+        goal_evidence = result.reason
+        if rule_barriers:
+            kept = result.found
+            if not kept:  # no way that keeps the rules: not hitting anything comes first
+                result, outcome = core.plan_with_commitment(*args, **options)
+            elif result.reason in core.GOAL_OUT_OF_REACH:
+                # the rules bar the way for now, not the zones: that is no evidence that the
+                # goal is out of reach
+                goal_evidence = core.goal_reason(self.geometry, zones, pose, goal_w)
+            self.rules["kept" if kept else "yielded"] += 1
         if outcome:
             self.sides[outcome] += 1
         self.last_ms = (time.perf_counter() - t0) * 1e3
         self.last_plan_stamp = msg.stamp_s
         self._save()
         _, clamped = core.goal_in_view(self.geometry, goal_w, pose)
-        goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w) if holding else result.reason
+        goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w) if holding else goal_evidence
         if self.reach.update(goal_reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
                              float(np.hypot(*(pose.position - goal_w)))):
             if self.reach.unreachable:
@@ -204,20 +229,27 @@ class Planner(Service):
                 for o in msg.obstacles]
         assigned = self.tracker.update(
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
+        own_v = self.poses.velocity()
+        self.encounters = {t.id: colregs.classify(pose.position, pose.heading_rad, own_v, t.position, t.velocity,
+                                                  self.params.colregs)
+                           for t in self.tracker.tracks if self._moving(t) and t.persistent}
+        none = colregs.Encounter("", -1.0, -1.0, 0)
         self.bus.publish("perception/tracks", m.Tracks(stamp_s=msg.stamp_s, ping_number=msg.ping_number, tracks=[
             m.Track(id=t.id, x_m=float(t.x[0]), y_m=float(t.x[1]), vx_m_s=float(t.x[2]), vy_m_s=float(t.x[3]),
                     covariance=t.P.astype("<f8"), semi_axes_m=t.semi_axes_m,
                     protection_semi_axes_m=t.protection_semi_axes_m, hits=t.hits, misses=t.misses,
-                    moving=self._moving(t), last_seen_s=t.last_seen_s) for t in self.tracker.tracks]))
+                    moving=self._moving(t), last_seen_s=t.last_seen_s,
+                    encounter=(e := self.encounters.get(t.id, none)).situation,
+                    cpa_m=min(e.cpa_m, 1e6), tcpa_s=min(e.tcpa_s, 1e6)) for t in self.tracker.tracks]))
         return assigned
 
     def _moving(self, track) -> bool:
         return self.tracker.moving(track, self.params.min_speed_m_s)
 
-    def _zones(self, msg: m.Obstacles, pose: core.Pose, tracks: list) -> tuple[list[core.Zone], list]:
-        """The zones to plan with (vehicle frame of the ping) and, for each, the id of the
-        track it stands for (None for the extra circles of a swept zone and for zones
-        without a track).
+    def _zones(self, msg: m.Obstacles, pose: core.Pose, tracks: list) -> tuple[list[core.Zone], list, list]:
+        """The zones to plan with (vehicle frame of the ping), for each the id of the track
+        it stands for (None for the extra circles of a swept zone and for zones without a
+        track), and the barriers the rules of the road put by the vessels that have them.
 
         Snapshot mode (velocity_aware false): this ping's zones, and the obstacle memory for
         those out of the view. Velocity-aware: every track — this ping's detections where
@@ -233,14 +265,19 @@ class Planner(Service):
         tracks = [t for t, ok in zip(tracks, real) if ok]
         if not self.params.velocity_aware:
             zones = self.memory.update(detected, pose, msg.stamp_s)
-            return zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected))
-        zones, ids = [], []
+            return zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected)), []
+        zones, ids, barriers = [], [], []
 
         def add(zone, track):
             if self._moving(track):
-                swept = core.swept_zones_clear_of(zone, self._velocity_v(track, pose), self.params.horizon_s)
+                velocity_v = self._velocity_v(track, pose)
+                swept = core.swept_zones_clear_of(zone, velocity_v, self.params.horizon_s)
                 zones.extend(swept)
                 ids.extend([track.id] + [None] * (len(swept) - 1))
+                if track.id in self.encounters:
+                    barrier = colregs.rule_barrier(zone.center_m, velocity_v, self.encounters[track.id])
+                    if barrier is not None:
+                        barriers.append(barrier)
             else:
                 zones.append(zone)
                 ids.append(track.id)
@@ -257,7 +294,7 @@ class Planner(Service):
             c = world_to_vehicle(where, pose.position, pose.heading_rad)
             add(core.Zone((float(c[0]), float(c[1])), t.protection_semi_axes_m,
                           t.orientation_w_rad - pose.heading_rad, (t.semi_axes_m[0] + r, t.semi_axes_m[1] + r)), t)
-        return zones, ids
+        return zones, ids, barriers
 
     @staticmethod
     def _velocity_v(track, pose: core.Pose) -> np.ndarray:
@@ -295,4 +332,6 @@ class Planner(Service):
                 "restored_zones": self.restored_zones, "goal_unreachable": float(self.reach.unreachable),
                 "state_errors": self.state_errors,
                 "tracks": len(self.tracker.tracks), "moving_tracks": sum(self._moving(t) for t in self.tracker.tracks),
-                "side_kept": self.sides["kept"], "side_switched": self.sides["switched"]}
+                "side_kept": self.sides["kept"], "side_switched": self.sides["switched"],
+                "colregs_kept": self.rules["kept"], "colregs_yielded": self.rules["yielded"],
+                "encounters": sum(bool(e.situation) for e in self.encounters.values())}

@@ -119,6 +119,21 @@ def test_paper_moving_over_zenoh(tmp_path):
     assert all(s["clean"] for s in r["shutdown"].values())
 
 
+def test_crossing_vessel_is_given_way_astern_over_zenoh(tmp_path):
+    """COLREGs rule 15 with every service its own process: the vessel crossing from starboard
+    is classed as such from the truth, passed astern (it is on our port side at the closest
+    approach) and kept clear of."""
+    out = tmp_path / "crossing"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "sim", "colregs-crossing", "--out", str(out),
+                           "--quiet"], capture_output=True, text=True, timeout=300, env=child_env(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads((out / "result.json").read_text())
+    assert r["reached_goal"] and not r["collided"]
+    (enc,) = r["encounters"]
+    assert enc["situation"] == "crossing_give_way" and enc["passed_on"] == "port" and enc["cpa_id_m"] > 1.0
+    assert all(s["clean"] for s in r["shutdown"].values())
+
+
 def test_realistic_sonar_scenario_over_zenoh(tmp_path):
     """harbour-shallow, each service its own process: the realistic sonar (seabed, shadows,
     speckle, ghosts), the adaptive segmentation, the tracker and the velocity-aware planner

@@ -1,0 +1,115 @@
+"""The rules of the road for the planner (COLREGs, beyond the paper): which encounter a
+tracked vessel is, how close it will come, and the side to pass it on.
+
+Pure geometry in the world frame, from the vehicle's pose and velocity and a track's
+position and velocity. Only the clear situations of rules 13-15 give a side:
+
+- head-on (rule 14): pass port to port: the other vessel on our port side;
+- crossing with the other vessel on our starboard (rule 15): we give way and pass astern of
+  it, never across its bow;
+- overtaking (rule 13) and crossing with the other on our port (we stand on, rule 17): the
+  planner keeps clear on whichever side it finds, as for any obstacle.
+
+A side is asked for only where there is a risk of collision (rule 7): the closest point of
+approach nearer than `risk_cpa_m`, within `risk_tcpa_s`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+HEAD_ON = "head_on"
+GIVE_WAY = "crossing_give_way"  # the other vessel crosses from our starboard
+STAND_ON = "crossing_stand_on"  # from our port
+OVERTAKING = "overtaking"  # we come up on it from more than 22.5 degrees abaft its beam
+SITUATIONS = ("", HEAD_ON, GIVE_WAY, STAND_ON, OVERTAKING)
+PORT, STARBOARD = -1, 1  # the side the other vessel is to be passed on (as planner.core.passing_side)
+
+
+@dataclass(frozen=True)
+class ColregsParams:
+    enabled: bool = True
+    min_vessel_speed_m_s: float = 0.2  # slower is drifting, not a vessel under way
+    risk_cpa_m: float = 6.0  # a closest approach nearer than this (centre to centre) is a risk of collision
+    risk_tcpa_s: float = 60.0  # ... when it comes within this long
+    head_on_deg: float = 20.0  # courses reciprocal within this, the other ahead within this: head-on
+
+    def __post_init__(self):
+        for name in ("min_vessel_speed_m_s", "risk_cpa_m", "risk_tcpa_s", "head_on_deg"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class Encounter:
+    situation: str  # one of SITUATIONS; "" when no rule applies
+    cpa_m: float  # distance between the centres at the closest point of approach
+    tcpa_s: float  # time to it; 0 when it is past
+    side: int  # PORT or STARBOARD: the side the rules ask the vessel to be passed on; 0: either
+
+
+def closest_approach(rel_position: np.ndarray, rel_velocity: np.ndarray) -> tuple[float, float]:
+    """(distance, time) of the closest point of approach of a point at `rel_position` moving
+    at `rel_velocity` to the origin; the time is 0 when it is already past."""
+    p = np.asarray(rel_position, float)
+    v = np.asarray(rel_velocity, float)
+    vv = float(v @ v)
+    t = max(0.0, -float(p @ v) / vv) if vv > 1e-12 else 0.0
+    return float(np.hypot(*(p + v * t))), t
+
+
+def _wrap_deg(a: float) -> float:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def _bearing_deg(v: np.ndarray) -> float:
+    """Of a world-frame vector, from north (+y), clockwise."""
+    return math.degrees(math.atan2(v[0], v[1]))
+
+
+def classify(own_position, own_heading_rad: float, own_velocity, other_position, other_velocity,
+             params: ColregsParams = ColregsParams()) -> Encounter:
+    """The encounter of the vehicle with one tracked vessel, all in the world frame."""
+    rel_p = np.asarray(other_position, float) - np.asarray(own_position, float)
+    other_v = np.asarray(other_velocity, float)
+    cpa, tcpa = closest_approach(rel_p, other_v - np.asarray(own_velocity, float))
+    none = Encounter("", cpa, tcpa, 0)
+    if not params.enabled or float(np.hypot(*other_v)) < params.min_vessel_speed_m_s:
+        return none
+    if cpa > params.risk_cpa_m or tcpa <= 0.0 or tcpa > params.risk_tcpa_s:
+        return none
+    own_course = math.degrees(own_heading_rad)
+    relative_bearing = _wrap_deg(_bearing_deg(rel_p) - own_course)  # of it from our bow
+    course_difference = _wrap_deg(_bearing_deg(other_v) - own_course)
+    # where we are as seen from it, from its bow: abaft its beam by more than 22.5 degrees
+    # is the overtaking sector (rule 13)
+    our_bearing_from_it = _wrap_deg(_bearing_deg(-rel_p) - _bearing_deg(other_v))
+    if abs(relative_bearing) <= params.head_on_deg and abs(course_difference) >= 180.0 - params.head_on_deg:
+        return Encounter(HEAD_ON, cpa, tcpa, PORT)
+    if abs(our_bearing_from_it) > 112.5:
+        return Encounter(OVERTAKING, cpa, tcpa, 0)
+    if 0.0 < relative_bearing <= 112.5:
+        return Encounter(GIVE_WAY, cpa, tcpa, PORT)
+    if -112.5 <= relative_bearing < 0.0:
+        return Encounter(STAND_ON, cpa, tcpa, 0)
+    return none
+
+
+def rule_barrier(zone_center_v, velocity_v, encounter: Encounter, length_m: float = 60.0):
+    """A vehicle-frame segment that a plan obeying `encounter` must not cross, or None.
+
+    Head-on: from the other vessel out across our port side, square to the line of sight
+    (passing it to starboard of it is then the only way). Giving way: along its course ahead
+    of it, so that no path crosses its bow."""
+    c = np.asarray(zone_center_v, float)
+    if encounter.situation == HEAD_ON:
+        t = c / max(float(np.hypot(*c)), 1e-6)
+        port = np.array([-t[1], t[0]])
+        return (tuple(c), tuple(c + port * length_m))
+    if encounter.situation == GIVE_WAY:
+        v = np.asarray(velocity_v, float)
+        return (tuple(c), tuple(c + v / max(float(np.hypot(*v)), 1e-6) * length_m))
+    return None

@@ -1,0 +1,132 @@
+"""The rules of the road (COLREGs 13-15): the encounter each vessel is, the side the planner
+is asked to pass it on, and the built-in encounter scenarios run in process."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from sonarnav.schemas import messages as m
+from sonarnav.services.fan import FanGeometry
+from sonarnav.services.planner import colregs, core
+from sonarnav.tools import inproc, scenario
+
+NORTH = 0.0
+OWN_V = (0.0, 0.8)  # the vehicle making 0.8 m/s north, at the origin
+
+
+def classify(other_xy, other_v, **params):
+    return colregs.classify((0.0, 0.0), NORTH, OWN_V, other_xy, other_v, colregs.ColregsParams(**params))
+
+
+def test_closest_approach_and_its_time():
+    d, t = colregs.closest_approach(np.array([10.0, 3.0]), np.array([-1.0, 0.0]))
+    assert d == pytest.approx(3.0) and t == pytest.approx(10.0)
+    d, t = colregs.closest_approach(np.array([-10.0, 3.0]), np.array([-1.0, 0.0]))  # going away: past
+    assert t == 0.0 and d == pytest.approx(math.hypot(10, 3))
+
+
+@pytest.mark.parametrize("other_xy, other_v, situation, side", [
+    ((0.6, 30.0), (0.0, -1.0), colregs.HEAD_ON, colregs.PORT),  # reciprocal, nearly ahead
+    ((20.0, 20.0), (-0.8, 0.0), colregs.GIVE_WAY, colregs.PORT),  # from starboard, on a collision course
+    ((-20.0, 20.0), (0.8, 0.0), colregs.STAND_ON, 0),  # from port: it gives way to us
+    ((0.3, 8.0), (0.0, 0.3), colregs.OVERTAKING, 0),  # slower, ahead, the same way
+])
+def test_each_clear_situation_and_the_side_it_asks_for(other_xy, other_v, situation, side):
+    e = classify(other_xy, other_v)
+    assert (e.situation, e.side) == (situation, side)
+    assert e.cpa_m < 6.0 and e.tcpa_s > 0
+
+
+def test_no_rule_without_a_risk_of_collision_or_for_something_drifting():
+    assert classify((20.0, 20.0), (-0.8, 0.0)).situation  # the reference: a risk
+    assert classify((20.0, 40.0), (-0.8, 0.0)).situation == ""  # it crosses far ahead of us: CPA 12 m
+    assert classify((20.0, 20.0), (0.8, 0.0)).situation == ""  # going away
+    assert classify((2.0, 10.0), (-0.1, 0.0)).situation == ""  # 0.1 m/s: drifting, not under way
+    assert classify((20.0, 20.0), (-0.8, 0.0), enabled=False).situation == ""
+    assert classify((20.0, 20.0), (-0.8, 0.0), risk_tcpa_s=10.0).situation == ""  # 25 s away
+
+
+def test_the_rules_situations_are_the_track_messages_choices():
+    assert m.Track.__dataclass_fields__["encounter"].metadata["spec"].choices == colregs.SITUATIONS
+
+
+def test_params_refuse_negatives():
+    with pytest.raises(ValueError, match="risk_cpa_m"):
+        colregs.ColregsParams(risk_cpa_m=-1.0)
+
+
+GEOM = FanGeometry()
+
+
+def _plan_side(zone_center, velocity_v, encounter, goal=(0.0, 25.0)):
+    """A plan past a vessel's swept zone with the encounter's barrier: which side it passes."""
+    zone = core.Zone(zone_center, (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    zones = core.swept_zones_clear_of(zone, np.asarray(velocity_v), 10.0)
+    barrier = colregs.rule_barrier(zone_center, velocity_v, encounter)
+    barriers = [barrier] if barrier else []
+    p = core.plan(GEOM, core.PlannerState(), zones, core.Pose(0.0, 0.0, 0.0), np.array(goal), 1.3,
+                  barriers=barriers)
+    assert p.found
+    return core.passing_side(core.path_points_m(GEOM, p), np.array(zone_center), 4.0), p
+
+
+def test_head_on_is_passed_port_to_port_where_the_shortest_way_is_starboard_to_starboard():
+    e = colregs.Encounter(colregs.HEAD_ON, 0.6, 10.0, colregs.PORT)
+    free, _ = _plan_side((0.8, 15.0), (0.0, -1.0), colregs.Encounter("", 0.8, 10.0, 0))
+    ruled, _ = _plan_side((0.8, 15.0), (0.0, -1.0), e)
+    assert free == colregs.STARBOARD and ruled == colregs.PORT
+
+
+def test_giving_way_passes_astern_never_across_the_bow():
+    """A vessel 35 degrees on the bow, heading west: the plan must not cross the line ahead
+    of it (its course from where it is), so it goes round its stern, to the east. (The plan
+    is in the sonar's view: a vessel nearer, whose stern is outside the sector, leaves no
+    such way, and the planner then plans without the rule.)"""
+    e = colregs.Encounter(colregs.GIVE_WAY, 0.5, 12.0, colregs.PORT)
+    free, p = _plan_side((10.0, 14.0), (-0.8, 0.0), colregs.Encounter("", 0.5, 12.0, 0))
+    path = core.path_points_m(GEOM, p)
+    assert path[np.argmin(np.abs(path[:, 1] - 14.0))][0] < 2.0  # the shortest way: across its bow
+    _, p = _plan_side((10.0, 14.0), (-0.8, 0.0), e)
+    path = core.path_points_m(GEOM, p)
+    crossing = path[np.argmin(np.abs(path[:, 1] - 14.0))]  # where the path crosses its track
+    assert crossing[0] > 10.0  # east of where the vessel is now: astern of it
+
+
+def _run(name, **colregs_params):
+    sc = scenario.load(name)
+    sc = replace(sc, planner=replace(sc.planner, colregs=replace(sc.planner.colregs, **colregs_params)))
+    return inproc.run(sc).result
+
+
+@pytest.mark.parametrize("name, situation, passed_on", [
+    ("colregs-head-on", colregs.HEAD_ON, "port"),
+    ("colregs-crossing", colregs.GIVE_WAY, "port"),
+    ("colregs-overtaking", colregs.OVERTAKING, None),
+])
+def test_built_in_encounters_take_the_rules_side_with_a_safe_cpa(name, situation, passed_on):
+    r = _run(name)
+    assert r["reached_goal"] and not r["collided"]
+    (enc,) = r["encounters"]
+    assert enc["situation"] == situation
+    if passed_on:
+        assert enc["passed_on"] == passed_on
+    # a protection radius of 2.5 m less the two radii (1.3 m) less a cut-in: over a metre
+    assert enc["cpa_id_m"] > 1.0 and r["min_inoffensive_distance_m"] > 1.0
+
+
+def test_without_the_rules_the_head_on_vessel_is_passed_starboard_to_starboard():
+    """The reference for the test above: the side is the rules' doing, not the geometry's."""
+    r = _run("colregs-head-on", enabled=False)
+    assert r["encounters"][0]["passed_on"] == "starboard"
+
+
+def test_crossing_from_starboard_is_given_way_astern():
+    """We cross the vessel's track (y = 20 m) after it has gone by: it is west of us then."""
+    sc = scenario.load("colregs-crossing")
+    rows = []
+    run = inproc.run(sc, taps={"sim/truth": lambda t: rows.append((t.y_m, t.x_m, t.obstacles[0].x_m))})
+    assert not run.result["collided"]
+    y, x, other_x = next(r for r in rows if r[0] >= 20.0)
+    assert other_x < x - 2.0
