@@ -32,11 +32,15 @@ def collided(distance_m: float) -> bool:
 
 class EncounterLog:
     """Each moving obstacle's encounter with the vehicle, from the truth: the rules'
-    situation when it first arose (colregs.classify on the true motions), the closest point
-    of approach reached, when, and the side of the vehicle the other passed on there."""
+    situation when it first arose (colregs.classify on the true motions), when it first came
+    into the sonar's sector and range and how near it was then, the closest point of
+    approach reached, when, and the side of the vehicle the other passed on there."""
 
-    def __init__(self, vehicle_radius_m: float):
+    def __init__(self, vehicle_radius_m: float, view_half_angle_rad: float = math.radians(60.0),
+                 view_range_m: float = 30.0):
         self.vehicle_radius_m = vehicle_radius_m
+        self.view_half_angle_rad = view_half_angle_rad
+        self.view_range_m = view_range_m
         self.rows: dict[int, dict] = {}
 
     def update(self, t: float, x: float, y: float, heading_rad: float, surge_m_s: float, obstacles) -> None:
@@ -44,15 +48,18 @@ class EncounterLog:
         for i, o in enumerate(obstacles):
             if not (o.vx_m_s or o.vy_m_s):
                 continue
-            row = self.rows.setdefault(i, {"obstacle": i, "situation": "", "situation_at_s": None, "cpa_m": math.inf})
+            row = self.rows.setdefault(i, {"obstacle": i, "situation": "", "situation_at_s": None,
+                                           "first_in_view_s": None, "id_first_in_view_m": None, "cpa_m": math.inf})
             if not row["situation"]:
                 e = colregs.classify((x, y), heading_rad, own_v, (o.x_m, o.y_m), (o.vx_m_s, o.vy_m_s))
                 if e.situation:
                     row["situation"], row["situation_at_s"] = e.situation, round(t, 2)
             d = math.hypot(o.x_m - x, o.y_m - y)
+            bearing = math.atan2(o.x_m - x, o.y_m - y) - heading_rad
+            bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+            if row["first_in_view_s"] is None and d <= self.view_range_m and abs(bearing) <= self.view_half_angle_rad:
+                row.update(first_in_view_s=round(t, 2), id_first_in_view_m=d - o.radius_m - self.vehicle_radius_m)
             if d < row["cpa_m"]:
-                bearing = math.atan2(o.x_m - x, o.y_m - y) - heading_rad
-                bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
                 row.update(cpa_m=d, cpa_time_s=round(t, 2), cpa_id_m=d - o.radius_m - self.vehicle_radius_m,
                            passed_on="starboard" if bearing > 0 else "port",
                            cpa_bearing_deg=round(math.degrees(bearing), 1))

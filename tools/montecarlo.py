@@ -118,7 +118,9 @@ def run_one(args: tuple[int, str, Scenario]) -> dict:
             "time_over_straight": round(r["time_to_goal_s"] / straight_s, 3) if r["time_to_goal_s"] else None,
             "speed_m_s": round(sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref, 3),
             "gps_noise_m": sc.sensors.gps_noise_m, "obstacles": len(sc.obstacles), "ended": r["ended"],
-            "wall_s": round(time.monotonic() - t0, 1), "scenario": f"scenarios/{sc.name}.toml"}
+            "wall_s": round(time.monotonic() - t0, 1), "scenario": f"scenarios/{sc.name}.toml",
+            # a vessel first in the sonar's sector this near: how much warning the sonar gave
+            "vessel_first_seen_id_m": next((e["id_first_in_view_m"] for e in r["encounters"]), None)}
 
 
 def _progress(done: int, total: int, t0: float, failures: int) -> None:
@@ -164,6 +166,15 @@ def _f(v, digits=2):
     return str(v)
 
 
+def _first_seen(row: dict) -> str:
+    d = row.get("vessel_first_seen_id_m")
+    if d is None:
+        return ""
+    return f"; the vessel was first in the sonar's sector {d:.1f} m clear" + (
+        " (outside the ±60° sector until then: too late for a sonar alone)"
+        if d < 5.0 else "")
+
+
 def report(rows: list[dict], summary: dict, args: dict, wall_s: float, plots: list[str]) -> str:
     a = summary["all"]
     verdict = [
@@ -194,7 +205,7 @@ def report(rows: list[dict], summary: dict, args: dict, wall_s: float, plots: li
         lines += ["Replay any of them with `sonarnav sim DIR/SCENARIO --out runs/replay`.", "",
                   "| run | class | speed (m/s) | GPS noise (m) | outcome | min ID (m) | how it ended | scenario |", "|---|---|---|---|---|---|---|---|"]
         lines += [f"| {r['run']} | {r['class']} | {r['speed_m_s']:.2f} | {r['gps_noise_m']:.2f} | {r['outcome']} | "
-                  f"{_f(r['min_id_m'])} | {r['ended']} | `{r['scenario']}` |" for r in failed]
+                  f"{_f(r['min_id_m'])} | {r['ended']}{_first_seen(r)} | `{r['scenario']}` |" for r in failed]
     else:
         lines.append("None.")
     lines += ["", "## Plots", ""] + [f"![{p}]({p})" for p in plots] + [
