@@ -130,3 +130,61 @@ def test_crossing_from_starboard_is_given_way_astern():
     assert not run.result["collided"]
     y, x, other_x = next(r for r in rows if r[0] >= 20.0)
     assert other_x < x - 2.0
+
+
+def _in_the_way():
+    """A vessel's zone 3 m off our port bow, moving across our bow at 0.3 m/s: where its
+    zone will be within 10 s covers the vehicle, where it is now does not."""
+    zone = core.Zone((-2.0, 2.2), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    v = np.array([0.3, 0.0])
+    assert any(core.inside_zone(np.zeros(2), z) for z in core.swept_zones(zone, v, 10.0))
+    return zone, v, core.swept_zones_clear_of(zone, v, 10.0), core.swept_zones(zone, v, 30.0)
+
+
+def test_in_a_vessels_way_the_plan_goes_to_the_nearest_place_clear_of_its_sweep():
+    zone, v, cut, full = _in_the_way()
+    assert any(core.inside_zone(np.zeros(2), z) for z in full) and not any(core.inside_zone(np.zeros(2), z) for z in cut)
+    state = core.PlannerState()
+    p = core.plan_clear_of(GEOM, state, cut, full, core.Pose(0.0, 0.0, 0.0), 1.3)
+    assert p is not None and p.found and p.reason == core.CLEARING_WAY
+    end = GEOM.pixel_to_vehicle(np.array([p.path_px[-1]]))[0]
+    assert not any(core.inside_zone(end, z) for z in full)
+    assert end[1] > 4.5 and abs(end[0]) < 2.0  # off its track by the nearest way: across, not along it
+    assert state.plans == 1 and len(state.previous_waypoints) == len(p.waypoints_world_m)
+    # the rules' side: out on the vessel's port side of its course (ahead of it, here)
+    p = core.plan_clear_of(GEOM, core.PlannerState(), cut, full, core.Pose(0.0, 0.0, 0.0), 1.3,
+                           sides=[(np.array(zone.center_m), v)])
+    end = GEOM.pixel_to_vehicle(np.array([p.path_px[-1]]))[0]
+    assert end[1] > zone.center_m[1]
+
+
+def test_no_way_out_in_view_is_none_and_leaves_the_state_alone():
+    zone, v, cut, full = _in_the_way()
+    state = core.PlannerState()
+    # on the vessel's starboard side of its course is behind us, out of the sonar's view
+    assert core.plan_clear_of(GEOM, state, cut, full, core.Pose(0.0, 0.0, 0.0), 1.3,
+                              sides=[(np.array(zone.center_m), -v)]) is None
+    assert state.plans == 0
+
+
+def test_piles_that_drift_together_with_the_pose_estimate_are_not_vessels():
+    """A settling GPS filter makes a whole row of piles seem to move at 0.3 m/s; a vessel
+    among them is the one that moves against the rest (and one alone is judged against zero)."""
+    drift = np.array([-0.3, 0.05])
+    piles = [drift + d for d in ([0.02, 0.0], [-0.03, 0.01], [0.0, -0.02], [0.01, 0.03])]
+    assert not colregs.under_way(piles, 0.2).any()
+    assert colregs.under_way(piles + [np.array([0.0, -1.0])], 0.2).tolist() == [False] * 4 + [True]
+    assert colregs.under_way([np.array([0.3, 0.0])], 0.2).tolist() == [True]
+    assert colregs.under_way([np.array([0.1, 0.0])], 0.2).tolist() == [False]
+
+
+@pytest.mark.parametrize("run, cls, what", [
+    (70, "overtaking", "the goal lies on the overtaken vessel's track: held there, the vehicle was run down at 62 s"),
+    (1, "channel", "the channel's piles seemed to move with the settling estimate; taken for vessels, "
+                   "their rules walled the goal off"),
+])
+def test_monte_carlo_runs_that_once_failed(run, cls, what):
+    from sonarnav.tools import montecarlo
+
+    r = inproc.run(montecarlo.draw(run, cls, 1)).result
+    assert r["reached_goal"] and not r["collided"], what

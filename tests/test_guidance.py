@@ -183,3 +183,16 @@ def test_a_sharp_turn_is_made_slowly_and_a_short_paths_end_is_approached_slowly(
     short = core.GuidanceState()  # a path that stops 8 m short of the goal, where the vehicle will hold
     core.set_waypoints(short, np.array([[0.0, 10.5], [0.0, 12.0]]), 1, 10.0)
     assert step(short, position=(0.0, 10.0)).slowed_for == "approach"
+
+
+def test_clearing_a_vessels_way_is_not_slowed_by_the_approach_or_a_near_obstacle():
+    from sonarnav.services.planner import core as planner_core
+
+    assert core.CLEARING_WAY == planner_core.CLEARING_WAY
+    p = core.GuidanceParams()
+    kw = dict(picture_age_s=0.5, clearance_m=0.3, dist_goal_m=1.0, hit_radius_m=0.5, psi_rad=0.0,
+              approach_fraction=0.1)
+    assert core.surge_scale(p, **kw)[0] < 0.5
+    assert core.surge_scale(p, **kw, clearing_way=True) == (1.0, "")
+    kw["picture_age_s"] = 5.0  # an old picture still slows it: that is not knowing where the vessel is
+    assert core.surge_scale(p, **kw, clearing_way=True)[1] == "lag"

@@ -93,7 +93,11 @@ class GuidanceState:
     picture_stamp_s: float = -math.inf  # stamp of the ping the latest plan was made on
     clearance_m: float = math.inf  # the latest plan's, at its pose
     goal_unreachable: bool = False  # the latest plan's verdict
+    clearing_way: bool = False  # the latest plan is out of a moving vessel's way
     arrived_by: str = ""
+
+
+CLEARING_WAY = "clearing_way"  # Path.reason of a plan out of a moving vessel's way (planner.core)
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
@@ -103,7 +107,7 @@ def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
 
 def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float,
                   found: bool = True, picture_stamp_s: float | None = None, clearance_m: float = math.inf,
-                  goal_unreachable: bool = False) -> None:
+                  goal_unreachable: bool = False, clearing_way: bool = False) -> None:
     """Take the planner's latest answer. A new plan restarts at its first waypoint. A
     failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
     waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
@@ -113,6 +117,7 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.picture_stamp_s = stamp_s if picture_stamp_s is None else picture_stamp_s
     state.clearance_m = clearance_m
     state.goal_unreachable = goal_unreachable
+    state.clearing_way = clearing_way
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
     if same or (not found and (len(waypoints) == 0 or plan_id == state.plan_id)):
@@ -189,25 +194,28 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     if np.hypot(*(legs[-1] - goal_m)) <= hit_radius_m:
         to_go += float(np.hypot(*(legs[-1] - goal_m)))
     scale, slowed = surge_scale(params, age, state.clearance_m, to_go, hit_radius_m, psi,
-                                approach_fraction=min(1.0, params.approach_surge_ref / max(1, abs(surge_ref))))
+                                approach_fraction=min(1.0, params.approach_surge_ref / max(1, abs(surge_ref))),
+                                clearing_way=state.clearing_way)
     surge = int(round(surge_ref * scale))
     return Output(surge, head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
                   psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal, slowed)
 
 
 def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float, dist_goal_m: float,
-                hit_radius_m: float, psi_rad: float, *, approach_fraction: float) -> tuple[float, str]:
+                hit_radius_m: float, psi_rad: float, *, approach_fraction: float,
+                clearing_way: bool = False) -> tuple[float, str]:
     """The fraction of SurgeRef to drive at, and why it is below 1 (the strongest reason).
     `psi_rad`: the waypoint off the bow; `approach_fraction`: the fraction to reach the hit
-    radius at."""
+    radius at. `clearing_way`: the plan is out of a moving vessel's way, which comes nearer
+    however slowly the vehicle goes: neither a near obstacle nor the short way left slows it."""
     reasons = []
     if picture_age_s > params.slow_picture_age_s:
         reasons.append(((params.stop_picture_age_s - picture_age_s)
                         / (params.stop_picture_age_s - params.slow_picture_age_s), "lag"))
     low = params.min_surge_fraction
-    if params.slow_clearance_m > 0 and clearance_m < params.slow_clearance_m:
+    if params.slow_clearance_m > 0 and clearance_m < params.slow_clearance_m and not clearing_way:
         reasons.append((low + (1 - low) * max(0.0, clearance_m) / params.slow_clearance_m, "clearance"))
-    if params.approach_distance_m > hit_radius_m and dist_goal_m < params.approach_distance_m:
+    if params.approach_distance_m > hit_radius_m and dist_goal_m < params.approach_distance_m and not clearing_way:
         f = (dist_goal_m - hit_radius_m) / (params.approach_distance_m - hit_radius_m)
         reasons.append((approach_fraction + (1 - approach_fraction) * max(0.0, f), "approach"))
     if params.slow_turn_deg > 0 and abs(math.degrees(psi_rad)) > params.slow_turn_deg:

@@ -45,7 +45,8 @@ class Guidance(Service):
             core.set_waypoints(self.state, msg.waypoints_world_m, msg.plan_id, now, found=msg.path_found,
                                picture_stamp_s=msg.stamp_s,
                                clearance_m=msg.clearance_m if msg.clearance_m >= 0 else math.inf,
-                               goal_unreachable=msg.goal_unreachable)
+                               goal_unreachable=msg.goal_unreachable,
+                               clearing_way=msg.path_found and msg.reason == core.CLEARING_WAY)
             self.plan_ping = msg.ping_number
             self.iterate(now)  # answer a new plan at once, not at the next tick
 

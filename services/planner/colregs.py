@@ -51,6 +51,23 @@ class Encounter:
     side: int  # PORT or STARBOARD: the side the rules ask the vessel to be passed on; 0: either
 
 
+def under_way(velocities, min_speed_m_s: float) -> np.ndarray:
+    """Which of the tracks' velocities (N x 2, world frame) are vessels under way: moving by
+    more than `min_speed_m_s` against the median of the other tracks (zero with none).
+
+    A pose estimate that drifts (a GPS with a metre of noise, while its filter settles) makes
+    every static pile appear to move together, at up to half a metre a second; the rules must
+    not take a wall of piles for a line of vessels. Most of a harbour stands still, so the
+    scene's median is that drift."""
+    v = np.asarray(velocities, float).reshape(-1, 2)
+    out = np.zeros(len(v), bool)
+    for i in range(len(v)):
+        others = np.delete(v, i, axis=0)
+        reference = np.median(others, axis=0) if len(others) else np.zeros(2)
+        out[i] = float(np.hypot(*(v[i] - reference))) >= min_speed_m_s
+    return out
+
+
 def closest_approach(rel_position: np.ndarray, rel_velocity: np.ndarray) -> tuple[float, float]:
     """(distance, time) of the closest point of approach of a point at `rel_position` moving
     at `rel_velocity` to the origin; the time is 0 when it is already past."""

@@ -33,6 +33,10 @@ APPROACH_UNREACHABLE = "approach_unreachable"
 # obstacle grown by the vehicle's radius (beyond the paper, where the vehicle keeps its
 # previous waypoints; with none yet, at a berth, it would never move).
 LEAVING_ZONE = "leaving_zone"
+# A found path out of a moving vessel's way: the vehicle is where the vessel's zone will be
+# within the horizon (beyond the paper: holding there, or creeping on to a goal beyond the
+# vessel's track, it would be run down). It ends at the nearest place clear of that sweep.
+CLEARING_WAY = "clearing_way"
 APPROACH_TOLERANCE_M = 0.3  # approaching a goal out of reach: as near as this to the nearest is near enough
 
 
@@ -229,17 +233,58 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
         return Plan(False, reason, np.empty((0, 2), np.int32), state.previous_waypoints.copy(), goal, 0.0,
                     result.expanded if result else 0, state.previous_plan_id)
 
+    return _found(geometry, state, free, result, pose, spacing_m, smooth, reason or (LEAVING_ZONE if leaving else ""),
+                  goal)
+
+
+def _found(geometry: FanGeometry, state: PlannerState, free: np.ndarray, result, pose: Pose, spacing_m: float,
+           smooth: bool, reason: str, goal: tuple[int, int]) -> Plan:
+    """A found A* path made a plan: shortened by line of sight, waypoints every `spacing_m`
+    carried to the world (eq. 5-6), kept as the previous waypoints."""
     corners = smooth_path(free, result.path_rc) if smooth else result.path_rc
     path_v = geometry.pixel_to_vehicle(corners)
     path_v[0] = 0.0  # the path starts at the sonar itself, not at its pixel's centre
-    waypoints_v = resample_path(path_v, spacing_m)
-    waypoints_w = vehicle_to_world(waypoints_v, pose.position, pose.heading_rad)
+    waypoints_w = vehicle_to_world(resample_path(path_v, spacing_m), pose.position, pose.heading_rad)
     state.previous_waypoints = waypoints_w
     state.previous_plan_id = state.plans
     seg = np.diff(path_v, axis=0)
-    length = float(np.hypot(seg[:, 0], seg[:, 1]).sum())
-    return Plan(True, reason or (LEAVING_ZONE if leaving else ""), result.path_rc, waypoints_w, goal, length,
+    return Plan(True, reason, result.path_rc, waypoints_w, goal, float(np.hypot(seg[:, 0], seg[:, 1]).sum()),
                 result.expanded, state.plans)
+
+
+def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone], way_zones: list[Zone],
+                  pose: Pose, spacing_m: float, sides: list[tuple[np.ndarray, np.ndarray]] = (),
+                  neighbours: int = 8, smooth: bool = True) -> Plan | None:
+    """A path out of the way of moving vessels: from the vehicle to the reachable cell
+    nearest to it that is clear of `way_zones` (their zones swept over the whole horizon,
+    which cover the vehicle) as well as of `zones` (what is planned with: those sweeps cut
+    short of the vehicle). `sides`: (a vessel's centre, its velocity), vehicle frame, for
+    the vessels the rules have us keep on its port side of its course (head-on, giving way):
+    the way out is on that side. None when there is no such way (the vehicle inside a zone,
+    or no clear cell in view); `state` is updated only when there is."""
+    free = free_space(geometry, zones)
+    start = geometry.origin_px
+    if not free[start]:
+        return None
+    clear = free_space(geometry, list(zones) + list(way_zones))
+    _, labels = cv2.connectedComponents(free, connectivity=8)
+    candidates = (clear > 0) & (labels == labels[start])
+    if sides:
+        rc = np.indices(free.shape).reshape(2, -1).T
+        pts = geometry.pixel_to_vehicle(rc).reshape(free.shape + (2,))
+        for centre, velocity in sides:
+            off = pts - np.asarray(centre, float)
+            candidates &= (velocity[0] * off[..., 1] - velocity[1] * off[..., 0]) > 0  # on its port side
+    rows, cols = np.nonzero(candidates)
+    if len(rows) == 0:
+        return None
+    i = int(np.argmin((rows - start[0]) ** 2 + (cols - start[1]) ** 2))
+    target = (int(rows[i]), int(cols[i]))
+    result = astar(free, start, target, neighbours)
+    if not result.found or len(result.path_rc) < 2:
+        return None
+    state.plans += 1
+    return _found(geometry, state, free, result, pose, spacing_m, smooth, CLEARING_WAY, target)
 
 
 @dataclass
@@ -454,12 +499,15 @@ def swept_zones(zone: Zone, velocity_v: np.ndarray, horizon_s: float) -> list[Zo
 
 
 def swept_zones_clear_of(zone: Zone, velocity_v: np.ndarray, horizon_s: float,
-                         point: np.ndarray = np.zeros(2)) -> list[Zone]:
+                         point: np.ndarray = np.zeros(2), margin_m: float = 0.1) -> list[Zone]:
     """`swept_zones` over the longest of horizon, horizon/2, /4, /8 that leaves `point` (the
-    vehicle) outside: zones swept over the vehicle would leave no path to start from."""
+    vehicle) outside by `margin_m`: zones swept over the vehicle would leave no path to start
+    from. (The margin covers the start cell: the view blocks every cell whose centre is within
+    half a cell of a zone, and the vehicle is anywhere in its cell.)"""
     for k in range(4):
         zs = swept_zones(zone, velocity_v, horizon_s / 2 ** k)
-        if not any(inside_zone(point, z) for z in zs):
+        if not any(inside_zone(point, replace(z, semi_axes_m=(z.semi_axes_m[0] + margin_m,
+                                                              z.semi_axes_m[1] + margin_m))) for z in zs):
             return zs
     return [zone]
 

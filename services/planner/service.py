@@ -8,7 +8,7 @@ import logging
 import math
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,6 +65,21 @@ class PlannerServiceParams:
         for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s", "unreachable_after_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
+
+
+@dataclass
+class Picture:
+    """What one plan is made with, vehicle frame of the ping: the zones, for each the id of
+    the track it stands for (None for the extra circles of a swept zone and for zones without
+    a track), the barriers the rules of the road put by vessels, and, where the vehicle is in
+    a moving vessel's way, that vessel's zone swept over the whole horizon and (for the
+    rules' port-side vessels) its centre and velocity."""
+
+    zones: list
+    ids: list
+    barriers: list = field(default_factory=list)
+    way_zones: list = field(default_factory=list)
+    way_sides: list = field(default_factory=list)
 
 
 class PoseHistory:
@@ -125,6 +140,7 @@ class Planner(Service):
         self.sides = {"kept": 0, "switched": 0}
         self.encounters: dict[int, colregs.Encounter] = {}  # track id -> its encounter, this ping
         self.rules = {"kept": 0, "yielded": 0}  # plans made under the rules of the road, and without them
+        self.cleared_way = 0  # plans out of a vessel's way
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
         self.unconfirmed = 0  # detections not avoided: not yet persistent, and not close
@@ -166,7 +182,8 @@ class Planner(Service):
         if self.params.drill_delay_s > 0:
             time.sleep(self.params.drill_delay_s)
         t0 = time.perf_counter()
-        zones, ids, rule_barriers = self._zones(msg, pose, tracks)
+        picture = self._zones(msg, pose, tracks)
+        zones, ids, rule_barriers = picture.zones, picture.ids, picture.barriers
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
                        neighbours=self.params.neighbours, leave_zones=self.params.leave_zones)
         goal_w = np.array(mission.goal_m, float)
@@ -174,8 +191,16 @@ class Planner(Service):
         # a goal out of reach: plan to the hold point (round the zones, as to any goal)
         args = (self.geometry, self.state, zones, ids, self.commitments, pose, self.hold_w if holding else goal_w,
                 mission.waypoint_spacing_m, self.params.side_hysteresis)
-        result, outcome = core.plan_with_commitment(*args, barriers=rule_barriers, **options)
-        goal_evidence = result.reason
+        result = core.plan_clear_of(self.geometry, self.state, zones, picture.way_zones, pose,
+                                    mission.waypoint_spacing_m, picture.way_sides, self.params.neighbours,
+                                    self.params.smooth_path) if picture.way_zones else None
+        if result is not None:  # in a vessel's way: out of it first
+            outcome, rule_barriers = "", []
+            self.cleared_way += 1
+            goal_evidence = core.goal_reason(self.geometry, zones, pose, goal_w)
+        else:
+            result, outcome = core.plan_with_commitment(*args, barriers=rule_barriers, **options)
+            goal_evidence = result.reason
         if rule_barriers:
             kept = result.found
             if not kept:  # no way that keeps the rules: not hitting anything comes first
@@ -230,9 +255,12 @@ class Planner(Service):
         assigned = self.tracker.update(
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
         own_v = self.poses.velocity()
+        confirmed = [t for t in self.tracker.tracks if t.hits >= self.params.tracking.confirm_hits]
+        vessels = colregs.under_way([t.velocity for t in confirmed], self.params.colregs.min_vessel_speed_m_s)
+        # the vessels under way, and only they, are met by the rules and cleared the way of
         self.encounters = {t.id: colregs.classify(pose.position, pose.heading_rad, own_v, t.position, t.velocity,
                                                   self.params.colregs)
-                           for t in self.tracker.tracks if self._moving(t) and t.persistent}
+                           for t, vessel in zip(confirmed, vessels) if vessel and self._moving(t) and t.persistent}
         none = colregs.Encounter("", -1.0, -1.0, 0)
         self.bus.publish("perception/tracks", m.Tracks(stamp_s=msg.stamp_s, ping_number=msg.ping_number, tracks=[
             m.Track(id=t.id, x_m=float(t.x[0]), y_m=float(t.x[1]), vx_m_s=float(t.x[2]), vy_m_s=float(t.x[3]),
@@ -246,10 +274,8 @@ class Planner(Service):
     def _moving(self, track) -> bool:
         return self.tracker.moving(track, self.params.min_speed_m_s)
 
-    def _zones(self, msg: m.Obstacles, pose: core.Pose, tracks: list) -> tuple[list[core.Zone], list, list]:
-        """The zones to plan with (vehicle frame of the ping), for each the id of the track
-        it stands for (None for the extra circles of a swept zone and for zones without a
-        track), and the barriers the rules of the road put by the vessels that have them.
+    def _zones(self, msg: m.Obstacles, pose: core.Pose, tracks: list) -> Picture:
+        """What to plan with, in the vehicle frame of the ping (see `Picture`).
 
         Snapshot mode (velocity_aware false): this ping's zones, and the obstacle memory for
         those out of the view. Velocity-aware: every track — this ping's detections where
@@ -265,8 +291,9 @@ class Planner(Service):
         tracks = [t for t, ok in zip(tracks, real) if ok]
         if not self.params.velocity_aware:
             zones = self.memory.update(detected, pose, msg.stamp_s)
-            return zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected)), []
-        zones, ids, barriers = [], [], []
+            return Picture(zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected)))
+        out = Picture([], [])
+        zones, ids = out.zones, out.ids
 
         def add(zone, track):
             if self._moving(track):
@@ -274,10 +301,20 @@ class Planner(Service):
                 swept = core.swept_zones_clear_of(zone, velocity_v, self.params.horizon_s)
                 zones.extend(swept)
                 ids.extend([track.id] + [None] * (len(swept) - 1))
-                if track.id in self.encounters:
-                    barrier = colregs.rule_barrier(zone.center_m, velocity_v, self.encounters[track.id])
+                encounter = self.encounters.get(track.id)
+                if encounter is not None:
+                    barrier = colregs.rule_barrier(zone.center_m, velocity_v, encounter)
                     if barrier is not None:
-                        barriers.append(barrier)
+                        out.barriers.append(barrier)
+                if encounter is not None and encounter.tcpa_s > 0 and any(
+                        core.inside_zone(np.zeros(2), z) for z in core.swept_zones(zone, velocity_v,
+                                                                                   self.params.horizon_s)):
+                    # the vehicle is in its way, and it is closing (a vessel astern that we draw
+                    # away from is not): out of its way is off the line it sails (three
+                    # horizons of it), not only past the end of its sweep, where it would come on
+                    out.way_zones.extend(core.swept_zones(zone, velocity_v, 3 * self.params.horizon_s))
+                    if encounter is not None and encounter.side == colregs.PORT:
+                        out.way_sides.append((np.asarray(zone.center_m, float), velocity_v))
             else:
                 zones.append(zone)
                 ids.append(track.id)
@@ -294,7 +331,7 @@ class Planner(Service):
             c = world_to_vehicle(where, pose.position, pose.heading_rad)
             add(core.Zone((float(c[0]), float(c[1])), t.protection_semi_axes_m,
                           t.orientation_w_rad - pose.heading_rad, (t.semi_axes_m[0] + r, t.semi_axes_m[1] + r)), t)
-        return zones, ids, barriers
+        return out
 
     @staticmethod
     def _velocity_v(track, pose: core.Pose) -> np.ndarray:
@@ -334,4 +371,5 @@ class Planner(Service):
                 "tracks": len(self.tracker.tracks), "moving_tracks": sum(self._moving(t) for t in self.tracker.tracks),
                 "side_kept": self.sides["kept"], "side_switched": self.sides["switched"],
                 "colregs_kept": self.rules["kept"], "colregs_yielded": self.rules["yielded"],
-                "encounters": sum(bool(e.situation) for e in self.encounters.values())}
+                "encounters": sum(bool(e.situation) for e in self.encounters.values()),
+                "cleared_way": self.cleared_way}
