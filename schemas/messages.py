@@ -151,7 +151,8 @@ class Track:
     protection_semi_axes_m: tuple[float, ...] = spec(unit="m", lo=0.0, hi=1000.0)
     hits: int = spec(lo=0, doc="pings it was seen in")
     misses: int = spec(0, lo=0, doc="pings in a row it should have been seen in and was not")
-    moving: bool = spec(False, doc="confirmed and faster than the planner's threshold and twice its uncertainty")
+    moving: bool = spec(False, doc="confirmed, faster than the planner's threshold and three times its "
+                                          "uncertainty, and moving against the rest of the scene")
     last_seen_s: float = spec(**STAMP)
     encounter: str = spec("", choices=("", "head_on", "crossing_give_way", "crossing_stand_on", "overtaking"),
                           doc="the rules of the road's situation with this vessel (COLREGs 13-15); empty: none")

@@ -180,6 +180,7 @@ def test_piles_that_drift_together_with_the_pose_estimate_are_not_vessels():
 
 @pytest.mark.parametrize("run, cls, what", [
     (70, "overtaking", "the goal lies on the overtaken vessel's track: held there, the vehicle was run down at 62 s"),
+    (19, "berth", "leaving a berth: waypoints carried to the world with the settling estimate led at the pile"),
     (1, "channel", "the channel's piles seemed to move with the settling estimate; taken for vessels, "
                    "their rules walled the goal off"),
 ])
@@ -188,3 +189,17 @@ def test_monte_carlo_runs_that_once_failed(run, cls, what):
 
     r = inproc.run(montecarlo.draw(run, cls, 1)).result
     assert r["reached_goal"] and not r["collided"], what
+
+
+def test_waypoints_that_lead_deeper_into_the_zone_the_vehicle_is_in_are_not_kept():
+    """Inside a pile's zone (1.05 m from it, the zone 2.5 m): waypoints straight past it keep
+    the distance; waypoints carried to the world with an estimate 0.7 m off lead at it."""
+    pile = core.Zone((-1.05, 0.45), (2.5, 2.5), core_semi_axes_m=(0.9, 0.9))
+    pose = core.Pose(0.0, 0.0, 0.0)
+    assert not core.leads_deeper(np.array([[0.3, 1.3], [0.5, 2.6], [0.6, 3.9]]), [pile], pose)
+    assert core.leads_deeper(np.array([[-0.6, 1.3], [-0.7, 2.6]]), [pile], pose)
+    assert not core.leads_deeper(np.array([[-0.6, 1.3]]), [], pose)
+    # and the plan leaves at once, rather than follow them for five plans
+    state = core.PlannerState(previous_waypoints=np.array([[-0.6, 1.3], [-0.7, 2.6]]), previous_plan_id=1)
+    p = core.plan(GEOM, state, [pile], pose, np.array([0.0, 20.0]), 1.3, leave_zones=True)
+    assert p.found and p.reason == core.LEAVING_ZONE

@@ -154,6 +154,43 @@ def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, in
     return int(rows[i]), int(cols[i])
 
 
+def _zone_depth(points: np.ndarray, zone: Zone) -> np.ndarray:
+    """Of points (N x 2, vehicle frame): how far out in `zone` each is, as a fraction of its
+    semi-axes (1 on its edge, 0 at its centre)."""
+    d = np.asarray(points, float) - np.asarray(zone.center_m, float)
+    u = np.array([math.sin(zone.orientation_rad), math.cos(zone.orientation_rad)])
+    along, across = d @ u, d[:, 0] * u[1] - d[:, 1] * u[0]
+    return np.hypot(along / zone.semi_axes_m[0], across / zone.semi_axes_m[1])
+
+
+def leads_deeper(waypoints_world: np.ndarray, zones: list[Zone], pose: Pose, margin_m: float = 0.15,
+                 ahead_m: float = 3.0, step_m: float = 0.1) -> bool:
+    """Whether following `waypoints_world` from the vehicle (straight legs, the first from
+    where it is; the first `ahead_m` of them) takes it more than `margin_m` deeper into a
+    zone it is inside. Waypoints planned clear of a zone that the vehicle has cut into lead
+    out of it again, or round it no deeper than a chord's cut (eq. 12: 8 cm for the paper's
+    C = 1.3 m on r_pro = 2.5 m); waypoints planned before the obstacle was seen, or with a
+    pose estimate that has since moved, can lead straight at it."""
+    inside = [z for z in zones if inside_zone(np.zeros(2), z)]
+    if not inside or len(waypoints_world) == 0:
+        return False
+    legs = np.vstack([np.zeros((1, 2)), world_to_vehicle(np.asarray(waypoints_world, float).reshape(-1, 2),
+                                                          pose.position, pose.heading_rad)])
+    pts, travelled = [], 0.0
+    for a, b in zip(legs[:-1], legs[1:]):
+        n = max(1, int(math.ceil(float(np.hypot(*(b - a))) / step_m)))
+        pts.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+        travelled += float(np.hypot(*(b - a)))
+        if travelled >= ahead_m:
+            break
+    pts = np.vstack(pts)
+    for z in inside:
+        now = float(_zone_depth(np.zeros((1, 2)), z)[0])
+        if float(_zone_depth(pts, z).min()) < now - margin_m / min(z.semi_axes_m):
+            return True
+    return False
+
+
 def zones_to_leave(zones: list[Zone], start_m: np.ndarray, resolution_m: float,
                    margin_m: float = 0.15) -> list[Zone] | None:
     """The zones with each one the vehicle (the start cell's centre, `start_m`, vehicle
@@ -193,15 +230,18 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
     `approach`, a blocked or walled-off goal is approached as near as the zones allow. With
     `leave_zones`, a vehicle inside protection zones plans its way out (`zones_to_leave`)
     when it has no previous waypoints to follow (a start at a berth, a restart) or after
-    `leave_after` plans in a row inside them; a brief cut-in keeps the paper's answer, the
-    previous waypoints, which were planned clear of the zone."""
+    `leave_after` plans in a row inside them, or at once when the previous waypoints lead
+    deeper into the zone (`leads_deeper`: as at a berth, waypoints carried to the world with
+    a GPS filter's first, still moving, estimate); a brief cut-in keeps the paper's answer,
+    the previous waypoints, which were planned clear of the zone."""
     state.plans += 1
     free = free_space(geometry, zones, barriers)
     start = geometry.origin_px
     leaving = False
     state.blocked_in_a_row = state.blocked_in_a_row + 1 if not free[start] else 0
     if leave_zones and not free[start] and (len(state.previous_waypoints) == 0
-                                            or state.blocked_in_a_row > leave_after):
+                                            or state.blocked_in_a_row > leave_after
+                                            or leads_deeper(state.previous_waypoints, zones, pose)):
         shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m)
         if shrunk is not None:
             free = free_space(geometry, shrunk, barriers)

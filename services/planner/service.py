@@ -37,7 +37,8 @@ class PlannerServiceParams:
     leave_zones: bool = True
     obstacle_memory_s: float = 60.0  # zones outside the sonar's sector are kept this long; 0: the current frame only
     # beyond the paper's snapshots: a tracked moving obstacle's zone covers where it will be
-    # over `horizon_s`; `min_speed_m_s` (and twice its uncertainty) is what counts as moving
+    # over `horizon_s`; `min_speed_m_s` (and three times its uncertainty, and against the
+    # rest of the scene) is what counts as moving
     velocity_aware: bool = True
     horizon_s: float = 10.0
     min_speed_m_s: float = 0.05
@@ -140,6 +141,7 @@ class Planner(Service):
         self.sides = {"kept": 0, "switched": 0}
         self.encounters: dict[int, colregs.Encounter] = {}  # track id -> its encounter, this ping
         self.rules = {"kept": 0, "yielded": 0}  # plans made under the rules of the road, and without them
+        self.against_scene: set[int] = set()  # confirmed tracks moving against the scene's median (this ping)
         self.cleared_way = 0  # plans out of a vessel's way
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
@@ -256,7 +258,11 @@ class Planner(Service):
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
         own_v = self.poses.velocity()
         confirmed = [t for t in self.tracker.tracks if t.hits >= self.params.tracking.confirm_hits]
-        vessels = colregs.under_way([t.velocity for t in confirmed], self.params.colregs.min_vessel_speed_m_s)
+        velocities = [t.velocity for t in confirmed]
+        # moving against the rest of the scene, not with the pose estimate's drift
+        self.against_scene = {t.id for t, ok in zip(confirmed, colregs.under_way(velocities, self.params.min_speed_m_s))
+                              if ok}
+        vessels = colregs.under_way(velocities, self.params.colregs.min_vessel_speed_m_s)
         # the vessels under way, and only they, are met by the rules and cleared the way of
         self.encounters = {t.id: colregs.classify(pose.position, pose.heading_rad, own_v, t.position, t.velocity,
                                                   self.params.colregs)
@@ -272,7 +278,11 @@ class Planner(Service):
         return assigned
 
     def _moving(self, track) -> bool:
-        return self.tracker.moving(track, self.params.min_speed_m_s)
+        """Confidently moving (the tracker's test), and against the rest of the scene: a pose
+        estimate that settles or drifts moves every static pile at once, and a pile swept or
+        carried on by that false velocity is lost (a berth's pile, seen at the sector's edge
+        while the filter settled, was carried off the boat's side in two seconds)."""
+        return self.tracker.moving(track, self.params.min_speed_m_s) and track.id in self.against_scene
 
     def _zones(self, msg: m.Obstacles, pose: core.Pose, tracks: list) -> Picture:
         """What to plan with, in the vehicle frame of the ping (see `Picture`).

@@ -100,9 +100,12 @@ class Track:
         return float(math.sqrt(max(u @ cov @ u, 0.0)))
 
     def is_moving(self, min_speed_m_s: float) -> bool:
-        """Confidently moving: faster than `min_speed_m_s` and than twice its uncertainty."""
+        """Confidently moving: faster than `min_speed_m_s` and than three times its uncertainty
+        (at twice, one static track in twenty seemed to move on any ping: a berth's pile, seen
+        a few times at the sector's edge while the GPS filter settled, was carried off by its
+        false velocity and the boat leaving the berth grazed it)."""
         speed = float(np.hypot(*self.velocity))
-        return speed > min_speed_m_s and speed > 2.0 * self.speed_sigma_m_s()
+        return speed > min_speed_m_s and speed > 3.0 * self.speed_sigma_m_s()
 
 
 @dataclass
