@@ -180,6 +180,8 @@ def test_piles_that_drift_together_with_the_pose_estimate_are_not_vessels():
 
 @pytest.mark.parametrize("run, cls, what", [
     (70, "overtaking", "the goal lies on the overtaken vessel's track: held there, the vehicle was run down at 62 s"),
+    (54, "overtaking", "the overtaken vessel, abeam and out of view for 20 s, stopped counting as moving and was put "
+                       "back where last seen; the boat turned for its goal across the vessel's track"),
     (19, "berth", "leaving a berth: waypoints carried to the world with the settling estimate led at the pile"),
     (1, "channel", "the channel's piles seemed to move with the settling estimate; taken for vessels, "
                    "their rules walled the goal off"),

@@ -189,6 +189,8 @@ def test_clearing_a_vessels_way_is_not_slowed_by_the_approach_or_a_near_obstacle
     from sonarnav.services.planner import core as planner_core
 
     assert core.CLEARING_WAY == planner_core.CLEARING_WAY
+    assert set(core.NOT_TO_GOAL) == {planner_core.CLEARING_WAY, planner_core.LEAVING_ZONE,
+                                     planner_core.APPROACH_BLOCKED, planner_core.APPROACH_UNREACHABLE}
     p = core.GuidanceParams()
     kw = dict(picture_age_s=0.5, clearance_m=0.3, dist_goal_m=1.0, hit_radius_m=0.5, psi_rad=0.0,
               approach_fraction=0.1)

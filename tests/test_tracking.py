@@ -156,3 +156,30 @@ def test_persistence_parameters_are_checked():
     for hits, of in ((0, 3), (4, 3), (3, 40)):
         with pytest.raises(ValueError, match="persistence"):
             TrackerParams(persist_hits=hits, persist_of=of)
+
+
+def test_a_vessel_coasting_out_of_view_still_counts_as_moving():
+    """Its velocity's uncertainty grows while unseen; whether it moves is judged on what was
+    last measured: a vessel abeam, out of the sector, has not stopped."""
+    rng = np.random.default_rng(2)
+    tr = Tracker(TrackerParams(coast_s=60.0))
+    v = np.array([0.0, 0.25])
+    for k in range(100):
+        tr.update([meas(*(np.array([3.0, 5.0]) + v * 0.1 * k + rng.normal(0, 0.15, 2)))], 0.1 * k, always)
+    (t,) = tr.tracks
+    assert t.is_moving(0.05)
+    for k in range(100, 400):  # 30 s out of the sector
+        tr.update([], 0.1 * k, lambda _: False)
+    (t,) = tr.tracks
+    assert t.speed_sigma_m_s() > t.speed_sigma_m_s(t.seen_velocity_P)  # it grew, unseen
+    assert t.is_moving(0.05) and np.hypot(*(t.position - [3.0, 5.0 + 0.25 * 39.9])) < 1.0
+
+
+def test_a_static_track_moving_by_two_sigmas_is_not_moving():
+    tr = Tracker()
+    (t,) = tr.update([meas(0.0, 10.0)], 0.0, always)
+    t.x[2:] = [0.0, 0.3]
+    t.P[2:, 2:] = np.eye(2) * 0.15 ** 2  # 0.3 m/s at two sigmas: noise, not motion
+    assert not t.is_moving(0.05)
+    t.P[2:, 2:] = np.eye(2) * 0.09 ** 2  # at three and a third
+    assert t.is_moving(0.05)

@@ -93,11 +93,15 @@ class GuidanceState:
     picture_stamp_s: float = -math.inf  # stamp of the ping the latest plan was made on
     clearance_m: float = math.inf  # the latest plan's, at its pose
     goal_unreachable: bool = False  # the latest plan's verdict
-    clearing_way: bool = False  # the latest plan is out of a moving vessel's way
+    clearing_way: bool = False  # the latest found plan is out of a moving vessel's way
+    to_goal: bool = True  # the latest found plan goes to the goal (see NOT_TO_GOAL)
     arrived_by: str = ""
 
 
 CLEARING_WAY = "clearing_way"  # Path.reason of a plan out of a moving vessel's way (planner.core)
+# Path.reason of the found plans that do not go to the goal: out of a vessel's way or of a
+# zone, or to the nearest place to a goal that is blocked or walled off (planner.core)
+NOT_TO_GOAL = (CLEARING_WAY, "leaving_zone", "approach_goal_blocked", "approach_unreachable")
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
@@ -107,7 +111,7 @@ def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
 
 def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float,
                   found: bool = True, picture_stamp_s: float | None = None, clearance_m: float = math.inf,
-                  goal_unreachable: bool = False, clearing_way: bool = False) -> None:
+                  goal_unreachable: bool = False, reason: str = "") -> None:
     """Take the planner's latest answer. A new plan restarts at its first waypoint. A
     failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
     waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
@@ -117,7 +121,9 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.picture_stamp_s = stamp_s if picture_stamp_s is None else picture_stamp_s
     state.clearance_m = clearance_m
     state.goal_unreachable = goal_unreachable
-    state.clearing_way = clearing_way
+    if found:  # a failed plan re-sends the waypoints of the last found one: what they are stays
+        state.clearing_way = reason == CLEARING_WAY
+        state.to_goal = reason not in NOT_TO_GOAL
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
     if same or (not found and (len(waypoints) == 0 or plan_id == state.plan_id)):
@@ -156,8 +162,12 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         return Output(0, 0, "stale_pose", heading_rad=heading_rad)
     dist_goal = float(np.hypot(*(position - goal_m)))
     margin = max(params.slip_margin_m, params.slip_sigmas * position_sigma_m)
-    slipping = state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
-    state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal)
+    # getting farther on a plan that does not go to the goal (out of a zone or a vessel's way,
+    # or held off a blocked goal) is not an overshoot
+    slipping = (state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
+                and state.to_goal)
+    # the nearest yet, on the way to the goal: a plan that takes the vehicle elsewhere restarts it
+    state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if state.to_goal else dist_goal
     # an uncertain estimate aims inside the hit radius by its sigma (never below half of it),
     # so that the vehicle, not only its estimate, ends inside
     goal_radius = max(0.5 * hit_radius_m, hit_radius_m - max(0.0, position_sigma_m))

@@ -78,6 +78,7 @@ class Picture:
 
     zones: list
     ids: list
+    moving: list = field(default_factory=list)  # for each zone: it stands for a moving track (or sweeps one)
     barriers: list = field(default_factory=list)
     way_zones: list = field(default_factory=list)
     way_sides: list = field(default_factory=list)
@@ -203,6 +204,12 @@ class Planner(Service):
         else:
             result, outcome = core.plan_with_commitment(*args, barriers=rule_barriers, **options)
             goal_evidence = result.reason
+        if any(picture.moving) and goal_evidence in core.GOAL_OUT_OF_REACH:
+            # a vessel on or before the goal is passing: whether the goal is out of reach is
+            # a matter for what stands still (a slow vessel that sailed over the goal for 30 s
+            # had the goal declared unreachable, and the boat held 3 m off it)
+            goal_evidence = core.goal_reason(self.geometry, [z for z, m in zip(zones, picture.moving) if not m],
+                                             pose, goal_w)
         if rule_barriers:
             kept = result.found
             if not kept:  # no way that keeps the rules: not hitting anything comes first
@@ -311,6 +318,7 @@ class Planner(Service):
                 swept = core.swept_zones_clear_of(zone, velocity_v, self.params.horizon_s)
                 zones.extend(swept)
                 ids.extend([track.id] + [None] * (len(swept) - 1))
+                out.moving.extend([True] * len(swept))
                 encounter = self.encounters.get(track.id)
                 if encounter is not None:
                     barrier = colregs.rule_barrier(zone.center_m, velocity_v, encounter)
@@ -328,6 +336,7 @@ class Planner(Service):
             else:
                 zones.append(zone)
                 ids.append(track.id)
+                out.moving.append(False)
 
         for zone, track in zip(detected, tracks):
             add(zone, track)

@@ -80,6 +80,9 @@ class Track:
     misses: int = 0
     recent: int = 1  # the last pings that had it in view, newest in bit 0: 1 seen, 0 missed
     persistent: bool = False  # seen often enough to be real (TrackerParams.persist_hits), and since
+    # the velocity's covariance when last seen: whether it moves is judged on what was measured;
+    # coasting out of view its uncertainty grows, but a vessel abeam has not stopped
+    seen_velocity_P: np.ndarray | None = None
 
     @property
     def position(self) -> np.ndarray:
@@ -89,10 +92,11 @@ class Track:
     def velocity(self) -> np.ndarray:
         return self.x[2:]
 
-    def speed_sigma_m_s(self) -> float:
-        """Standard deviation of the speed along the estimated velocity (or the larger one)."""
+    def speed_sigma_m_s(self, cov: np.ndarray | None = None) -> float:
+        """Standard deviation of the speed along the estimated velocity (or the larger one);
+        of the present covariance, or of `cov` (2 x 2)."""
         v = self.velocity
-        cov = self.P[2:, 2:]
+        cov = self.P[2:, 2:] if cov is None else cov
         n = float(np.hypot(*v))
         if n < 1e-9:
             return float(math.sqrt(max(np.linalg.eigvalsh(cov))))
@@ -103,9 +107,12 @@ class Track:
         """Confidently moving: faster than `min_speed_m_s` and than three times its uncertainty
         (at twice, one static track in twenty seemed to move on any ping: a berth's pile, seen
         a few times at the sector's edge while the GPS filter settled, was carried off by its
-        false velocity and the boat leaving the berth grazed it)."""
+        false velocity and the boat leaving the berth grazed it). The uncertainty is the one the
+        track had when last seen (while it coasts out of view, a vessel overtaken and abeam of
+        us stopped counting as moving after 20 s, was put back where last seen, and ran into
+        the boat that turned for its goal)."""
         speed = float(np.hypot(*self.velocity))
-        return speed > min_speed_m_s and speed > 3.0 * self.speed_sigma_m_s()
+        return speed > min_speed_m_s and speed > 3.0 * self.speed_sigma_m_s(self.seen_velocity_P)
 
 
 @dataclass
@@ -191,6 +198,7 @@ class Tracker:
             track.seen_position = np.asarray(meas.center_w, float)
             track.hits += 1
             track.misses = 0
+            track.seen_velocity_P = track.P[2:, 2:].copy()
             self._remember(track, True)
             assigned[mi] = track
         kept = []
