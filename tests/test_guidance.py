@@ -167,12 +167,16 @@ def test_an_uncertain_estimate_is_not_taken_for_an_overshoot():
 def test_an_uncertain_estimate_aims_inside_the_hit_radius():
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
-    assert step(s, position=(0.0, 19.6), position_sigma_m=0.2).state == "tracking"  # 0.4 m > 0.5 - 0.2
-    out = step(s, position=(0.0, 19.75), position_sigma_m=0.2)
+    assert step(s, position=(0.0, 19.6), position_sigma_m=0.2).state == "tracking"  # 0.4 m > 0.5 - 2 x 0.2
+    assert step(s, position=(0.0, 19.75), position_sigma_m=0.2).state == "tracking"
+    out = step(s, position=(0.0, 19.92), position_sigma_m=0.2)
     assert (out.state, out.arrived_by) == ("arrived", "hit_radius")
     sure = core.GuidanceState()
     core.set_waypoints(sure, np.array([[0.0, 20.0]]), 1, 10.0)
     assert step(sure, position=(0.0, 19.6)).state == "arrived"  # no sigma: the hit radius as it is
+    floor = core.GuidanceState()
+    core.set_waypoints(floor, np.array([[0.0, 20.0]]), 1, 10.0)
+    assert step(floor, position=(0.0, 19.91), position_sigma_m=1.0).state == "arrived"  # never below 0.2 x 0.5 m
 
 
 def test_a_sharp_turn_is_made_slowly_and_a_short_paths_end_is_approached_slowly():

@@ -33,6 +33,12 @@ class GuidanceParams:
     # sigma: a noisy estimate's jitter is not an overshoot
     slip_margin_m: float = 0.05
     slip_sigmas: float = 2.0
+    # An uncertain estimate aims inside the hit radius by aim_sigmas of its sigma (never below
+    # aim_floor of the radius), so that the vehicle, not only its estimate, ends inside: at one
+    # sigma (and half the radius), 3 runs in 84 of the Monte Carlo study ended 0.50-0.59 m
+    # from the goal with the estimate 0.27-0.35 m from it
+    aim_sigmas: float = 2.0
+    aim_floor: float = 0.2
     # Final approach: within approach_distance_m (along the path) of the goal the surge falls
     # linearly with the distance, to approach_surge_ref at the hit radius, so the vehicle
     # coasts into the hit radius instead of through it: it coasts speed x its surge time
@@ -58,7 +64,8 @@ class GuidanceParams:
     def __post_init__(self):
         if not (0 < self.slow_picture_age_s < self.stop_picture_age_s):
             raise ValueError("slow_picture_age_s must be positive and below stop_picture_age_s")
-        for name in ("slip_margin_m", "slip_sigmas", "approach_distance_m", "slow_clearance_m", "slow_turn_deg"):
+        for name in ("slip_margin_m", "slip_sigmas", "aim_sigmas", "aim_floor", "approach_distance_m", "slow_clearance_m",
+                     "slow_turn_deg"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative")
         if not 1 <= self.approach_surge_ref <= 100:
@@ -168,9 +175,8 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
                 and state.to_goal)
     # the nearest yet, on the way to the goal: a plan that takes the vehicle elsewhere restarts it
     state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if state.to_goal else dist_goal
-    # an uncertain estimate aims inside the hit radius by its sigma (never below half of it),
-    # so that the vehicle, not only its estimate, ends inside
-    goal_radius = max(0.5 * hit_radius_m, hit_radius_m - max(0.0, position_sigma_m))
+    # an uncertain estimate aims inside the hit radius (aim_sigmas, aim_floor)
+    goal_radius = max(params.aim_floor * hit_radius_m, hit_radius_m - params.aim_sigmas * max(0.0, position_sigma_m))
     if not state.arrived and (dist_goal <= goal_radius or slipping):
         state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
         state.arrived_by = "hit_radius" if dist_goal <= goal_radius else "slip_radius"
