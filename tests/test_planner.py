@@ -195,6 +195,8 @@ def test_zones_to_leave_shrinks_only_the_zones_the_vehicle_is_in_and_never_into_
     assert out[1] == away
     a, b = out[0].semi_axes_m
     assert 1.0 <= a < 1.6 - 0.1 and a == b  # just short of the vehicle, not into the pile and the vehicle's radius
+    a, _ = core.zones_to_leave([inside], np.zeros(2), 0.06, margin_m=0.05)[0].semi_axes_m
+    assert 1.6 - 0.12 < a < 1.6 - 0.03  # a way out that may go no deeper than 5 cm
     assert core.zones_to_leave([core.Zone((0.8, 0.0), (2.5, 2.5), core_semi_axes_m=(1.0, 1.0))], np.zeros(2), 0.06) is None
     assert core.zones_to_leave([core.Zone((1.6, 0.0), (2.5, 2.5))], np.zeros(2), 0.06) is None  # no core known: not shrunk
 

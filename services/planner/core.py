@@ -196,7 +196,7 @@ def zones_to_leave(zones: list[Zone], start_m: np.ndarray, resolution_m: float,
     """The zones with each one the vehicle (the start cell's centre, `start_m`, vehicle
     frame) is inside shrunk about its centre to `margin_m` short of it, but never smaller
     than its core; None when that cannot free the vehicle (it is inside a core, or inside a
-    zone whose core is unknown)."""
+    zone whose core is unknown). The margin is how much deeper a path out may go."""
     start_m = np.asarray(start_m, float)
     out = []
     for z in zones:
@@ -239,10 +239,19 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
     start = geometry.origin_px
     leaving = False
     state.blocked_in_a_row = state.blocked_in_a_row + 1 if not free[start] else 0
-    if leave_zones and not free[start] and (len(state.previous_waypoints) == 0
-                                            or state.blocked_in_a_row > leave_after
-                                            or leads_deeper(state.previous_waypoints, zones, pose)):
-        shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m)
+    margin_m = None  # whether to plan the way out of the zones the vehicle is in, and how
+    if leave_zones and not free[start]:
+        # a start at a berth or after a restart, or long inside: the way out as before; kept
+        # waypoints that lead deeper in: a way out that goes no deeper than 5 cm (the plan
+        # after it may be in the same case again; at 15 cm, a run over Zenoh came 0.42 m
+        # inside a pile's zone, min ID 0.98 m, where three runs at 5 cm kept 1.40-1.90 m)
+        if len(state.previous_waypoints) == 0 or state.blocked_in_a_row > leave_after:
+            margin_m = 0.15
+        elif leads_deeper(state.previous_waypoints, zones, pose):
+            margin_m = 0.05
+    if margin_m is not None:
+        shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m,
+                                margin_m)
         if shrunk is not None:
             free = free_space(geometry, shrunk, barriers)
             leaving = bool(free[start])
