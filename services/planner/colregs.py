@@ -51,21 +51,27 @@ class Encounter:
     side: int  # PORT or STARBOARD: the side the rules ask the vessel to be passed on; 0: either
 
 
-def under_way(velocities, min_speed_m_s: float) -> np.ndarray:
-    """Which of the tracks' velocities (N x 2, world frame) are vessels under way: moving by
-    more than `min_speed_m_s` against the median of the other tracks (zero with none).
+def speeds_against_scene(velocities) -> np.ndarray:
+    """Of each of the tracks' velocities (N x 2, world frame), its speed against the median
+    of the other tracks' (against zero with none).
 
     A pose estimate that drifts (a GPS with a metre of noise, while its filter settles) makes
     every static pile appear to move together, at up to half a metre a second; the rules must
     not take a wall of piles for a line of vessels. Most of a harbour stands still, so the
     scene's median is that drift."""
     v = np.asarray(velocities, float).reshape(-1, 2)
-    out = np.zeros(len(v), bool)
+    out = np.zeros(len(v))
     for i in range(len(v)):
         others = np.delete(v, i, axis=0)
         reference = np.median(others, axis=0) if len(others) else np.zeros(2)
-        out[i] = float(np.hypot(*(v[i] - reference))) >= min_speed_m_s
+        out[i] = float(np.hypot(*(v[i] - reference)))
     return out
+
+
+def under_way(velocities, min_speed_m_s: float) -> np.ndarray:
+    """Which of the tracks' velocities are vessels under way: moving by more than
+    `min_speed_m_s` against the rest of the scene (`speeds_against_scene`)."""
+    return speeds_against_scene(velocities) >= min_speed_m_s
 
 
 def closest_approach(rel_position: np.ndarray, rel_velocity: np.ndarray) -> tuple[float, float]:

@@ -265,11 +265,10 @@ class Planner(Service):
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
         own_v = self.poses.velocity()
         confirmed = [t for t in self.tracker.tracks if t.hits >= self.params.tracking.confirm_hits]
-        velocities = [t.velocity for t in confirmed]
         # moving against the rest of the scene, not with the pose estimate's drift
-        self.against_scene = {t.id for t, ok in zip(confirmed, colregs.under_way(velocities, self.params.min_speed_m_s))
-                              if ok}
-        vessels = colregs.under_way(velocities, self.params.colregs.min_vessel_speed_m_s)
+        speeds = colregs.speeds_against_scene([t.velocity for t in confirmed])
+        self.against_scene = {t.id for t, s in zip(confirmed, speeds) if s >= self.params.min_speed_m_s}
+        vessels = speeds >= self.params.colregs.min_vessel_speed_m_s
         # the vessels under way, and only they, are met by the rules and cleared the way of
         self.encounters = {t.id: colregs.classify(pose.position, pose.heading_rad, own_v, t.position, t.velocity,
                                                   self.params.colregs)
@@ -331,7 +330,7 @@ class Planner(Service):
                     # away from is not): out of its way is off the line it sails (three
                     # horizons of it), not only past the end of its sweep, where it would come on
                     out.way_zones.extend(core.swept_zones(zone, velocity_v, 3 * self.params.horizon_s))
-                    if encounter is not None and encounter.side == colregs.PORT:
+                    if encounter.side == colregs.PORT:
                         out.way_sides.append((np.asarray(zone.center_m, float), velocity_v))
             else:
                 zones.append(zone)
