@@ -113,6 +113,8 @@ class Obstacle:
     orientation_rad: float = spec(0.0, **ANGLE)
     area_px: int = spec(0, lo=0)
     mean_intensity: float = spec(0.0, lo=0.0, hi=255.0)
+    extended: bool = spec(False, doc="a piece of an extended echo (a wall, a quay): its motion along the echo "
+                                     "cannot be seen, so it is never taken for a moving vessel")
 
     def __post_init__(self):
         for name in ("center_m", "semi_axes_m", "protection_semi_axes_m"):
@@ -353,6 +355,17 @@ class TruthObstacle:
 
 
 @dataclass(frozen=True, kw_only=True)
+class TruthWall:
+    """A quay, pontoon or breakwater: a polyline of world points, solid within half its
+    thickness; a closed one is a filled polygon."""
+
+    SCHEMA_VERSION = 1
+    points_m: np.ndarray = spec(dtype="<f8", shape=(None, 2), **METRES)
+    thickness_m: float = spec(unit="m", lo=0.0, hi=1000.0)
+    closed: bool = spec(False)
+
+
+@dataclass(frozen=True, kw_only=True)
 class Truth:
     """Ground truth of the simulated world: read by the simulated sonar and by evaluation."""
 
@@ -367,6 +380,7 @@ class Truth:
     obstacles: list[TruthObstacle] = spec(factory=list)
     thrust_left: int = spec(128, lo=0, hi=255)
     thrust_right: int = spec(128, lo=0, hi=255)
+    walls: list[TruthWall] = spec(factory=list)
 
 
 @dataclass(frozen=True, kw_only=True)

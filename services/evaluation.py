@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from . import walls
 from .planner import colregs
 
 
@@ -24,6 +25,23 @@ def inoffensive_distance_eq12(r_pro_m: float, spacing_m: float, r_obs_m: float, 
     if x_m is None or x_m <= r_pro_m:
         return r_pro_m * math.cos(theta) - r_obs_m - r_asv_m
     return x_m - r_obs_m - r_asv_m
+
+
+class WallClearance:
+    """The vehicle's clearance to the walls of a Truth message (negative: it is in one).
+    A run's walls do not change, so they are compiled on the first message that has them."""
+
+    def __init__(self):
+        self._key: tuple = ()
+        self._set = walls.WallSet(())
+
+    def __call__(self, truth) -> float:
+        if not truth.walls:
+            return math.inf
+        key = tuple(len(w.points_m) for w in truth.walls)
+        if key != self._key:
+            self._key, self._set = key, walls.WallSet([walls.of_message(w) for w in truth.walls])
+        return self._set.clearance((truth.x_m, truth.y_m)) - truth.vehicle_radius_m
 
 
 def collided(distance_m: float) -> bool:

@@ -21,6 +21,7 @@ from ..services.plant.core import ObstacleSpec, SensorParams, VehicleParams
 from ..services.planner.service import PlannerServiceParams
 from ..services.segmentation.core import SegmentationParams
 from ..services.sonar.core import SonarParams
+from ..services.walls import WallSet, WallSpec
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,7 @@ class Scenario:
     sonar_rate_hz: float = 10.0
     mission: MissionPlan = MissionPlan()
     obstacles: tuple[ObstacleSpec, ...] = ()
+    walls: tuple[WallSpec, ...] = ()  # quays, pontoons, breakwaters
     vehicle: VehicleParams = VehicleParams()
     sensors: SensorParams = SensorParams()
     sonar: SonarParams = SonarParams()
@@ -57,6 +59,17 @@ class Scenario:
             if math.dist((o.x_m, o.y_m), self.mission.goal_m) < o.radius_m and not (o.vx_m_s or o.vy_m_s):
                 raise ValueError(f"mission.goal_m {list(self.mission.goal_m)} is inside obstacles[{i}] "
                                  f"at ({o.x_m}, {o.y_m}): no vehicle can reach it")
+
+        for i, w in enumerate(self.walls):
+            one = WallSet([w])
+            gap = one.clearance(self.mission.start_m) - self.vehicle.radius_m
+            if gap < 0:
+                raise ValueError(f"walls[{i}] (thickness_m {w.thickness_m}) overlaps the vehicle at mission.start_m "
+                                 f"{list(self.mission.start_m)} (vehicle.radius_m {self.vehicle.radius_m}): "
+                                 f"they would start in collision")
+            if one.clearance(self.mission.goal_m) < 0:
+                raise ValueError(f"mission.goal_m {list(self.mission.goal_m)} is inside walls[{i}]: "
+                                 f"no vehicle can reach it")
 
     def mission_message(self, mission_id: str | None = None) -> m.Mission:
         return self.mission.message(mission_id or f"{self.name}-{uuid.uuid4().hex[:8]}", self.vehicle.radius_m)

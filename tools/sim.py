@@ -26,7 +26,7 @@ from ..schemas import keys as K
 from ..schemas import messages as m
 from ..services.config import ConfigError, to_dict, to_toml
 from ..services.plant.faults import Fault
-from ..services.evaluation import EncounterLog, inoffensive_distance
+from ..services.evaluation import EncounterLog, WallClearance, inoffensive_distance
 from ..services.registry import service_class
 from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod
@@ -69,7 +69,7 @@ def service_configs(sc: scenario_mod.Scenario, vehicle: str, endpoint: str, spee
     params = {
         "plant": PlantParams(speed=speed, start_m=sc.mission.start_m, start_heading_deg=sc.start_heading_deg,
                              seed=sc.seed, vehicle=sc.vehicle, sensors=sc.sensors_with_origin(),
-                             obstacles=sc.obstacles),
+                             obstacles=sc.obstacles, walls=sc.walls),
         "sonar": SonarServiceParams(rate_hz=sc.sonar_rate_hz, seed=sc.seed + 1000, sonar=sc.sonar),
         "segmentation": SegmentationServiceParams(default_protection_radius_m=sc.mission.protection_radius_m,
                                                   segmentation=sc.segmentation),
@@ -134,6 +134,7 @@ class Evaluation:
     trace: list[tuple] = field(default_factory=list)
     last_trace_s: float = -math.inf
     encounters: EncounterLog | None = None
+    wall_clearance: WallClearance = field(default_factory=WallClearance)
 
     def __post_init__(self):
         self.encounters = EncounterLog(self.vehicle_radius_m)
@@ -145,7 +146,7 @@ class Evaluation:
         self.max_abs_heading_deg = max(self.max_abs_heading_deg, abs(math.degrees(t.heading_rad)))
         ids = [inoffensive_distance(self.position, t.vehicle_radius_m, (o.x_m, o.y_m), o.radius_m)
                for o in t.obstacles]
-        d = min(ids) if ids else math.inf
+        d = min(ids + [self.wall_clearance(t)])
         if d < self.min_id_m:
             self.min_id_m, self.min_id_time_s = d, t.stamp_s
         if d < 0 and not self.collided:

@@ -212,6 +212,8 @@ def _draw_world(ax, sc: Scenario) -> None:
                                                                             o.y_m + 30 * o.vy_m_s)
             ax.annotate("", xy=end, xytext=(o.x_m, o.y_m), arrowprops=dict(arrowstyle="->", color="tab:red",
                                                                            alpha=0.6))
+    for w in sc.walls:  # solid within half the thickness of the line, as a wide stroke in data units
+        ax.add_patch(wall_patch(w, color="tab:red", alpha=0.8, zorder=3))
     gx, gy = sc.mission.goal_m
     ax.plot([sc.mission.start_m[0]], [sc.mission.start_m[1]], "ks", ms=5, label="start")
     ax.add_patch(Circle((gx, gy), sc.mission.waypoint_radius_m, fill=False, color="k", ls="--"))
@@ -220,6 +222,26 @@ def _draw_world(ax, sc: Scenario) -> None:
     ax.set_xlabel("X east (m)")
     ax.set_ylabel("Y north (m)")
     ax.grid(alpha=0.3)
+
+
+def wall_patch(w, **style):
+    """A wall drawn to scale: its outline grown by half its thickness (a closed one filled)."""
+    import cv2
+    from matplotlib.patches import Polygon
+
+    # rasterise at 2 cm, then trace the outline: exact enough for a plot, and any shape works
+    pts = w.array()
+    lo = pts.min(axis=0) - w.thickness_m
+    scale = 50.0
+    size = np.ceil((pts.max(axis=0) + w.thickness_m - lo) * scale).astype(int) + 1
+    img = np.zeros((size[1], size[0]), np.uint8)
+    px = np.round((pts - lo) * scale).astype(np.int32)
+    if w.closed:
+        cv2.fillPoly(img, [px], 255)
+    cv2.polylines(img, [px], w.closed, 255, max(1, int(round(w.thickness_m * scale))))
+    contours, _ = cv2.findContours(img, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    outline = max(contours, key=cv2.contourArea)[:, 0, :] / scale + lo
+    return Polygon(outline, closed=True, **style)
 
 
 def _saver(plt, out: Path, files: list[str], prefix: str = ""):

@@ -15,7 +15,7 @@ import numpy as np
 from ...schemas import keys as K
 from ...schemas import messages as m
 from ..estimator.core import local_to_latlon
-from ..evaluation import inoffensive_distance
+from ..evaluation import WallClearance, inoffensive_distance
 from ..fan import FanGeometry, ScanConverter
 from ..runtime import Service
 
@@ -119,6 +119,8 @@ class Monitor(Service):
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.truth_every = 1.0 / params.truth_rate_hz
         self.last_truth = -math.inf
+        self.wall_clearance = WallClearance()
+        self.walls_logged = False
         self.trail_truth: list[tuple[float, float]] = []
         self.trail_estimate: list[tuple[float, float]] = []
         self.last_trail = -math.inf
@@ -279,9 +281,14 @@ class Monitor(Service):
         self.rec.log("world/vehicle/truth", rr.Points3D(self._w(pos), colors=VEHICLE, radii=msg.vehicle_radius_m))
         circles = [self._w(ellipse_outline((o.x_m, o.y_m), (o.radius_m, o.radius_m), 0.0)) for o in msg.obstacles]
         self.rec.log("world/obstacles", rr.LineStrips3D(circles, colors=OBSTACLE, radii=0.03))
-        if msg.obstacles:
+        if msg.walls and not self.walls_logged:  # walls stand still: drawn once, as thick as they are
+            self.walls_logged = True
+            lines = [self._w(np.vstack([w.points_m, w.points_m[:1]]) if w.closed else w.points_m) for w in msg.walls]
+            self.rec.log("world/walls", rr.LineStrips3D(lines, colors=OBSTACLE,
+                                                        radii=[w.thickness_m / 2 for w in msg.walls]), static=True)
+        if msg.obstacles or msg.walls:
             ids = [inoffensive_distance(pos, msg.vehicle_radius_m, (o.x_m, o.y_m), o.radius_m) for o in msg.obstacles]
-            self.rec.log("plots/inoffensive_distance_m", rr.Scalars(min(ids)))
+            self.rec.log("plots/inoffensive_distance_m", rr.Scalars(min(ids + [self.wall_clearance(msg)])))
         self.rec.log("plots/heading/truth_deg", rr.Scalars(math.degrees(msg.heading_rad)))
         self.rec.log("plots/speed_m_s", rr.Scalars(msg.surge_m_s))
         self.trail_truth.append(pos)

@@ -59,11 +59,16 @@ class PlannerServiceParams:
     # with persistence on (tracking.persist_hits > 1), an obstacle this close is avoided from
     # its first ping: there is no time to wait for a second
     one_ping_within_m: float = 5.0
+    # a zone reaches at least this far beyond the obstacle grown by the vehicle's radius: the
+    # paper's r_pro is counted from an obstacle's centre, so round a big one (a pontoon's face
+    # fitted with one circle) it would end at the obstacle's own surface
+    min_clearance_m: float = 0.5
 
     def __post_init__(self):
         if self.neighbours not in astar.NEIGHBOURHOODS:
             raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
-        for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s", "unreachable_after_s"):
+        for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s", "unreachable_after_s",
+                     "min_clearance_m"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -259,7 +264,8 @@ class Planner(Service):
         meas = [Measurement(tuple(vehicle_to_world(np.asarray(o.center_m), pose.position, pose.heading_rad)),
                             tuple(o.semi_axes_m), tuple(o.protection_semi_axes_m), o.orientation_rad + pose.heading_rad,
                             sonar_covariance(pose.heading_rad + math.atan2(o.center_m[0], o.center_m[1]),
-                                             math.hypot(*o.center_m), sigma, math.radians(self.params.beam_width_deg)))
+                                             math.hypot(*o.center_m), sigma, math.radians(self.params.beam_width_deg)),
+                            o.extended)
                 for o in msg.obstacles]
         assigned = self.tracker.update(
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
@@ -297,9 +303,8 @@ class Planner(Service):
         those out of the view. Velocity-aware: every track — this ping's detections where
         they were seen, the others where their tracks put them — and a moving one's zone is
         swept over the horizon."""
-        r = self.mission.vehicle_radius_m
-        detected = [core.Zone(tuple(o.center_m), tuple(o.protection_semi_axes_m), o.orientation_rad,
-                              (o.semi_axes_m[0] + r, o.semi_axes_m[1] + r)) for o in msg.obstacles]
+        detected = [self._zone(o.center_m, o.semi_axes_m, o.protection_semi_axes_m, o.orientation_rad)
+                    for o in msg.obstacles]
         # persistence: what has not been seen often enough yet (a fish, a speckle) is not avoided
         real = [to_avoid(t, math.hypot(*z.center_m), self.params.one_ping_within_m) for z, t in zip(detected, tracks)]
         self.unconfirmed += real.count(False)
@@ -347,9 +352,17 @@ class Planner(Service):
             # seen, a moving one where its velocity has taken it
             where = t.position if self._moving(t) else t.seen_position
             c = world_to_vehicle(where, pose.position, pose.heading_rad)
-            add(core.Zone((float(c[0]), float(c[1])), t.protection_semi_axes_m,
-                          t.orientation_w_rad - pose.heading_rad, (t.semi_axes_m[0] + r, t.semi_axes_m[1] + r)), t)
+            add(self._zone(c, t.semi_axes_m, t.protection_semi_axes_m, t.orientation_w_rad - pose.heading_rad), t)
         return out
+
+    def _zone(self, center, semi_axes, protection, orientation_rad: float) -> core.Zone:
+        """An obstacle's zone in the vehicle frame: its protection, but at least `min_clearance_m`
+        beyond the obstacle grown by the vehicle's radius (its core, which no path enters)."""
+        r, margin = self.mission.vehicle_radius_m, self.params.min_clearance_m
+        core_axes = (semi_axes[0] + r, semi_axes[1] + r)
+        return core.Zone((float(center[0]), float(center[1])),
+                         (max(protection[0], core_axes[0] + margin), max(protection[1], core_axes[1] + margin)),
+                         orientation_rad, core_axes)
 
     @staticmethod
     def _velocity_v(track, pose: core.Pose) -> np.ndarray:

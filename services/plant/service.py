@@ -1,4 +1,4 @@
-"""plant (simulation only): the vehicle, the obstacles and the instruments; owns the
+"""plant (simulation only): the vehicle, the obstacles, the walls and the instruments; owns the
 simulated clock. Publishes the AHRS heading and GPS fixes as real instruments would, and
 the ground truth on a stream no control service reads."""
 
@@ -12,6 +12,7 @@ import numpy as np
 
 from ...schemas import messages as m
 from ..runtime import Service
+from ..walls import WallSpec
 from .core import ObstacleSpec, SensorParams, VehicleParams, VehicleState, World
 from .instruments import InstrumentBench, InstrumentSimParams
 
@@ -29,6 +30,7 @@ class PlantParams:
     vehicle: VehicleParams = VehicleParams()
     sensors: SensorParams = SensorParams()
     obstacles: tuple[ObstacleSpec, ...] = ()
+    walls: tuple[WallSpec, ...] = ()
     # instruments that speak their real protocols instead of publishing on the bus
     # (hardware in the loop: `sonarnav sim --instruments`)
     instruments: InstrumentSimParams = InstrumentSimParams()
@@ -62,6 +64,8 @@ class Plant(Service):
                              heading_rad=math.radians(params.start_heading_deg))
         self.world = World(params.vehicle, tuple(params.obstacles), params.sensors, state,
                            rng=np.random.default_rng(params.seed))
+        self.truth_walls = [m.TruthWall(points_m=w.array(), thickness_m=w.thickness_m, closed=w.closed)
+                            for w in params.walls]
         self.started = params.autostart
         self.steps = 0
         self._heading_every = max(1, round(1 / (params.heading_rate_hz * params.dt_s)))
@@ -102,7 +106,7 @@ class Plant(Service):
             yaw_rate_rad_s=s.yaw_rate_rad_s, vehicle_radius_m=w.vehicle.radius_m,
             obstacles=[m.TruthObstacle(x_m=x, y_m=y, radius_m=r, vx_m_s=vx, vy_m_s=vy)
                        for x, y, r, vx, vy in w.obstacles_now()],
-            thrust_left=w.thrust[0], thrust_right=w.thrust[1]))
+            thrust_left=w.thrust[0], thrust_right=w.thrust[1], walls=self.truth_walls))
         ip = self.params.instruments
         if ip.bus_heading and self.steps % self._heading_every == 0:
             self.bus.publish("sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=w.ahrs_heading()))

@@ -13,7 +13,7 @@ at its range) and the protection zone is grown by that footprint, the bearing's 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -92,6 +92,7 @@ class Detection:
     protection_semi_axes_m: tuple[float, float]
     area_px: int
     mean_intensity: float
+    extended: bool = False  # a piece of an extended echo (a wall, a quay): see Obstacle.extended
 
 
 class Segmenter:
@@ -267,8 +268,8 @@ class Segmenter:
         cells = np.floor(xy / piece).astype(np.int64)
         _, group = np.unique(cells, axis=0, return_inverse=True)
         pieces = [pts[group.ravel() == g] for g in range(int(group.max()) + 1)]
-        return [self._detection(part, len(part), mean_intensity, protection_radius_m, shape="circle",
-                                circle_fit="enclosing")
+        return [replace(self._detection(part, len(part), mean_intensity, protection_radius_m, shape="circle",
+                                        circle_fit="enclosing"), extended=True)
                 for part in pieces if len(part) >= max(3, self.params.min_area_px // 4)]
 
     def _detection(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,

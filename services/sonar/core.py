@@ -13,20 +13,24 @@ Two models:
   the horizontal beam pattern (main lobe and side lobes), then speckle multiplies each
   cell. Every effect has its own parameter and is off at 0 (or false).
 
-Obstacles are vertical cylinders (piles, buoys, hulls) that fill the vertical beam.
+Obstacles are vertical cylinders (piles, buoys, hulls) and walls (quays, pontoons:
+services/walls.py) that fill the vertical beam.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
 import cv2
 import numpy as np
 
+from .. import walls as walls_mod
 from ..geometry import world_to_vehicle
+from ..walls import WallSpec
 
 MODELS = ("clean", "realistic")
 
@@ -208,16 +212,28 @@ class SonarParams:
 
 def render_ping(params: SonarParams, position: np.ndarray, heading_rad: float,
                 obstacles: list[tuple[float, float, float]], rng: np.random.Generator,
-                transients: list[tuple[float, float, float, float]] = ()) -> np.ndarray:
+                transients: list[tuple[float, float, float, float]] = (), walls: Sequence[WallSpec] = ()) -> np.ndarray:
     """Intensities (beams × bins, uint8) for a sonar at `position`/`heading` among
-    obstacles given as world (x, y, radius), and transient targets (fish, bubbles: the
-    realistic model only) as world (x, y, radius, echo relative to an obstacle's)."""
+    obstacles given as world (x, y, radius), walls (quays, pontoons), and transient targets
+    (fish, bubbles: the realistic model only) as world (x, y, radius, echo relative to an
+    obstacle's)."""
     local = _in_view(params, obstacles, position, heading_rad)
+    local_walls = _walls_in_view(params, walls, position, heading_rad)
     if params.model == "clean":  # the paper's scenes: obstacles only
-        return _render_clean(params, local, rng)
+        return _render_clean(params, local, rng, local_walls)
     fish = _in_view(params, transients, position, heading_rad)
     texture = seabed_texture(params, np.asarray(position, float), heading_rad) if params.seabed_texture > 0 else None
-    return _render_realistic(params, local, rng, fish, texture)
+    return _render_realistic(params, local, rng, fish, texture, local_walls)
+
+
+def _walls_in_view(params: SonarParams, walls: Sequence[WallSpec], position, heading_rad) -> list[tuple]:
+    """(wall, its vertices in the vehicle frame) of the walls that come within range."""
+    out = []
+    for w in walls:
+        pts = world_to_vehicle(w.array(), position, heading_rad)
+        if walls_mod.distance_to_line(np.zeros(2), pts, w.closed) - w.half_width_m <= params.max_range_m:
+            out.append((w, pts))
+    return out
 
 
 def _in_view(params: SonarParams, targets, position, heading_rad) -> list[tuple]:
@@ -329,11 +345,13 @@ def speckle_quantiles(looks: float, levels: int = 1 << 16) -> np.ndarray:
     return np.sqrt(x / looks).astype(np.float32)
 
 
-def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
+def _render_clean(params: SonarParams, local, rng, walls=()) -> np.ndarray:
     cx, cy = params.cell_xy
     echo = np.zeros(cx.shape, dtype=bool)
     for ox, oy, radius in local:
         echo |= (cx - ox) ** 2 + (cy - oy) ** 2 <= radius * radius
+    for wall, pts in walls:  # filled, like the discs: the paper's model has no shadows
+        echo |= walls_mod.solid(np.stack([cx, cy], axis=-1), wall, pts)
     image = np.zeros(cx.shape, dtype=np.float32)
     if params.noise_floor > 0:
         image += rng.rayleigh(params.noise_floor, cx.shape).astype(np.float32)
@@ -347,12 +365,20 @@ def _render_clean(params: SonarParams, local, rng) -> np.ndarray:
     return np.clip(image, 0, 255).astype(np.uint8)
 
 
-def first_hits(ray_angles_rad: np.ndarray, local, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def first_hits(ray_angles_rad: np.ndarray, local, which: np.ndarray | None = None,
+               walls=()) -> tuple[np.ndarray, np.ndarray]:
     """Range to the nearest obstacle along each ray (inf: none) and the cosine of the
-    incidence there; `which`, if given, gets the index of the obstacle each ray hit."""
+    incidence there; `which`, if given, gets the index of the obstacle each ray hit (the
+    walls, (wall, vertices in the vehicle frame), count on after the discs)."""
     ux, uy = np.sin(ray_angles_rad), np.cos(ray_angles_rad)
     hit = np.full(ray_angles_rad.shape, np.inf)
     cos_inc = np.zeros(ray_angles_rad.shape)
+    for k, (wall, pts) in enumerate(walls, start=len(local)):
+        t, c = walls_mod.ray_hits(ray_angles_rad, pts, wall.half_width_m, wall.closed)
+        nearer = t < hit
+        cos_inc, hit = np.where(nearer, c, cos_inc), np.where(nearer, t, hit)
+        if which is not None:
+            which[nearer] = k
     for k, (ox, oy, radius) in enumerate(local):
         proj = ux * ox + uy * oy
         disc = radius * radius - (ox * ox + oy * oy) + proj * proj
@@ -425,9 +451,10 @@ def _interpolation(n: int, k: int) -> np.ndarray:
     return m
 
 
-def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndarray | None = None) -> np.ndarray:
+def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndarray | None = None,
+                      walls=()) -> np.ndarray:
     r = params.bin_ranges_m.astype(np.float32)
-    hit, cos_inc = first_hits(params.ray_angles_rad, local)
+    hit, cos_inc = first_hits(params.ray_angles_rad, local, walls=walls)
     hit_rays = np.nonzero(np.isfinite(hit) & (hit < params.max_range_m))[0]
     pattern = params.beam_pattern
     # Only the rays that meet an obstacle differ from the open scene (seabed everywhere,

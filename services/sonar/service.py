@@ -21,6 +21,7 @@ import numpy as np
 from ...schemas import messages as m
 from ..config import ConfigError
 from ..links import host_port
+from .. import walls
 from ..runtime import Service
 from . import deltat, oculus
 from .core import Shoal, SonarParams, render_ping
@@ -135,7 +136,7 @@ class Sonar(Service):
         position = np.array([t.x_m, t.y_m])
         transients = self.shoal.step(t.stamp_s, position, t.heading_rad) if self.shoal else ()
         image = render_ping(sp, position, t.heading_rad, [(o.x_m, o.y_m, o.radius_m) for o in t.obstacles],
-                            self.rng, transients)
+                            self.rng, transients, [walls.of_message(w) for w in t.walls])
         if self.emitter is not None:
             when = EPOCH + dt.timedelta(seconds=round(t.stamp_s, 2))
             datagram = deltat.encode(self.ping_number, when, image, sp.beam_angles_rad, sp.range_resolution_m,

@@ -53,6 +53,7 @@ class Measurement:
     protection_semi_axes_m: tuple[float, float]
     orientation_w_rad: float = 0.0
     covariance: np.ndarray | None = None  # 2x2 world frame; None: measurement_noise_m both ways
+    extended: bool = False  # a piece of an extended echo (a wall)
 
 
 def sonar_covariance(bearing_w_rad: float, range_m: float, range_sigma_m: float,
@@ -83,6 +84,10 @@ class Track:
     # the velocity's covariance when last seen: whether it moves is judged on what was measured;
     # coasting out of view its uncertainty grows, but a vessel abeam has not stopped
     seen_velocity_P: np.ndarray | None = None
+    # fed by a piece of an extended echo (a wall, a quay): as the view of a wall changes, its
+    # pieces slide along it, and their tracks seem to move where nothing does (the aperture
+    # problem); such a track is never taken for a moving one
+    extended: bool = False
 
     @property
     def position(self) -> np.ndarray:
@@ -199,6 +204,7 @@ class Tracker:
             track.hits += 1
             track.misses = 0
             track.seen_velocity_P = track.P[2:, 2:].copy()
+            track.extended |= meas.extended
             self._remember(track, True)
             assigned[mi] = track
         kept = []
@@ -222,6 +228,7 @@ class Tracker:
                               meas.semi_axes_m, meas.protection_semi_axes_m, meas.orientation_w_rad, now,
                               np.asarray(meas.center_w, float))
                 track.persistent = p.persist_hits <= 1
+                track.extended = meas.extended
                 self.next_id += 1
                 self.tracks.append(track)
                 assigned[mi] = track
@@ -234,8 +241,8 @@ class Tracker:
             track.persistent = True
 
     def moving(self, track: Track, min_speed_m_s: float) -> bool:
-        """Confirmed (seen `confirm_hits` times) and confidently moving."""
-        return track.hits >= self.params.confirm_hits and track.is_moving(min_speed_m_s)
+        """Confirmed (seen `confirm_hits` times), confidently moving, and not a piece of a wall."""
+        return track.hits >= self.params.confirm_hits and not track.extended and track.is_moving(min_speed_m_s)
 
 
 def to_avoid(track: Track, range_m: float, one_ping_within_m: float) -> bool:
@@ -250,7 +257,8 @@ def tracker_record(tracker: Tracker) -> dict:
         {"id": t.id, "x": t.x.tolist(), "P": t.P.tolist(), "stamp_s": t.stamp_s, "semi_axes_m": list(t.semi_axes_m),
          "protection_semi_axes_m": list(t.protection_semi_axes_m), "orientation_w_rad": t.orientation_w_rad,
          "last_seen_s": t.last_seen_s, "seen_position": t.seen_position.tolist(), "hits": t.hits,
-         "misses": t.misses, "recent": t.recent, "persistent": t.persistent} for t in tracker.tracks]}
+         "misses": t.misses, "recent": t.recent, "persistent": t.persistent, "extended": t.extended}
+        for t in tracker.tracks]}
 
 
 def restore_tracker(record: dict, tracker: Tracker) -> None:
@@ -260,7 +268,8 @@ def restore_tracker(record: dict, tracker: Tracker) -> None:
                         float(d["stamp_s"]), tuple(float(v) for v in d["semi_axes_m"]),
                         tuple(float(v) for v in d["protection_semi_axes_m"]), float(d["orientation_w_rad"]),
                         float(d["last_seen_s"]), np.array(d["seen_position"], float).reshape(2), int(d["hits"]),
-                        int(d["misses"]), int(d.get("recent", 1)), bool(d.get("persistent", True)))
+                        int(d["misses"]), int(d.get("recent", 1)), bool(d.get("persistent", True)),
+                        extended=bool(d.get("extended", False)))
                   for d in record["tracks"]]
         next_id = int(record["next_id"])
     except (KeyError, TypeError, ValueError) as exc:

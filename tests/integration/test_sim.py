@@ -163,3 +163,25 @@ def test_realistic_sonar_scenario_over_zenoh(tmp_path):
     for chunk in RrdReader(out / "recording.rrd").store().stream():
         rows[chunk.entity_path] += chunk.num_rows
     assert rows["/sonar/fan"] > 0 and rows["/world/tracks"] > 0
+
+
+def test_harbour_quay_over_zenoh(tmp_path):
+    """Walls with every service its own process: the quay and the pontoon go out on the truth,
+    the sonar process renders them, the boat leaves its berth and rounds the pontoon's end,
+    and the recording draws them. On 2026-12-15 at --speed 2: 90.3 s to the goal, 1.00 m of
+    clearance (the berth's, at the start), as the in-process run (94.3 s)."""
+    from rerun.chunk import RrdReader
+
+    out = tmp_path / "quay"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "sim", "harbour-quay", "--out", str(out),
+                           "--quiet", "--speed", "2"], capture_output=True, text=True, timeout=400, env=child_env(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads((out / "result.json").read_text())
+    assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 0.9, r["ended"]
+    with open(out / "trajectory.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert max(float(row["x_m"]) for row in rows) > 9.0 + 0.15 + 0.5  # round the pontoon's end
+    assert min(float(row["min_id_m"]) for row in rows if float(row["t_s"]) > 20.0) > 1.0
+    walls = [c for c in RrdReader(out / "recording.rrd").store().stream() if c.entity_path == "/world/walls"]
+    assert walls and any("LineStrips3D:strips" in n for c in walls for n in c.to_record_batch().schema.names)
+    assert all(s["clean"] for s in r["shutdown"].values())

@@ -82,6 +82,9 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
     frames` take it) and out/poses.csv (each frame's true pose, for persistence in the world)."""
     if every < 1:
         raise frames_mod.FramesError(f"--every must be at least 1, not {every}")
+    if sc.walls:  # their echoes would be scored as false alarms
+        raise frames_mod.FramesError(f"{sc.name}: export frames labels discs only, and this scenario has "
+                                     f"{len(sc.walls)} walls")
     out = Path(out)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     (out / "masks").mkdir(exist_ok=True)
