@@ -182,7 +182,6 @@ def test_piles_that_drift_together_with_the_pose_estimate_are_not_vessels():
     (70, "overtaking", "the goal lies on the overtaken vessel's track: held there, the vehicle was run down at 62 s"),
     (54, "overtaking", "the overtaken vessel, abeam and out of view for 20 s, stopped counting as moving and was put "
                        "back where last seen; the boat turned for its goal across the vessel's track"),
-    (19, "berth", "leaving a berth: waypoints carried to the world with the settling estimate led at the pile"),
     (1, "channel", "the channel's piles seemed to move with the settling estimate; taken for vessels, "
                    "their rules walled the goal off"),
 ])
@@ -191,6 +190,15 @@ def test_monte_carlo_runs_that_once_failed(run, cls, what):
 
     r = inproc.run(montecarlo.draw(run, cls, 1)).result
     assert r["reached_goal"] and not r["collided"], what
+
+
+def test_monte_carlo_berth_at_a_pile_that_once_failed():
+    """Run 19 of the study as it was drawn while a berth was a pile (the class is a quay now):
+    leaving it, waypoints carried to the world with the settling estimate led at the pile."""
+    from pathlib import Path
+
+    r = inproc.run(scenario.load(str(Path(__file__).parent / "fixtures" / "montecarlo-0019-berth-pile.toml"))).result
+    assert r["reached_goal"] and not r["collided"]
 
 
 def test_waypoints_that_lead_deeper_into_the_zone_the_vehicle_is_in_are_not_kept():

@@ -12,7 +12,7 @@ from sonarnav.services.sonar.core import SonarParams, render_ping
 
 GEOM = FanGeometry()
 SONAR = SonarParams(model="clean")  # the paper's images, with its fixed threshold and circles
-PAPER = SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0)
+PAPER = SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0, extended_piece_m=0.0)
 REALISTIC = SonarParams()
 
 
@@ -136,7 +136,7 @@ def test_several_obstacles_and_seen_from_a_moved_vehicle(domain):
 def test_ellipse_fit_of_a_wall(domain):
     # a row of touching discs across the view: a wide, shallow blob
     wall = [(x, 12.0, 0.4) for x in np.arange(-2.0, 2.01, 0.4)]
-    dets, _, _ = segment(wall, params=SegmentationParams(shape="ellipse"), domain=domain)
+    dets, _, _ = segment(wall, params=SegmentationParams(shape="ellipse", extended_piece_m=0.0), domain=domain)
     assert len(dets) == 1
     d = dets[0]
     assert d.shape == "ellipse"

@@ -151,7 +151,7 @@ def test_scenario_check_refuses_bad_walls(wall, message):
 def test_harbour_quay_leaves_the_berth_rounds_the_pontoon_and_arrives():
     """The built-in harbour-quay: the boat starts 1 m off a quay's face, well inside its zone,
     must round a pontoon's end 11 m out and turn into the next basin. On 2026-12-15 it
-    arrived in 94 s, 0.12 m from the goal, 1.68 m clear of everything once away from the
+    arrived in 91.3 s, 0.12 m from the goal, 1.89 m clear of everything once away from the
     berth (1.0 m, the start's, overall)."""
     run = inproc.run("harbour-quay")
     r = run.result

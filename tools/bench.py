@@ -221,7 +221,8 @@ def bench_segmentation(repeat: int) -> dict:
 
     rng = np.random.default_rng(0)
     obstacles = [(0.0, 10.0, 0.5), (-4.0, 18.0, 0.5), (5.0, 24.0, 1.0)]
-    paper = SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0, domain="fan")
+    paper = SegmentationParams(threshold_mode="fixed", circle_fit="enclosing", beam_width_deg=0.0, domain="fan",
+                               extended_piece_m=0.0)
     cases = {}
     for name, sonar, params in [
             ("realistic_polar", SonarParams(water_depth_m=1.5), SegmentationParams(domain="polar")),

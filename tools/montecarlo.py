@@ -1,9 +1,9 @@
 """`sonarnav study montecarlo --runs N --out DIR`: a safety study on random harbour
 scenarios, run in parallel on the deterministic in-process runner.
 
-Each run draws a class of situation (scattered piles, a narrow channel, a quay wall of piles
-with a way round, a start at a berth, a vessel head-on, crossing or being overtaken, a goal
-inside a ring of piles), a speed of 0.22-1 m/s and a GPS of 0.3-1 m noise, with the
+Each run draws a class of situation (scattered piles, a narrow channel, a wall across the way
+with a way round one end, a start at a berth alongside a quay, a vessel head-on, crossing or
+being overtaken, a goal inside a ring of piles), a speed of 0.22-1 m/s and a GPS of 0.3-1 m noise, with the
 realistic sonar in 2.5 m of water. Every run's scenario is written as a file, so that any
 failure can be replayed with `sonarnav sim FILE`. The report gives, per class and overall:
 collisions, arrival (of the runs whose goal can be reached; a ring's run succeeds by
@@ -27,6 +27,7 @@ import numpy as np
 
 from ..services.config import to_dict, to_toml
 from ..services.plant.core import ObstacleSpec
+from ..services.walls import WallSpec
 from . import inproc
 from . import scenario as scenario_mod
 from .scenario import Scenario
@@ -46,6 +47,7 @@ def draw(run: int, cls: str, seed: int) -> Scenario:
     length = float(rng.uniform(20.0, 30.0))
     goal = (0.0, length)
     obstacles: list[ObstacleSpec] = []
+    walls: list[WallSpec] = []
 
     def pile(x, y, r=None):
         obstacles.append(ObstacleSpec(x_m=round(float(x), 3), y_m=round(float(y), 3),
@@ -60,14 +62,16 @@ def draw(run: int, cls: str, seed: int) -> Scenario:
             pile(-half + rng.normal(0, 0.2), y, 0.3)
             pile(half + rng.normal(0, 0.2), y, 0.3)
         pile(rng.uniform(-1.0, 1.0), rng.uniform(10, length - 6))  # and one in the fairway
-    elif cls == "quay_wall":  # a row of piles across the way, a way round one end
+    elif cls == "quay_wall":  # a wall 12 m long across the way, a way round one end
         y = rng.uniform(9.0, length - 6.0)
-        gap_side = rng.choice([-1.0, 1.0])
-        for x in np.arange(-6.0, 6.01, 1.5):
-            pile(gap_side * -x - gap_side * 3.0, y, 0.35)
-    elif cls == "berth":  # alongside a pile, inside its protection zone
-        side = rng.choice([-1.0, 1.0])
-        pile(side * rng.uniform(1.05, 1.6), rng.uniform(0.0, 1.2), 0.4)
+        gap_side = float(rng.choice([-1.0, 1.0]))
+        walls.append(WallSpec(((-9.0 * gap_side, round(float(y), 3)), (3.0 * gap_side, round(float(y), 3))),
+                              thickness_m=round(float(rng.uniform(0.5, 1.0)), 3)))
+    elif cls == "berth":  # alongside a quay, inside its protection zone; the quay ends 4-8 m on
+        side = float(rng.choice([-1.0, 1.0]))
+        face, thickness = float(rng.uniform(1.05, 1.6)), 1.0
+        x = round(side * (face + thickness / 2), 3)
+        walls.append(WallSpec(((x, -8.0), (x, round(float(rng.uniform(4.0, 8.0)), 3))), thickness_m=thickness))
         for _ in range(int(rng.integers(1, 4))):
             pile(rng.uniform(-4, 4), rng.uniform(8, length - 3))
     elif cls in ("head_on", "crossing", "overtaking"):
@@ -95,7 +99,7 @@ def draw(run: int, cls: str, seed: int) -> Scenario:
     time_limit = max(150.0, 4.0 * length / speed + 60.0)
     return replace(base, name=f"montecarlo-{run:04d}-{cls}", description=f"Monte Carlo run {run} ({cls})",
                    seed=int(rng.integers(1, 2 ** 31)), time_limit_s=round(time_limit, 1),
-                   obstacles=tuple(obstacles),
+                   obstacles=tuple(obstacles), walls=tuple(walls),
                    mission=replace(base.mission, goal_m=goal, surge_ref=surge),
                    sensors=replace(base.sensors, gps_noise_m=round(float(rng.uniform(0.3, 1.0)), 3)))
 

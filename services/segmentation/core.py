@@ -57,8 +57,9 @@ class SegmentationParams:
     contrast_area_px: int = 150
     contrast_ring_m: float = 0.6
     # an extended echo (a wall, a quay) longer than twice this comes out as circles over
-    # pieces of it this size, keeping its extent; 0: one circle or ellipse per blob (the paper's)
-    extended_piece_m: float = 0.0
+    # pieces of it this size, keeping its extent; 0: one circle or ellipse per blob (the
+    # paper's, which its scenarios keep): one circle round a 10 m pontoon face left most of it bare
+    extended_piece_m: float = 1.0
 
     def __post_init__(self):
         if self.domain not in DOMAINS:

@@ -169,7 +169,7 @@ def test_harbour_quay_over_zenoh(tmp_path):
     """Walls with every service its own process: the quay and the pontoon go out on the truth,
     the sonar process renders them, the boat leaves its berth and rounds the pontoon's end,
     and the recording draws them. On 2026-12-15 at --speed 2: 90.3 s to the goal, 1.00 m of
-    clearance (the berth's, at the start), as the in-process run (94.3 s)."""
+    clearance (the berth's, at the start), as the in-process run (91.3 s)."""
     from rerun.chunk import RrdReader
 
     out = tmp_path / "quay"
