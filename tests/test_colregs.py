@@ -132,6 +132,20 @@ def test_crossing_from_starboard_is_given_way_astern():
     assert other_x < x - 2.0
 
 
+@pytest.mark.parametrize("seed", [5, 7, 10])
+def test_a_crossing_vessel_is_given_way_before_the_plan_goes_round_its_bow(seed):
+    """colregs-crossing with other random draws: with the risk of collision judged at a CPA
+    of 6 m, these three collided (-0.42 to -0.85 m; seeds 7 and 10 then ran west beside the
+    vessel to the time limit, as a run over Zenoh did on CI). At 9 m off, the CPA was 6.4 m:
+    no rule yet, and the plan went round the front of the vessel's swept zone, across its
+    bow. Judged at 10 m, each passes astern (5.1-5.7 m clear on 2026-12-15)."""
+    sc = replace(scenario.load("colregs-crossing"), seed=seed)
+    r = inproc.run(sc).result
+    assert r["reached_goal"] and not r["collided"], r["ended"]
+    (enc,) = r["encounters"]
+    assert enc["passed_on"] == "port" and enc["cpa_id_m"] > 3.0, enc
+
+
 def _in_the_way():
     """A vessel's zone 3 m off our port bow, moving across our bow at 0.3 m/s: where its
     zone will be within 10 s covers the vehicle, where it is now does not."""

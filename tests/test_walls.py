@@ -161,3 +161,49 @@ def test_harbour_quay_leaves_the_berth_rounds_the_pontoon_and_arrives():
     away = trace[trace[:, 0] > 20.0]
     assert np.nanmin(away[:, 6]) > 1.0
     assert trace[:, 1].max() > 9.0 + 0.15 + 0.5  # it went round the pontoon's end, not through it
+
+
+def test_exported_frames_label_what_the_sonar_sees_of_the_walls(tmp_path):
+    """`sonarnav export frames harbour-quay`: class 2 on the walls' echoing faces, no deeper
+    than a pulse behind them; `eval frames` then scores the walls as their own class, and the
+    pieces of a wall's echo, which fall on it, are not false alarms. On 2026-12-15 the
+    pontoon's face was found in all 4 frames and the quay alongside, met about 70 degrees
+    from its normal, in 2 of 4: its echo (61 against 10 around it, in frame 40) is under the
+    adaptive threshold's margin (wall recall 0.75)."""
+    import json
+    import subprocess
+    import sys
+
+    import cv2
+
+    out = tmp_path / "set"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "export", "frames", "harbour-quay", "--out",
+                           str(out), "--every", "40", "--max-frames", "4"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "masks" / "classes.txt").read_text() == "1 obstacle\n2 wall\n"
+    assert json.loads((out / "geometry.json").read_text())["classes"] == {"1": "obstacle", "2": "wall"}
+    names = sorted(p.name for p in (out / "masks").glob("*.png"))
+    fan = cv2.imread(str(out / "frames" / names[0]), cv2.IMREAD_GRAYSCALE)
+    mask = cv2.imread(str(out / "masks" / names[0]), cv2.IMREAD_GRAYSCALE)
+    assert set(np.unique(mask)) == {0, 2}  # the first frame: the berth; the quay and the pontoon ahead
+    from sonarnav.tools.evaluation.labelled import objects_of_class
+
+    for name in names:  # every label lies on an echo
+        fan = cv2.imread(str(out / "frames" / name), cv2.IMREAD_GRAYSCALE)
+        for wall in objects_of_class(cv2.imread(str(out / "masks" / name), cv2.IMREAD_GRAYSCALE), 2):
+            around = cv2.dilate(wall.astype(np.uint8), np.ones((15, 15), np.uint8)).astype(bool) & ~wall
+            assert fan[wall].mean() > 3 * fan[around].mean(), name
+    # no deeper than a pulse behind the face: along the middle column, the pontoon's label
+    # (its face 13.85 m ahead of the start) is at most 0.3 m + two pixels deep
+    column = mask[:, 433]
+    rows = np.nonzero(column == 2)[0]
+    assert len(rows) and (rows.max() - rows.min() + 1) * 0.06 <= 0.3 + 0.12
+    ev = tmp_path / "ev"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "eval", "frames", str(out / "frames"),
+                           "--masks", str(out / "masks"), "--out", str(ev), "--sector-deg", "120", "--range-m", "30",
+                           "--extended-piece-m", "1.0"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads((ev / "result.json").read_text())
+    walls = r["by_class"]["wall"]
+    assert walls["objects"] >= 4 and walls["found"] >= 4, r["by_class"]  # the pontoon's face, in every frame
+    assert r["false_alarms_per_frame"] <= 1.0, r

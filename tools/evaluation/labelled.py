@@ -5,7 +5,9 @@ grey-level PNG frames and a folder of PNG label masks of the same names (one val
 `sonarnav export frames SCENARIO --out DIR` writes the simulator's pings as such a set: each
 ping scan-converted into sonarnav's fan, and its mask drawn from the simulated world's truth
 (the footprint of every obstacle the sonar can see, class 1, clipped to the fan's sector and
-range; through the realistic model, one mostly in another's shadow is left out).
+range; through the realistic model, one mostly in another's shadow is left out; and class 2,
+the part of each wall that echoes: its solid within a pulse behind the face each bearing
+meets first, all of it in the clean model).
 
 `sonarnav eval frames FOLDER --masks MASKS --out DIR` scores sonarnav's segmentation on such a
 set. An object is a connected region of one class in a mask. It is found when a detection's
@@ -31,41 +33,90 @@ from ...services.fan import FanGeometry, ScanConverter
 from ...services.geometry import world_to_vehicle
 from ...services.segmentation.core import SegmentationParams, Segmenter
 from ...services.segmentation.frames import ellipse_in_image
+from ...services import walls as walls_mod
 from ...services.sonar.core import first_hits
 from . import frames as frames_mod
 from .. import inproc
 from .. import scenario as scenario_mod
 
 OBSTACLE_CLASS = 1
+WALL_CLASS = 2
+CLASS_NAMES = {OBSTACLE_CLASS: "obstacle", WALL_CLASS: "wall"}
+GRAZING_DEG = 75.0  # a face met further than this from its normal is not labelled: its echo is lost
+MIN_WALL_PX = 12  # a wall's visible part smaller than this is not labelled (the segmentation's min_area_px)
 EXAMPLES = 8  # frames drawn in the report, the worst first
 
 
 # --- export -------------------------------------------------------------------------------
+
+def _pixels_over(geometry: FanGeometry, lo_xy, hi_xy):
+    """The image's pixels over a vehicle-frame box, (rows, cols, their centres' x, y), or None
+    when the box is off the image."""
+    (r0, c0), (r1, c1) = geometry.vehicle_to_pixel(np.array([[lo_xy[0], hi_xy[1]], [hi_xy[0], lo_xy[1]]]))
+    rows = np.arange(max(0, math.floor(r0)), min(geometry.rows, math.ceil(r1) + 1))
+    cols = np.arange(max(0, math.floor(c0)), min(geometry.cols, math.ceil(c1) + 1))
+    if not len(rows) or not len(cols):
+        return None
+    rr, cc = np.meshgrid(rows, cols, indexing="ij")
+    return rr, cc, geometry.pixel_to_vehicle(np.stack([rr, cc], axis=-1))
+
 
 def obstacle_mask(geometry: FanGeometry, obstacles_vehicle) -> np.ndarray:
     """Class OBSTACLE_CLASS where a pixel's centre lies on an obstacle (vehicle-frame x, y,
     radius), inside the fan."""
     mask = np.zeros(geometry.shape, np.uint8)
     for x, y, radius in obstacles_vehicle:
-        (r0, c0), (r1, c1) = geometry.vehicle_to_pixel(np.array([[x - radius, y + radius], [x + radius, y - radius]]))
-        rows = np.arange(max(0, math.floor(r0)), min(geometry.rows, math.ceil(r1) + 1))
-        cols = np.arange(max(0, math.floor(c0)), min(geometry.cols, math.ceil(c1) + 1))
-        if not len(rows) or not len(cols):
+        over = _pixels_over(geometry, (x - radius, y - radius), (x + radius, y + radius))
+        if over is None:
             continue
-        rr, cc = np.meshgrid(rows, cols, indexing="ij")
-        xy = geometry.pixel_to_vehicle(np.stack([rr, cc], axis=-1))
+        rr, cc, xy = over
         on = np.hypot(xy[..., 0] - x, xy[..., 1] - y) <= radius
         mask[rr[on], cc[on]] = OBSTACLE_CLASS
     return mask * geometry.mask
 
 
+def wall_mask(geometry: FanGeometry, walls_local, obstacles_vehicle, echo_depth_m: float | None,
+              rays: int = 2000) -> np.ndarray:
+    """Class WALL_CLASS on what the sonar sees of each wall (wall, its vertices in the vehicle
+    frame): the wall's solid, inside the fan, no deeper than `echo_depth_m` behind the first
+    surface its bearing meets, and only where that surface is met within GRAZING_DEG of its
+    normal (a wall's far side, the part in another's shadow and a face along the beam send
+    nothing back: a quay alongside is met at grazing incidence); `echo_depth_m` None: all
+    of it (the clean model draws it filled)."""
+    mask = np.zeros(geometry.shape, np.uint8)
+    if not walls_local:
+        return mask
+    half = geometry.half_angle_rad
+    angles = np.linspace(-half, half, rays)
+    nearest, cos_inc = first_hits(angles, obstacles_vehicle, walls=walls_local)
+    faces_the_sonar = cos_inc >= math.cos(math.radians(GRAZING_DEG))
+    for wall, pts in walls_local:
+        over = _pixels_over(geometry, pts.min(axis=0) - wall.half_width_m, pts.max(axis=0) + wall.half_width_m)
+        if over is None:
+            continue
+        rr, cc, xy = over
+        on = walls_mod.solid(xy, wall, pts)
+        if echo_depth_m is not None:
+            ray = np.clip(np.round((np.arctan2(xy[..., 0], xy[..., 1]) + half) / (2 * half) * (rays - 1)), 0, rays - 1)
+            ray = ray.astype(int)
+            on &= (np.hypot(xy[..., 0], xy[..., 1]) <= nearest[ray] + echo_depth_m) & faces_the_sonar[ray]
+        mask[rr[on], cc[on]] = WALL_CLASS
+    mask *= geometry.mask
+    # slivers a few pixels in size, where a face at grazing incidence breaks up between rays,
+    # are more than a labeller would draw, and more than an echo could show
+    for sliver in objects_of_class(mask, WALL_CLASS):
+        if sliver.sum() < MIN_WALL_PX:
+            mask[sliver] = 0
+    return mask
+
+
 def visible(obstacles_vehicle, sector_rad: float, max_range_m: float, rays: int = 1000,
-            least_seen: float = 0.5) -> list:
+            least_seen: float = 0.5, walls_local=()) -> list:
     """The obstacles the sonar can see: of the rays across the sector that meet one within
-    range, at least `least_seen` of them meet it first. One mostly hidden in the shadow of a
-    nearer one is not labelled, as a labeller would not see it either."""
+    range, at least `least_seen` of them meet it first (walls hide them too). One mostly
+    hidden in the shadow of a nearer one is not labelled, as a labeller would not see it."""
     angles = np.linspace(-sector_rad / 2, sector_rad / 2, rays)
-    nearest, _ = first_hits(angles, obstacles_vehicle)
+    nearest, _ = first_hits(angles, obstacles_vehicle, walls=walls_local)
     seen = []
     for obstacle in obstacles_vehicle:
         own, _ = first_hits(angles, [obstacle])
@@ -82,9 +133,6 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
     frames` take it) and out/poses.csv (each frame's true pose, for persistence in the world)."""
     if every < 1:
         raise frames_mod.FramesError(f"--every must be at least 1, not {every}")
-    if sc.walls:  # their echoes would be scored as false alarms
-        raise frames_mod.FramesError(f"{sc.name}: export frames labels discs only, and this scenario has "
-                                     f"{len(sc.walls)} walls")
     out = Path(out)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     (out / "masks").mkdir(exist_ok=True)
@@ -103,11 +151,16 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
         if t is None or (state["pings"] - 1) % every or (max_frames is not None and state["written"] >= max_frames):
             return
         fan = convert(msg.intensities, msg.beam_angles_rad, 0.0, msg.range_resolution_m)
-        local = [(*world_to_vehicle(np.array([o.x_m, o.y_m]), np.array([t.x_m, t.y_m]), t.heading_rad), o.radius_m)
+        position = np.array([t.x_m, t.y_m])
+        local = [(*world_to_vehicle(np.array([o.x_m, o.y_m]), position, t.heading_rad), o.radius_m)
                  for o in t.obstacles]
-        if sonar.model != "clean":  # the paper's clean model draws every disc, shadows or not
-            local = visible(local, sonar.sector_rad, sonar.max_range_m)
+        walls_local = [(w, world_to_vehicle(w.array(), position, t.heading_rad)) for w in sc.walls]
+        clean = sonar.model == "clean"  # the paper's clean model draws everything, shadows or not
+        walls = wall_mask(geometry, walls_local, local, None if clean else sonar.pulse_length_m)
+        if not clean:
+            local = visible(local, sonar.sector_rad, sonar.max_range_m, walls_local=walls_local)
         mask = obstacle_mask(geometry, local)
+        mask = np.where(mask > 0, mask, walls)
         name = f"{msg.ping_number:06d}.png"
         cv2.imwrite(str(out / "frames" / name), fan)
         cv2.imwrite(str(out / "masks" / name), mask)
@@ -123,10 +176,11 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
     if not state["written"]:
         raise frames_mod.FramesError(f"{sc.name}: no pings were made")
     layout = {"sector_deg": round(math.degrees(sonar.sector_rad), 6), "range_m": sonar.max_range_m,
-              "resolution_m": geometry.resolution_m, "classes": {str(OBSTACLE_CLASS): "obstacle"}}
+              "resolution_m": geometry.resolution_m,
+              "classes": {str(k): v for k, v in CLASS_NAMES.items() if k == OBSTACLE_CLASS or sc.walls}}
     (out / "geometry.json").write_text(json.dumps(layout, indent=1) + "\n")
     (out / "poses.csv").write_text("".join(",".join(row) + "\n" for row in poses))
-    (out / "masks" / "classes.txt").write_text(f"{OBSTACLE_CLASS} obstacle\n")
+    (out / "masks" / "classes.txt").write_text("".join(f"{k} {v}\n" for k, v in layout["classes"].items()))
     return {"frames": state["written"], "objects": state["objects"], "pings": state["pings"],
             "outcome": run.result["outcome"], "layout": layout}
 
