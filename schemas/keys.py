@@ -30,6 +30,7 @@ TOPICS: dict[str, Topic] = {
         Topic("sensors/sonar/ping", m.SonarPing, reliable=False, doc="sonar pings"),
         Topic("sensors/ahrs/heading", m.Heading, doc="AHRS heading"),
         Topic("sensors/gps/fix", m.GpsFix, doc="GPS fixes"),
+        Topic("sensors/ais/report", m.AisReport, doc="other vessels' AIS position reports"),
         Topic("telemetry/sonar/fan", m.CompressedFan, reliable=False, doc="JPEG fan images for the shore"),
         Topic("perception/obstacles", m.Obstacles, doc="segmented obstacles per ping"),
         Topic("perception/tracks", m.Tracks, doc="obstacles tracked in the world frame, with velocities"),

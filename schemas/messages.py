@@ -86,6 +86,23 @@ class GpsFix:
 
 
 @dataclass(frozen=True, kw_only=True)
+class AisReport:
+    """Another vessel's AIS position report (ITU-R M.1371 messages 1-3, 18 and 19), as the
+    boat's AIS receiver decoded it, with the size its static reports (5, 19, 24) gave."""
+
+    SCHEMA_VERSION = 1
+    stamp_s: float = spec(**STAMP, doc="when the receiver got it, on this computer's clock")
+    mmsi: int = spec(lo=1, hi=999_999_999)
+    latitude_deg: float = spec(unit="deg", lo=-90.0, hi=90.0)
+    longitude_deg: float = spec(unit="deg", lo=-180.0, hi=180.0)
+    speed_m_s: float = spec(unit="m/s", lo=0.0, hi=60.0, doc="speed over ground")
+    course_rad: float = spec(**ANGLE, doc="course over ground, true")
+    length_m: float = spec(0.0, unit="m", lo=0.0, hi=1000.0, doc="0: not yet reported")
+    beam_m: float = spec(0.0, unit="m", lo=0.0, hi=200.0, doc="0: not yet reported")
+    ais_class: str = spec("A", choices=("A", "B"))
+
+
+@dataclass(frozen=True, kw_only=True)
 class CompressedFan:
     """The sonar fan image as JPEG: what crosses the radio to the shore instead of raw pings."""
 
@@ -161,6 +178,7 @@ class Track:
     cpa_m: float = spec(-1.0, unit="m", lo=-1.0, hi=1e6,
                         doc="closest point of approach, centre to centre, for a moving track; -1: not moving")
     tcpa_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e6, doc="time to it (0: past); -1: not moving")
+    mmsi: int = spec(0, lo=0, hi=999_999_999, doc="the vessel's AIS identity, when its reports feed the track; 0: none")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -231,10 +249,13 @@ class GuidanceCommand:
     surge_ref: int = spec(lo=-100, hi=100)
     head_ref: int = spec(lo=-100, hi=100, doc="positive turns to starboard")
     state: str = spec(choices=("waiting", "tracking", "holding", "arrived", "stale_pose", "stale_waypoints",
-                               "stale_picture", "stopped", "goal_unreachable"),
+                               "stale_picture", "stopped", "goal_unreachable", "giving_way",
+                                 "settling"),
                       doc="holding: at the end of a path that stops short of the goal; stale_picture: the latest "
                           "plan was made on a ping too old to be safe; goal_unreachable: holding there, the "
-                          "planner having found the goal out of reach")
+                          "planner having found the goal out of reach; giving_way: way taken off for a vessel "
+                          "that has right of way, to be passed astern once it has crossed; settling: the thrust off at "
+                          "the goal while an uncertain estimate averages at rest, to confirm the arrival")
     psi_rad: float = spec(0.0, **ANGLE, doc="eq. 2 deviation, bearing minus heading")
     psi_r_rad: float = spec(0.0, **ANGLE, doc="bearing of the active waypoint")
     heading_rad: float = spec(0.0, **ANGLE, doc="psi_b used")
@@ -390,5 +411,5 @@ class SimControl:
     mission_id: str = spec("")
 
 
-ALL_MESSAGES = (SonarPing, Heading, GpsFix, Obstacles, Tracks, PoseEstimate, Path, GuidanceCommand,
+ALL_MESSAGES = (SonarPing, Heading, GpsFix, AisReport, Obstacles, Tracks, PoseEstimate, Path, GuidanceCommand,
                 ThrustCommand, CompressedFan, Mission, MissionCommand, MissionAck, Status, SimClock, Truth, SimControl)

@@ -13,6 +13,8 @@ def samples() -> dict[str, object]:
                                  range_resolution_m=0.06, sound_speed_m_s=1500.0),
         "Heading": m.Heading(stamp_s=1.0, heading_rad=0.25),
         "GpsFix": m.GpsFix(stamp_s=1.0, latitude_deg=7.2, longitude_deg=100.6),
+        "AisReport": m.AisReport(stamp_s=3.0, mmsi=235000123, latitude_deg=7.2001, longitude_deg=100.6003,
+                                 speed_m_s=1.0, course_rad=-1.5708, length_m=2.0, beam_m=2.0),
         "Obstacles": m.Obstacles(stamp_s=2.0, ping_number=20, obstacles=[m.Obstacle(
             shape="circle", center_m=(0.1, 9.9), semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(3.5, 3.5))]),
         "Tracks": m.Tracks(stamp_s=2.1, ping_number=21, tracks=[m.Track(

@@ -165,6 +165,11 @@ def test_an_uncertain_estimate_is_not_taken_for_an_overshoot():
 
 
 def test_an_uncertain_estimate_aims_inside_the_hit_radius():
+    def step(state, **kw):  # without the confirmation at rest (below)
+        args = dict(position=np.array(kw.pop("position")), pose_stamp_s=10.0, heading_rad=0.0, heading_stamp_s=10.0,
+                    goal_m=np.array((0.0, 20.0)), surge_ref=22, hit_radius_m=0.5, **kw)
+        return core.update(state, core.GuidanceParams(settle_s=0.0), 10.0, **args)
+
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
     assert step(s, position=(0.0, 19.6), position_sigma_m=0.2).state == "tracking"  # 0.4 m > 0.5 - 2 x 0.2
@@ -192,9 +197,10 @@ def test_a_sharp_turn_is_made_slowly_and_a_short_paths_end_is_approached_slowly(
 def test_clearing_a_vessels_way_is_not_slowed_by_the_approach_or_a_near_obstacle():
     from sonarnav.services.planner import core as planner_core
 
-    assert core.CLEARING_WAY == planner_core.CLEARING_WAY
+    assert (core.CLEARING_WAY, core.GIVING_WAY) == (planner_core.CLEARING_WAY, planner_core.GIVING_WAY)
     assert set(core.NOT_TO_GOAL) == {planner_core.CLEARING_WAY, planner_core.LEAVING_ZONE,
-                                     planner_core.APPROACH_BLOCKED, planner_core.APPROACH_UNREACHABLE}
+                                     planner_core.APPROACH_BLOCKED, planner_core.APPROACH_UNREACHABLE,
+                                     planner_core.GIVING_WAY}
     p = core.GuidanceParams()
     kw = dict(picture_age_s=0.5, clearance_m=0.3, dist_goal_m=1.0, hit_radius_m=0.5, psi_rad=0.0,
               approach_fraction=0.1)
@@ -202,3 +208,42 @@ def test_clearing_a_vessels_way_is_not_slowed_by_the_approach_or_a_near_obstacle
     assert core.surge_scale(p, **kw, clearing_way=True) == (1.0, "")
     kw["picture_age_s"] = 5.0  # an old picture still slows it: that is not knowing where the vessel is
     assert core.surge_scale(p, **kw, clearing_way=True)[1] == "lag"
+
+
+def test_a_plan_that_gives_way_takes_the_way_off_until_a_plan_goes_on():
+    st = core.GuidanceState()
+    core.set_waypoints(st, np.array([[0.0, 5.0], [0.0, 20.0]]), 1, 9.0)
+    assert step(st).state == "tracking"
+    core.set_waypoints(st, np.array([[0.0, 0.0]]), 2, 9.5, reason=core.GIVING_WAY)
+    out = step(st)
+    assert (out.state, out.surge_ref, out.head_ref) == ("giving_way", 0, 0)
+    core.set_waypoints(st, np.array([[0.0, 0.0]]), 2, 9.8, found=False)  # a failed plan: still giving way
+    assert step(st).state == "giving_way"
+    core.set_waypoints(st, np.array([[0.0, 5.0], [0.0, 20.0]]), 3, 9.9)
+    assert step(st).state == "tracking" and not st.giving_way
+
+
+def test_an_uncertain_estimate_confirms_its_arrival_at_rest():
+    p = core.GuidanceParams()
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
+
+    def at(now, y, sigma):
+        core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, now)  # plans keep coming
+        return core.update(s, p, now, position=np.array([0.0, y]), pose_stamp_s=now, heading_rad=0.0,
+                           heading_stamp_s=now, goal_m=np.array([0.0, 20.0]), surge_ref=22, hit_radius_m=0.5,
+                           position_sigma_m=sigma)
+
+    out = at(10.0, 19.95, 0.3)  # inside, but the estimate is uncertain: thrust off, and wait
+    assert (out.state, out.surge_ref, out.head_ref) == ("settling", 0, 0) and s.settles == 1
+    assert at(10.0 + p.settle_s - 0.1, 19.9, 0.2).state == "settling"
+    # averaged at rest, the estimate now puts it 0.3 m short (outside 0.5 - 2 x 0.12): on again
+    out = at(10.0 + p.settle_s, 19.7, 0.12)
+    assert out.state == "tracking" and not s.arrived
+    assert at(30.0, 19.95, 0.3).state == "settling" and s.settles == 2
+    out = at(30.0 + p.settle_s, 19.98, 0.1)
+    assert (out.state, out.arrived_by) == ("arrived", "hit_radius")
+    # a sharp estimate arrives at once, as the paper's vehicle does
+    sharp = core.GuidanceState()
+    core.set_waypoints(sharp, np.array([[0.0, 20.0]]), 1, 10.0)
+    assert step(sharp, position=(0.0, 19.8), position_sigma_m=0.05).state == "arrived"

@@ -31,20 +31,22 @@ def ports():
     return lambda kind="tcp": next(n)
 
 
-@pytest.mark.parametrize("kinds", [("nmea", "maestro"), ("gpsd",), ("mavlink",)])
+@pytest.mark.parametrize("kinds", [("nmea", "maestro"), ("gpsd",), ("mavlink",), ("mavlink", "ais")])
 def test_only_device_paths_the_connection_and_the_clock_change(kinds, tmp_path):
     configs, sim = hil.boat_configs(kinds, tmp_path, "tcp/127.0.0.1:7999", "asv1", ports())
     for name, cfg in configs.items():
         which = {"gps": "gps-gpsd" if "gpsd" in kinds else "gps-nmea", "heading": "heading",
-                 "actuator": "actuator-mavlink" if "mavlink" in kinds else "actuator-maestro"}[name]
+                 "actuator": "actuator-mavlink" if "mavlink" in kinds else "actuator-maestro", "ais": "ais"}[name]
         dep, rel = hil.FILES[which]
         boat = load_toml(config_class(service_class(name)), deploy_dir() / dep / rel)
         a, b = flat(to_dict(boat)), flat(to_dict(cfg))
         changed = {k for k in a if a[k] != b[k]}
         assert changed <= ALLOWED, (name, changed - ALLOWED)
         assert cfg.runtime.clock == "sim" and cfg.zenoh.connect == ("tcp/127.0.0.1:7999",) and not cfg.zenoh.user
+    if "ais" in kinds:
+        assert sim.ais == "nmea-udp" and sim.ais_at == configs["ais"].params.link.listen and not sim.bus_ais
     if "mavlink" in kinds:
-        assert set(configs) == {"actuator"} and sim.autopilot_at and sim.bus_gps is False
+        assert set(configs) - {"ais"} == {"actuator"} and sim.autopilot_at and sim.bus_gps is False
     else:
         assert {"gps", "heading"} <= set(configs)
         assert sim.heading == "nmea-udp" and sim.heading_at == configs["heading"].params.link.listen

@@ -180,6 +180,9 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--classes", default="",
                     help="montecarlo: comma-separated classes to draw from (default all: scattered, channel, "
                          "quay_wall, berth, head_on, crossing, overtaking, unreachable)")
+    st.add_argument("--no-ais", action="store_true",
+                    help="montecarlo: the vessels carry no AIS transponder (by default they report themselves, "
+                         "class A); the sonar alone must find them")
 
     dp = sub.add_parser("deploy", help="boat and shore installations: make their keys, check their files")
     dp_sub = dp.add_subparsers(dest="action", required=True, metavar="ACTION")
@@ -412,7 +415,8 @@ def main(argv: list[str] | None = None) -> int:
 
             classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
             try:
-                montecarlo.run_study(args.out, args.runs, seed=args.seed, classes=classes, workers=args.workers)
+                montecarlo.run_study(args.out, args.runs, seed=args.seed, classes=classes, workers=args.workers,
+                                     ais=not args.no_ais)
             except ValueError as exc:
                 print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
                 return 2

@@ -350,7 +350,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
     wall0 = time.monotonic()
     result: dict[str, Any] = {"scenario": sc.name, "mission_id": mission.mission_id, "speed": speed,
                               "instruments": list(instruments)}
-    adapters = [n for n in ("gps", "heading", "actuator") if instruments and n in configs
+    adapters = [n for n in ("gps", "heading", "ais", "actuator") if instruments and n in configs
                 and (n != "actuator" or configs[n].params.driver != "sim")]
     error = ""
     try:

@@ -89,8 +89,9 @@ class Counters:
 
 
 class Framer:
-    """Bytes to sentences: from '$' to CR/LF. A '$' inside a sentence starts a new one (the
-    first was cut short); bytes outside sentences and over-long lines are garbage."""
+    """Bytes to sentences: from '$' (or '!', the encapsulation sentences of AIS) to CR/LF. A
+    start inside a sentence starts a new one (the first was cut short); bytes outside
+    sentences and over-long lines are garbage."""
 
     def __init__(self, counters: Counters):
         self.counters = counters
@@ -100,10 +101,10 @@ class Framer:
     def feed(self, data: bytes) -> list[bytes]:
         out = []
         for b in data:
-            if b == 0x24:  # '$'
+            if b == 0x24 or b == 0x21:  # '$' or '!'
                 if self._in and self._buf:
                     self.counters.malformed += 1  # truncated: a new sentence began inside it
-                self._buf = bytearray(b"$")
+                self._buf = bytearray((b,))
                 self._in = True
             elif not self._in:
                 if b not in (0x0D, 0x0A):

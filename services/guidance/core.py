@@ -39,6 +39,13 @@ class GuidanceParams:
     # from the goal with the estimate 0.27-0.35 m from it
     aim_sigmas: float = 2.0
     aim_floor: float = 0.2
+    # With an estimate that uncertain (sigma per axis, e.g. a GPS with a metre of noise),
+    # reaching the goal is confirmed: the thrust off for settle_s, the vehicle coasting to
+    # rest while the filter averages fixes at a standstill, then arrived if the estimate
+    # still puts it inside, or on again if not (an estimate 0.45 m off on arrival at 0.9 m/s
+    # decays to a third of that in 8 s at rest). 0: off
+    settle_sigma_m: float = 0.15
+    settle_s: float = 8.0
     # Final approach: within approach_distance_m (along the path) of the goal the surge falls
     # linearly with the distance, to approach_surge_ref at the hit radius, so the vehicle
     # coasts into the hit radius instead of through it: it coasts speed x its surge time
@@ -65,7 +72,7 @@ class GuidanceParams:
         if not (0 < self.slow_picture_age_s < self.stop_picture_age_s):
             raise ValueError("slow_picture_age_s must be positive and below stop_picture_age_s")
         for name in ("slip_margin_m", "slip_sigmas", "aim_sigmas", "aim_floor", "approach_distance_m", "slow_clearance_m",
-                     "slow_turn_deg"):
+                     "slow_turn_deg", "settle_sigma_m", "settle_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative")
         if not 1 <= self.approach_surge_ref <= 100:
@@ -102,13 +109,18 @@ class GuidanceState:
     goal_unreachable: bool = False  # the latest plan's verdict
     clearing_way: bool = False  # the latest found plan is out of a moving vessel's way
     to_goal: bool = True  # the latest found plan goes to the goal (see NOT_TO_GOAL)
+    giving_way: bool = False  # the latest found plan takes the way off for a vessel
     arrived_by: str = ""
+    settling_since_s: float | None = None  # thrust off at the goal, to confirm it (settle_s)
+    settles: int = 0  # confirmations begun
+    slip_below_m: float = math.inf  # on again after one: no slip until nearer than this
 
 
 CLEARING_WAY = "clearing_way"  # Path.reason of a plan out of a moving vessel's way (planner.core)
 # Path.reason of the found plans that do not go to the goal: out of a vessel's way or of a
 # zone, or to the nearest place to a goal that is blocked or walled off (planner.core)
-NOT_TO_GOAL = (CLEARING_WAY, "leaving_zone", "approach_goal_blocked", "approach_unreachable")
+GIVING_WAY = "giving_way"  # Path.reason of a plan that takes the way off for a vessel (planner.core)
+NOT_TO_GOAL = (CLEARING_WAY, "leaving_zone", "approach_goal_blocked", "approach_unreachable", GIVING_WAY)
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
@@ -130,6 +142,7 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.goal_unreachable = goal_unreachable
     if found:  # a failed plan re-sends the waypoints of the last found one: what they are stays
         state.clearing_way = reason == CLEARING_WAY
+        state.giving_way = reason == GIVING_WAY
         state.to_goal = reason not in NOT_TO_GOAL
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
@@ -172,11 +185,26 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     # getting farther on a plan that does not go to the goal (out of a zone or a vessel's way,
     # or held off a blocked goal) is not an overshoot
     slipping = (state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
-                and state.to_goal)
+                and state.to_goal and state.closest_to_goal_m < state.slip_below_m)
     # the nearest yet, on the way to the goal: a plan that takes the vehicle elsewhere restarts it
     state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if state.to_goal else dist_goal
     # an uncertain estimate aims inside the hit radius (aim_sigmas, aim_floor)
     goal_radius = max(params.aim_floor * hit_radius_m, hit_radius_m - params.aim_sigmas * max(0.0, position_sigma_m))
+    if state.settling_since_s is not None:
+        if now - state.settling_since_s < params.settle_s and now >= state.settling_since_s:
+            return Output(0, 0, "settling", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
+        state.settling_since_s = None  # settled: the estimate, averaged at rest, decides
+        if dist_goal <= goal_radius:
+            state.arrived, state.arrived_by = True, "hit_radius"
+        else:  # on again: turning back for the goal is no overshoot, until it has come nearer
+            state.closest_to_goal_m = dist_goal
+            state.slip_below_m = dist_goal - margin
+            slipping = False
+    elif (not state.arrived and dist_goal <= goal_radius and params.settle_s > 0
+          and position_sigma_m >= params.settle_sigma_m):
+        state.settling_since_s = now
+        state.settles += 1
+        return Output(0, 0, "settling", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     if not state.arrived and (dist_goal <= goal_radius or slipping):
         state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
         state.arrived_by = "hit_radius" if dist_goal <= goal_radius else "slip_radius"
@@ -187,6 +215,8 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         return Output(0, 0, "waiting", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     if now - state.waypoints_stamp_s > params.waypoints_timeout_s:
         return Output(0, 0, "stale_waypoints", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
+    if state.giving_way:  # no thrust until a plan goes on (astern of the vessel, once it has crossed)
+        return Output(0, 0, "giving_way", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     _advance(state, position, hit_radius_m)
     wp = state.waypoints[state.active]
     last = state.active == len(state.waypoints) - 1

@@ -28,6 +28,7 @@ OBSTACLE = (230, 40, 40)
 PROTECTION = (120, 230, 120)
 VEHICLE = (40, 120, 255)
 ESTIMATE = (0, 200, 200)
+AIS = (255, 140, 0)  # other vessels, where their AIS reports put them
 
 
 @dataclass(frozen=True)
@@ -270,6 +271,15 @@ class Monitor(Service):
             self.last_gps_track = msg.stamp_s
             self.rec.log("map/vehicle/gps_track", rr.GeoLineStrings(lat_lon=[self.gps_track], colors=VEHICLE,
                                                                     radii=rr.Radius.ui_points(2.0)))
+
+    def _log_sensors_ais_report(self, msg: m.AisReport):
+        rr = self.rr
+        self._time(msg.stamp_s)
+        # on the chart, where the vessel says it is, with its identity and speed
+        self.rec.log(f"map/ais/{msg.mmsi}", rr.GeoPoints(lat_lon=[(msg.latitude_deg, msg.longitude_deg)],
+                                                        radii=rr.Radius.ui_points(5.0), colors=AIS),
+                     rr.AnyValues(speed_m_s=msg.speed_m_s, course_deg=math.degrees(msg.course_rad) % 360.0,
+                                  length_m=msg.length_m, ais_class=msg.ais_class))
 
     def _log_sim_truth(self, msg: m.Truth):
         rr = self.rr

@@ -124,6 +124,16 @@ def classify(own_position, own_heading_rad: float, own_velocity, other_position,
     return none
 
 
+def carried_on(previous: Encounter | None, now: Encounter) -> Encounter:
+    """The encounter with a vessel this ping, given last ping's: an overtaking vessel stays
+    the overtaking one until past and clear, whatever the bearing does as it draws abeam
+    (rule 13(d); re-judged abeam as crossing, the boat overtaking a slow vessel stopped to give
+    way to it, and it was run down on its goal later)."""
+    if previous is not None and previous.situation == OVERTAKING and now.situation not in ("", OVERTAKING):
+        return Encounter(OVERTAKING, now.cpa_m, now.tcpa_s, 0)
+    return now
+
+
 def rule_barrier(zone_center_v, velocity_v, encounter: Encounter, length_m: float = 60.0):
     """A vehicle-frame segment that a plan obeying `encounter` must not cross, or None.
 

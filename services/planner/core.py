@@ -37,6 +37,10 @@ LEAVING_ZONE = "leaving_zone"
 # within the horizon (beyond the paper: holding there, or creeping on to a goal beyond the
 # vessel's track, it would be run down). It ends at the nearest place clear of that sweep.
 CLEARING_WAY = "clearing_way"
+# A plan to take the way off (COLREGs rule 8(e)) for a vessel we must give way to when no
+# path in view keeps the rules (astern of a vessel from abeam is outside the sonar's
+# sector), and stopping keeps clear of it: its one waypoint is where the vehicle is.
+GIVING_WAY = "giving_way"
 APPROACH_TOLERANCE_M = 0.3  # approaching a goal out of reach: as near as this to the nearest is near enough
 
 
@@ -301,6 +305,14 @@ def _found(geometry: FanGeometry, state: PlannerState, free: np.ndarray, result,
                 result.expanded, state.plans)
 
 
+def stop_plan(geometry: FanGeometry, state: PlannerState, pose: Pose) -> Plan:
+    """The plan of GIVING_WAY: no path, the vehicle's position its one waypoint."""
+    state.plans += 1
+    here = pose.position.reshape(1, 2)
+    return Plan(True, GIVING_WAY, np.array([geometry.origin_px], np.int32), here, geometry.origin_px, 0.0, 0,
+                state.plans)
+
+
 def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone], way_zones: list[Zone],
                   pose: Pose, spacing_m: float, sides: list[tuple[np.ndarray, np.ndarray]] = (),
                   neighbours: int = 8, smooth: bool = True) -> Plan | None:
@@ -309,12 +321,19 @@ def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone],
     which cover the vehicle) as well as of `zones` (what is planned with: those sweeps cut
     short of the vehicle). `sides`: (a vessel's centre, its velocity), vehicle frame, for
     the vessels the rules have us keep on its port side of its course (head-on, giving way):
-    the way out is on that side. None when there is no such way (the vehicle inside a zone,
-    or no clear cell in view); `state` is updated only when there is."""
+    the way out is on that side. None when there is no such way (the vehicle inside a zone's
+    core, or no clear cell in view); `state` is updated only when there is."""
     free = free_space(geometry, zones)
     start = geometry.origin_px
     if not free[start]:
-        return None
+        # inside a zone (the vessel's own, closing from astern on a vehicle slowing for its
+        # goal on the vessel's track): out of the way from there, as out of a zone
+        shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m)
+        if shrunk is None:
+            return None
+        free = free_space(geometry, shrunk)
+        if not free[start]:
+            return None
     clear = free_space(geometry, list(zones) + list(way_zones))
     _, labels = cv2.connectedComponents(free, connectivity=8)
     candidates = (clear > 0) & (labels == labels[start])

@@ -16,13 +16,36 @@ from ...schemas import messages as m
 from ..fan import FanGeometry
 from ..geometry import vehicle_to_world, world_to_vehicle
 from ..runtime import Service
-from ..tracking.core import (Measurement, Tracker, TrackerParams, restore_tracker, sonar_covariance, to_avoid,
-                             tracker_record)
+from ..estimator.core import latlon_to_local
+from ..tracking.core import (Measurement, Report, Tracker, TrackerParams, restore_tracker, sonar_covariance,
+                             to_avoid, tracker_record)
 from . import astar, colregs, core
 
 log = logging.getLogger(__name__)
 STATE_FILE = "planner-state.msgpack"  # in the runtime's state_dir: survives a crash and restart
 STATE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class AisUse:
+    """How other vessels' AIS reports (`sensors/ais/report`) feed the tracker."""
+
+    enabled: bool = True
+    # a report's position is the vessel's own GNSS, at its antenna, not its centre: a metre
+    # or two off (its zone, r_pro from that position, is not grown for it: grown by two
+    # sigma, a zone took in the vehicle that had just overtaken the vessel, and no way out
+    # of the vessel's way was found)
+    position_sigma_m: float = 1.5
+    # speed over ground to 0.1 knot, from the vessel's GNSS; a track is moving when its speed
+    # is three of these (at 0.15, a vessel at 0.3 m/s that ran into the vehicle was not)
+    velocity_sigma_m_s: float = 0.05
+    default_length_m: float = 5.0  # a vessel that has not sent its size is taken for this long
+    range_m: float = 150.0  # reports from farther off are ignored
+
+    def __post_init__(self):
+        for name in ("position_sigma_m", "velocity_sigma_m_s", "default_length_m", "range_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, not {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -63,12 +86,16 @@ class PlannerServiceParams:
     # paper's r_pro is counted from an obstacle's centre, so round a big one (a pontoon's face
     # fitted with one circle) it would end at the obstacle's own surface
     min_clearance_m: float = 0.5
+    # giving way by taking the way off (see core.GIVING_WAY): the vehicle, its thrust off,
+    # comes to rest within about this many seconds of its speed (the hull's surge time constant)
+    stop_coast_s: float = 3.0
+    ais: AisUse = AisUse()
 
     def __post_init__(self):
         if self.neighbours not in astar.NEIGHBOURHOODS:
             raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
         for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s", "unreachable_after_s",
-                     "min_clearance_m"):
+                     "min_clearance_m", "stop_coast_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -87,6 +114,7 @@ class Picture:
     barriers: list = field(default_factory=list)
     way_zones: list = field(default_factory=list)
     way_sides: list = field(default_factory=list)
+    give_way: list = field(default_factory=list)  # (centre, velocity, zone radius) of each vessel we give way to
 
 
 class PoseHistory:
@@ -128,7 +156,7 @@ class PoseHistory:
 class Planner(Service):
     name = "planner"
     Params = PlannerServiceParams
-    subscribes = ("perception/obstacles", "nav/pose", "mission/current")
+    subscribes = ("perception/obstacles", "nav/pose", "mission/current", "sensors/ais/report")
     publishes = ("planning/path", "perception/tracks")
 
     def __init__(self, params: PlannerServiceParams, bus):
@@ -149,6 +177,7 @@ class Planner(Service):
         self.rules = {"kept": 0, "yielded": 0}  # plans made under the rules of the road, and without them
         self.against_scene: set[int] = set()  # confirmed tracks moving against the scene's median (this ping)
         self.cleared_way = 0  # plans out of a vessel's way
+        self.gave_way = 0  # plans that took the way off for a vessel (core.GIVING_WAY)
         self.last_plan_stamp: float | None = None
         self.skipped_no_pose = 0
         self.unconfirmed = 0  # detections not avoided: not yet persistent, and not close
@@ -156,6 +185,8 @@ class Planner(Service):
         self.restored_zones = 0
         self.reach = core.Reachability()
         self.hold_w: np.ndarray | None = None  # where to hold while the goal is out of reach
+        self.ais_reports = {"taken": 0, "too_far": 0, "no_pose": 0}
+        self.ais_vessels: set[int] = set()
 
     def on_message(self, suffix, msg, now):
         if suffix == "mission/current":
@@ -173,6 +204,32 @@ class Planner(Service):
             self.poses.add(msg)
         elif suffix == "perception/obstacles":
             self._on_obstacles(msg)
+        elif suffix == "sensors/ais/report":
+            self._on_ais(msg)
+
+    def _on_ais(self, msg: m.AisReport) -> None:
+        """Another vessel's report, to its track (world frame, the mission's origin)."""
+        use, mission = self.params.ais, self.mission
+        if not use.enabled or mission is None:
+            return
+        pose = self.poses.at(msg.stamp_s, self.params.max_pose_gap_s)
+        if pose is None:
+            self.ais_reports["no_pose"] += 1
+            return
+        xy = np.array(latlon_to_local(msg.latitude_deg, msg.longitude_deg, mission.origin_lat_deg,
+                                      mission.origin_lon_deg))
+        if float(np.hypot(*(xy - pose.position))) > use.range_m:
+            self.ais_reports["too_far"] += 1
+            return
+        radius = 0.5 * max(msg.length_m, msg.beam_m) if msg.length_m > 0 else 0.5 * use.default_length_m
+        velocity = msg.speed_m_s * np.array([math.sin(msg.course_rad), math.cos(msg.course_rad)])
+        track = self.tracker.report(Report(msg.mmsi, msg.stamp_s, tuple(xy), tuple(velocity), use.position_sigma_m,
+                                           use.velocity_sigma_m_s, radius, mission.protection_radius_m))
+        if msg.mmsi not in self.ais_vessels:
+            self.ais_vessels.add(msg.mmsi)
+            log.info("planner: AIS vessel %d at (%.1f, %.1f) m, %.2f m/s: track %d", msg.mmsi, *xy, msg.speed_m_s,
+                     track.id)
+        self.ais_reports["taken"] += 1
 
     def _on_obstacles(self, msg: m.Obstacles) -> None:
         mission = self.mission
@@ -217,7 +274,17 @@ class Planner(Service):
                                              pose, goal_w)
         if rule_barriers:
             kept = result.found
-            if not kept:  # no way that keeps the rules: not hitting anything comes first
+            # the rules, not the zones, keep the plan from the goal (it stops short, by the
+            # vessel's course ahead of it, where the vessel will be)
+            barred = not kept or (result.reason in core.GOAL_OUT_OF_REACH and
+                                  core.goal_reason(self.geometry, zones, pose, goal_w) not in core.GOAL_OUT_OF_REACH)
+            if barred and self._stop_keeps_clear(picture, zones):
+                # no way in view keeps the rules (astern of a vessel from abeam is outside the
+                # sonar's sector): take the way off and let it cross (rule 8(e)), rather than
+                # turn away ahead of it, where it is then the one overtaking us
+                result, outcome, kept = core.stop_plan(self.geometry, self.state, pose), "", True
+                self.gave_way += 1
+            elif not kept:  # no way that keeps the rules: not hitting anything comes first
                 result, outcome = core.plan_with_commitment(*args, **options)
             elif result.reason in core.GOAL_OUT_OF_REACH:
                 # the rules bar the way for now, not the zones: that is no evidence that the
@@ -257,6 +324,15 @@ class Planner(Service):
             path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded,
             clearance_m=min(1e6, gap) if math.isfinite(gap) else -1.0, goal_unreachable=self.reach.unreachable))
 
+    def _stop_keeps_clear(self, picture: Picture, zones: list) -> bool:
+        """Whether the vehicle, its way taken off, stays clear: outside every zone, and every
+        vessel it gives way to passing where it comes to rest by more than that vessel's zone."""
+        if not picture.give_way or any(core.inside_zone(np.zeros(2), z) for z in zones):
+            return False
+        rest = np.array([0.0, float(np.hypot(*self.poses.velocity())) * self.params.stop_coast_s])
+        return all(colregs.closest_approach(centre - rest, velocity)[0] > radius
+                   for centre, velocity, radius in picture.give_way)
+
     def _track(self, msg: m.Obstacles, pose: core.Pose) -> list:
         """Carries the ping's obstacles to the world, updates the tracks, publishes them;
         returns the track of each obstacle."""
@@ -271,14 +347,18 @@ class Planner(Service):
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
         own_v = self.poses.velocity()
         confirmed = [t for t in self.tracker.tracks if t.hits >= self.params.tracking.confirm_hits]
-        # moving against the rest of the scene, not with the pose estimate's drift
-        speeds = colregs.speeds_against_scene([t.velocity for t in confirmed])
+        # moving against the rest of the scene, not with the pose estimate's drift; a vessel
+        # that reports itself (AIS) reports its velocity over the ground, which no drift is in
+        sonar = [t for t in confirmed if not t.mmsi]
+        speed_of = dict(zip((t.id for t in sonar), colregs.speeds_against_scene([t.velocity for t in sonar])))
+        speed_of.update({t.id: float(np.hypot(*t.velocity)) for t in confirmed if t.mmsi})
+        speeds = np.array([speed_of[t.id] for t in confirmed])
         self.against_scene = {t.id for t, s in zip(confirmed, speeds) if s >= self.params.min_speed_m_s}
         vessels = speeds >= self.params.colregs.min_vessel_speed_m_s
         # the vessels under way, and only they, are met by the rules and cleared the way of
-        self.encounters = {t.id: colregs.classify(pose.position, pose.heading_rad, own_v, t.position, t.velocity,
-                                                  self.params.colregs)
-                           for t, vessel in zip(confirmed, vessels) if vessel and self._moving(t) and t.persistent}
+        self.encounters = {t.id: colregs.carried_on(self.encounters.get(t.id), colregs.classify(
+            pose.position, pose.heading_rad, own_v, t.position, t.velocity, self.params.colregs))
+            for t, vessel in zip(confirmed, vessels) if vessel and self._moving(t) and t.persistent}
         none = colregs.Encounter("", -1.0, -1.0, 0)
         self.bus.publish("perception/tracks", m.Tracks(stamp_s=msg.stamp_s, ping_number=msg.ping_number, tracks=[
             m.Track(id=t.id, x_m=float(t.x[0]), y_m=float(t.x[1]), vx_m_s=float(t.x[2]), vy_m_s=float(t.x[3]),
@@ -286,7 +366,7 @@ class Planner(Service):
                     protection_semi_axes_m=t.protection_semi_axes_m, hits=t.hits, misses=t.misses,
                     moving=self._moving(t), last_seen_s=t.last_seen_s,
                     encounter=(e := self.encounters.get(t.id, none)).situation,
-                    cpa_m=min(e.cpa_m, 1e6), tcpa_s=min(e.tcpa_s, 1e6)) for t in self.tracker.tracks]))
+                    cpa_m=min(e.cpa_m, 1e6), tcpa_s=min(e.tcpa_s, 1e6), mmsi=t.mmsi) for t in self.tracker.tracks]))
         return assigned
 
     def _moving(self, track) -> bool:
@@ -328,6 +408,8 @@ class Planner(Service):
                     barrier = colregs.rule_barrier(zone.center_m, velocity_v, encounter)
                     if barrier is not None:
                         out.barriers.append(barrier)
+                    if encounter.situation == colregs.GIVE_WAY:
+                        out.give_way.append((np.asarray(zone.center_m, float), velocity_v, max(zone.semi_axes_m)))
                 if encounter is not None and encounter.tcpa_s > 0 and any(
                         core.inside_zone(np.zeros(2), z) for z in core.swept_zones(zone, velocity_v,
                                                                                    self.params.horizon_s)):
@@ -403,4 +485,5 @@ class Planner(Service):
                 "side_kept": self.sides["kept"], "side_switched": self.sides["switched"],
                 "colregs_kept": self.rules["kept"], "colregs_yielded": self.rules["yielded"],
                 "encounters": sum(bool(e.situation) for e in self.encounters.values()),
-                "cleared_way": self.cleared_way}
+                "cleared_way": self.cleared_way, "gave_way": self.gave_way, "ais_vessels": len(self.ais_vessels),
+                **{f"ais_reports_{k}": v for k, v in self.ais_reports.items()}}

@@ -10,7 +10,8 @@ HeadRef that were asked for, as the quadratic thrust curve of Fig. 13 makes it. 
 
 so SurgeRef = 22 settles at 0.22 m/s, the paper's speed. While turning, the hull may sway
 outward of the turn (`lift_drift_s`), which no dead reckoning of eq. (24)-(25) sees.
-Obstacles are discs, static or moving on a straight line (optionally stopping at an end).
+Obstacles are discs, static or moving on a straight line (optionally stopping at an end);
+a vessel may carry an AIS transponder that reports its position and velocity.
 """
 
 from __future__ import annotations
@@ -48,6 +49,17 @@ class ObstacleSpec:
     vy_m_s: float = 0.0
     stop_x_m: float | None = None  # a moving obstacle stops here
     stop_y_m: float | None = None
+    # a vessel with an AIS transponder: its MMSI (0: none), a position report this often
+    # (class A under way: 10 s; class B: 30 s), its own GNSS's error (sigma per axis)
+    ais_mmsi: int = 0
+    ais_interval_s: float = 10.0
+    ais_noise_m: float = 1.0
+
+    def __post_init__(self):
+        if not 0 <= self.ais_mmsi <= 999_999_999:
+            raise ValueError(f"ais_mmsi must be a 9-digit MMSI (or 0: no AIS), not {self.ais_mmsi}")
+        if not self.ais_interval_s > 0 or self.ais_noise_m < 0:
+            raise ValueError("ais_interval_s must be positive and ais_noise_m not negative")
 
     def position(self, t: float) -> tuple[float, float, float, float]:
         """(x, y, vx, vy) at time t."""
@@ -94,6 +106,10 @@ class World:
     thrust: tuple[int, int] = (128, 128)
     thrust_at_s: float = -math.inf
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    # the vessels' own GNSS noise: a generator of its own, so that a vessel with AIS does
+    # not change the vehicle's sensor noise
+    ais_rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(1))
+    ais_next_s: dict = field(default_factory=dict)  # obstacle index -> its next AIS report
 
     def command(self, left: int, right: int, now: float) -> None:
         self.thrust = (int(left), int(right))
@@ -120,6 +136,27 @@ class World:
             x, y, vx, vy = o.position(self.t)
             out.append((x, y, o.radius_m, vx, vy))
         return out
+
+    def ais_due(self) -> list[tuple[ObstacleSpec, float, float, float, float]]:
+        """The AIS position reports due at this step: (vessel, x, y, vx, vy), the position as
+        the vessel's own GNSS has it. The first reports are spread over the interval."""
+        out = []
+        for i, o in enumerate(self.obstacles):
+            if not o.ais_mmsi:
+                continue
+            due = self.ais_next_s.setdefault(i, o.ais_interval_s * (o.ais_mmsi % 97) / 97)
+            if self.t + 1e-9 < due:
+                continue
+            self.ais_next_s[i] = due + o.ais_interval_s
+            x, y, vx, vy = o.position(self.t)
+            n = o.ais_noise_m
+            if n > 0:
+                x, y = x + self.ais_rng.normal(0.0, n), y + self.ais_rng.normal(0.0, n)
+            out.append((o, x, y, vx, vy))
+        return out
+
+    def latlon(self, x: float, y: float) -> tuple[float, float]:
+        return local_to_latlon(x, y, self.sensors.origin_lat_deg, self.sensors.origin_lon_deg)
 
     def ahrs_heading(self) -> float:
         n = self.sensors.heading_noise_rad

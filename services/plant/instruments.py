@@ -1,6 +1,7 @@
 """The simulated world's instruments, speaking the real protocols (hardware in the loop):
 a GPS that writes NMEA to a pseudo-terminal or a UDP port or serves gpsd's JSON on TCP; a
-heading sensor that writes HDT/HDG/THS; a Pololu Maestro that reads the compact protocol
+heading sensor that writes HDT/HDG/THS; an AIS receiver that writes the other vessels'
+!AIVDM reports (encoded with pyais); a Pololu Maestro that reads the compact protocol
 from a pseudo-terminal and drives the thrusters; an ArduPilot Rover that talks MAVLink over
 UDP (position, attitude, heartbeats out; Guided-mode targets in).
 
@@ -24,6 +25,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from pynmeagps import GET, NMEAMessage
+from pyais.encode import encode_dict
 
 from ..actuator.core import NEUTRAL, thrust_mapping, pulse_to_command
 from ..actuator.maestro import MaestroParams, decode_commands
@@ -48,6 +50,8 @@ class InstrumentSimParams:
     heading: str = ""  # "", "nmea-serial", "nmea-udp"
     heading_at: str = ""
     heading_sentence: str = "HDT"  # HDT, HDG (magnetic, with the variation below) or THS
+    ais: str = ""  # "", "nmea-serial", "nmea-udp": the AIS receiver's output
+    ais_at: str = ""
     magnetic_variation_deg: float = -1.5  # east positive: what an HDG sensor's variation field says
     thrusters: str = ""  # "": control/thrust from the bus; "maestro": a Maestro on a pseudo-terminal
     maestro: MaestroParams = MaestroParams()  # its link.device is the path to create
@@ -63,13 +67,16 @@ class InstrumentSimParams:
             raise ValueError(f"gps must be one of {GPS_KINDS}, not {self.gps!r}")
         if self.heading not in HEADING_KINDS:
             raise ValueError(f"heading must be one of {HEADING_KINDS}, not {self.heading!r}")
+        if self.ais not in HEADING_KINDS:
+            raise ValueError(f"ais must be one of {HEADING_KINDS}, not {self.ais!r}")
         if self.heading_sentence not in ("HDT", "HDG", "THS"):
             raise ValueError("heading_sentence must be HDT, HDG or THS")
         if self.thrusters not in ("", "maestro"):
             raise ValueError("thrusters must be '' or 'maestro'")
         if self.autopilot_mode not in MODES:
             raise ValueError(f"autopilot_mode must be one of {', '.join(MODES)}")
-        for kind, at, what in ((self.gps, self.gps_at, "gps_at"), (self.heading, self.heading_at, "heading_at")):
+        for kind, at, what in ((self.gps, self.gps_at, "gps_at"), (self.heading, self.heading_at, "heading_at"),
+                               (self.ais, self.ais_at, "ais_at")):
             if kind and not at:
                 raise ValueError(f"{what} must say where the instrument is")
             if kind in ("nmea-udp", "gpsd"):
@@ -88,6 +95,10 @@ class InstrumentSimParams:
     @property
     def bus_heading(self) -> bool:
         return not self.heading and not self.autopilot_at
+
+    @property
+    def bus_ais(self) -> bool:
+        return not self.ais
 
     @property
     def bus_thrust(self) -> bool:
@@ -221,6 +232,23 @@ def heading_sentence(kind: str, true_deg: float, variation_deg: float = 0.0) -> 
 
 
 # --- devices --------------------------------------------------------------------------------
+
+
+def ais_sentences(mmsi: int, lat: float, lon: float, speed_m_s: float, course_deg: float,
+                  length_m: float = 0.0, beam_m: float = 0.0) -> bytes:
+    """A class A vessel's position report (message 1), with a size after its static report
+    (message 5, two sentences), as an AIS receiver writes them."""
+    knots = min(102.2, round(speed_m_s / (1852.0 / 3600.0), 1))
+    out = []
+    if length_m > 0:  # first: the receiver then knows the size of the position that follows
+        bow, side = math.ceil(length_m / 2), math.ceil(beam_m / 2)
+        out += encode_dict({"type": 5, "mmsi": mmsi, "ais_version": 0, "shipname": f"SIM{mmsi % 10000}",
+                            "to_bow": bow, "to_stern": bow, "to_port": side, "to_starboard": side},
+                           talker_id="AI", sentence_type="VDM", seq_id=mmsi % 10)
+    out += encode_dict({"type": 1, "mmsi": mmsi, "status": 0, "lat": lat, "lon": lon, "speed": knots,
+                       "course": round(course_deg % 360.0, 1), "heading": round(course_deg) % 360, "accuracy": 0},
+                      talker_id="AI", sentence_type="VDM")
+    return "".join(x + "\r\n" for x in out).encode()
 
 
 @dataclass
@@ -403,6 +431,8 @@ class InstrumentBench:
     faults: Faults = field(default_factory=Faults)
     gps_port: object = None
     heading_port: object = None
+    ais_port: object = None
+    ais_sent: dict = field(default_factory=dict)  # mmsi -> position reports sent
     gpsd: Gpsd | None = None
     maestro: Pty | None = None
     autopilot: Autopilot | None = None
@@ -426,6 +456,8 @@ class InstrumentBench:
             self.gpsd = Gpsd(p.gps_at)
         if p.heading:
             self.heading_port = port_for(p.heading, p.heading_at)
+        if p.ais:
+            self.ais_port = port_for(p.ais, p.ais_at)
         if p.thrusters == "maestro":
             self.maestro = Pty(p.maestro.link.device)
         if p.autopilot_at:
@@ -449,7 +481,7 @@ class InstrumentBench:
         f.autopilot_silent = self.unplugged or "autopilot-silent" in kinds
 
     def devices(self):
-        return [d for d in (self.gps_port, self.heading_port, self.gpsd, self.maestro) if d is not None]
+        return [d for d in (self.gps_port, self.heading_port, self.ais_port, self.gpsd, self.maestro) if d is not None]
 
     def unplug(self) -> None:
         for d in self.devices():
@@ -518,6 +550,16 @@ class InstrumentBench:
         if self.autopilot is not None and not self.faults.autopilot_silent:
             self.autopilot.telemetry_position(lat, lon, abs(s.surge_m_s), s.heading_rad, quality, p.satellites,
                                               p.hdop)
+
+    def ais(self, vessel, x: float, y: float, vx: float, vy: float) -> None:
+        """A vessel's AIS report (`World.ais_due`); its size with the first and every sixth."""
+        if self.ais_port is None:
+            return
+        n = self.ais_sent[vessel.ais_mmsi] = self.ais_sent.get(vessel.ais_mmsi, 0) + 1
+        size = 2 * vessel.radius_m if n % 6 == 1 else 0.0
+        lat, lon = self.world.latlon(x, y)
+        self.ais_port.write(self._noise(ais_sentences(vessel.ais_mmsi, lat, lon, math.hypot(vx, vy),
+                                                      math.degrees(math.atan2(vx, vy)), size, size)))
 
     def _heading(self) -> None:
         w = self.world

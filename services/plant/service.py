@@ -49,13 +49,14 @@ class Plant(Service):
     name = "plant"
     Params = PlantParams
     subscribes = ("control/thrust", "sim/control")
-    publishes = ("sim/clock", "sim/truth", "sensors/ahrs/heading", "sensors/gps/fix")
+    publishes = ("sim/clock", "sim/truth", "sensors/ahrs/heading", "sensors/gps/fix", "sensors/ais/report")
 
     @classmethod
     def publishes_for(cls, params):
         ip = params.instruments
         return tuple(s for s in cls.publishes if not (s == "sensors/gps/fix" and not ip.bus_gps)
-                     and not (s == "sensors/ahrs/heading" and not ip.bus_heading))
+                     and not (s == "sensors/ahrs/heading" and not ip.bus_heading)
+                     and not (s == "sensors/ais/report" and not ip.bus_ais))
 
     def __init__(self, params: PlantParams, bus):
         super().__init__(params, bus)
@@ -73,7 +74,7 @@ class Plant(Service):
         self._idle_ticks = 0
         ip = params.instruments
         self.bench = None
-        if not (ip.bus_gps and ip.bus_heading and ip.bus_thrust):
+        if not (ip.bus_gps and ip.bus_heading and ip.bus_thrust and ip.bus_ais):
             self.bench = InstrumentBench(self.world, ip, gps_period_s=1.0 / params.gps_rate_hz,
                                          heading_period_s=1.0 / params.heading_rate_hz)
 
@@ -114,6 +115,14 @@ class Plant(Service):
             lat, lon = w.gps_fix()
             self.bus.publish("sensors/gps/fix", m.GpsFix(stamp_s=t, latitude_deg=lat, longitude_deg=lon,
                                                           sigma_m=w.sensors.reported_gps_sigma_m))
+        for vessel, x, y, vx, vy in w.ais_due():
+            if self.bench is not None and not ip.bus_ais:
+                self.bench.ais(vessel, x, y, vx, vy)
+                continue
+            lat, lon = w.latlon(x, y)
+            self.bus.publish("sensors/ais/report", m.AisReport(
+                stamp_s=t, mmsi=vessel.ais_mmsi, latitude_deg=lat, longitude_deg=lon, speed_m_s=math.hypot(vx, vy),
+                course_rad=math.atan2(vx, vy), length_m=2 * vessel.radius_m, beam_m=2 * vessel.radius_m))
 
     def shutdown(self, now):
         if self.bench is not None:

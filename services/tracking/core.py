@@ -4,7 +4,8 @@ by the Mahalanobis distance, and a constant-velocity Kalman filter per track.
 The paper re-plans on snapshots: a moving obstacle is wherever the last ping saw it. A
 track knows where it is going (velocity and its covariance), keeps a stable id (so the
 planner can remember which side it chose to pass it on), and coasts while the obstacle is
-outside the sonar's sector.
+outside the sonar's sector. Vessels that report themselves (AIS) feed their tracks too,
+with position and velocity (`Tracker.report`): those are known before the sonar sees them.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 CHI2_2DOF_999 = 13.82  # the gate: a detection this unlikely under a track's prediction is not its
+SONAR_FRESH_S = 2.0  # a track the sonar saw this recently is where the sonar put it, within its noise
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,21 @@ class Measurement:
     extended: bool = False  # a piece of an extended echo (a wall)
 
 
+@dataclass(frozen=True)
+class Report:
+    """A vessel's own report of where it is and how it moves (an AIS position report),
+    carried to the world frame."""
+
+    key: int  # the vessel's identity (its MMSI)
+    stamp_s: float
+    position_w: tuple[float, float]
+    velocity_w: tuple[float, float]
+    position_sigma_m: float  # per axis
+    velocity_sigma_m_s: float
+    radius_m: float  # half its length (or a default when it has not said)
+    protection_m: float
+
+
 def sonar_covariance(bearing_w_rad: float, range_m: float, range_sigma_m: float,
                      beam_width_rad: float) -> np.ndarray:
     """A sonar detection's uncertainty: `range_sigma_m` along the beam, the beam's width
@@ -88,6 +105,9 @@ class Track:
     # pieces slide along it, and their tracks seem to move where nothing does (the aperture
     # problem); such a track is never taken for a moving one
     extended: bool = False
+    mmsi: int = 0  # fed by this vessel's AIS reports too; 0: by the sonar alone
+    reported_s: float = -math.inf  # its latest report
+    sonar_seen_s: float = -math.inf  # its latest detection by the sonar
 
     @property
     def position(self) -> np.ndarray:
@@ -199,7 +219,7 @@ class Tracker:
             track.stamp_s = now
             track.semi_axes_m, track.protection_semi_axes_m = meas.semi_axes_m, meas.protection_semi_axes_m
             track.orientation_w_rad = meas.orientation_w_rad
-            track.last_seen_s = now
+            track.last_seen_s = track.sonar_seen_s = now
             track.seen_position = np.asarray(meas.center_w, float)
             track.hits += 1
             track.misses = 0
@@ -215,7 +235,9 @@ class Tracker:
                 if in_view(x[:2]):
                     track.misses += 1
                     self._remember(track, False)
-                if track.misses >= p.drop_misses or now - track.last_seen_s > p.coast_s:
+                # a vessel that reports itself is not dropped for being missed (it may be
+                # outside the sonar's range while its reports put it inside)
+                if (track.misses >= p.drop_misses and not track.mmsi) or now - track.last_seen_s > p.coast_s:
                     continue
             kept.append(track)
         self.tracks = kept
@@ -229,10 +251,61 @@ class Tracker:
                               np.asarray(meas.center_w, float))
                 track.persistent = p.persist_hits <= 1
                 track.extended = meas.extended
+                track.sonar_seen_s = now
                 self.next_id += 1
                 self.tracks.append(track)
                 assigned[mi] = track
         return assigned
+
+    def report(self, r: Report) -> Track:
+        """A vessel's own report: its track (by its identity; else a sonar track it gates
+        with, which it then feeds; else a new one, confirmed and persistent at once: the
+        vessel has said it is there) updated with position and velocity. A report older
+        than the track is carried forward on its own velocity.
+
+        Its velocity is what it reports (over the ground, from its own GNSS): a sonar
+        track's, differentiated from a centroid that slides as the vessel's aspect changes,
+        is biased (an overtaken vessel's track, out of view abeam, coasted sideways at
+        0.1 m/s and was 2.4 m off in 20 s). Where the sonar has not seen it for
+        SONAR_FRESH_S, the report is its position too, not a correction of that coasting."""
+        pos, vel = np.asarray(r.position_w, float), np.asarray(r.velocity_w, float)
+        track = next((t for t in self.tracks if t.mmsi == r.key), None)
+        if track is None:
+            near = [(float(np.hypot(*(x[:2] - pos))), t) for t, (x, _) in
+                    zip(self.tracks, self.predict_all(r.stamp_s)) if not t.mmsi and not t.extended]
+            near = [(d, t) for d, t in near if d <= self.params.max_gate_m]
+            track = min(near, key=lambda dt: dt[0])[1] if near else None
+        R = np.diag([r.position_sigma_m ** 2] * 2 + [r.velocity_sigma_m_s ** 2] * 2)
+        if track is None:
+            track = Track(self.next_id, np.array([*pos, *vel]), R.copy(), r.stamp_s, (r.radius_m, r.radius_m),
+                          (r.protection_m, r.protection_m), 0.0, r.stamp_s, pos.copy(),
+                          hits=self.params.confirm_hits, persistent=True)
+            self.next_id += 1
+            self.tracks.append(track)
+        else:
+            t = max(r.stamp_s, track.stamp_s)
+            z = np.array([*(pos + vel * (t - r.stamp_s)), *vel])
+            R[:2, :2] += (t - r.stamp_s) ** 2 * R[2:, 2:]
+            x, P = self.predict(track, t)
+            if t - track.sonar_seen_s > SONAR_FRESH_S:
+                x, P = z, R
+            else:
+                K = P @ np.linalg.inv(P + R)
+                x, P = x + K @ (z - x), (np.eye(4) - K) @ P
+                x[2:] = z[2:]
+                P[2:, :] = P[:, 2:] = 0.0
+                P[2:, 2:] = R[2:, 2:]
+            track.x, track.P, track.stamp_s = x, P, t
+            track.hits = max(track.hits + 1, self.params.confirm_hits)
+            track.persistent = True
+            if not track.mmsi:  # a sonar track it now feeds: the vessel is at least as large as it says
+                track.semi_axes_m = tuple(max(a, r.radius_m) for a in track.semi_axes_m)
+                track.protection_semi_axes_m = tuple(max(a, r.protection_m) for a in track.protection_semi_axes_m)
+            track.last_seen_s = max(track.last_seen_s, r.stamp_s)
+            track.seen_position = track.x[:2].copy()
+        track.mmsi, track.reported_s = r.key, max(track.reported_s, r.stamp_s)
+        track.seen_velocity_P = track.P[2:, 2:].copy()
+        return track
 
     def _remember(self, track: Track, seen: bool) -> None:
         p = self.params
@@ -257,7 +330,8 @@ def tracker_record(tracker: Tracker) -> dict:
         {"id": t.id, "x": t.x.tolist(), "P": t.P.tolist(), "stamp_s": t.stamp_s, "semi_axes_m": list(t.semi_axes_m),
          "protection_semi_axes_m": list(t.protection_semi_axes_m), "orientation_w_rad": t.orientation_w_rad,
          "last_seen_s": t.last_seen_s, "seen_position": t.seen_position.tolist(), "hits": t.hits,
-         "misses": t.misses, "recent": t.recent, "persistent": t.persistent, "extended": t.extended}
+         "misses": t.misses, "recent": t.recent, "persistent": t.persistent, "extended": t.extended,
+         "mmsi": t.mmsi}
         for t in tracker.tracks]}
 
 
@@ -269,7 +343,7 @@ def restore_tracker(record: dict, tracker: Tracker) -> None:
                         tuple(float(v) for v in d["protection_semi_axes_m"]), float(d["orientation_w_rad"]),
                         float(d["last_seen_s"]), np.array(d["seen_position"], float).reshape(2), int(d["hits"]),
                         int(d["misses"]), int(d.get("recent", 1)), bool(d.get("persistent", True)),
-                        extended=bool(d.get("extended", False)))
+                        extended=bool(d.get("extended", False)), mmsi=int(d.get("mmsi", 0)))
                   for d in record["tracks"]]
         next_id = int(record["next_id"])
     except (KeyError, TypeError, ValueError) as exc:

@@ -56,3 +56,22 @@ def test_instruments_failing_mid_run_stop_the_boat_until_they_return(tmp_path):
         text = (logs / f"{name}.log").read_text()
         assert "lost serial" in text and "open again after" in text, name
     assert r["instrument_status"]["actuator"]["link_opens"] >= 2
+
+
+def test_a_vessel_out_of_the_sonars_sector_is_given_way_to_from_its_ais_reports(tmp_path):
+    """colregs-crossing-ais with the plant as an AIS receiver sending !AIVDM over UDP and the
+    boat's ais adapter (deploy/boat/config/ais.toml) decoding it for the planner."""
+    r = sim.run("colregs-crossing-ais", str(tmp_path / "run"), speed=3.0, vehicle="hil", quiet=True,
+                instruments=("ais",))
+    check_clean(r)
+    assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 2.0, r["ended"]
+    assert "giving_way" in r["guidance_states"]
+    st = r["instrument_status"]["ais"]
+    assert st["vessels"] == 1.0 and st["published_readings"] >= 5 and st["checksum_errors"] == 0, st
+    assert "AIS vessel 235000123" in (tmp_path / "run" / "logs" / "planner.log").read_text()
+    from rerun.chunk import RrdReader
+
+    rows = Counter()
+    for chunk in RrdReader(tmp_path / "run" / "recording.rrd").store().stream():
+        rows[str(chunk.entity_path)] += chunk.num_rows
+    assert rows["/map/ais/235000123"] >= 5  # the shore's chart shows the vessel where it says it is

@@ -23,7 +23,7 @@ from ...services.registry import SERVICES, service_class
 from ...services.runtime import config_class
 from ..deploy import Deployment
 
-INSTRUMENTED = ("gps", "heading", "actuator", "sonar")  # the services that open an instrument
+INSTRUMENTED = ("gps", "heading", "ais", "actuator", "sonar")  # the services that open an instrument
 BUMP = 20  # steps above neutral: a low command (about 1563 us with the default pulse widths)
 
 
@@ -131,6 +131,32 @@ def check_heading(params, duration: float) -> Report:
     elif not hs:
         r.missing.append("headings (HDT, THS, or HDG with a variation)")
     r.ready = bool(hs)
+    return r
+
+
+def check_ais(params, duration: float) -> Report:
+    """The AIS receiver: ready when its link is open and what arrives is AIS. No vessel heard
+    is no fault (the harbour may be empty); bytes that never make a report are."""
+    from ...services.planner.ais import AisAdapter
+
+    r = Report("ais", f"AIS receiver ({params.link.describe()})")
+    a, d, published, took = listen(AisAdapter, params, duration)
+    reports = published.get("sensors/ais/report", [])
+    r.lines.append(f"link: {'up' if d['link_up'] else 'DOWN'}; {int(d['bytes_in'])} bytes, "
+                   f"{int(d['sentences'])} sentences")
+    r.lines.append(f"position reports: {len(reports)} from {int(d['vessels'])} vessel(s); refused and errors: "
+                   f"{_counters(d)}")
+    if reports:
+        last = reports[-1][1]
+        r.lines.append(f"last: MMSI {last.mmsi} at {last.latitude_deg:.6f}, {last.longitude_deg:.6f}, "
+                       f"{last.speed_m_s:.1f} m/s, class {last.ais_class}")
+    elif d["sentences"] == 0:
+        r.lines.append("no vessel heard (none may be about)")
+    if not d["link_up"]:
+        r.missing.append(f"the device: {a.link.last_error}")
+    elif d["bytes_in"] > 0 and not d["sentences"]:
+        r.missing.append("AIS sentences: bytes arrive but none is !AIVDM (baud rate: AIS is 38400)")
+    r.ready = bool(d["link_up"]) and not r.missing
     return r
 
 
@@ -283,6 +309,8 @@ def check(directory: str, duration: float = 5.0, thrusters: bool = False, say=pr
             reports.append(check_gps(cfg.params, duration))
         elif name == "heading":
             reports.append(check_heading(cfg.params, duration))
+        elif name == "ais":
+            reports.append(check_ais(cfg.params, duration))
         elif name == "actuator":
             reports.append(check_actuator(cfg.params, duration, thrusters, say, ask))
         else:

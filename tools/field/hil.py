@@ -25,6 +25,7 @@ KINDS = {
     "gpsd": "GPS from gpsd's JSON over TCP, heading as NMEA over UDP",
     "maestro": "thrusters through a Pololu Maestro on a serial port (a pseudo-terminal)",
     "mavlink": "an ArduPilot flight controller over MAVLink UDP: GPS, heading and thrusters",
+    "ais": "an AIS receiver's !AIVDM sentences over UDP: the scenario's vessels with ais_mmsi",
 }
 FILES = {  # (deployment, file) of each adapter's configuration
     "gps-nmea": ("boat", "config/gps.toml"),
@@ -32,6 +33,7 @@ FILES = {  # (deployment, file) of each adapter's configuration
     "heading": ("boat", "config/heading.toml"),
     "actuator-maestro": ("boat", "config/actuator.toml"),
     "actuator-mavlink": ("boat-mavlink", "config/actuator.toml"),
+    "ais": ("boat", "config/ais.toml"),
 }
 
 
@@ -43,9 +45,9 @@ def parse_kinds(text: str) -> tuple[str, ...]:
                           f"(comma-separated, e.g. nmea,maestro)")
     if "nmea" in kinds and "gpsd" in kinds:
         raise ConfigError("--instruments: nmea and gpsd are two ways to the same GPS: choose one")
-    if "mavlink" in kinds and len(kinds) > 1:
+    if "mavlink" in kinds and len(set(kinds) - {"ais"}) > 1:
         raise ConfigError("--instruments: with mavlink the flight controller is the GPS, the heading and the "
-                          "thrusters: give it alone")
+                          "thrusters: give it alone (or with ais)")
     return kinds
 
 
@@ -68,6 +70,17 @@ def boat_configs(kinds: tuple[str, ...], out: Path, endpoint: str, vehicle: str,
         return replace(cfg, zenoh=ZenohConfig(connect=(endpoint,)), params=params,
                        runtime=replace(cfg.runtime, vehicle=vehicle, clock="sim", state_dir=str(out / "state")))
 
+    def nmea_device(service: str, which: str) -> None:
+        """An instrument that sends NMEA over UDP or a serial port, as its file says."""
+        cfg = _load(service, which, root)
+        if cfg.params.link.kind == "udp":
+            link = replace(cfg.params.link, listen=f"127.0.0.1:{free_port('udp')}")
+            sim.update({service: "nmea-udp", f"{service}_at": link.listen})
+        else:
+            link = replace(cfg.params.link, device=str(dev / service))
+            sim.update({service: "nmea-serial", f"{service}_at": link.device})
+        configs[service] = rewire(cfg, replace(cfg.params, link=link))
+
     if "nmea" in kinds or "gpsd" in kinds:
         if "nmea" in kinds:
             cfg = _load("gps", "gps-nmea", root)
@@ -81,14 +94,7 @@ def boat_configs(kinds: tuple[str, ...], out: Path, endpoint: str, vehicle: str,
             link = replace(cfg.params.link, connect=f"127.0.0.1:{free_port('tcp')}")
             sim.update(gps="gpsd", gps_at=link.connect)
         configs["gps"] = rewire(cfg, replace(cfg.params, link=link))
-        cfg = _load("heading", "heading", root)
-        if cfg.params.link.kind == "udp":
-            link = replace(cfg.params.link, listen=f"127.0.0.1:{free_port('udp')}")
-            sim.update(heading="nmea-udp", heading_at=link.listen)
-        else:
-            link = replace(cfg.params.link, device=str(dev / "heading"))
-            sim.update(heading="nmea-serial", heading_at=link.device)
-        configs["heading"] = rewire(cfg, replace(cfg.params, link=link))
+        nmea_device("heading", "heading")
     if "maestro" in kinds:
         cfg = _load("actuator", "actuator-maestro", root)
         maestro = replace(cfg.params.maestro, link=replace(cfg.params.maestro.link, device=str(dev / "maestro")))
@@ -100,6 +106,8 @@ def boat_configs(kinds: tuple[str, ...], out: Path, endpoint: str, vehicle: str,
         configs["actuator"] = rewire(cfg, replace(cfg.params, mavlink=replace(cfg.params.mavlink,
                                                                               url=f"udpin:127.0.0.1:{port}")))
         sim.update(autopilot_at=f"127.0.0.1:{port}")
+    if "ais" in kinds:
+        nmea_device("ais", "ais")
     return configs, InstrumentSimParams(**sim, faults=tuple(faults))
 
 
