@@ -130,8 +130,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="hardware in the loop: the simulated GPS, heading and thrusters speak their real protocols "
                    "(pseudo-terminals, UDP, TCP on loopback) and the boat's adapters run with deploy/boat's own "
                    "configuration files; KINDS is a comma-separated choice of nmea (GPS on a serial port, heading "
-                   "over UDP), gpsd, maestro (thrusters) and mavlink (an ArduPilot flight controller: GPS, heading "
-                   "and thrusters), e.g. nmea,maestro")
+                   "over UDP), gpsd, maestro (thrusters), mavlink (an ArduPilot flight controller: GPS, heading "
+                   "and thrusters) and ais (an AIS receiver's !AIVDM over UDP: the scenario's vessels with "
+                   "ais_mmsi), e.g. nmea,maestro")
     s.add_argument("--instrument-fault", action="append", default=[], metavar="KIND@T0-T1",
                    help="with --instruments: an instrument misbehaves from T0 to T1 simulated seconds (repeatable): "
                    + ", ".join(FAULTS))

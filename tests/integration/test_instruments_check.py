@@ -108,9 +108,18 @@ def test_a_broken_boat_says_what_is_missing(tmp_path):
         deadline = time.monotonic() + 20
         while not Path(where["gps"]).exists() and time.monotonic() < deadline:
             time.sleep(0.05)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:  # a receiver sending something else
-            threading.Timer(0.5, lambda: tx.sendto(b"$GPGGA,not,ais\r\n" * 4, ("127.0.0.1", where["ais"]))).start()
+        stop = threading.Event()
+
+        def not_ais():  # a receiver sending something else, all along (the check opens it in turn)
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+                while not stop.wait(0.1):
+                    tx.sendto(b"$GPGGA,not,ais\r\n" * 4, ("127.0.0.1", where["ais"]))
+
+        threading.Thread(target=not_ais, daemon=True).start()
+        try:
             out = check(d, tmp_path)
+        finally:
+            stop.set()
     finally:
         sim.terminate()
         sim.wait(timeout=5)
