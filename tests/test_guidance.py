@@ -224,7 +224,7 @@ def test_a_plan_that_gives_way_takes_the_way_off_until_a_plan_goes_on():
 
 
 def test_an_uncertain_estimate_confirms_its_arrival_at_rest():
-    p = core.GuidanceParams()
+    p = core.GuidanceParams(settle_s=8.0)  # off by default
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
 

@@ -43,9 +43,11 @@ class GuidanceParams:
     # reaching the goal is confirmed: the thrust off for settle_s, the vehicle coasting to
     # rest while the filter averages fixes at a standstill, then arrived if the estimate
     # still puts it inside, or on again if not (an estimate 0.45 m off on arrival at 0.9 m/s
-    # decays to a third of that in 8 s at rest). 0: off
+    # decays to a third of that in 8 s at rest). 0: off, the default: in the 500-run Monte
+    # Carlo study, 8 s of thrust off at a goal on an overtaken vessel's track let it run the
+    # vehicle down, and an estimate that stayed uncertain settled again and again to the time limit
     settle_sigma_m: float = 0.15
-    settle_s: float = 8.0
+    settle_s: float = 0.0
     # Final approach: within approach_distance_m (along the path) of the goal the surge falls
     # linearly with the distance, to approach_surge_ref at the hit radius, so the vehicle
     # coasts into the hit radius instead of through it: it coasts speed x its surge time
