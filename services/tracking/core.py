@@ -106,7 +106,6 @@ class Track:
     # problem); such a track is never taken for a moving one
     extended: bool = False
     mmsi: int = 0  # fed by this vessel's AIS reports too; 0: by the sonar alone
-    reported_s: float = -math.inf  # its latest report
     sonar_seen_s: float = -math.inf  # its latest detection by the sonar
 
     @property
@@ -303,7 +302,7 @@ class Tracker:
                 track.protection_semi_axes_m = tuple(max(a, r.protection_m) for a in track.protection_semi_axes_m)
             track.last_seen_s = max(track.last_seen_s, r.stamp_s)
             track.seen_position = track.x[:2].copy()
-        track.mmsi, track.reported_s = r.key, max(track.reported_s, r.stamp_s)
+        track.mmsi = r.key
         track.seen_velocity_P = track.P[2:, 2:].copy()
         return track
 
