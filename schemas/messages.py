@@ -219,7 +219,8 @@ class Path:
     path_found: bool = spec()
     reason: str = spec("", doc="no path: start_blocked, goal_blocked, unreachable; a path that stops short of "
                                 "the goal: approach_goal_blocked, approach_unreachable; a path out of a protection "
-                                "zone: leaving_zone; out of a moving vessel's way: clearing_way; empty otherwise")
+                                "zone: leaving_zone; out of a moving vessel's way: clearing_way; through a passage the zones "
+                                "close, with them narrowed: narrow_passage; empty otherwise")
     sonar_path_px: np.ndarray = spec(dtype="<i4", shape=(None, 2), lo=0, hi=100000,
                                      doc="A* path in the sonar view, (row, col) pixels; empty when no path")
     waypoints_world_m: np.ndarray = spec(dtype="<f8", shape=(None, 2), lo=-1e7, hi=1e7, unit="m")

@@ -227,3 +227,49 @@ def test_waypoints_that_lead_deeper_into_the_zone_the_vehicle_is_in_are_not_kept
     state = core.PlannerState(previous_waypoints=np.array([[-0.6, 1.3], [-0.7, 2.6]]), previous_plan_id=1)
     p = core.plan(GEOM, state, [pile], pose, np.array([0.0, 20.0]), 1.3, leave_zones=True)
     assert p.found and p.reason == core.LEAVING_ZONE
+
+
+def test_an_overtaken_vessel_stays_overtaken_abeam_until_clear():
+    """Drawing ahead abeam of a slow vessel the CPA is past and no rule applies by it; its
+    bow is still not to be crossed until the vehicle is `clear_m` from it."""
+    overtaking = colregs.Encounter(colregs.OVERTAKING, 2.0, 5.0, 0)
+    abeam = colregs.Encounter("", 3.0, 0.0, 0)  # past the CPA, 3 m off
+    assert colregs.carried_on(overtaking, abeam, clear_m=12.0).situation == colregs.OVERTAKING
+    assert colregs.carried_on(overtaking, colregs.Encounter("", 13.0, 0.0, 0), clear_m=12.0).situation == ""
+    assert colregs.carried_on(overtaking, colregs.Encounter("", 11.0, 20.0, 0), clear_m=12.0).situation == ""
+    assert colregs.carried_on(None, abeam, clear_m=12.0).situation == ""
+
+
+def test_an_overtaken_vessels_bow_is_barred_for_its_way_ahead():
+    """The barrier runs along its course from it, `bow_m` long: a plan crosses its
+    track beyond that, never nearer (in the MC study, the boat cut in 1 m ahead of it)."""
+    e = colregs.Encounter(colregs.OVERTAKING, 1.0, 20.0, 0)
+    assert colregs.rule_barrier((0.0, 5.0), (0.0, 0.3), e) is None  # no length: no bar
+    (a, b) = colregs.rule_barrier((0.0, 5.0), (0.0, 0.3), e, bow_m=12.0)
+    assert a == (0.0, 5.0) and b == pytest.approx((0.0, 17.0))
+    # a goal on its track within that is waited for beside it; beyond it, planned to across its bow
+    zone = core.Zone((0.0, 5.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    zones = core.swept_zones_clear_of(zone, np.array([0.0, 0.3]), 10.0)
+    near = core.plan(GEOM, core.PlannerState(), zones, core.Pose(0.0, 0.0, 0.0), np.array([0.0, 14.0]), 1.3,
+                     approach=True, barriers=[(a, b)])
+    far = core.plan(GEOM, core.PlannerState(), zones, core.Pose(0.0, 0.0, 0.0), np.array([0.0, 24.0]), 1.3,
+                    approach=True, barriers=[(a, b)])
+    assert near.found and near.reason == core.APPROACH_BLOCKED
+    assert far.found and far.reason == ""
+    crossing = core.path_points_m(GEOM, far)
+    assert abs(crossing[np.argmin(np.abs(crossing[:, 0]))][1] - 5.0) > 12.0 or crossing[-1][1] > 17.0
+
+
+def test_out_of_a_vessels_way_stays_on_the_side_of_its_course_the_vehicle_is_on():
+    """A vessel coming up from astern-port on a course 2.3 m to port of us: the nearest way
+    out of its sweep is across its course ahead of it; the way taken stays to starboard."""
+    zone = core.Zone((-2.3, -3.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    v = np.array([0.0, 0.35])
+    cut, full = core.swept_zones_clear_of(zone, v, 10.0), core.swept_zones(zone, v, 30.0)
+    assert any(core.inside_zone(np.zeros(2), z) for z in full)
+    port_of = lambda p: v[0] * (p[1] - zone.center_m[1]) - v[1] * (p[0] - zone.center_m[0])  # noqa: E731
+    assert port_of(np.zeros(2)) < 0  # we are on its starboard side
+    p = core.plan_clear_of(GEOM, core.PlannerState(), cut, full, core.Pose(0.0, 0.0, 0.0), 1.3,
+                           stay_sides=[(np.array(zone.center_m), v)])
+    assert p is not None and p.found
+    assert all(port_of(q) < 0 for q in core.path_points_m(GEOM, p))

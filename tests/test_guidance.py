@@ -247,3 +247,31 @@ def test_an_uncertain_estimate_confirms_its_arrival_at_rest():
     sharp = core.GuidanceState()
     core.set_waypoints(sharp, np.array([[0.0, 20.0]]), 1, 10.0)
     assert step(sharp, position=(0.0, 19.8), position_sigma_m=0.05).state == "arrived"
+
+
+def test_a_plan_out_of_a_vessels_way_undoes_an_arrival_and_the_goal_is_arrived_at_again():
+    """Held at a goal on an overtaken vessel's track, the vehicle was run down within 3 s of
+    arriving: a new plan out of the vessel's way takes it off the goal, and back after."""
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    assert step(s, position=(0.1, 19.8)).state == "arrived"
+    core.set_waypoints(s, np.array([[0.1, 19.8], [3.0, 19.8]]), plan_id=2, stamp_s=10.0, reason=core.CLEARING_WAY)
+    out = step(s, position=(0.1, 19.8))
+    assert out.state == "tracking" and out.surge_ref > 0 and not s.arrived
+    core.set_waypoints(s, np.array([[3.0, 19.8], [0.0, 20.0]]), plan_id=3, stamp_s=10.0)  # it has passed
+    assert step(s, position=(0.2, 20.0)).state == "arrived"
+
+
+def test_back_on_the_way_to_the_goal_turning_away_from_it_is_no_overshoot():
+    """Out of a vessel's way 1.6 m from the goal, then a plan to the goal: the vehicle is
+    still moving away while it turns, and had arrived by the slip radius 2.5 m short (6 runs
+    in 62 overtaking runs of the study). Only once nearer does getting farther count again."""
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 19.0], [0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    step(s, position=(0.0, 19.0))
+    core.set_waypoints(s, np.array([[-1.5, 19.5], [-3.0, 19.5]]), plan_id=2, stamp_s=10.0, reason=core.CLEARING_WAY)
+    step(s, position=(-1.6, 19.6))
+    core.set_waypoints(s, np.array([[-1.8, 19.6], [0.0, 20.0]]), plan_id=3, stamp_s=10.0)
+    assert [step(s, position=(x, 19.6)).state for x in (-1.6, -1.9, -2.2)] == ["tracking"] * 3
+    assert [step(s, position=(x, 19.8)).state for x in (-1.0, -0.6, -0.9)] == ["tracking", "tracking", "arrived"]
+    assert s.arrived_by == "slip_radius"

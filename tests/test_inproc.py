@@ -180,3 +180,15 @@ def test_a_goal_inside_a_ring_of_piles_is_reported_unreachable_and_the_vehicle_h
     end = run.evaluation.trace[-1]
     after = [t for t in run.evaluation.trace if t[0] >= r["goal_unreachable_at_s"]]
     assert max(math.hypot(t[1] - end[1], t[2] - end[2]) for t in after) < 1.0
+
+
+def test_an_arrival_undone_is_no_arrival_until_the_vehicle_arrives_again():
+    """Guidance leaves a goal on a vessel's track to get out of its way: the run does not end
+    on the first arrival (3 s after it, with the vessel bearing down), but on the one that holds."""
+    from sonarnav.schemas import messages as m
+    from sonarnav.tools import sim
+
+    ev = sim.Evaluation()
+    for t, state in ((10.0, "arrived"), (11.0, "tracking"), (12.0, "tracking"), (20.0, "arrived"), (21.0, "arrived")):
+        ev.on_guidance(m.GuidanceCommand(stamp_s=t, surge_ref=0, head_ref=0, state=state))
+    assert ev.arrived_at_s == 20.0 and ev.arrivals_undone == 1

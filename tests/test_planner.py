@@ -313,3 +313,50 @@ def test_clearance_is_the_distance_to_the_nearest_core_outline():
     assert core.clearance(zones) == pytest.approx(expected, abs=1e-9)
     assert core.clearance(zones, (3.0, 10.5)) == 0.0  # inside a core
     assert core.clearance([core.Zone((0.0, 5.0), (2.0, 2.0))]) == math.inf
+
+
+def _channel(fairway_x=-0.2):
+    """Two rows of piles 6.4 m apart and one in the fairway: 2.5 m zones close the channel,
+    the piles leave 2.4-2.6 m either side of the fairway pile."""
+    zones = []
+    for y in np.arange(4.0, 22.0, 1.6):
+        for x in (-3.2, 3.2):
+            zones.append(core.Zone((x, float(y)), (2.5, 2.5), core_semi_axes_m=(0.8, 0.8)))
+    zones.append(core.Zone((fairway_x, 14.0), (2.5, 2.5), core_semi_axes_m=(0.8, 0.8)))
+    return zones
+
+
+def test_a_passage_the_zones_close_is_planned_through_with_them_narrowed():
+    zones = _channel()
+    narrow = [core.narrowed(z, 0.5) for z in zones]
+    assert narrow[0].semi_axes_m == (1.3, 1.3)
+    assert core.narrowed(core.Zone((0.0, 5.0), (1.0, 1.0), core_semi_axes_m=(0.8, 0.8)), 0.5).semi_axes_m == (1.0, 1.0)
+    goal = np.array([0.0, 26.0])
+    pose = core.Pose(0.0, 0.0, 0.0)
+    closed = core.plan(GEOM, core.PlannerState(), zones, pose, goal, 1.3)
+    assert not closed.found and closed.reason in (core.GOAL_BLOCKED, core.UNREACHABLE)
+    state = core.PlannerState()
+    p = core.plan(GEOM, state, zones, pose, goal, 1.3, narrow_zones=narrow)
+    assert p.found and p.reason == core.NARROW_PASSAGE and state.squeezing
+    pts = core.path_points_m(GEOM, p)
+    assert min(core.clearance(narrow, q) for q in pts) >= -GEOM.resolution_m  # clear of every narrowed zone
+    assert core.goal_reason(GEOM, zones, pose, goal) in (core.GOAL_BLOCKED, core.UNREACHABLE)
+    assert core.goal_reason(GEOM, zones, pose, goal, narrow) == ""
+    # in the passage, inside the full zones of its sides: on through it, not the previous waypoints
+    inside = core.Pose(-1.6, 14.0, 0.0)
+    p = core.plan(GEOM, state, [core.Zone((z.center_m[0] + 1.6, z.center_m[1] - 14.0), z.semi_axes_m, 0.0,
+                                          z.core_semi_axes_m) for z in zones], inside,
+                  goal, 1.3, narrow_zones=[core.Zone((z.center_m[0] + 1.6, z.center_m[1] - 14.0), z.semi_axes_m, 0.0,
+                                                     z.core_semi_axes_m) for z in narrow])
+    assert p.found and p.reason == core.NARROW_PASSAGE
+
+
+def test_a_goal_walled_off_by_the_obstacles_themselves_stays_out_of_reach_narrowed():
+    """A ring of piles 1.57 m apart (centres) around the goal: narrowed to core + 0.5 m they
+    still overlap."""
+    ring = [core.Zone((3.0 * math.sin(a), 20.0 + 3.0 * math.cos(a)), (2.5, 2.5), core_semi_axes_m=(0.9, 0.9))
+            for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)]
+    narrow = [core.narrowed(z, 0.5) for z in ring]
+    p = core.plan(GEOM, core.PlannerState(), ring, core.Pose(0.0, 0.0, 0.0), np.array([0.0, 20.0]), 1.3,
+                  approach=True, narrow_zones=narrow)
+    assert p.reason in (core.APPROACH_BLOCKED, core.APPROACH_UNREACHABLE)

@@ -108,6 +108,7 @@ class Evaluation:
     no_path_reasons: dict[str, int] = field(default_factory=dict)
     first_no_path_s: float = -1.0
     arrived_at_s: float | None = None
+    arrivals_undone: int = 0  # arrivals guidance left again, to get out of a vessel's way
     guidance_state: str = ""
     guidance_states: set[str] = field(default_factory=set)  # every state guidance was in
     slowed_for: dict[str, int] = field(default_factory=dict)  # guidance commands per reason the surge was cut
@@ -174,6 +175,9 @@ class Evaluation:
         self.max_picture_age_s = max(self.max_picture_age_s, g.picture_age_s)
         if g.state == "goal_unreachable" and self.unreachable_at_s is None:
             self.unreachable_at_s = g.stamp_s
+        if g.state == "tracking" and self.arrived_at_s is not None:
+            self.arrived_at_s = None  # an arrival undone (out of a vessel's way) is no arrival yet
+            self.arrivals_undone += 1
         if g.state == "arrived" and self.arrived_at_s is None:
             self.arrived_at_s = g.stamp_s
             self.arrived_by = g.arrived_by
@@ -531,6 +535,7 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "final_position_m": [round(ev.position[0], 3), round(ev.position[1], 3)],
         "final_position_error_m": round(err, 3),
         "time_to_goal_s": round(ev.arrived_at_s, 2) if ev.arrived_at_s is not None else None,
+        "arrivals_undone": ev.arrivals_undone,
         "goal_unreachable_at_s": round(ev.unreachable_at_s, 2) if ev.unreachable_at_s is not None else None,
         "min_inoffensive_distance_m": round(ev.min_id_m, 3) if math.isfinite(ev.min_id_m) else None,
         "min_inoffensive_distance_time_s": round(ev.min_id_time_s, 2),

@@ -116,6 +116,7 @@ class GuidanceState:
     settling_since_s: float | None = None  # thrust off at the goal, to confirm it (settle_s)
     settles: int = 0  # confirmations begun
     slip_below_m: float = math.inf  # on again after one: no slip until nearer than this
+    slip_rearm: bool = False  # back on a plan to the goal: slip_below_m from where the vehicle is
 
 
 CLEARING_WAY = "clearing_way"  # Path.reason of a plan out of a moving vessel's way (planner.core)
@@ -137,7 +138,8 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
     waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
     restarted has no previous waypoints to send, and stopping there, inside a protection
-    zone, would leave the vehicle stuck where no path can start."""
+    zone, would leave the vehicle stuck where no path can start. A new plan out of a
+    vessel's way undoes an arrival."""
     state.waypoints_stamp_s = stamp_s
     state.picture_stamp_s = stamp_s if picture_stamp_s is None else picture_stamp_s
     state.clearance_m = clearance_m
@@ -145,6 +147,9 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     if found:  # a failed plan re-sends the waypoints of the last found one: what they are stays
         state.clearing_way = reason == CLEARING_WAY
         state.giving_way = reason == GIVING_WAY
+        # back on the way to the goal from elsewhere (out of a vessel's way, say): the vehicle
+        # is still turning away from it, which is no overshoot (2.5 m short, 6 runs in 62)
+        state.slip_rearm = state.slip_rearm or (reason not in NOT_TO_GOAL and not state.to_goal)
         state.to_goal = reason not in NOT_TO_GOAL
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
@@ -154,6 +159,10 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.waypoints = waypoints
     state.plan_id = plan_id
     state.active = 0
+    if found and reason == CLEARING_WAY and state.arrived:
+        # at the goal in a vessel's way: out of it, and back once it has passed (held at a goal
+        # on an overtaken vessel's track, the vehicle was run down within 3 s of arriving)
+        state.arrived, state.arrived_by = False, ""
 
 
 def _advance(state: GuidanceState, position: np.ndarray, hit_radius_m: float) -> None:
@@ -184,6 +193,10 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         return Output(0, 0, "stale_pose", heading_rad=heading_rad)
     dist_goal = float(np.hypot(*(position - goal_m)))
     margin = max(params.slip_margin_m, params.slip_sigmas * position_sigma_m)
+    if state.slip_rearm:
+        state.slip_rearm = False
+        state.closest_to_goal_m = dist_goal
+        state.slip_below_m = dist_goal - margin
     # getting farther on a plan that does not go to the goal (out of a zone or a vessel's way,
     # or held off a blocked goal) is not an overshoot
     slipping = (state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
@@ -207,7 +220,7 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         state.settling_since_s = now
         state.settles += 1
         return Output(0, 0, "settling", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
-    if not state.arrived and (dist_goal <= goal_radius or slipping):
+    if not state.arrived and (dist_goal <= goal_radius or slipping) and not state.clearing_way:
         state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
         state.arrived_by = "hit_radius" if dist_goal <= goal_radius else "slip_radius"
     if state.arrived:

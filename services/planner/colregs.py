@@ -7,8 +7,11 @@ position and velocity. Only the clear situations of rules 13-15 give a side:
 - head-on (rule 14): pass port to port: the other vessel on our port side;
 - crossing with the other vessel on our starboard (rule 15): we give way and pass astern of
   it, never across its bow;
-- overtaking (rule 13) and crossing with the other on our port (we stand on, rule 17): the
-  planner keeps clear on whichever side it finds, as for any obstacle.
+- overtaking (rule 13), and crossing with the other on our port (we stand on, rule 17): the
+  planner keeps clear on whichever side it finds, but never across the vessel's bow nearer
+  than `bow_clear_s` of its way (a stand-on vessel may still act, rule 17(a)(ii); and an
+  overtaken vessel's bow is crossed only when past and clear). So too for any vessel under
+  way within `risk_cpa_m` of us, with a risk of collision by the rules or not.
 
 A side is asked for only where there is a risk of collision (rule 7): the closest point of
 approach nearer than `risk_cpa_m`, within `risk_tcpa_s`.
@@ -39,9 +42,13 @@ class ColregsParams:
     risk_cpa_m: float = 10.0
     risk_tcpa_s: float = 60.0  # ... when it comes within this long
     head_on_deg: float = 20.0  # courses reciprocal within this, the other ahead within this: head-on
+    # a vessel's bow is crossed no nearer than its way in this long (and its zone): crossing
+    # just ahead of a vessel it overtook, the boat held on its goal on the vessel's track and
+    # was run down (13 runs in 500 of the Monte Carlo study)
+    bow_clear_s: float = 30.0
 
     def __post_init__(self):
-        for name in ("min_vessel_speed_m_s", "risk_cpa_m", "risk_tcpa_s", "head_on_deg"):
+        for name in ("min_vessel_speed_m_s", "risk_cpa_m", "risk_tcpa_s", "head_on_deg", "bow_clear_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -124,28 +131,38 @@ def classify(own_position, own_heading_rad: float, own_velocity, other_position,
     return none
 
 
-def carried_on(previous: Encounter | None, now: Encounter) -> Encounter:
+def carried_on(previous: Encounter | None, now: Encounter, clear_m: float = math.inf) -> Encounter:
     """The encounter with a vessel this ping, given last ping's: an overtaking vessel stays
     the overtaking one until past and clear, whatever the bearing does as it draws abeam
     (rule 13(d); re-judged abeam as crossing, the boat overtaking a slow vessel stopped to give
-    way to it, and it was run down on its goal later)."""
-    if previous is not None and previous.situation == OVERTAKING and now.situation not in ("", OVERTAKING):
+    way to it, and it was run down on its goal later). Past and clear: no risk of collision
+    ahead, and, once the closest approach is past, farther than `clear_m` (drawing ahead
+    abeam of it is no risk by the CPA, but crossing its bow from there is)."""
+    if previous is None or previous.situation != OVERTAKING or now.situation == OVERTAKING:
+        return now
+    if now.situation or (now.tcpa_s <= 0.0 and now.cpa_m < clear_m):
         return Encounter(OVERTAKING, now.cpa_m, now.tcpa_s, 0)
     return now
 
 
-def rule_barrier(zone_center_v, velocity_v, encounter: Encounter, length_m: float = 60.0):
+def rule_barrier(zone_center_v, velocity_v, encounter: Encounter, length_m: float = 60.0,
+                 bow_m: float = 0.0):
     """A vehicle-frame segment that a plan obeying `encounter` must not cross, or None.
 
     Head-on: from the other vessel out across our port side, square to the line of sight
     (passing it to starboard of it is then the only way). Giving way: along its course ahead
-    of it, so that no path crosses its bow."""
+    of it, so that no path crosses its bow. Any other: the same, `bow_m` long (beyond it, its
+    bow is crossed clear ahead of it; a goal nearer on its course is waited for beside it,
+    until it has gone by); none when `bow_m` is 0."""
     c = np.asarray(zone_center_v, float)
     if encounter.situation == HEAD_ON:
         t = c / max(float(np.hypot(*c)), 1e-6)
         port = np.array([-t[1], t[0]])
         return (tuple(c), tuple(c + port * length_m))
-    if encounter.situation == GIVE_WAY:
+    if encounter.situation != HEAD_ON:
+        ahead = length_m if encounter.situation == GIVE_WAY else bow_m
+        if ahead <= 0:
+            return None
         v = np.asarray(velocity_v, float)
-        return (tuple(c), tuple(c + v / max(float(np.hypot(*v)), 1e-6) * length_m))
+        return (tuple(c), tuple(c + v / max(float(np.hypot(*v)), 1e-6) * ahead))
     return None

@@ -37,6 +37,11 @@ LEAVING_ZONE = "leaving_zone"
 # within the horizon (beyond the paper: holding there, or creeping on to a goal beyond the
 # vessel's track, it would be run down). It ends at the nearest place clear of that sweep.
 CLEARING_WAY = "clearing_way"
+# A found path to the goal through a passage the protection zones close but the obstacles
+# leave room in: standing obstacles' zones narrowed to their least (see `narrowed`), taken
+# only when the full zones put the goal out of reach (beyond the paper: a 7 m channel with a
+# pile in it is closed by 2.5 m zones, and the boat held 10-17 m short of its goal).
+NARROW_PASSAGE = "narrow_passage"
 # A plan to take the way off (COLREGs rule 8(e)) for a vessel we must give way to when no
 # path in view keeps the rules (astern of a vessel from abeam is outside the sonar's
 # sector), and stopping keeps clear of it: its one waypoint is where the vehicle is.
@@ -86,6 +91,7 @@ class PlannerState:
     plans: int = 0
     no_path: int = 0
     blocked_in_a_row: int = 0  # plans in a row that found the vehicle inside a protection zone
+    squeezing: bool = False  # the latest plan went through a narrow passage (NARROW_PASSAGE)
 
 
 def free_space(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndarray:
@@ -143,8 +149,19 @@ def goal_pixel(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose) -> tup
     return int(min(max(g_row, 0), geometry.rows - 1)), int(min(max(g_col, 0), geometry.cols - 1))
 
 
+def _approach_point(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose, goal_px: tuple[int, int]):
+    """What an approach goes as near as it can to: the goal's cell; for a goal out of view,
+    the goal itself, off the view (near it, its cell on the fan's edge may lie in a zone, and
+    the cell nearest to that one led away: a goal astern, past a vessel, was left 10 m behind)."""
+    _, clamped = goal_in_view(geometry, np.asarray(goal_world, dtype=float), pose)
+    if not clamped:
+        return goal_px
+    off = world_to_vehicle(np.asarray(goal_world, dtype=float), pose.position, pose.heading_rad)
+    return tuple(float(x) for x in geometry.vehicle_to_pixel(off))
+
+
 def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, int],
-                      goal: tuple[int, int], tolerance_px: float = 0.0) -> tuple[int, int] | None:
+                      goal: tuple[float, float], tolerance_px: float = 0.0) -> tuple[int, int] | None:
     """The free cell connected to `start` that is nearest to `goal`; of the cells within
     `tolerance_px` of that nearest distance, the one nearest to `start`. Round a goal walled
     in on every side, the nearest cells form a ring: without the tolerance, each plan picks
@@ -225,9 +242,20 @@ def zones_to_leave(zones: list[Zone], start_m: np.ndarray, resolution_m: float,
     return out
 
 
+def narrowed(zone: Zone, clearance_m: float) -> Zone:
+    """A zone at its least: its core grown by `clearance_m`, never wider than the zone (one
+    without a known core stays as it is)."""
+    if zone.core_semi_axes_m is None:
+        return zone
+    a, b = zone.semi_axes_m
+    ca, cb = zone.core_semi_axes_m
+    return replace(zone, semi_axes_m=(min(a, ca + clearance_m), min(b, cb + clearance_m)))
+
+
 def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Pose,
          goal_world: np.ndarray, spacing_m: float, smooth: bool = True, approach: bool = False,
-         neighbours: int = 8, barriers=(), leave_zones: bool = False, leave_after: int = 5) -> Plan:
+         neighbours: int = 8, barriers=(), leave_zones: bool = False, leave_after: int = 5,
+         narrow_zones: list[Zone] | None = None) -> Plan:
     """Steps 9-12. Updates `state` (previous waypoints, counters). With `smooth`, the A*
     path is shortened by line of sight before the waypoints are placed on it (beyond the
     paper: its 45-degree steps otherwise put the first waypoints off the true course). With
@@ -237,12 +265,18 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
     `leave_after` plans in a row inside them, or at once when the previous waypoints lead
     deeper into the zone (`leads_deeper`: as at a berth, waypoints carried to the world with
     a GPS filter's first, still moving, estimate); a brief cut-in keeps the paper's answer,
-    the previous waypoints, which were planned clear of the zone."""
+    the previous waypoints, which were planned clear of the zone. `narrow_zones`: the zones
+    at their least (NARROW_PASSAGE), planned with when the goal is out of reach with `zones`."""
     state.plans += 1
     free = free_space(geometry, zones, barriers)
     start = geometry.origin_px
     leaving = False
     state.blocked_in_a_row = state.blocked_in_a_row + 1 if not free[start] else 0
+    squeezing = False  # in a narrow passage, inside the full zones of its sides: on through it
+    if narrow_zones is not None and state.squeezing and not free[start]:
+        narrow = free_space(geometry, narrow_zones, barriers)
+        if narrow[start]:
+            free, squeezing = narrow, True
     margin_m = None  # whether to plan the way out of the zones the vehicle is in, and how
     if leave_zones and not free[start]:
         # a start at a berth or after a restart, or long inside: the way out as before; kept
@@ -269,10 +303,17 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
         # A reachability check answers "no path" in about a millisecond, where a failing
         # A* would first exhaust the whole reachable view.
         _, labels = cv2.connectedComponents(free, connectivity=8)
+        if squeezing:
+            reason = NARROW_PASSAGE
+        elif (not free[goal] or labels[start] != labels[goal]) and narrow_zones is not None and not leaving:
+            narrow = free_space(geometry, narrow_zones, barriers)
+            _, narrow_labels = cv2.connectedComponents(narrow, connectivity=8)
+            if narrow[start] and narrow[goal] and narrow_labels[start] == narrow_labels[goal]:
+                free, labels, reason = narrow, narrow_labels, NARROW_PASSAGE
         if not free[goal] or labels[start] != labels[goal]:
             reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
-            target = nearest_reachable(free, labels, start, goal, APPROACH_TOLERANCE_M / geometry.resolution_m) \
-                if approach else None
+            target = nearest_reachable(free, labels, start, _approach_point(geometry, goal_world, pose, goal),
+                                       APPROACH_TOLERANCE_M / geometry.resolution_m) if approach else None
             if target is not None:
                 result = astar(free, start, target, neighbours)
                 reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
@@ -280,6 +321,9 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
             result = astar(free, start, goal, neighbours)
         if result is not None and not result.found:  # cannot happen after the check; kept honest
             reason = UNREACHABLE
+        if reason == NARROW_PASSAGE and (result is None or not result.found):
+            reason = UNREACHABLE
+    state.squeezing = reason == NARROW_PASSAGE
 
     if result is None or not result.found:
         state.no_path += 1
@@ -315,14 +359,18 @@ def stop_plan(geometry: FanGeometry, state: PlannerState, pose: Pose) -> Plan:
 
 def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone], way_zones: list[Zone],
                   pose: Pose, spacing_m: float, sides: list[tuple[np.ndarray, np.ndarray]] = (),
-                  neighbours: int = 8, smooth: bool = True) -> Plan | None:
+                  neighbours: int = 8, smooth: bool = True,
+                  stay_sides: list[tuple[np.ndarray, np.ndarray]] = ()) -> Plan | None:
     """A path out of the way of moving vessels: from the vehicle to the reachable cell
     nearest to it that is clear of `way_zones` (their zones swept over the whole horizon,
     which cover the vehicle) as well as of `zones` (what is planned with: those sweeps cut
     short of the vehicle). `sides`: (a vessel's centre, its velocity), vehicle frame, for
     the vessels the rules have us keep on its port side of its course (head-on, giving way):
-    the way out is on that side. None when there is no such way (the vehicle inside a zone's
-    core, or no clear cell in view); `state` is updated only when there is."""
+    the way out is on that side. `stay_sides`: the same for the other vessels whose way the
+    vehicle is in: the way out stays on the side of their course the vehicle is on where one
+    in view does (crossing ahead of a vessel to get out of its way put a vehicle held by
+    its goal 1 m in front of the overtaken vessel's bow). None when there is no such way (the
+    vehicle inside a zone's core, or no clear cell in view); `state` is updated only when there is."""
     free = free_space(geometry, zones)
     start = geometry.origin_px
     if not free[start]:
@@ -337,12 +385,16 @@ def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone],
     clear = free_space(geometry, list(zones) + list(way_zones))
     _, labels = cv2.connectedComponents(free, connectivity=8)
     candidates = (clear > 0) & (labels == labels[start])
-    if sides:
+    if sides or stay_sides:
         rc = np.indices(free.shape).reshape(2, -1).T
         pts = geometry.pixel_to_vehicle(rc).reshape(free.shape + (2,))
         for centre, velocity in sides:
-            off = pts - np.asarray(centre, float)
-            candidates &= (velocity[0] * off[..., 1] - velocity[1] * off[..., 0]) > 0  # on its port side
+            candidates &= _port_of(pts, centre, velocity) > 0
+        same = candidates.copy()
+        for centre, velocity in stay_sides:
+            same &= (_port_of(pts, centre, velocity) > 0) == (_port_of(np.zeros(2), centre, velocity) > 0)
+        if same.any():
+            candidates = same
     rows, cols = np.nonzero(candidates)
     if len(rows) == 0:
         return None
@@ -353,6 +405,12 @@ def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone],
         return None
     state.plans += 1
     return _found(geometry, state, free, result, pose, spacing_m, smooth, CLEARING_WAY, target)
+
+
+def _port_of(pts: np.ndarray, centre, velocity) -> np.ndarray:
+    """Positive where a point lies on the port side of a vessel's course (left of its velocity)."""
+    off = pts - np.asarray(centre, float)
+    return velocity[0] * off[..., 1] - velocity[1] * off[..., 0]
 
 
 @dataclass
@@ -500,10 +558,19 @@ class Reachability:
         return changed
 
 
-def goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world: np.ndarray) -> str:
+def goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world: np.ndarray,
+                narrow_zones: list[Zone] | None = None) -> str:
     """Whether the goal could be planned to now, without planning: "" (it could),
     START_BLOCKED, GOAL_BLOCKED or UNREACHABLE. A vehicle holding while its goal is out of
-    reach plans to the hold point; this keeps judging the goal itself (a millisecond)."""
+    reach plans to the hold point; this keeps judging the goal itself (a millisecond). With
+    `narrow_zones`, a goal out of reach with `zones` is judged again with them (see `plan`)."""
+    reason = _goal_reason(geometry, zones, pose, goal_world)
+    if reason in (GOAL_BLOCKED, UNREACHABLE) and narrow_zones is not None:
+        return "" if _goal_reason(geometry, narrow_zones, pose, goal_world) == "" else reason
+    return reason
+
+
+def _goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world: np.ndarray) -> str:
     free = free_space(geometry, zones)
     start = geometry.origin_px
     if not free[start]:

@@ -86,6 +86,12 @@ class PlannerServiceParams:
     # paper's r_pro is counted from an obstacle's centre, so round a big one (a pontoon's face
     # fitted with one circle) it would end at the obstacle's own surface
     min_clearance_m: float = 0.5
+    # a goal the protection zones put out of reach is planned to through a passage the
+    # standing obstacles leave room in, their zones narrowed to that least (core.NARROW_PASSAGE).
+    # Off by default: in the Monte Carlo study's 63 channel runs, 62 arrived with it (48 in
+    # the 500-run study without), but a goal inside a ring of piles was no longer found out
+    # of reach, and the quay's berth was left nearer the pontoon than it lay
+    narrow_passages: bool = False
     # giving way by taking the way off (see core.GIVING_WAY): the vehicle, its thrust off,
     # comes to rest within about this many seconds of its speed (the hull's surge time constant)
     stop_coast_s: float = 3.0
@@ -105,8 +111,8 @@ class Picture:
     """What one plan is made with, vehicle frame of the ping: the zones, for each the id of
     the track it stands for (None for the extra circles of a swept zone and for zones without
     a track), the barriers the rules of the road put by vessels, and, where the vehicle is in
-    a moving vessel's way, that vessel's zone swept over the whole horizon and (for the
-    rules' port-side vessels) its centre and velocity."""
+    a moving vessel's way, that vessel's zone swept over the whole horizon and its centre and
+    velocity (in way_sides for the rules' port-side vessels, in way_stay_sides for the others)."""
 
     zones: list
     ids: list
@@ -114,6 +120,7 @@ class Picture:
     barriers: list = field(default_factory=list)
     way_zones: list = field(default_factory=list)
     way_sides: list = field(default_factory=list)
+    way_stay_sides: list = field(default_factory=list)  # the other vessels in whose way it is
     give_way: list = field(default_factory=list)  # (centre, velocity, zone radius) of each vessel we give way to
 
 
@@ -249,8 +256,11 @@ class Planner(Service):
         t0 = time.perf_counter()
         picture = self._zones(msg, pose, tracks)
         zones, ids, rule_barriers = picture.zones, picture.ids, picture.barriers
+        # what stands still at its least, for a passage its full zones close (core.NARROW_PASSAGE)
+        narrow = ([core.narrowed(z, self.params.min_clearance_m) if not moving else z
+                   for z, moving in zip(zones, picture.moving)] if self.params.narrow_passages else None)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
-                       neighbours=self.params.neighbours, leave_zones=self.params.leave_zones)
+                       neighbours=self.params.neighbours, leave_zones=self.params.leave_zones, narrow_zones=narrow)
         goal_w = np.array(mission.goal_m, float)
         holding = self.hold_w is not None  # set exactly while the goal is declared unreachable
         # a goal out of reach: plan to the hold point (round the zones, as to any goal)
@@ -258,26 +268,28 @@ class Planner(Service):
                 mission.waypoint_spacing_m, self.params.side_hysteresis)
         result = core.plan_clear_of(self.geometry, self.state, zones, picture.way_zones, pose,
                                     mission.waypoint_spacing_m, picture.way_sides, self.params.neighbours,
-                                    self.params.smooth_path) if picture.way_zones else None
+                                    self.params.smooth_path, picture.way_stay_sides) if picture.way_zones else None
         if result is not None:  # in a vessel's way: out of it first
             outcome, rule_barriers = "", []
             self.cleared_way += 1
-            goal_evidence = core.goal_reason(self.geometry, zones, pose, goal_w)
+            goal_evidence = core.goal_reason(self.geometry, zones, pose, goal_w, narrow)
         else:
             result, outcome = core.plan_with_commitment(*args, barriers=rule_barriers, **options)
             goal_evidence = result.reason
+        # a vessel on or before the goal is passing: whether the goal is out of reach is a
+        # matter for what stands still (a slow vessel that sailed over the goal for 30 s had
+        # the goal declared unreachable, and the boat held 3 m off it)
+        standing = [z for z, m in zip(zones, picture.moving) if not m]
+        narrow_standing = [z for z, m in zip(narrow, picture.moving) if not m] if narrow is not None else None
         if any(picture.moving) and goal_evidence in core.GOAL_OUT_OF_REACH:
-            # a vessel on or before the goal is passing: whether the goal is out of reach is
-            # a matter for what stands still (a slow vessel that sailed over the goal for 30 s
-            # had the goal declared unreachable, and the boat held 3 m off it)
-            goal_evidence = core.goal_reason(self.geometry, [z for z, m in zip(zones, picture.moving) if not m],
-                                             pose, goal_w)
+            goal_evidence = core.goal_reason(self.geometry, standing, pose, goal_w, narrow_standing)
         if rule_barriers:
             kept = result.found
             # the rules, not the zones, keep the plan from the goal (it stops short, by the
             # vessel's course ahead of it, where the vessel will be)
             barred = not kept or (result.reason in core.GOAL_OUT_OF_REACH and
-                                  core.goal_reason(self.geometry, zones, pose, goal_w) not in core.GOAL_OUT_OF_REACH)
+                                  core.goal_reason(self.geometry, zones, pose, goal_w, narrow)
+                                  not in core.GOAL_OUT_OF_REACH)
             if barred and self._stop_keeps_clear(picture, zones):
                 # no way in view keeps the rules (astern of a vessel from abeam is outside the
                 # sonar's sector): take the way off and let it cross (rule 8(e)), rather than
@@ -288,8 +300,8 @@ class Planner(Service):
                 result, outcome = core.plan_with_commitment(*args, **options)
             elif result.reason in core.GOAL_OUT_OF_REACH:
                 # the rules bar the way for now, not the zones: that is no evidence that the
-                # goal is out of reach
-                goal_evidence = core.goal_reason(self.geometry, zones, pose, goal_w)
+                # goal is out of reach (nor are the vessels, as above)
+                goal_evidence = core.goal_reason(self.geometry, standing, pose, goal_w, narrow_standing)
             self.rules["kept" if kept else "yielded"] += 1
         if outcome:
             self.sides[outcome] += 1
@@ -297,7 +309,7 @@ class Planner(Service):
         self.last_plan_stamp = msg.stamp_s
         self._save()
         _, clamped = core.goal_in_view(self.geometry, goal_w, pose)
-        goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w) if holding else goal_evidence
+        goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w, narrow) if holding else goal_evidence
         if self.reach.update(goal_reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
                              float(np.hypot(*(pose.position - goal_w)))):
             if self.reach.unreachable:
@@ -354,10 +366,17 @@ class Planner(Service):
         speed_of.update({t.id: float(np.hypot(*t.velocity)) for t in confirmed if t.mmsi})
         speeds = np.array([speed_of[t.id] for t in confirmed])
         self.against_scene = {t.id for t, s in zip(confirmed, speeds) if s >= self.params.min_speed_m_s}
-        vessels = speeds >= self.params.colregs.min_vessel_speed_m_s
+        # under way: a sonar track over min_vessel_speed_m_s (slower is its jitter); a vessel
+        # that reports its own speed, at two of that speed's sigma (a vessel at 0.13-0.17 m/s,
+        # below the sonar's threshold, came up on a vehicle holding at its goal and ran it down)
+        ais_under_way = 2.0 * self.params.ais.velocity_sigma_m_s
+        vessels = np.array([s >= (min(ais_under_way, self.params.colregs.min_vessel_speed_m_s) if t.mmsi
+                                  else self.params.colregs.min_vessel_speed_m_s) for t, s in zip(confirmed, speeds)],
+                           dtype=bool)
         # the vessels under way, and only they, are met by the rules and cleared the way of
         self.encounters = {t.id: colregs.carried_on(self.encounters.get(t.id), colregs.classify(
-            pose.position, pose.heading_rad, own_v, t.position, t.velocity, self.params.colregs))
+            pose.position, pose.heading_rad, own_v, t.position, t.velocity, self.params.colregs),
+            self._bow_clear_m(t))
             for t, vessel in zip(confirmed, vessels) if vessel and self._moving(t) and t.persistent}
         none = colregs.Encounter("", -1.0, -1.0, 0)
         self.bus.publish("perception/tracks", m.Tracks(stamp_s=msg.stamp_s, ping_number=msg.ping_number, tracks=[
@@ -405,20 +424,29 @@ class Planner(Service):
                 out.moving.extend([True] * len(swept))
                 encounter = self.encounters.get(track.id)
                 if encounter is not None:
-                    barrier = colregs.rule_barrier(zone.center_m, velocity_v, encounter)
+                    ruled = encounter.situation or float(np.hypot(*zone.center_m)) < self.params.colregs.risk_cpa_m
+                    barrier = colregs.rule_barrier(zone.center_m, velocity_v, encounter,
+                                                   bow_m=self._bow_clear_m(track) if ruled else 0.0)
                     if barrier is not None:
                         out.barriers.append(barrier)
                     if encounter.situation == colregs.GIVE_WAY:
                         out.give_way.append((np.asarray(zone.center_m, float), velocity_v, max(zone.semi_axes_m)))
-                if encounter is not None and encounter.tcpa_s > 0 and any(
+                    closing = encounter.tcpa_s > 0
+                elif track.mmsi:  # too slow for the rules, but coming on all the same by its own report
+                    own_v = world_to_vehicle(self.poses.velocity(), np.zeros(2), pose.heading_rad)
+                    closing = colregs.closest_approach(np.asarray(zone.center_m, float), velocity_v - own_v)[1] > 0
+                else:  # a sonar track this slow may be a pile in the estimate's drift (the tank's dead reckoning)
+                    closing = False
+                if closing and any(
                         core.inside_zone(np.zeros(2), z) for z in core.swept_zones(zone, velocity_v,
                                                                                    self.params.horizon_s)):
                     # the vehicle is in its way, and it is closing (a vessel astern that we draw
                     # away from is not): out of its way is off the line it sails (three
                     # horizons of it), not only past the end of its sweep, where it would come on
                     out.way_zones.extend(core.swept_zones(zone, velocity_v, 3 * self.params.horizon_s))
-                    if encounter.side == colregs.PORT:
-                        out.way_sides.append((np.asarray(zone.center_m, float), velocity_v))
+                    port = encounter is not None and encounter.side == colregs.PORT
+                    (out.way_sides if port else out.way_stay_sides).append(
+                        (np.asarray(zone.center_m, float), velocity_v))
             else:
                 zones.append(zone)
                 ids.append(track.id)
@@ -436,6 +464,11 @@ class Planner(Service):
             c = world_to_vehicle(where, pose.position, pose.heading_rad)
             add(self._zone(c, t.semi_axes_m, t.protection_semi_axes_m, t.orientation_w_rad - pose.heading_rad), t)
         return out
+
+    def _bow_clear_m(self, track) -> float:
+        """How far ahead of a vessel its bow may be crossed: its way in `bow_clear_s`, and its zone."""
+        speed = float(np.hypot(*track.velocity))
+        return speed * self.params.colregs.bow_clear_s + max(track.protection_semi_axes_m)
 
     def _zone(self, center, semi_axes, protection, orientation_rad: float) -> core.Zone:
         """An obstacle's zone in the vehicle frame: its protection, but at least `min_clearance_m`
