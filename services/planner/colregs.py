@@ -8,10 +8,10 @@ position and velocity. Only the clear situations of rules 13-15 give a side:
 - crossing with the other vessel on our starboard (rule 15): we give way and pass astern of
   it, never across its bow;
 - overtaking (rule 13), and crossing with the other on our port (we stand on, rule 17): the
-  planner keeps clear on whichever side it finds, but never across the vessel's bow nearer
-  than `bow_clear_s` of its way (a stand-on vessel may still act, rule 17(a)(ii); and an
-  overtaken vessel's bow is crossed only when past and clear). So too for any vessel under
-  way within `risk_cpa_m` of us, with a risk of collision by the rules or not.
+  planner keeps clear on whichever side it finds; an overtaken vessel's bow is not crossed
+  nearer than `bow_clear_s` of its way until past and clear. (The planner bars the bow of
+  a near vessel that reports itself in the other cases too: a stand-on vessel may still
+  act, rule 17(a)(ii).)
 
 A side is asked for only where there is a risk of collision (rule 7): the closest point of
 approach nearer than `risk_cpa_m`, within `risk_tcpa_s`.
