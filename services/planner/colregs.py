@@ -159,10 +159,8 @@ def rule_barrier(zone_center_v, velocity_v, encounter: Encounter, length_m: floa
         t = c / max(float(np.hypot(*c)), 1e-6)
         port = np.array([-t[1], t[0]])
         return (tuple(c), tuple(c + port * length_m))
-    if encounter.situation != HEAD_ON:
-        ahead = length_m if encounter.situation == GIVE_WAY else bow_m
-        if ahead <= 0:
-            return None
-        v = np.asarray(velocity_v, float)
-        return (tuple(c), tuple(c + v / max(float(np.hypot(*v)), 1e-6) * ahead))
-    return None
+    ahead = length_m if encounter.situation == GIVE_WAY else bow_m
+    if ahead <= 0:
+        return None
+    v = np.asarray(velocity_v, float)
+    return (tuple(c), tuple(c + v / max(float(np.hypot(*v)), 1e-6) * ahead))

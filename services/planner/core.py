@@ -321,8 +321,6 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
             result = astar(free, start, goal, neighbours)
         if result is not None and not result.found:  # cannot happen after the check; kept honest
             reason = UNREACHABLE
-        if reason == NARROW_PASSAGE and (result is None or not result.found):
-            reason = UNREACHABLE
     state.squeezing = reason == NARROW_PASSAGE
 
     if result is None or not result.found:

@@ -427,8 +427,8 @@ class Planner(Service):
                     # the bow's barrier: for a vessel we overtake, and for any other near one whose
                     # motion is its own report (a sonar track of a quay's piece that seemed to move with
                     # the estimate's drift put one across the way: harbour-quay took 238 s, not 91)
-                    ruled = encounter.situation == colregs.OVERTAKING or bool(track.mmsi) and (
-                        encounter.situation or float(np.hypot(*zone.center_m)) < self.params.colregs.risk_cpa_m)
+                    ruled = encounter.situation == colregs.OVERTAKING or (bool(track.mmsi) and (
+                        encounter.situation or float(np.hypot(*zone.center_m)) < self.params.colregs.risk_cpa_m))
                     barrier = colregs.rule_barrier(zone.center_m, velocity_v, encounter,
                                                    bow_m=self._bow_clear_m(track) if ruled else 0.0)
                     if barrier is not None:
