@@ -8,11 +8,11 @@ import pytest
 from sonarnav.services.guidance import core
 
 
-def step(state, now=10.0, position=(0.0, 0.0), heading=0.0, goal=(0.0, 20.0), **kw):
+def step(state, now=10.0, position=(0.0, 0.0), heading=0.0, goal=(0.0, 20.0), params=core.GuidanceParams(), **kw):
     args = dict(position=None if position is None else np.array(position), pose_stamp_s=now, heading_rad=heading, heading_stamp_s=now,
                 goal_m=np.array(goal), surge_ref=22, hit_radius_m=0.5)
     args.update(kw)
-    return core.update(state, core.GuidanceParams(), now, **args)
+    return core.update(state, params, now, **args)
 
 
 @pytest.mark.parametrize("psi_deg, expected", [(0, 0), (10, 20), (-10, -20), (45, 90), (60, 100), (-80, -100)])
@@ -91,15 +91,49 @@ def test_holds_at_the_end_of_a_path_short_of_the_goal():
     assert (out.state, out.surge_ref, out.head_ref) == ("holding", 0, 0)
 
 
+def test_within_the_hit_radius_a_plan_ending_short_steers_for_the_goal_not_its_end():
+    # a goal just astern of the sonar is planned to the fan's nearest cell, 0.6 m off the goal:
+    # 0.3 m from the goal the vehicle goes for the goal, at the approach's surge, not holding
+    p = core.GuidanceParams(settle_s=0.0)  # not confirmed at rest, to see where it steers
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.1, 19.4]]), plan_id=1, stamp_s=10.0)
+    out = step(s, position=(0.3, 20.0), heading=0.0, position_sigma_m=0.2, params=p)
+    assert out.state == "tracking" and out.waypoint_m == (0.0, 20.0) and 0 < out.surge_ref <= 8
+    # a plan held off a blocked goal keeps its end, and holds there
+    blocked = core.GuidanceState()
+    core.set_waypoints(blocked, np.array([[0.1, 19.4]]), plan_id=1, stamp_s=10.0, reason="approach_goal_blocked")
+    assert step(blocked, position=(0.3, 19.6), heading=0.0, position_sigma_m=0.2, params=p).state == "holding"
+
+
 def test_slip_radius_ends_a_pass_that_misses_the_goal():
-    # a fast vehicle that passes 1 m from the goal: it would circle it, never within 0.5 m
+    # a fast vehicle that passes 1 m from the goal: it would circle it, never within 0.5 m;
+    # the first pass wide of the hit radius turns back for the goal, the second one counts
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
     states = [step(s, position=(1.0, y)).state for y in (18.0, 19.0, 20.0, 21.0)]
-    assert states == ["tracking", "tracking", "tracking", "arrived"]
+    assert states == ["tracking"] * 4 and s.wide_slips == 1
+    back = [step(s, position=(1.0, y), heading=math.pi).state for y in (20.5, 20.0, 19.0)]
+    assert back == ["tracking", "tracking", "arrived"] and s.arrived_by == "slip_radius"
+    once = core.GuidanceState()  # MOOS-IvP's slip radius as it is: the first pass counts
+    core.set_waypoints(once, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    moos = core.GuidanceParams(wide_slip_turns=0)
+    assert [step(once, position=(1.0, y), params=moos).state for y in (19.0, 20.0, 21.0)] == ["tracking", "tracking", "arrived"]
     far = core.GuidanceState()
     core.set_waypoints(far, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
     assert [step(far, position=(3.0, y)).state for y in (19.0, 20.0, 21.0)] == ["tracking"] * 3  # beyond 2 m
+    assert far.wide_slips == 0
+
+
+def test_a_pass_the_noisy_estimate_puts_inside_the_hit_radius_but_wide_of_the_aim_turns_back_once():
+    # with 0.15 m sigma the vehicle aims 0.2 m from the goal (0.5 m less 2 sigma): a pass 0.3 m
+    # off on the estimate may be 0.5 m off in truth, so it comes back for the goal once
+    p = core.GuidanceParams(settle_s=0.0)  # (confirmed at rest, the pass would stop to settle)
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
+    assert [step(s, position=(0.3, y), position_sigma_m=0.15, params=p).state for y in (19.5, 20.0, 20.7)] == ["tracking"] * 3
+    assert s.wide_slips == 1
+    assert step(s, position=(0.1, 20.1), heading=math.pi, position_sigma_m=0.15, params=p).state == "arrived"
+    assert s.arrived_by == "hit_radius"
 
 
 @pytest.mark.parametrize("age, surge, state, slowed", [
@@ -151,17 +185,18 @@ def test_a_near_obstacle_slows_the_vehicle(clearance, surge):
 def test_an_uncertain_estimate_is_not_taken_for_an_overshoot():
     # an estimate with 0.3 m sigma jitters by tenths: within the slip radius, getting 0.2 m
     # farther is noise, not a pass; 0.7 m farther is
+    moos = core.GuidanceParams(wide_slip_turns=0)  # passes 1.5 m wide, arriving at once
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
-    assert step(s, position=(0.0, 18.5), position_sigma_m=0.3).state == "tracking"
-    assert step(s, position=(0.0, 18.3), position_sigma_m=0.3).state == "tracking"
-    out = step(s, position=(0.0, 17.8), position_sigma_m=0.3)
+    assert step(s, position=(0.0, 18.5), position_sigma_m=0.3, params=moos).state == "tracking"
+    assert step(s, position=(0.0, 18.3), position_sigma_m=0.3, params=moos).state == "tracking"
+    out = step(s, position=(0.0, 17.8), position_sigma_m=0.3, params=moos)
     assert (out.state, out.arrived_by) == ("arrived", "slip_radius")
     # with a sharp estimate the paper's 5 cm margin holds
     sharp = core.GuidanceState()
     core.set_waypoints(sharp, np.array([[0.0, 20.0]]), 1, 10.0)
-    step(sharp, position=(0.0, 18.5))
-    assert step(sharp, position=(0.0, 18.4)).state == "arrived"
+    step(sharp, position=(0.0, 18.5), params=moos)
+    assert step(sharp, position=(0.0, 18.4), params=moos).state == "arrived"
 
 
 def test_an_uncertain_estimate_aims_inside_the_hit_radius():
@@ -240,13 +275,25 @@ def test_an_uncertain_estimate_confirms_its_arrival_at_rest():
     # averaged at rest, the estimate now puts it 0.3 m short (outside 0.5 - 2 x 0.12): on again
     out = at(10.0 + p.settle_s, 19.7, 0.12)
     assert out.state == "tracking" and not s.arrived
-    assert at(30.0, 19.95, 0.3).state == "settling" and s.settles == 2
-    out = at(30.0 + p.settle_s, 19.98, 0.1)
-    assert (out.state, out.arrived_by) == ("arrived", "hit_radius")
+    # one try only: inside again, it arrives at once (an estimate that stays uncertain settled
+    # again and again, to the time limit)
+    out = at(30.0, 19.95, 0.3)
+    assert (out.state, out.arrived_by, s.settles) == ("arrived", "hit_radius", 1)
     # a sharp estimate arrives at once, as the paper's vehicle does
     sharp = core.GuidanceState()
     core.set_waypoints(sharp, np.array([[0.0, 20.0]]), 1, 10.0)
     assert step(sharp, position=(0.0, 19.8), position_sigma_m=0.05).state == "arrived"
+
+
+def test_a_plan_out_of_a_vessels_way_ends_a_settling():
+    # thrust off at a goal on an overtaken vessel's track let the vessel run the vehicle down
+    p = core.GuidanceParams(settle_s=8.0)
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
+    assert step(s, position=(0.0, 19.95), position_sigma_m=0.3, params=p).state == "settling"
+    core.set_waypoints(s, np.array([[0.0, 19.95], [3.0, 19.95]]), 2, 10.0, reason=core.CLEARING_WAY)
+    out = step(s, position=(0.0, 19.95), position_sigma_m=0.3, params=p)
+    assert out.state == "tracking" and out.surge_ref > 0 and s.settling_since_s is None
 
 
 def test_a_plan_out_of_a_vessels_way_undoes_an_arrival_and_the_goal_is_arrived_at_again():
@@ -273,5 +320,7 @@ def test_back_on_the_way_to_the_goal_turning_away_from_it_is_no_overshoot():
     step(s, position=(-1.6, 19.6))
     core.set_waypoints(s, np.array([[-1.8, 19.6], [0.0, 20.0]]), plan_id=3, stamp_s=10.0)
     assert [step(s, position=(x, 19.6)).state for x in (-1.6, -1.9, -2.2)] == ["tracking"] * 3
-    assert [step(s, position=(x, 19.8)).state for x in (-1.0, -0.6, -0.9)] == ["tracking", "tracking", "arrived"]
+    # (0.6 m is wide of the hit radius: turned back for once, unless wide_slip_turns is 0)
+    moos = core.GuidanceParams(wide_slip_turns=0)
+    assert [step(s, position=(x, 19.8), params=moos).state for x in (-1.0, -0.6, -0.9)] == ["tracking", "tracking", "arrived"]
     assert s.arrived_by == "slip_radius"

@@ -33,6 +33,11 @@ class GuidanceParams:
     # sigma: a noisy estimate's jitter is not an overshoot
     slip_margin_m: float = 0.05
     slip_sigmas: float = 2.0
+    # A pass that never came within the radius aimed at (the hit radius less aim_sigmas of the
+    # estimate's sigma, on the estimate) turns back for the goal this many times before its
+    # slip counts: with a metre of GPS noise, 3 slip arrivals in 60 runs of harbour-shallow
+    # ended 0.21-0.52 m from the goal, and one over Zenoh 0.56 m
+    wide_slip_turns: int = 1
     # An uncertain estimate aims inside the hit radius by aim_sigmas of its sigma (never below
     # aim_floor of the radius), so that the vehicle, not only its estimate, ends inside: at one
     # sigma (and half the radius), 3 runs in 84 of the Monte Carlo study ended 0.50-0.59 m
@@ -40,14 +45,16 @@ class GuidanceParams:
     aim_sigmas: float = 2.0
     aim_floor: float = 0.2
     # With an estimate that uncertain (sigma per axis, e.g. a GPS with a metre of noise),
-    # reaching the goal is confirmed: the thrust off for settle_s, the vehicle coasting to
-    # rest while the filter averages fixes at a standstill, then arrived if the estimate
-    # still puts it inside, or on again if not (an estimate 0.45 m off on arrival at 0.9 m/s
-    # decays to a third of that in 8 s at rest). 0: off, the default: in the 500-run Monte
-    # Carlo study, 8 s of thrust off at a goal on an overtaken vessel's track let it run the
-    # vehicle down, and an estimate that stayed uncertain settled again and again to the time limit
+    # reaching the hit radius is confirmed, once: the thrust off for settle_s, the vehicle
+    # coasting to rest while the filter averages fixes at a standstill, then arrived if the
+    # estimate still puts it inside the radius aimed at, or on again if not, to arrive the
+    # next time it is inside. A plan out of a vessel's way ends it, as it undoes an arrival
+    # (8 s of thrust off at a goal on an overtaken vessel's track let the vessel run the
+    # vehicle down; and, tried again and again, an estimate that stayed uncertain settled to
+    # the time limit). 0: off. With a metre of GPS noise, 60 runs of harbour-shallow at
+    # 0.5 m/s ended at most 0.42 m from the goal with it, 0.52 m without (2 runs over 0.5 m)
     settle_sigma_m: float = 0.15
-    settle_s: float = 0.0
+    settle_s: float = 8.0
     # Final approach: within approach_distance_m (along the path) of the goal the surge falls
     # linearly with the distance, to approach_surge_ref at the hit radius, so the vehicle
     # coasts into the hit radius instead of through it: it coasts speed x its surge time
@@ -74,7 +81,7 @@ class GuidanceParams:
         if not (0 < self.slow_picture_age_s < self.stop_picture_age_s):
             raise ValueError("slow_picture_age_s must be positive and below stop_picture_age_s")
         for name in ("slip_margin_m", "slip_sigmas", "aim_sigmas", "aim_floor", "approach_distance_m", "slow_clearance_m",
-                     "slow_turn_deg", "settle_sigma_m", "settle_s"):
+                     "slow_turn_deg", "settle_sigma_m", "settle_s", "wide_slip_turns"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative")
         if not 1 <= self.approach_surge_ref <= 100:
@@ -117,6 +124,7 @@ class GuidanceState:
     settles: int = 0  # confirmations begun
     slip_below_m: float = math.inf  # on again after one: no slip until nearer than this
     slip_rearm: bool = False  # back on a plan to the goal: slip_below_m from where the vehicle is
+    wide_slips: int = 0  # passes wide of the goal turned back for (wide_slip_turns)
 
 
 CLEARING_WAY = "clearing_way"  # Path.reason of a plan out of a moving vessel's way (planner.core)
@@ -201,10 +209,17 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     # or held off a blocked goal) is not an overshoot
     slipping = (state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
                 and state.to_goal and state.closest_to_goal_m < state.slip_below_m)
-    # the nearest yet, on the way to the goal: a plan that takes the vehicle elsewhere restarts it
-    state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if state.to_goal else dist_goal
     # an uncertain estimate aims inside the hit radius (aim_sigmas, aim_floor)
     goal_radius = max(params.aim_floor * hit_radius_m, hit_radius_m - params.aim_sigmas * max(0.0, position_sigma_m))
+    if slipping and state.closest_to_goal_m > goal_radius and state.wide_slips < params.wide_slip_turns:
+        state.wide_slips += 1  # wide of the goal: back for it, and no slip until nearer than now
+        state.closest_to_goal_m = dist_goal
+        state.slip_below_m = dist_goal - margin
+        slipping = False
+    # the nearest yet, on the way to the goal: a plan that takes the vehicle elsewhere restarts it
+    state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if state.to_goal else dist_goal
+    if state.settling_since_s is not None and state.clearing_way:
+        state.settling_since_s = None  # out of a vessel's way first, as from an arrival
     if state.settling_since_s is not None:
         if now - state.settling_since_s < params.settle_s and now >= state.settling_since_s:
             return Output(0, 0, "settling", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
@@ -215,8 +230,8 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
             state.closest_to_goal_m = dist_goal
             state.slip_below_m = dist_goal - margin
             slipping = False
-    elif (not state.arrived and dist_goal <= goal_radius and params.settle_s > 0
-          and position_sigma_m >= params.settle_sigma_m):
+    elif (not state.arrived and dist_goal <= hit_radius_m and params.settle_s > 0 and state.settles == 0
+          and position_sigma_m >= params.settle_sigma_m and not state.clearing_way):
         state.settling_since_s = now
         state.settles += 1
         return Output(0, 0, "settling", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
@@ -235,8 +250,12 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     _advance(state, position, hit_radius_m)
     wp = state.waypoints[state.active]
     last = state.active == len(state.waypoints) - 1
-    if last and np.hypot(*(wp - goal_m)) <= hit_radius_m:
-        wp = np.asarray(goal_m, float)  # the path ends at the goal: steer for the goal itself, inside the hit radius
+    if last and (np.hypot(*(wp - goal_m)) <= hit_radius_m or (state.to_goal and dist_goal <= hit_radius_m)):
+        # the path ends at the goal: steer for the goal itself, inside the hit radius; and so
+        # within the hit radius of it, where a plan's end is no better than the goal (a goal just
+        # astern of the sonar is planned to the fan's nearest cell, 0.5 m off: the vehicle held
+        # there 0.3 m from the goal and drifted out by the slip radius, 0.52 m off)
+        wp = np.asarray(goal_m, float)
     elif last and np.hypot(*(position - wp)) <= hit_radius_m:
         # the end of a path that stops short of the goal: wait there for a better plan
         return Output(0, 0, "goal_unreachable" if state.goal_unreachable else "holding", heading_rad=heading_rad,

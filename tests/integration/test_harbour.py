@@ -49,11 +49,10 @@ def test_a_computer_too_slow_for_the_pipeline_slows_the_boat_instead_of_hitting(
 
 def test_arriving_with_a_metre_of_gps_noise_over_zenoh(tmp_path):
     """harbour-shallow with a GPS of 1 m sigma per axis at 0.5 m/s, every service a process:
-    the estimator's Kalman filter and guidance's slowed approach end inside the hit radius,
-    and result.json's reached_goal agrees with guidance's arrival. Which of guidance's two
-    tests says so first is chance with a metre of noise: a CI run on 2026-12-15 arrived by
-    the slip radius 0.40 m from the goal (the estimate put it 0.54 m away), the runs before
-    and after it by the hit radius."""
+    the estimator's Kalman filter, guidance's slowed approach and its arrival confirmed at
+    rest end inside the hit radius, and result.json's reached_goal agrees with guidance's
+    arrival. (Without the confirmation, a CI run on 2026-12-15 arrived by the slip radius
+    0.56 m from the goal, as 2 of 60 in-process runs of this set-up did.)"""
     text = scenario.builtin_text("harbour-shallow").replace("gps_noise_m = 0.05", "gps_noise_m = 1.0")
     text = text.replace("surge_ref = 22", "surge_ref = 50")
     path = tmp_path / "noisy.toml"
