@@ -267,6 +267,30 @@ def test_plans_from_inside_a_zone_break_the_evidence():
     assert r.update(core.UNREACHABLE, True, 80.0, 30.0, distance_m=17.0) and r.unreachable
 
 
+def test_narrow_passages_are_tried_once_the_zones_have_kept_the_goal_out_of_reach_long_enough():
+    """Leaving a berth or rounding a pile the zones close the way for a moment: no squeezing
+    then. Ten seconds of a goal in view walled off, held as near as is safe, and narrow
+    passages may be tried for the rest of the mission, even once one has been found (which
+    clears the evidence)."""
+    r = core.Reachability()
+    r.update(core.UNREACHABLE, True, 0.0, 30.0, distance_m=12.0, squeeze_after_s=10.0)
+    r.update(core.UNREACHABLE, False, 9.0, 30.0, distance_m=12.0, squeeze_after_s=10.0)
+    assert not r.squeeze
+    r.update(core.UNREACHABLE, True, 10.5, 30.0, distance_m=12.0, squeeze_after_s=10.0)
+    assert r.squeeze
+    for t in (12.0, 13.6, 15.2):  # through the passage: the goal is reachable, narrowed
+        r.update("", True, t, 30.0, distance_m=10.0, squeeze_after_s=10.0)
+    assert r.since_s is None and r.squeeze and not r.unreachable
+    coming = core.Reachability()  # still coming nearer: no squeezing yet
+    for t, d in ((0.0, 20.0), (6.0, 17.0), (12.0, 14.0)):
+        coming.update(core.UNREACHABLE, True, t, 30.0, distance_m=d, squeeze_after_s=10.0)
+    assert not coming.squeeze
+    inside = core.Reachability()  # time inside zones (a berth) is no evidence
+    for t in np.arange(0.0, 20.0, 1.6):
+        inside.update(core.START_BLOCKED, True, float(t), 30.0, distance_m=12.0, squeeze_after_s=10.0)
+    assert not inside.squeeze
+
+
 def test_nearest_reachable_holds_near_the_vehicle_among_equally_near_cells():
     free = np.ones((50, 50), np.uint8)
     free[15:36, 15:36] = 0  # a block round the goal: every side of it is as near

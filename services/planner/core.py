@@ -519,13 +519,20 @@ class Reachability:
     nearer_at_s: float = -math.inf
     progress_m: float = 0.5  # coming this much nearer is progress
     blocked_from_s: float | None = None  # since when every plan has started inside a zone
+    # the zones have kept the goal out of reach for `squeeze_after_s` of `update`, and the
+    # vehicle, as near as is safe, has come no nearer for as long: narrow passages may be
+    # tried, for the rest of the mission (latched: a passage found is no reason to stop
+    # looking for one). Tried while still approaching, a ring seen from 15 m had gaps its
+    # unseen piles left, and the vehicle went round it, its goal out of view, to the time limit
+    squeeze: bool = False
 
     def _evidence_s(self, now: float) -> float:
         """How long the goal has been judged out of reach, less the time spent inside zones."""
         inside = now - self.blocked_from_s if self.blocked_from_s is not None else 0.0
         return now - self.since_s - inside
 
-    def update(self, reason: str, goal_in_view: bool, now: float, after_s: float, distance_m: float = 0.0) -> bool:
+    def update(self, reason: str, goal_in_view: bool, now: float, after_s: float, distance_m: float = 0.0,
+               squeeze_after_s: float = math.inf) -> bool:
         """Returns whether the verdict changed. `distance_m`: from the vehicle to the goal."""
         if distance_m < self.nearest_m - self.progress_m or now < self.nearer_at_s:
             self.nearest_m, self.nearer_at_s = distance_m, now
@@ -550,6 +557,8 @@ class Reachability:
                 self.reached_in_a_row = 0
                 if self.since_s is None or now < self.since_s:
                     self.since_s = now
+        self.squeeze |= (self.since_s is not None and self._evidence_s(now) >= squeeze_after_s
+                         and now - self.nearer_at_s >= squeeze_after_s)
         verdict = self.since_s is not None and self._evidence_s(now) >= after_s \
             and now - self.nearer_at_s >= after_s / 2
         changed, self.unreachable = verdict != self.unreachable, verdict
@@ -561,10 +570,14 @@ def goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world
     """Whether the goal could be planned to now, without planning: "" (it could),
     START_BLOCKED, GOAL_BLOCKED or UNREACHABLE. A vehicle holding while its goal is out of
     reach plans to the hold point; this keeps judging the goal itself (a millisecond). With
-    `narrow_zones`, a goal out of reach with `zones` is judged again with them (see `plan`)."""
+    `narrow_zones`, a goal out of reach with `zones`, or a vehicle inside them, is judged
+    again with them (see `plan`)."""
     reason = _goal_reason(geometry, zones, pose, goal_world)
-    if reason in (GOAL_BLOCKED, UNREACHABLE) and narrow_zones is not None:
-        return "" if _goal_reason(geometry, narrow_zones, pose, goal_world) == "" else reason
+    if reason in (GOAL_BLOCKED, UNREACHABLE, START_BLOCKED) and narrow_zones is not None:
+        narrow = _goal_reason(geometry, narrow_zones, pose, goal_world)
+        # inside the full zones, what the narrowed ones say is the evidence (a vehicle that
+        # squeezed up to a ring of piles learnt nothing of its goal, and held to the time limit)
+        return "" if narrow == "" else narrow if reason == START_BLOCKED else reason
     return reason
 
 

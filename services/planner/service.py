@@ -87,11 +87,15 @@ class PlannerServiceParams:
     # fitted with one circle) it would end at the obstacle's own surface
     min_clearance_m: float = 0.5
     # a goal the protection zones put out of reach is planned to through a passage the
-    # standing obstacles leave room in, their zones narrowed to that least (core.NARROW_PASSAGE).
-    # Off by default: in the Monte Carlo study's 63 channel runs, 62 arrived with it (48 in
-    # the 500-run study without), but a goal inside a ring of piles was no longer found out
-    # of reach, and the quay's berth was left nearer the pontoon than it lay
+    # standing obstacles leave room in, their zones narrowed to that least (core.NARROW_PASSAGE),
+    # once the full zones have kept it out of reach, and the vehicle held as near as they
+    # allow, for narrow_after_s (core.Reachability.squeeze; tried at once, a goal inside a ring
+    # of piles was no longer found out of reach, and the quay's berth was left nearer the
+    # pontoon than it lay). Off by default: over the Monte Carlo study's first 248 draws it
+    # took the arrival from 97.2 % to 99.1 % (30 of 31 channels), but squeezing between a
+    # ring's piles, 2 of the 31 rings collided (-0.02 and -0.34 m) and 6 reached the time limit
     narrow_passages: bool = False
+    narrow_after_s: float = 10.0
     # giving way by taking the way off (see core.GIVING_WAY): the vehicle, its thrust off,
     # comes to rest within about this many seconds of its speed (the hull's surge time constant)
     stop_coast_s: float = 3.0
@@ -101,7 +105,7 @@ class PlannerServiceParams:
         if self.neighbours not in astar.NEIGHBOURHOODS:
             raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
         for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s", "unreachable_after_s",
-                     "min_clearance_m", "stop_coast_s"):
+                     "min_clearance_m", "stop_coast_s", "narrow_after_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -258,7 +262,8 @@ class Planner(Service):
         zones, ids, rule_barriers = picture.zones, picture.ids, picture.barriers
         # what stands still at its least, for a passage its full zones close (core.NARROW_PASSAGE)
         narrow = ([core.narrowed(z, self.params.min_clearance_m) if not moving else z
-                   for z, moving in zip(zones, picture.moving)] if self.params.narrow_passages else None)
+                   for z, moving in zip(zones, picture.moving)]
+                  if self.params.narrow_passages and self.reach.squeeze else None)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
                        neighbours=self.params.neighbours, leave_zones=self.params.leave_zones, narrow_zones=narrow)
         goal_w = np.array(mission.goal_m, float)
@@ -311,7 +316,7 @@ class Planner(Service):
         _, clamped = core.goal_in_view(self.geometry, goal_w, pose)
         goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w, narrow) if holding else goal_evidence
         if self.reach.update(goal_reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
-                             float(np.hypot(*(pose.position - goal_w)))):
+                             float(np.hypot(*(pose.position - goal_w))), self.params.narrow_after_s):
             if self.reach.unreachable:
                 # where the vehicle is, or if that is inside a zone, the end of the approach
                 inside = any(core.inside_zone(np.zeros(2), z) for z in zones)
