@@ -188,6 +188,12 @@ def _advance(state: GuidanceState, position: np.ndarray, hit_radius_m: float) ->
         break
 
 
+def _rearm_slip(state: GuidanceState, dist_goal: float, margin: float) -> None:
+    """The slip radius judged afresh from here: no slip until nearer than now by `margin`."""
+    state.closest_to_goal_m = dist_goal
+    state.slip_below_m = dist_goal - margin
+
+
 def update(state: GuidanceState, params: GuidanceParams, now: float, *, position: np.ndarray | None,
            pose_stamp_s: float, heading_rad: float | None, heading_stamp_s: float,
            goal_m: np.ndarray | None, surge_ref: int, hit_radius_m: float, active: bool = True,
@@ -203,8 +209,7 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     margin = max(params.slip_margin_m, params.slip_sigmas * position_sigma_m)
     if state.slip_rearm:
         state.slip_rearm = False
-        state.closest_to_goal_m = dist_goal
-        state.slip_below_m = dist_goal - margin
+        _rearm_slip(state, dist_goal, margin)
     # getting farther on a plan that does not go to the goal (out of a zone or a vessel's way,
     # or held off a blocked goal) is not an overshoot
     slipping = (state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
@@ -212,9 +217,8 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     # an uncertain estimate aims inside the hit radius (aim_sigmas, aim_floor)
     goal_radius = max(params.aim_floor * hit_radius_m, hit_radius_m - params.aim_sigmas * max(0.0, position_sigma_m))
     if slipping and state.closest_to_goal_m > goal_radius and state.wide_slips < params.wide_slip_turns:
-        state.wide_slips += 1  # wide of the goal: back for it, and no slip until nearer than now
-        state.closest_to_goal_m = dist_goal
-        state.slip_below_m = dist_goal - margin
+        state.wide_slips += 1  # wide of the goal: back for it
+        _rearm_slip(state, dist_goal, margin)
         slipping = False
     # the nearest yet, on the way to the goal: a plan that takes the vehicle elsewhere restarts it
     state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if state.to_goal else dist_goal
@@ -227,8 +231,7 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         if dist_goal <= goal_radius:
             state.arrived, state.arrived_by = True, "hit_radius"
         else:  # on again: turning back for the goal is no overshoot, until it has come nearer
-            state.closest_to_goal_m = dist_goal
-            state.slip_below_m = dist_goal - margin
+            _rearm_slip(state, dist_goal, margin)
             slipping = False
     elif (not state.arrived and dist_goal <= hit_radius_m and params.settle_s > 0 and state.settles == 0
           and position_sigma_m >= params.settle_sigma_m and not state.clearing_way):

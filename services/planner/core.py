@@ -557,10 +557,10 @@ class Reachability:
                 self.reached_in_a_row = 0
                 if self.since_s is None or now < self.since_s:
                     self.since_s = now
-        self.squeeze |= (self.since_s is not None and self._evidence_s(now) >= squeeze_after_s
-                         and now - self.nearer_at_s >= squeeze_after_s)
-        verdict = self.since_s is not None and self._evidence_s(now) >= after_s \
-            and now - self.nearer_at_s >= after_s / 2
+        evidence_s = self._evidence_s(now) if self.since_s is not None else -math.inf
+        held_s = now - self.nearer_at_s  # since the vehicle last came nearer
+        self.squeeze |= evidence_s >= squeeze_after_s and held_s >= squeeze_after_s
+        verdict = evidence_s >= after_s and held_s >= after_s / 2
         changed, self.unreachable = verdict != self.unreachable, verdict
         return changed
 
@@ -577,7 +577,8 @@ def goal_reason(geometry: FanGeometry, zones: list[Zone], pose: Pose, goal_world
         narrow = _goal_reason(geometry, narrow_zones, pose, goal_world)
         # inside the full zones, what the narrowed ones say is the evidence (a vehicle that
         # squeezed up to a ring of piles learnt nothing of its goal, and held to the time limit)
-        return "" if narrow == "" else narrow if reason == START_BLOCKED else reason
+        if narrow == "" or reason == START_BLOCKED:
+            return narrow
     return reason
 
 

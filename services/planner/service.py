@@ -93,7 +93,7 @@ class PlannerServiceParams:
     # of piles was no longer found out of reach, and the quay's berth was left nearer the
     # pontoon than it lay). Off by default: over the Monte Carlo study's first 248 draws it
     # took the arrival from 97.2 % to 99.1 % (30 of 31 channels), but squeezing between a
-    # ring's piles, 2 of the 31 rings collided (-0.02 and -0.34 m) and 6 reached the time limit
+    # ring's piles, 2 of the 31 rings collided (-0.02 and -0.34 m) and 4 more reached the time limit
     narrow_passages: bool = False
     narrow_after_s: float = 10.0
     # giving way by taking the way off (see core.GIVING_WAY): the vehicle, its thrust off,
