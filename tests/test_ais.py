@@ -118,6 +118,19 @@ def test_a_vessel_that_reports_itself_is_a_confirmed_persistent_moving_track_at_
     assert restored.tracks[0].mmsi == 235000005
 
 
+def test_a_slow_vessels_reported_velocity_counts_as_moving_where_a_sonar_tracks_would_not():
+    """A report's velocity is the vessel's own measurement: moving at two of its sigmas, where
+    a sonar track, its velocity differentiated from a sliding centroid, needs three."""
+    tr = Tracker()
+    t = tr.report(Report(235000166, 0.0, (0.2, 6.0), (0.0, 0.134), 1.5, 0.05, 0.7, 2.5))
+    assert tr.moving(t, 0.05)  # 0.134 m/s at 2.7 sigmas
+    (sonar,) = Tracker().update([Measurement((5.0, 6.0), (0.5, 0.5), (2.5, 2.5))], 0.0, lambda xy: True)
+    sonar.x[2:], sonar.seen_velocity_P = [0.0, 0.134], np.eye(2) * 0.05 ** 2
+    assert not sonar.is_moving(0.05)
+    t.x[2:] = [0.0, 0.09]  # under two sigmas: not moving
+    assert not tr.moving(t, 0.05)
+
+
 def test_the_sonar_and_the_reports_of_one_vessel_make_one_track():
     tr = Tracker()
     rng = np.random.default_rng(3)

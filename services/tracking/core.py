@@ -134,9 +134,13 @@ class Track:
         false velocity and the boat leaving the berth grazed it). The uncertainty is the one the
         track had when last seen (while it coasts out of view, a vessel overtaken and abeam of
         us stopped counting as moving after 20 s, was put back where last seen, and ran into
-        the boat that turned for its goal)."""
+        the boat that turned for its goal). A vessel's own report of its velocity is measured,
+        not differentiated from a sliding centroid: twice its uncertainty is enough, as for
+        being under way (at three, an AIS vessel at 0.13 m/s, 0.05 m/s sigma, stood still
+        where last reported and ran down a boat waiting beside the goal it was passing over)."""
         speed = float(np.hypot(*self.velocity))
-        return speed > min_speed_m_s and speed > 3.0 * self.speed_sigma_m_s(self.seen_velocity_P)
+        sigmas = 2.0 if self.mmsi else 3.0
+        return speed > min_speed_m_s and speed > sigmas * self.speed_sigma_m_s(self.seen_velocity_P)
 
 
 @dataclass
@@ -266,7 +270,10 @@ class Tracker:
         track's, differentiated from a centroid that slides as the vessel's aspect changes,
         is biased (an overtaken vessel's track, out of view abeam, coasted sideways at
         0.1 m/s and was 2.4 m off in 20 s). Where the sonar has not seen it for
-        SONAR_FRESH_S, the report is its position too, not a correction of that coasting."""
+        SONAR_FRESH_S, the first report is its position too, not a correction of that
+        coasting; later reports correct a track coasting on their own velocity (taken as its
+        position, one report 2.7 m off, a vessel's track jumped off its course, and the sonar's
+        sight of the vessel made a second, static, track)."""
         pos, vel = np.asarray(r.position_w, float), np.asarray(r.velocity_w, float)
         track = next((t for t in self.tracks if t.mmsi == r.key), None)
         if track is None:
@@ -286,7 +293,7 @@ class Tracker:
             z = np.array([*(pos + vel * (t - r.stamp_s)), *vel])
             R[:2, :2] += (t - r.stamp_s) ** 2 * R[2:, 2:]
             x, P = self.predict(track, t)
-            if t - track.sonar_seen_s > SONAR_FRESH_S:
+            if t - track.sonar_seen_s > SONAR_FRESH_S and track.mmsi != r.key:
                 x, P = z, R
             else:
                 K = P @ np.linalg.inv(P + R)
