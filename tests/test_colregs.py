@@ -198,6 +198,8 @@ def test_piles_that_drift_together_with_the_pose_estimate_are_not_vessels():
                        "back where last seen; the boat turned for its goal across the vessel's track"),
     (1, "channel", "the channel's piles seemed to move with the settling estimate; taken for vessels, "
                    "their rules walled the goal off"),
+    (166, "overtaking", "a vessel reporting 0.13 m/s by AIS stood still where last reported (at three of its "
+                        "0.05 m/s sigmas, not moving) and ran down the boat waiting beside the goal it passed over"),
 ])
 def test_monte_carlo_runs_that_once_failed(run, cls, what):
     from sonarnav.tools import montecarlo
@@ -273,3 +275,27 @@ def test_out_of_a_vessels_way_stays_on_the_side_of_its_course_the_vehicle_is_on(
                            stay_sides=[(np.array(zone.center_m), v)])
     assert p is not None and p.found
     assert all(port_of(q) < 0 for q in core.path_points_m(GEOM, p))
+
+
+def test_out_of_the_way_of_a_vessel_coming_up_astern_is_a_step_abeam_outside_the_view():
+    """A slow vessel coming up from dead astern, 0.5 m to starboard of our track: off its
+    course is abeam to port, outside the sonar's ±60°; the nearest clear cell in view lies
+    ahead of its bow. The step is square to its course, to clear of its sweep, and no
+    further; a pile abeam there leaves the search in view."""
+    zone = core.Zone((0.5, -2.5), (2.5, 2.5), core_semi_axes_m=(1.2, 1.2))
+    v = np.array([0.0, 0.13])
+    cut, full = core.swept_zones_clear_of(zone, v, 10.0), core.swept_zones(zone, v, 30.0)
+    assert any(core.inside_zone(np.zeros(2), z) for z in full)
+    state = core.PlannerState()
+    p = core.plan_clear_of(GEOM, state, cut, full, core.Pose(0.0, 0.0, 0.0), 1.3, stay_sides=[(zone.center_m, v)])
+    assert p is not None and p.found and p.reason == core.CLEARING_WAY and state.plans == 1
+    end = p.waypoints_world_m[-1]
+    assert end[0] < -1.9 and abs(end[1]) < 1e-9  # abeam to port, past the sweep's 2.5 m of the course
+    assert not any(core.inside_zone(end, z) for z in full) and end[0] > -2.3  # clear, by the margin
+    assert state.previous_waypoints is p.waypoints_world_m
+    pile = core.Zone((-2.5, 0.0), (1.5, 1.5), core_semi_axes_m=(0.5, 0.5))
+    p = core.plan_clear_of(GEOM, core.PlannerState(), cut + [pile], full, core.Pose(0.0, 0.0, 0.0), 1.3,
+                           stay_sides=[(zone.center_m, v)])
+    assert p is None or GEOM.pixel_to_vehicle(np.array([p.path_px[-1]]))[0][1] > 0.5  # in view, ahead
+    # a vessel we draw away from (it is astern, going astern) asks for no step
+    assert core.abeam_step(cut, full, [], [(zone.center_m, -v)], GEOM.resolution_m) is None

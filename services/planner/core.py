@@ -371,15 +371,24 @@ def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone],
     vehicle inside a zone's core, or no clear cell in view); `state` is updated only when there is."""
     free = free_space(geometry, zones)
     start = geometry.origin_px
+    path_zones = list(zones)
     if not free[start]:
         # inside a zone (the vessel's own, closing from astern on a vehicle slowing for its
         # goal on the vessel's track): out of the way from there, as out of a zone
         shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m)
         if shrunk is None:
             return None
-        free = free_space(geometry, shrunk)
+        free, path_zones = free_space(geometry, shrunk), shrunk
         if not free[start]:
             return None
+    step = abeam_step(path_zones, list(zones) + list(way_zones), sides, stay_sides, geometry.resolution_m)
+    if step is not None:
+        state.plans += 1
+        waypoints_w = vehicle_to_world(resample_path(step, spacing_m), pose.position, pose.heading_rad)
+        state.previous_waypoints, state.previous_plan_id = waypoints_w, state.plans
+        length = float(np.hypot(*step[-1]))
+        return Plan(True, CLEARING_WAY, np.clip(geometry.vehicle_to_pixel(step).round(), 0, None).astype(np.int32), waypoints_w,
+                    tuple(max(0, int(v)) for v in geometry.vehicle_to_pixel(step[-1]).round()), length, 0, state.plans)
     clear = free_space(geometry, list(zones) + list(way_zones))
     _, labels = cv2.connectedComponents(free, connectivity=8)
     candidates = (clear > 0) & (labels == labels[start])
@@ -403,6 +412,49 @@ def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone],
         return None
     state.plans += 1
     return _found(geometry, state, free, result, pose, spacing_m, smooth, CLEARING_WAY, target)
+
+
+def abeam_step(path_zones: list[Zone], clear_of: list[Zone], sides, stay_sides, resolution_m: float,
+               longest_m: float = 4.0, margin_m: float = 0.2, on_course_m: float = 0.5) -> np.ndarray | None:
+    """A straight step off the course of a vessel coming on (the vehicle ahead of it), square
+    to it and away from it, never across it: for `sides` (the rules' vessels) only where the
+    vehicle is already on the side the rules ask for, its port side; for `stay_sides` on the
+    side it is on ((centre, velocity), vehicle frame). As (N, 2) vehicle-frame points from
+    the vehicle to the nearest place `margin_m` clear of every zone in `clear_of`, no further
+    than `longest_m`, the way there outside every zone of `path_zones`; None when there is
+    none, and the search in view chooses.
+
+    The sonar sees ±60° of the bow, and a vessel coming on from astern or from ahead leaves
+    room off its course only abeam: the nearest clear cell in view lay ahead of its bow
+    (three runs of the Monte Carlo study came within 0.1 m of an overtaking vessel, one was
+    run down). What lies abeam is known from the zones kept of what was seen. Within
+    `on_course_m` of a vessel's course there is no side to keep (it flipped from plan to
+    plan with the estimates' noise, and the vehicle weaved towards the vessel)."""
+    best = None
+    for rule_side, vessels in ((True, sides), (False, stay_sides)):
+        for centre, velocity in vessels:
+            centre, velocity = np.asarray(centre, float), np.asarray(velocity, float)
+            speed = float(np.hypot(*velocity))
+            if speed < 1e-6 or float(-centre @ velocity) <= 0.0:
+                continue  # not coming on: the vehicle is not ahead of it
+            offset = float(_port_of(np.zeros(2), centre, velocity)) / speed  # > 0: on its port side
+            if abs(offset) < on_course_m or (rule_side and offset < 0):
+                # on its course, either side will do; or on the side the rules would have
+                # us leave, a step to the other crosses its bow: the search in view chooses
+                continue
+            port = np.sign(offset) * np.array([-velocity[1], velocity[0]]) / speed  # away from its course
+            pad = margin_m + 0.5 * resolution_m
+            for s in np.arange(resolution_m, longest_m + 1e-9, resolution_m):
+                end = port * s
+                if all(_zone_depth(end[None], replace(z, semi_axes_m=(z.semi_axes_m[0] + pad, z.semi_axes_m[1] + pad)))[0] > 1.0
+                       for z in clear_of):
+                    break
+            else:
+                continue
+            line = port[None] * np.linspace(0.0, s, max(2, int(s / resolution_m) + 1))[:, None]
+            if all((_zone_depth(line[1:], z) > 1.0).all() for z in path_zones) and (best is None or s < best[0]):
+                best = (s, line[[0, -1]])
+    return None if best is None else best[1]
 
 
 def _port_of(pts: np.ndarray, centre, velocity) -> np.ndarray:
