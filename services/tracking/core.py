@@ -270,10 +270,10 @@ class Tracker:
         track's, differentiated from a centroid that slides as the vessel's aspect changes,
         is biased (an overtaken vessel's track, out of view abeam, coasted sideways at
         0.1 m/s and was 2.4 m off in 20 s). Where the sonar has not seen it for
-        SONAR_FRESH_S, the first report is its position too, not a correction of that
-        coasting; later reports correct a track coasting on their own velocity (taken as its
-        position, one report 2.7 m off, a vessel's track jumped off its course, and the sonar's
-        sight of the vessel made a second, static, track)."""
+        SONAR_FRESH_S, the report is its position too, not a correction of that coasting.
+        (Correcting a track that coasts on the reports' own velocity instead kept one report
+        2.7 m off from moving a vessel's track off its course, but over the Monte Carlo
+        study's head-on runs a vessel met at 1.4 m/s then ran down the boat, -0.51 m.)"""
         pos, vel = np.asarray(r.position_w, float), np.asarray(r.velocity_w, float)
         track = next((t for t in self.tracks if t.mmsi == r.key), None)
         if track is None:
@@ -293,7 +293,7 @@ class Tracker:
             z = np.array([*(pos + vel * (t - r.stamp_s)), *vel])
             R[:2, :2] += (t - r.stamp_s) ** 2 * R[2:, 2:]
             x, P = self.predict(track, t)
-            if t - track.sonar_seen_s > SONAR_FRESH_S and track.mmsi != r.key:
+            if t - track.sonar_seen_s > SONAR_FRESH_S:
                 x, P = z, R
             else:
                 K = P @ np.linalg.inv(P + R)
