@@ -278,11 +278,11 @@ def test_out_of_a_vessels_way_stays_on_the_side_of_its_course_the_vehicle_is_on(
 
 
 def test_out_of_the_way_of_a_vessel_coming_up_astern_is_a_step_abeam_outside_the_view():
-    """A slow vessel coming up from dead astern, 0.5 m to starboard of our track: off its
+    """A slow vessel coming up from dead astern, 0.8 m to starboard of our track: off its
     course is abeam to port, outside the sonar's ±60°; the nearest clear cell in view lies
     ahead of its bow. The step is square to its course, to clear of its sweep, and no
     further; a pile abeam there leaves the search in view."""
-    zone = core.Zone((0.5, -2.5), (2.5, 2.5), core_semi_axes_m=(1.2, 1.2))
+    zone = core.Zone((0.8, -2.5), (2.5, 2.5), core_semi_axes_m=(1.2, 1.2))
     v = np.array([0.0, 0.13])
     cut, full = core.swept_zones_clear_of(zone, v, 10.0), core.swept_zones(zone, v, 30.0)
     assert any(core.inside_zone(np.zeros(2), z) for z in full)
@@ -290,12 +290,32 @@ def test_out_of_the_way_of_a_vessel_coming_up_astern_is_a_step_abeam_outside_the
     p = core.plan_clear_of(GEOM, state, cut, full, core.Pose(0.0, 0.0, 0.0), 1.3, stay_sides=[(zone.center_m, v)])
     assert p is not None and p.found and p.reason == core.CLEARING_WAY and state.plans == 1
     end = p.waypoints_world_m[-1]
-    assert end[0] < -1.9 and abs(end[1]) < 1e-9  # abeam to port, past the sweep's 2.5 m of the course
-    assert not any(core.inside_zone(end, z) for z in full) and end[0] > -2.3  # clear, by the margin
+    assert end[0] < -1.6 and abs(end[1]) < 1e-9  # abeam to port, past the sweep's 2.5 m of the course
+    assert not any(core.inside_zone(end, z) for z in full) and end[0] > -2.0  # clear, by the margin
     assert state.previous_waypoints is p.waypoints_world_m
-    pile = core.Zone((-2.5, 0.0), (1.5, 1.5), core_semi_axes_m=(0.5, 0.5))
+    pile = core.Zone((-2.2, 0.0), (1.5, 1.5), core_semi_axes_m=(0.5, 0.5))
     p = core.plan_clear_of(GEOM, core.PlannerState(), cut + [pile], full, core.Pose(0.0, 0.0, 0.0), 1.3,
                            stay_sides=[(zone.center_m, v)])
     assert p is None or GEOM.pixel_to_vehicle(np.array([p.path_px[-1]]))[0][1] > 0.5  # in view, ahead
     # a vessel we draw away from (it is astern, going astern) asks for no step
     assert core.abeam_step(cut, full, [], [(zone.center_m, -v)], GEOM.resolution_m) is None
+
+
+def test_no_step_abeam_where_the_side_of_a_far_vessels_course_is_in_doubt():
+    """A vessel met head-on 13.7 m off, its course estimated 4 degrees off: by the estimate
+    its course passes 1.1 m to our port, in truth to our starboard. That far, a course known
+    to 0.1 rad leaves the side in doubt: no step, the search in view chooses."""
+    centre, v = np.array([-0.15, 13.65]), np.array([-0.1, -1.43])
+    zone = core.Zone(tuple(centre), (2.5, 2.5), core_semi_axes_m=(1.5, 1.5))
+    full = core.swept_zones(zone, v, 30.0)
+    assert core.abeam_step([zone], full, [(centre, v)], [], GEOM.resolution_m) is None
+    near, v = np.array([-1.1, 3.0]), np.array([0.0, -1.43])  # 1.1 m to port of its course, 3 m off: a step
+    step = core.abeam_step([], core.swept_zones(replace_centre(zone, near), v, 30.0), [(near, v)], [],
+                           GEOM.resolution_m)
+    assert step is not None and step[-1][0] > 1.3  # away from its course, to starboard of ours
+
+
+def replace_centre(zone, centre):
+    from dataclasses import replace
+
+    return replace(zone, center_m=tuple(centre))

@@ -414,6 +414,9 @@ def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone],
     return _found(geometry, state, free, result, pose, spacing_m, smooth, CLEARING_WAY, target)
 
 
+COURSE_SIGMA_RAD = 0.1  # how well a vessel's course is known, for which side of it the vehicle is on
+
+
 def abeam_step(path_zones: list[Zone], clear_of: list[Zone], sides, stay_sides, resolution_m: float,
                longest_m: float = 4.0, margin_m: float = 0.2, on_course_m: float = 0.5) -> np.ndarray | None:
     """A straight step off the course of a vessel coming on (the vehicle ahead of it), square
@@ -429,7 +432,10 @@ def abeam_step(path_zones: list[Zone], clear_of: list[Zone], sides, stay_sides, 
     (three runs of the Monte Carlo study came within 0.1 m of an overtaking vessel, one was
     run down). What lies abeam is known from the zones kept of what was seen. Within
     `on_course_m` of a vessel's course there is no side to keep (it flipped from plan to
-    plan with the estimates' noise, and the vehicle weaved towards the vessel)."""
+    plan with the estimates' noise, and the vehicle weaved towards the vessel), nor within
+    COURSE_SIGMA_RAD of it seen from the vessel (a vessel met head-on 14 m off, its course
+    estimated 4° off, seemed to pass 1.1 m to one side of the vehicle and passed on the other:
+    the step took the vehicle across its bow)."""
     best = None
     for rule_side, vessels in ((True, sides), (False, stay_sides)):
         for centre, velocity in vessels:
@@ -438,7 +444,8 @@ def abeam_step(path_zones: list[Zone], clear_of: list[Zone], sides, stay_sides, 
             if speed < 1e-6 or float(-centre @ velocity) <= 0.0:
                 continue  # not coming on: the vehicle is not ahead of it
             offset = float(_port_of(np.zeros(2), centre, velocity)) / speed  # > 0: on its port side
-            if abs(offset) < on_course_m or (rule_side and offset < 0):
+            along = float(-centre @ velocity) / speed  # how far ahead of it the vehicle is
+            if abs(offset) < on_course_m + COURSE_SIGMA_RAD * along or (rule_side and offset < 0):
                 # on its course, either side will do; or on the side the rules would have
                 # us leave, a step to the other crosses its bow: the search in view chooses
                 continue
