@@ -182,6 +182,18 @@ def test_a_near_obstacle_slows_the_vehicle(clearance, surge):
     assert out.slowed_for == ("clearance" if surge < 22 else "")
 
 
+def test_a_narrow_passage_is_made_slowly_all_the_way():
+    """Its plan's clearance is where the vehicle was when it was made, far from the pile it
+    passes at 0.8 m: through a narrow passage the surge is min_surge_fraction throughout,
+    and the next plan of another kind lifts it."""
+    s = core.GuidanceState()
+    core.set_waypoints(s, np.array([[0.0, 10.0]]), 1, 10.0, clearance_m=3.0, reason="narrow_passage")
+    out = step(s)
+    assert out.surge_ref == round(22 * 0.35) and out.slowed_for == "clearance"
+    core.set_waypoints(s, np.array([[0.0, 10.0], [0.0, 12.0]]), 2, 11.6, clearance_m=3.0)
+    assert step(s).surge_ref == 22
+
+
 def test_an_uncertain_estimate_is_not_taken_for_an_overshoot():
     # an estimate with 0.3 m sigma jitters by tenths: within the slip radius, getting 0.2 m
     # farther is noise, not a pass; 0.7 m farther is

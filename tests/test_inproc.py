@@ -183,18 +183,17 @@ def test_a_goal_inside_a_ring_of_piles_is_reported_unreachable_and_the_vehicle_h
 
 
 def test_a_channel_its_zones_close_is_passed_through_once_the_vehicle_has_held_before_it():
-    """Monte Carlo run 113 with `[planner] narrow_passages`: rows of piles 6-8 m apart with a
-    pile in the fairway, whose 2.5 m zones close the channel; the goal beyond it. The vehicle
-    goes as near as is safe and holds; then the planner plans through with the piles' zones
-    narrowed to their cores and 0.5 m (without, the goal is declared unreachable and the
+    """Monte Carlo run 113: rows of piles 6-8 m apart with a pile in the fairway, whose 2.5 m
+    zones close the channel; the goal beyond it. The vehicle goes as near as is safe and
+    holds; then the planner plans through with the piles' zones narrowed to their cores and
+    0.8 m (`[planner] narrow_passages = false`: the goal is declared unreachable and the
     vehicle holds 15 m short)."""
-    from dataclasses import replace
-
     from sonarnav.services.planner.core import APPROACH_BLOCKED, APPROACH_UNREACHABLE, NARROW_PASSAGE
     from sonarnav.tools import montecarlo
 
     sc = montecarlo.draw(113, "channel", 1)
-    run = inproc.run(replace(sc, planner=replace(sc.planner, narrow_passages=True)))  # off by default
+    assert sc.planner.narrow_passages  # the default
+    run = inproc.run(sc)
     r = run.result
     assert r["outcome"] == "arrived" and r["reached_goal"] and not r["collided"], r["ended"]
     assert r["min_inoffensive_distance_m"] > 0.3

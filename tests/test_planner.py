@@ -291,6 +291,75 @@ def test_narrow_passages_are_tried_once_the_zones_have_kept_the_goal_out_of_reac
     assert not inside.squeeze
 
 
+def test_narrow_passages_are_given_up_when_squeezing_brings_the_vehicle_no_nearer():
+    """A ring's gaps, left by piles not yet seen, close as they are seen: squeezing round and
+    round it the vehicle comes no nearer, and after three times narrow_after_s of that narrow
+    passages are not tried again this mission."""
+    r = core.Reachability()
+    for t in np.arange(0.0, 12.0, 1.6):
+        r.update(core.UNREACHABLE, True, float(t), 30.0, distance_m=6.0, squeeze_after_s=10.0)
+    assert r.squeeze and not r.squeeze_spent
+    for t in np.arange(12.0, 29.0, 1.6):  # round the ring, no nearer
+        r.update(core.UNREACHABLE, True, float(t), 30.0, distance_m=5.8, squeeze_after_s=10.0)
+    assert r.squeeze
+    r.update(core.UNREACHABLE, True, 30.5, 30.0, distance_m=5.8, squeeze_after_s=10.0)
+    assert not r.squeeze and r.squeeze_spent
+    for t in np.arange(32.0, 60.0, 1.6):
+        r.update(core.UNREACHABLE, True, float(t), 30.0, distance_m=5.8, squeeze_after_s=10.0)
+    assert not r.squeeze and r.unreachable
+    through = core.Reachability()  # a channel: squeezing, it comes nearer, and goes on
+    for t in np.arange(0.0, 12.0, 1.6):
+        through.update(core.UNREACHABLE, True, float(t), 30.0, distance_m=12.0, squeeze_after_s=10.0)
+    for k, t in enumerate(np.arange(12.0, 60.0, 1.6)):
+        through.update(core.UNREACHABLE, True, float(t), 30.0, distance_m=12.0 - 0.15 * k, squeeze_after_s=10.0)
+    assert through.squeeze and not through.squeeze_spent
+
+
+def _fairway():
+    """A fairway pile 2.4 m ahead with side piles 3 m either side of it: the full zones
+    close the way; narrowed to core + 0.5 m they leave a passage either side."""
+    piles = [(0.0, 2.4), (-3.0, 2.4), (3.0, 2.4)]
+    zones = [core.Zone(c, (2.5, 2.5), core_semi_axes_m=(0.8, 0.8)) for c in piles]
+    return zones, [core.narrowed(z, 0.5) for z in zones]
+
+
+def test_a_squeeze_goes_on_only_while_its_passage_leads_to_the_goal():
+    zones, narrow = _fairway()
+    state = core.PlannerState(previous_waypoints=np.array([[1.5, 5.0]]), squeezing=True)
+    goal = np.array([0.0, 15.0])
+    p = core.plan(GEOM, state, zones, core.Pose(0.0, 0.0, 0.0), goal, 1.3, approach=True, narrow_zones=narrow)
+    assert p.found and p.reason == core.NARROW_PASSAGE and state.squeezing
+    # seen to close (the fairway pile nearer the side ones than it was): no squeeze, nor an
+    # approach held in the passage at its narrowed clearance; the vehicle is inside the full
+    # zones, as inside any zone (here it keeps its previous waypoints)
+    closed = [core.narrowed(z, 1.2) for z in zones]
+    state = core.PlannerState(previous_waypoints=np.array([[1.5, 5.0]]), squeezing=True)
+    p = core.plan(GEOM, state, zones, core.Pose(0.0, 0.0, 0.0), goal, 1.3, approach=True, narrow_zones=closed)
+    assert not p.found and p.reason == core.START_BLOCKED and not state.squeezing
+
+
+def test_nearest_reachable_chooses_from_the_first_preferred_cells_in_reach():
+    """How a vehicle inside zones approaches a goal out of reach (plan, leaving): from
+    outside the zones where such cells are in reach, else no deeper in than it is, else
+    from wherever it may go (the way out, 0.15 m deeper: with a metre of GPS noise each
+    plan's 0.15 m followed the estimate further in, and a pile was touched)."""
+    import cv2
+
+    free = np.zeros((9, 9), np.uint8)
+    free[2:7, 2:7] = 1
+    _, labels = cv2.connectedComponents(free, connectivity=8)
+    start, goal = (6, 4), (0, 4)
+    outside, no_deeper = np.zeros_like(free), np.zeros_like(free)
+    no_deeper[5:7, 2:7] = 1
+    assert core.nearest_reachable(free, labels, start, goal) == (2, 4)
+    assert core.nearest_reachable(free, labels, start, goal, prefer=(outside, no_deeper)) == (5, 4)
+    outside[6, 6] = 1
+    assert core.nearest_reachable(free, labels, start, goal, prefer=(outside, no_deeper)) == (6, 6)
+    elsewhere = np.zeros_like(free)
+    elsewhere[0, 0] = 1  # not connected to the start: no choice
+    assert core.nearest_reachable(free, labels, start, goal, prefer=(elsewhere,)) == (2, 4)
+
+
 def test_nearest_reachable_holds_near_the_vehicle_among_equally_near_cells():
     free = np.ones((50, 50), np.uint8)
     free[15:36, 15:36] = 0  # a block round the goal: every side of it is as near

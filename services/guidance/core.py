@@ -119,6 +119,7 @@ class GuidanceState:
     clearing_way: bool = False  # the latest found plan is out of a moving vessel's way
     to_goal: bool = True  # the latest found plan goes to the goal (see NOT_TO_GOAL)
     giving_way: bool = False  # the latest found plan takes the way off for a vessel
+    narrow: bool = False  # the latest found plan goes through a passage the protection zones close
     arrived_by: str = ""
     settling_since_s: float | None = None  # thrust off at the goal, to confirm it (settle_s)
     settles: int = 0  # confirmations begun
@@ -131,6 +132,7 @@ CLEARING_WAY = "clearing_way"  # Path.reason of a plan out of a moving vessel's 
 # Path.reason of the found plans that do not go to the goal: out of a vessel's way or of a
 # zone, or to the nearest place to a goal that is blocked or walled off (planner.core)
 GIVING_WAY = "giving_way"  # Path.reason of a plan that takes the way off for a vessel (planner.core)
+NARROW_PASSAGE = "narrow_passage"  # Path.reason of a plan through a passage the zones close (planner.core)
 NOT_TO_GOAL = (CLEARING_WAY, "leaving_zone", "approach_goal_blocked", "approach_unreachable", GIVING_WAY)
 
 
@@ -155,6 +157,7 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     if found:  # a failed plan re-sends the waypoints of the last found one: what they are stays
         state.clearing_way = reason == CLEARING_WAY
         state.giving_way = reason == GIVING_WAY
+        state.narrow = reason == NARROW_PASSAGE
         # back on the way to the goal from elsewhere (out of a vessel's way, say): the vehicle
         # is still turning away from it, which is no overshoot (2.5 m short, 6 runs in 62)
         state.slip_rearm = state.slip_rearm or (reason not in NOT_TO_GOAL and not state.to_goal)
@@ -278,7 +281,7 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         to_go += float(np.hypot(*(legs[-1] - goal_m)))
     scale, slowed = surge_scale(params, age, state.clearance_m, to_go, hit_radius_m, psi,
                                 approach_fraction=min(1.0, params.approach_surge_ref / max(1, abs(surge_ref))),
-                                clearing_way=state.clearing_way)
+                                clearing_way=state.clearing_way, narrow=state.narrow)
     surge = int(round(surge_ref * scale))
     return Output(surge, head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
                   psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal, slowed)
@@ -286,11 +289,14 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
 
 def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float, dist_goal_m: float,
                 hit_radius_m: float, psi_rad: float, *, approach_fraction: float,
-                clearing_way: bool = False) -> tuple[float, str]:
+                clearing_way: bool = False, narrow: bool = False) -> tuple[float, str]:
     """The fraction of SurgeRef to drive at, and why it is below 1 (the strongest reason).
     `psi_rad`: the waypoint off the bow; `approach_fraction`: the fraction to reach the hit
     radius at. `clearing_way`: the plan is out of a moving vessel's way, which comes nearer
-    however slowly the vehicle goes: neither a near obstacle nor the short way left slows it."""
+    however slowly the vehicle goes: neither a near obstacle nor the short way left slows it.
+    `narrow`: the plan goes through a passage the protection zones close, at min_surge_fraction
+    all the way (the plan's clearance is where the vehicle is; at 0.9 m/s the vehicle turned
+    into a narrow passage's pile before the next plan saw it near)."""
     reasons = []
     if picture_age_s > params.slow_picture_age_s:
         reasons.append(((params.stop_picture_age_s - picture_age_s)
@@ -303,6 +309,8 @@ def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float
         reasons.append((approach_fraction + (1 - approach_fraction) * max(0.0, f), "approach"))
     if params.slow_turn_deg > 0 and abs(math.degrees(psi_rad)) > params.slow_turn_deg:
         reasons.append((low, "turn"))
+    if narrow:
+        reasons.append((low, "clearance"))
     if not reasons:
         return 1.0, ""
     scale, why = min(reasons)

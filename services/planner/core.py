@@ -161,14 +161,21 @@ def _approach_point(geometry: FanGeometry, goal_world: np.ndarray, pose: Pose, g
 
 
 def nearest_reachable(free: np.ndarray, labels: np.ndarray, start: tuple[int, int],
-                      goal: tuple[float, float], tolerance_px: float = 0.0) -> tuple[int, int] | None:
+                      goal: tuple[float, float], tolerance_px: float = 0.0,
+                      prefer: tuple[np.ndarray, ...] = ()) -> tuple[int, int] | None:
     """The free cell connected to `start` that is nearest to `goal`; of the cells within
     `tolerance_px` of that nearest distance, the one nearest to `start`. Round a goal walled
     in on every side, the nearest cells form a ring: without the tolerance, each plan picks
-    another point of it and the vehicle orbits the goal instead of holding."""
-    rows, cols = np.nonzero(labels == labels[start])
-    if len(rows) <= 1:
+    another point of it and the vehicle orbits the goal instead of holding. `prefer`: masks
+    of cells to choose from, the first that has any connected to `start`."""
+    reachable = labels == labels[start]
+    if np.count_nonzero(reachable) <= 1:
         return None
+    for mask in prefer:
+        if (reachable & (mask > 0)).any():
+            reachable &= mask > 0
+            break
+    rows, cols = np.nonzero(reachable)
     d = np.sqrt((rows - goal[0]) ** 2 + (cols - goal[1]) ** 2)
     near = np.nonzero(d <= d.min() + tolerance_px)[0]
     i = near[int(np.argmin((rows[near] - start[0]) ** 2 + (cols[near] - start[1]) ** 2))]
@@ -242,6 +249,14 @@ def zones_to_leave(zones: list[Zone], start_m: np.ndarray, resolution_m: float,
     return out
 
 
+def _no_deeper(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndarray:
+    """The cells no deeper in any zone than the vehicle is (free space of the zones it is
+    in shrunk to just reach it)."""
+    start_m = geometry.pixel_to_vehicle(np.array([geometry.origin_px]))[0]
+    shrunk = zones_to_leave(zones, start_m, geometry.resolution_m, margin_m=0.0)
+    return free_space(geometry, shrunk if shrunk is not None else zones, barriers)
+
+
 def narrowed(zone: Zone, clearance_m: float) -> Zone:
     """A zone at its least: its core grown by `clearance_m`, never wider than the zone (one
     without a known core stays as it is)."""
@@ -272,11 +287,17 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
     start = geometry.origin_px
     leaving = False
     state.blocked_in_a_row = state.blocked_in_a_row + 1 if not free[start] else 0
+    goal = goal_pixel(geometry, goal_world, pose)
     squeezing = False  # in a narrow passage, inside the full zones of its sides: on through it
     if narrow_zones is not None and state.squeezing and not free[start]:
         narrow = free_space(geometry, narrow_zones, barriers)
-        if narrow[start]:
-            free, squeezing = narrow, True
+        if narrow[start] and narrow[goal]:
+            _, narrow_labels = cv2.connectedComponents(narrow, connectivity=8)
+            # only while it still leads to the goal: a passage seen to close is left as a
+            # zone is (held in it at its narrowed clearance, a vehicle was carried onto the
+            # fairway's pile by its estimate's noise)
+            if narrow_labels[start] == narrow_labels[goal]:
+                free, squeezing = narrow, True
     margin_m = None  # whether to plan the way out of the zones the vehicle is in, and how
     if leave_zones and not free[start]:
         # a start at a berth or after a restart, or long inside: the way out as before; kept
@@ -287,13 +308,13 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
             margin_m = 0.15
         elif leads_deeper(state.previous_waypoints, zones, pose):
             margin_m = 0.05
+    full_free = free
     if margin_m is not None:
         shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m,
                                 margin_m)
         if shrunk is not None:
             free = free_space(geometry, shrunk, barriers)
             leaving = bool(free[start])
-    goal = goal_pixel(geometry, goal_world, pose)
 
     reason = ""
     result = None
@@ -312,8 +333,13 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
                 free, labels, reason = narrow, narrow_labels, NARROW_PASSAGE
         if not free[goal] or labels[start] != labels[goal]:
             reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
+            # inside zones, shrunk to let the vehicle out: the goal is approached from outside
+            # them, or where none is in reach, no deeper in than the vehicle is (with a metre of
+            # GPS noise, each plan's shrink followed the estimate 0.15 m further in, towards a
+            # ring's pile round the goal or onto a channel's fairway pile, and it touched)
+            prefer = (full_free, _no_deeper(geometry, zones, barriers)) if leaving else ()
             target = nearest_reachable(free, labels, start, _approach_point(geometry, goal_world, pose, goal),
-                                       APPROACH_TOLERANCE_M / geometry.resolution_m) if approach else None
+                                       APPROACH_TOLERANCE_M / geometry.resolution_m, prefer) if approach else None
             if target is not None:
                 result = astar(free, start, target, neighbours)
                 reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
@@ -561,6 +587,9 @@ def restore_record(record: dict, state: PlannerState, memory: ObstacleMemory) ->
 GOAL_OUT_OF_REACH = (GOAL_BLOCKED, UNREACHABLE, APPROACH_BLOCKED, APPROACH_UNREACHABLE)
 
 
+SQUEEZE_SPENT = 3  # see Reachability.squeeze_spent
+
+
 @dataclass
 class Reachability:
     """Whether the goal is out of reach: every plan for `after_s` found it blocked or walled
@@ -584,6 +613,12 @@ class Reachability:
     # looking for one). Tried while still approaching, a ring seen from 15 m had gaps its
     # unseen piles left, and the vehicle went round it, its goal out of view, to the time limit
     squeeze: bool = False
+    # squeezing, the vehicle has come no nearer for `SQUEEZE_SPENT` x squeeze_after_s: the
+    # passages were not ways to the goal (a ring's gaps that its unseen piles left open and
+    # that closed as they were seen, round and round the ring to the time limit), and narrow
+    # passages are not tried again this mission
+    squeeze_spent: bool = False
+    evidence: str = ""  # the latest reason a plan found the goal out of reach (for the log)
 
     def _evidence_s(self, now: float) -> float:
         """How long the goal has been judged out of reach, less the time spent inside zones."""
@@ -614,11 +649,14 @@ class Reachability:
                     self.since_s = None
             else:
                 self.reached_in_a_row = 0
+                self.evidence = reason
                 if self.since_s is None or now < self.since_s:
                     self.since_s = now
         evidence_s = self._evidence_s(now) if self.since_s is not None else -math.inf
         held_s = now - self.nearer_at_s  # since the vehicle last came nearer
-        self.squeeze |= evidence_s >= squeeze_after_s and held_s >= squeeze_after_s
+        if self.squeeze and held_s >= SQUEEZE_SPENT * squeeze_after_s:
+            self.squeeze, self.squeeze_spent = False, True
+        self.squeeze |= not self.squeeze_spent and evidence_s >= squeeze_after_s and held_s >= squeeze_after_s
         verdict = evidence_s >= after_s and held_s >= after_s / 2
         changed, self.unreachable = verdict != self.unreachable, verdict
         return changed

@@ -87,14 +87,16 @@ class PlannerServiceParams:
     # fitted with one circle) it would end at the obstacle's own surface
     min_clearance_m: float = 0.5
     # a goal the protection zones put out of reach is planned to through a passage the
-    # standing obstacles leave room in, their zones narrowed to that least (core.NARROW_PASSAGE),
-    # once the full zones have kept it out of reach, and the vehicle held as near as they
-    # allow, for narrow_after_s (core.Reachability.squeeze; tried at once, a goal inside a ring
-    # of piles was no longer found out of reach, and the quay's berth was left nearer the
-    # pontoon than it lay). Off by default: over the Monte Carlo study's first 248 draws it
-    # took the arrival from 97.2 % to 99.1 % (30 of 31 channels), but squeezing between a
-    # ring's piles, 2 of the 31 rings collided (-0.02 and -0.34 m) and 4 more reached the time limit
-    narrow_passages: bool = False
+    # standing obstacles leave room in, their zones narrowed to their core plus
+    # narrow_clearance_m (core.NARROW_PASSAGE), once the full zones have kept it out of reach,
+    # and the vehicle held as near as they allow, for narrow_after_s (core.Reachability.squeeze;
+    # tried at once, a goal inside a ring of piles was no longer found out of reach, and the
+    # quay's berth was left nearer the pontoon than it lay). Not once the goal is found out of
+    # reach, and given up when squeezing brings the vehicle no nearer. At 0.5 m of clearance,
+    # with 0.3-1 m of GPS noise, a channel's fairway pile and a ring's piles were touched; at
+    # 0.8 m over the Monte Carlo draws' channels and rings none was (docs/harbour.md)
+    narrow_passages: bool = True
+    narrow_clearance_m: float = 0.8
     narrow_after_s: float = 10.0
     # giving way by taking the way off (see core.GIVING_WAY): the vehicle, its thrust off,
     # comes to rest within about this many seconds of its speed (the hull's surge time constant)
@@ -105,7 +107,7 @@ class PlannerServiceParams:
         if self.neighbours not in astar.NEIGHBOURHOODS:
             raise ValueError(f"neighbours must be one of {sorted(astar.NEIGHBOURHOODS)}, not {self.neighbours}")
         for name in ("horizon_s", "min_speed_m_s", "side_hysteresis", "drill_delay_s", "unreachable_after_s",
-                     "min_clearance_m", "stop_coast_s", "narrow_after_s"):
+                     "min_clearance_m", "stop_coast_s", "narrow_after_s", "narrow_clearance_m"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -260,10 +262,13 @@ class Planner(Service):
         t0 = time.perf_counter()
         picture = self._zones(msg, pose, tracks)
         zones, ids, rule_barriers = picture.zones, picture.ids, picture.barriers
-        # what stands still at its least, for a passage its full zones close (core.NARROW_PASSAGE)
-        narrow = ([core.narrowed(z, self.params.min_clearance_m) if not moving else z
+        # what stands still at its least, for a passage its full zones close (core.NARROW_PASSAGE);
+        # not once the goal is found out of reach: only the full zones undo that (a ring's
+        # passages, tried from its hold point, undid the verdict, and the boat went round the
+        # ring, seeing other gaps, to the time limit)
+        narrow = ([core.narrowed(z, self.params.narrow_clearance_m) if not moving else z
                    for z, moving in zip(zones, picture.moving)]
-                  if self.params.narrow_passages and self.reach.squeeze else None)
+                  if self.params.narrow_passages and self.reach.squeeze and not self.reach.unreachable else None)
         options = dict(smooth=self.params.smooth_path, approach=self.params.approach_blocked_goal,
                        neighbours=self.params.neighbours, leave_zones=self.params.leave_zones, narrow_zones=narrow)
         goal_w = np.array(mission.goal_m, float)
@@ -322,7 +327,7 @@ class Planner(Service):
                 inside = any(core.inside_zone(np.zeros(2), z) for z in zones)
                 self.hold_w = result.waypoints_world_m[-1] if inside and result.found else pose.position
                 log.warning("planner: goal %s unreachable: every plan for %.0f s found it %s; holding at (%.1f, %.1f) m",
-                            list(mission.goal_m), self.params.unreachable_after_s, goal_reason, *self.hold_w)
+                            list(mission.goal_m), self.params.unreachable_after_s, self.reach.evidence, *self.hold_w)
             else:
                 self.hold_w = None
                 log.info("planner: goal %s reachable again", list(mission.goal_m))
