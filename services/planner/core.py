@@ -412,9 +412,9 @@ def plan_clear_of(geometry: FanGeometry, state: PlannerState, zones: list[Zone],
         state.plans += 1
         waypoints_w = vehicle_to_world(resample_path(step, spacing_m), pose.position, pose.heading_rad)
         state.previous_waypoints, state.previous_plan_id = waypoints_w, state.plans
-        length = float(np.hypot(*step[-1]))
-        return Plan(True, CLEARING_WAY, np.clip(geometry.vehicle_to_pixel(step).round(), 0, None).astype(np.int32), waypoints_w,
-                    tuple(max(0, int(v)) for v in geometry.vehicle_to_pixel(step[-1]).round()), length, 0, state.plans)
+        path_px = np.clip(geometry.vehicle_to_pixel(step).round(), 0, None).astype(np.int32)
+        return Plan(True, CLEARING_WAY, path_px, waypoints_w, tuple(int(v) for v in path_px[-1]),
+                    float(np.hypot(*step[-1])), 0, state.plans)
     clear = free_space(geometry, list(zones) + list(way_zones))
     _, labels = cv2.connectedComponents(free, connectivity=8)
     candidates = (clear > 0) & (labels == labels[start])
@@ -462,25 +462,25 @@ def abeam_step(path_zones: list[Zone], clear_of: list[Zone], sides, stay_sides, 
     COURSE_SIGMA_RAD of it seen from the vessel (a vessel met head-on 14 m off, its course
     estimated 4° off, seemed to pass 1.1 m to one side of the vehicle and passed on the other:
     the step took the vehicle across its bow)."""
+    pad = margin_m + 0.5 * resolution_m
+    grown = [replace(z, semi_axes_m=(z.semi_axes_m[0] + pad, z.semi_axes_m[1] + pad)) for z in clear_of]
     best = None
     for rule_side, vessels in ((True, sides), (False, stay_sides)):
         for centre, velocity in vessels:
             centre, velocity = np.asarray(centre, float), np.asarray(velocity, float)
             speed = float(np.hypot(*velocity))
-            if speed < 1e-6 or float(-centre @ velocity) <= 0.0:
+            along = float(-centre @ velocity) / speed if speed >= 1e-6 else 0.0  # how far ahead of it
+            if along <= 0.0:
                 continue  # not coming on: the vehicle is not ahead of it
             offset = float(_port_of(np.zeros(2), centre, velocity)) / speed  # > 0: on its port side
-            along = float(-centre @ velocity) / speed  # how far ahead of it the vehicle is
             if abs(offset) < on_course_m + COURSE_SIGMA_RAD * along or (rule_side and offset < 0):
                 # on its course, either side will do; or on the side the rules would have
                 # us leave, a step to the other crosses its bow: the search in view chooses
                 continue
             port = np.sign(offset) * np.array([-velocity[1], velocity[0]]) / speed  # away from its course
-            pad = margin_m + 0.5 * resolution_m
             for s in np.arange(resolution_m, longest_m + 1e-9, resolution_m):
                 end = port * s
-                if all(_zone_depth(end[None], replace(z, semi_axes_m=(z.semi_axes_m[0] + pad, z.semi_axes_m[1] + pad)))[0] > 1.0
-                       for z in clear_of):
+                if all(_zone_depth(end[None], z)[0] > 1.0 for z in grown):
                     break
             else:
                 continue
