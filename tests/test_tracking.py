@@ -183,3 +183,42 @@ def test_a_static_track_moving_by_two_sigmas_is_not_moving():
     assert not t.is_moving(0.05)
     t.P[2:, 2:] = np.eye(2) * 0.09 ** 2  # at three and a third
     assert t.is_moving(0.05)
+
+
+def test_a_track_is_missed_where_it_is_avoided_not_where_its_velocity_carries_it():
+    """A wall's end with a sliding piece's false velocity: avoided where last seen (out of
+    view), it is not dropped when its coasting estimate drifts into view with nothing there."""
+    tr = Tracker(TrackerParams(drop_misses=3))
+    for k in range(20):  # the piece slides west at 0.2 m/s
+        tr.update([meas(-9.0 - 0.02 * k, 11.0)], 0.1 * k, always)
+    (t,) = tr.tracks
+    seen = t.seen_position.copy()
+
+    def in_view(xy):  # the view covers everything west of x = -10 m, not the end itself
+        return xy[0] < -10.0
+
+    for k in range(20, 120):
+        tr.update([], 0.1 * k, in_view, where=lambda track: track.seen_position)
+    assert tr.tracks and tr.tracks[0].id == t.id and tr.tracks[0].misses == 0
+    assert tr.tracks[0].position[0] < -10.5 and np.allclose(tr.tracks[0].seen_position, seen)
+    for k in range(120, 220):  # as before: missed where its velocity put it
+        tr.update([], 0.1 * k, in_view)
+    assert not tr.tracks
+
+
+def test_a_detection_touching_a_walls_piece_is_a_piece_of_that_wall():
+    """A quay's end seen in few beams comes out too short to be cut into pieces: touching the
+    quay's pieces, its sliding centroid is never taken for a vessel under way; a vessel 1 m
+    off the quay still is one."""
+    tr = Tracker()
+    piece = Measurement((2.0, 9.0), (0.5, 0.5), (3.0, 3.0), extended=True)
+    for k in range(5):
+        tr.update([piece], 0.1 * k, always)
+    for k in range(5, 60):  # the end, 0.9 m from the piece's centre, slides east at 0.2 m/s
+        end = Measurement((2.9 + 0.02 * (k - 5), 9.0), (0.4, 0.4), (3.0, 3.0))
+        vessel = Measurement((2.0, 7.0 - 0.05 * (k - 5)), (0.4, 0.4), (3.0, 3.0))
+        tr.update([piece, end, vessel], 0.1 * k, always)
+    wall, end, vessel = tr.tracks
+    assert wall.extended and end.extended and not vessel.extended
+    assert end.is_moving(0.05) and not tr.moving(end, 0.05)  # it seems to move, and is not taken for moving
+    assert tr.moving(vessel, 0.05)

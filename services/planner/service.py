@@ -366,7 +366,8 @@ class Planner(Service):
                             o.extended)
                 for o in msg.obstacles]
         assigned = self.tracker.update(
-            meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)))
+            meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)),
+            self._placed)
         own_v = self.poses.velocity()
         confirmed = [t for t in self.tracker.tracks if t.hits >= self.params.tracking.confirm_hits]
         # moving against the rest of the scene, not with the pose estimate's drift; a vessel
@@ -472,12 +473,14 @@ class Planner(Service):
         for t in self.tracker.tracks:
             if t.id in seen or not t.persistent:
                 continue
-            # not in this ping (out of the sector, or missed): a static one where it was last
-            # seen, a moving one where its velocity has taken it
-            where = t.position if self._moving(t) else t.seen_position
-            c = world_to_vehicle(where, pose.position, pose.heading_rad)
+            c = world_to_vehicle(self._placed(t), pose.position, pose.heading_rad)
             add(self._zone(c, t.semi_axes_m, t.protection_semi_axes_m, t.orientation_w_rad - pose.heading_rad), t)
         return out
+
+    def _placed(self, track) -> np.ndarray:
+        """Where a track not in this ping (out of the sector, or missed) is avoided, and missed:
+        a static one where it was last seen, a moving one where its velocity has taken it."""
+        return track.position if self._moving(track) else track.seen_position
 
     def _bow_clear_m(self, track) -> float:
         """How far ahead of a vessel its bow may be crossed: its way in `bow_clear_s`, and its zone."""

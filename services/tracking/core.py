@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 CHI2_2DOF_999 = 13.82  # the gate: a detection this unlikely under a track's prediction is not its
+WALL_TOUCH_M = 0.1  # obstacles this near each other are one (a detection's fit is good to about this)
 SONAR_FRESH_S = 2.0  # a track the sonar saw this recently is where the sonar put it, within its noise
 
 
@@ -195,11 +196,16 @@ class Tracker:
         cost = d2 + np.log(det)
         return [(float(cost[ti, mi]), int(ti), int(mi)) for ti, mi in zip(*np.nonzero(inside))]
 
-    def update(self, measurements: list[Measurement], now: float,
-               in_view: Callable[[np.ndarray], bool]) -> list[Track | None]:
+    def update(self, measurements: list[Measurement], now: float, in_view: Callable[[np.ndarray], bool],
+               where: Callable[[Track], np.ndarray] | None = None) -> list[Track | None]:
         """One ping's detections. Returns, for each measurement, the track it now belongs to
         (a new one when nothing matched). `in_view(world_xy)` says whether the sonar could
-        have seen a point this ping: tracks there that got nothing count a miss."""
+        have seen a point this ping: tracks there that got nothing count a miss. `where(track)`:
+        where a track not seen this ping is taken to be (default: where its velocity has
+        carried it); a track is missed where it is avoided, not elsewhere (a wall's end,
+        avoided where last seen, was dropped when its coasting estimate, carried off along
+        the wall by the false velocity of a sliding piece, came into view with nothing there,
+        and the boat turned into the end it could no longer see)."""
         p = self.params
         r2 = p.measurement_noise_m ** 2
         R = [m.covariance if m.covariance is not None else r2 * np.eye(2) for m in measurements]
@@ -235,7 +241,7 @@ class Tracker:
             if ti not in used_tracks:
                 x, P = predicted[ti]
                 track.x, track.P, track.stamp_s = x, P, now
-                if in_view(x[:2]):
+                if in_view(x[:2] if where is None else where(track)):
                     track.misses += 1
                     self._remember(track, False)
                 # a vessel that reports itself is not dropped for being missed (it may be
@@ -258,7 +264,25 @@ class Tracker:
                 self.next_id += 1
                 self.tracks.append(track)
                 assigned[mi] = track
+        self._join_walls([t for t in assigned if t is not None])
         return assigned
+
+    def _join_walls(self, seen: list[Track]) -> None:
+        """A track just seen whose obstacle touches a wall's piece (where that piece was last
+        seen) is a piece of the same wall: the end of a wall seen in few beams comes out too
+        short to be cut into pieces, and its centroid, sliding as the view changes, looked like
+        a vessel under way (a quay's end put a ghost across the way, and the boat went the
+        long way round the quay)."""
+        walls = [t for t in self.tracks if t.extended and not t.mmsi]
+        if not walls:
+            return
+        centres = np.array([t.seen_position for t in walls])
+        reach = np.array([max(t.semi_axes_m) for t in walls])
+        for track in seen:
+            if track.extended or track.mmsi:
+                continue
+            gap = np.hypot(*(centres - track.seen_position).T) - reach - max(track.semi_axes_m)
+            track.extended = bool((gap <= WALL_TOUCH_M).any())
 
     def report(self, r: Report) -> Track:
         """A vessel's own report: its track (by its identity; else a sonar track it gates
