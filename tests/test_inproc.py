@@ -200,6 +200,7 @@ def test_a_channel_its_zones_close_is_passed_through_once_the_vehicle_has_held_b
     narrow = [p for p in run.paths if p.reason == NARROW_PASSAGE]
     held = [p for p in run.paths if p.reason in (APPROACH_BLOCKED, APPROACH_UNREACHABLE)]
     assert narrow and held and held[0].stamp_s + 10.0 <= narrow[0].stamp_s
+    assert r["plan_reasons"][NARROW_PASSAGE] == len(narrow) and sum(r["plan_reasons"].values()) == len(run.paths)
     assert not any(p.goal_unreachable for p in run.paths)
 
 

@@ -78,7 +78,8 @@ def ring_toml() -> str:
         "goal_m = [0.0, 25.0]", "goal_m = [0.0, 20.0]").replace("time_limit_s = 300.0", "time_limit_s = 250.0") + (
         # the verdict as the full zones give it: with narrow passages (the default) the vehicle
         # sometimes goes round the ring, trying the gaps its unseen piles leave, to the time
-        # limit (2 of the Monte Carlo study's 31 rings; this run, 1 of 2 CI runs on 0149e40)
+        # limit (2 of the 500-run Monte Carlo study's 62 rings on 1748b2c; this run, 1 of 2 CI
+        # runs on 0149e40)
         "\n[planner]\nnarrow_passages = false\n")
 
 
@@ -92,6 +93,25 @@ def test_a_goal_inside_a_ring_is_reported_unreachable_over_zenoh(tmp_path):
     assert 3.4 < r["final_position_error_m"] < 7.0, r["ended"]
     assert "unreachable: every plan for 30 s" in (tmp_path / "run" / "logs" / "planner.log").read_text()
     assert "found the goal unreachable" in sim.summary_text(r)
+
+
+def test_a_channel_its_zones_close_is_passed_through_over_zenoh(tmp_path):
+    """Monte Carlo run 113 (see test_inproc), every service a process, with the defaults
+    (narrow passages on): the vehicle arrives clear of every pile. In process the piles' full
+    zones close the channel and it passes with them narrowed; over Zenoh on 2026-12-16 (one
+    run, 1748b2c) it got through on full zones (plans: 53 to the goal, 6 clearing a pile's
+    track that seemed to move, 1 start_blocked), so which way it passes is not asserted."""
+    from sonarnav.services.config import to_dict, to_toml
+    from sonarnav.tools import montecarlo
+
+    sc = montecarlo.draw(113, "channel", 1)
+    assert sc.planner.narrow_passages  # the default
+    path = tmp_path / "channel.toml"
+    path.write_text(to_toml(to_dict(sc)))
+    r = sim.run(str(path), str(tmp_path / "run"), speed=4.0, vehicle="channel", quiet=True)
+    assert r["error"] == "" and not r["collided"] and r["min_inoffensive_distance_m"] > 0.3, r
+    assert r["outcome"] == "arrived" and r["reached_goal"], r["ended"]
+    assert sum(r["plan_reasons"].values()) == r["replans"] > 0
 
 
 def test_the_mission_service_tells_the_shore_when_the_goal_is_unreachable(cluster):
