@@ -158,9 +158,16 @@ def test_persistence_over_frames_drops_what_is_seen_once_and_keeps_what_stays(tm
 
 
 def test_the_clutter_study_scores_each_filter_on_the_same_frames(tmp_path):
-    r = labelled.clutter_study(tmp_path, max_frames=12, say=lambda _: None)
+    r = labelled.clutter_study(tmp_path, max_frames=12, runs=2, say=lambda _: None)
     rows = {(row["variant"], row["within_m"]): row for row in r["rows"]}
-    assert len(rows) == 8 and r["frames"] == 12
+    assert len(rows) == 8 and r["frames"] == 24 and r["seeds"] == [5, 6]
+    for row in rows.values():  # the two runs pooled: every object and frame counted once
+        assert row["frames"] == 24
+        if row["within_m"] is None:
+            assert row["objects"] == r["objects"]
+        assert len(row["recall_by_run"]) == 2
+        assert row["recall"] == row["found"] / row["objects"]
+        assert min(row["recall_by_run"]) <= row["recall"] <= max(row["recall_by_run"])
     for scope in (25.0, None):
         neither, contrast = rows[("neither", scope)], rows[("contrast test", scope)]
         persist, both = rows[("persistence 2 of 3", scope)], rows[("both", scope)]

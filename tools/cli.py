@@ -170,13 +170,16 @@ def _parser() -> argparse.ArgumentParser:
                         "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper; "
                         "montecarlo: a safety study on random harbour scenarios (--runs, --seed, --classes), which "
                         "writes OUT/runs.csv, runs.json, summary.json, report.md, plots and every run's scenario file "
-                        "(replay one with sonarnav sim FILE); clutter: the harbour-clutter scenario exported as labelled frames and "
-                        "scored with and without the contrast test and the persistence filter (OUT/study.md).")
+                        "(replay one with sonarnav sim FILE); clutter: the harbour-clutter scenario run with three seeds, exported as "
+                        "labelled frames and scored with and without the contrast test and the persistence filter "
+                        "(OUT/study.md).")
     st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper", "montecarlo", "clutter"])
     st.add_argument("--out", required=True, help="output directory")
     st.add_argument("--workers", type=int, default=None, help="parallel runs (default: the number of cores)")
     st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")
-    st.add_argument("--runs", type=int, default=100, help="montecarlo: how many random runs (default 100)")
+    st.add_argument("--runs", type=int, default=None,
+                    help="montecarlo: how many random runs (default 100); clutter: how many runs of harbour-clutter, "
+                         "each with its next seed (default 3)")
     st.add_argument("--seed", type=int, default=1, help="montecarlo: the same seed draws the same scenarios")
     st.add_argument("--classes", default="",
                     help="montecarlo: comma-separated classes to draw from (default all: scattered, channel, "
@@ -416,7 +419,7 @@ def main(argv: list[str] | None = None) -> int:
 
             classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
             try:
-                montecarlo.run_study(args.out, args.runs, seed=args.seed, classes=classes, workers=args.workers,
+                montecarlo.run_study(args.out, args.runs or 100, seed=args.seed, classes=classes, workers=args.workers,
                                      ais=not args.no_ais)
             except ValueError as exc:
                 print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
@@ -426,6 +429,7 @@ def main(argv: list[str] | None = None) -> int:
             from .evaluation import labelled
 
             labelled.clutter_study(args.out, max_frames=40 if args.quick else 300,
+                                   runs=args.runs or (1 if args.quick else 3),
                                    say=lambda text: print(text, file=sys.stderr))
             print(f"wrote {Path(args.out) / 'study.md'}, study.json, report.md, examples/")
             return 0

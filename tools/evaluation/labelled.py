@@ -424,11 +424,12 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
         f"{persistence.hits} of {persistence.of} frames ({'world' if poses else 'sonar'} frame), at once within "
         f"{persistence.one_ping_within_m:g} m",
         "objects": objects, "found": found, "recall": found / objects if objects else None,
-        "whole_objects": whole, "whole_recall": whole_found / whole if whole else None,
+        "whole_objects": whole, "whole_found": whole_found, "whole_recall": whole_found / whole if whole else None,
         "recall_by_range": {f"{lo:g}-{hi:g} m": (band[1] / band[0] if band[0] else None)
                             for lo, hi, band in _bands(by_class)},
         "detections": n_det, "false_alarms": n_fa, "false_alarms_per_frame": n_fa / len(frames),
         "precision": (n_det - n_fa) / n_det if n_det else None, "pixel_iou": inter / union if union else None,
+        "pixel_intersection_px": inter, "pixel_union_px": union,
         "by_class": {names.get(v, str(v)): {"value": v, "objects": t.objects, "found": t.found,
                                             "recall": t.recall if t.objects else None,
                                             "whole_recall": t.whole_found / t.whole if t.whole else None}
@@ -505,57 +506,83 @@ def report(r: dict) -> str:
 # 15 pings at 10 Hz does; a fish lives 1.5 s on average
 CLUTTER_VARIANTS = (("neither", 0.0, None), ("contrast test", 3.0, None), ("persistence 2 of 3", 0.0, (2, 3)),
                     ("both", 3.0, (2, 3)))
+POOLED = ("frames", "objects", "found", "whole_objects", "whole_found", "detections", "false_alarms",
+          "pixel_intersection_px", "pixel_union_px")
 
 
 def clutter_study(out: str | Path, scenario: str = "harbour-clutter", every: int = 5, max_frames: int = 300,
-                  within_m: float = 25.0, say: Callable[[str], None] = print) -> dict:
-    """Exports the scenario's pings as a labelled set (out/set), scores the segmentation on it
-    with neither filter, each, and both, within `within_m` and over the whole range, and writes
-    out/report.md and out/result.json; the examples are those of both filters within range."""
+                  within_m: float = 25.0, runs: int = 3, say: Callable[[str], None] = print) -> dict:
+    """Exports the scenario's pings as labelled sets, one a run (the scenario's own seed and the
+    next ones: its noise, clutter and fish drawn anew), scores the segmentation on them with
+    neither filter, each, and both, within `within_m` and over the whole range, and writes
+    out/study.md and out/study.json (the runs pooled, and each run's recall); out/report.md and
+    examples/ are those of both filters within range on the first run."""
     import tempfile
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    sc = scenario_mod.load(scenario)
+    base = scenario_mod.load(scenario)
+    seeds = [base.seed + k for k in range(runs)]
+    pooled: dict[tuple[str, float | None], dict] = {}
+    exported_frames = exported_objects = 0
     with tempfile.TemporaryDirectory(prefix="sonarnav-clutter-") as tmp:
-        exported = export_frames(sc, Path(tmp) / "set", every=every, max_frames=max_frames, say=say)
-        say(f"  exported {exported['frames']} frames, {exported['objects']} labelled objects")
-        layout = frames_mod.FrameLayout(sector_deg=exported["layout"]["sector_deg"],
-                                        max_range_m=exported["layout"]["range_m"])
-        poses = read_poses(Path(tmp) / "set" / "poses.csv")
-        rows = []
-        for name, contrast_min, persist in CLUTTER_VARIANTS:
-            for scope in (within_m, None):
-                keep = name == "both" and scope is not None
-                r = eval_frames(Path(tmp) / "set" / "frames", Path(tmp) / "set" / "masks", layout,
-                                out if keep else Path(tmp) / "eval", dataclasses.replace(sc.segmentation,
-                                                                                      contrast_min=contrast_min),
-                                within_m=scope, persistence=Persistence(*persist) if persist else None, poses=poses,
-                                say=lambda _: None)
-                rows.append({"variant": name, "within_m": scope, **{k: r[k] for k in (
-                    "objects", "recall", "whole_recall", "false_alarms_per_frame", "precision", "pixel_iou")}})
-                say(f"  {name:20s} {'within %g m' % scope if scope else 'whole range':12s} recall "
-                    f"{r['recall']:.3f}, {r['false_alarms_per_frame']:.3f} false alarms per frame")
-    result = {"scenario": scenario, "every": every, "frames": exported["frames"], "objects": exported["objects"],
-              "rows": rows}
+        for run, seed in enumerate(seeds):
+            sc = dataclasses.replace(base, seed=seed)
+            where = Path(tmp) / f"set-{seed}"
+            exported = export_frames(sc, where, every=every, max_frames=max_frames, say=say)
+            exported_frames += exported["frames"]
+            exported_objects += exported["objects"]
+            say(f"  seed {seed}: exported {exported['frames']} frames, {exported['objects']} labelled objects")
+            layout = frames_mod.FrameLayout(sector_deg=exported["layout"]["sector_deg"],
+                                            max_range_m=exported["layout"]["range_m"])
+            poses = read_poses(where / "poses.csv")
+            for name, contrast_min, persist in CLUTTER_VARIANTS:
+                for scope in (within_m, None):
+                    keep = run == 0 and name == "both" and scope is not None
+                    r = eval_frames(where / "frames", where / "masks", layout, out if keep else Path(tmp) / "eval",
+                                    dataclasses.replace(sc.segmentation, contrast_min=contrast_min), within_m=scope,
+                                    persistence=Persistence(*persist) if persist else None, poses=poses,
+                                    say=lambda _: None)
+                    row = pooled.setdefault((name, scope), {"variant": name, "within_m": scope, "recall_by_run": [],
+                                                            **{k: 0 for k in POOLED}})
+                    for k in POOLED:
+                        row[k] += r[k]
+                    row["recall_by_run"].append(r["recall"])
+                    say(f"  seed {seed}: {name:20s} {'within %g m' % scope if scope else 'whole range':12s} recall "
+                        f"{_fmt(r['recall'])}, {r['false_alarms_per_frame']:.3f} false alarms per frame")
+    def ratio(row, a, b):
+        return row[a] / row[b] if row[b] else None
+
+    rows = [{**row, "recall": ratio(row, "found", "objects"), "whole_recall": ratio(row, "whole_found", "whole_objects"),
+             "false_alarms_per_frame": row["false_alarms"] / row["frames"],
+             "precision": (row["detections"] - row["false_alarms"]) / row["detections"] if row["detections"] else None,
+             "pixel_iou": ratio(row, "pixel_intersection_px", "pixel_union_px")} for row in pooled.values()]
+    result = {"scenario": scenario, "every": every, "seeds": seeds, "frames": exported_frames,
+              "objects": exported_objects, "rows": rows}
     (out / "study.json").write_text(json.dumps(result, indent=1) + "\n")
     (out / "study.md").write_text(study_report(result))
     return result
 
 
 def study_report(r: dict) -> str:
+    seeds = ", ".join(str(s) for s in r["seeds"])
     lines = ["# What the contrast test and the persistence filter cost and gain", "",
-             f"`sonarnav study clutter`: the {r['scenario']} scenario run in one process, every {r['every']}th "
-             f"ping exported as a labelled frame ({r['frames']} frames, {r['objects']} labelled objects: the 0.5 m "
-             "piles the sonar can see), and the segmentation scored on them by `sonarnav eval frames` with neither "
-             "filter, each, and both. Persistence tracks in the world frame (the frames' true poses) over these "
-             "frames, 0.5 s apart (2 of 3 frames: the 1-1.5 s of the scenario's planner, 10 of 15 pings at 10 Hz); "
-             "within 5 m one frame is enough. [report.md](report.md) is the full report of "
-             "both filters within range, with the worst frames drawn.", "",
-             "| filters | scored | recall | recall, wholly in view | false alarms per frame | precision | pixel IoU |",
+             f"`sonarnav study clutter`: the {r['scenario']} scenario run in one process {len(r['seeds'])} times "
+             f"(seeds {seeds}: its noise, clutter and fish drawn anew each time, and so the way it goes), every "
+             f"{r['every']}th ping exported as a labelled frame ({r['frames']} frames, {r['objects']} labelled objects "
+             "in all: the 0.5 m piles the sonar can see), and the segmentation scored on them by `sonarnav eval "
+             "frames` with neither filter, each, and both. The runs are pooled (every object and frame counted "
+             "once); each run's recall follows in brackets. Persistence tracks in the world frame (the frames' true "
+             "poses) over these frames, 0.5 s apart (2 of 3 frames: the 1-1.5 s of the scenario's planner, 10 of 15 "
+             "pings at 10 Hz); within 5 m one frame is enough. [report.md](report.md) is the full report of "
+             f"both filters within range on the first run (seed {r['seeds'][0]}), with the worst frames drawn.", "",
+             "| filters | scored | recall (each run) | recall, wholly in view | false alarms per frame | precision | "
+             "pixel IoU |",
              "|---|---|---|---|---|---|---|"]
     for row in r["rows"]:
         scope = f"within {row['within_m']:g} m" if row["within_m"] else "whole range"
-        lines.append(f"| {row['variant']} | {scope} | {_fmt(row['recall'])} | {_fmt(row['whole_recall'])} | "
+        each = ", ".join(_fmt(v) for v in row["recall_by_run"])
+        lines.append(f"| {row['variant']} | {scope} | {_fmt(row['recall'])} ({each}) | {_fmt(row['whole_recall'])} | "
                      f"{row['false_alarms_per_frame']:.3f} | {_fmt(row['precision'])} | {_fmt(row['pixel_iou'])} |")
+    lines += ["", "An object not wholly in view touches the fan's sides or arcs: the sector or the window cuts it."]
     return "\n".join(lines) + "\n"
