@@ -204,6 +204,23 @@ def test_a_channel_its_zones_close_is_passed_through_once_the_vehicle_has_held_b
     assert not any(p.goal_unreachable for p in run.paths)
 
 
+def test_a_ring_whose_gap_closed_with_its_goal_out_of_view_is_reported_unreachable():
+    """Monte Carlo run 439: twelve piles round the goal, one seen late. Squeezing, the planner
+    planned through the gap that pile left, which cleared the evidence; the gap closed, and
+    beside the ring the goal lay mostly outside the sonar's sector, so no new evidence came,
+    and the vehicle went round the ring to the time limit. What stands still, seen facing the
+    goal, now walls it off: the goal is reported unreachable, and nothing is touched."""
+    from sonarnav.tools import montecarlo
+
+    sc = montecarlo.draw(439, "unreachable", 1)
+    assert sc.planner.narrow_passages  # the default
+    run = inproc.run(sc)
+    r = run.result
+    assert not r["collided"] and r["min_inoffensive_distance_m"] > 0.3, r
+    assert r["outcome"] == "goal_unreachable" and not r["reached_goal"], r["ended"]
+    assert r["plan_reasons"].get("narrow_passage", 0) >= 1  # it did squeeze first
+
+
 def test_an_arrival_undone_is_no_arrival_until_the_vehicle_arrives_again():
     """Guidance leaves a goal on a vessel's track to get out of its way: the run does not end
     on the first arrival (3 s after it, with the vessel bearing down), but on the one that holds."""

@@ -315,6 +315,31 @@ def test_narrow_passages_are_given_up_when_squeezing_brings_the_vehicle_no_neare
     assert through.squeeze and not through.squeeze_spent
 
 
+def test_zones_turned_are_the_same_zones_seen_facing_another_way():
+    """Facing east (90 deg) instead of north, a zone 10 m north lies 10 m to port, and an
+    ellipse whose major axis lay north-south now lies across the view."""
+    z = core.Zone((0.0, 10.0), (2.0, 1.0), 0.0, (1.0, 0.5))
+    (t,) = core.turned([z], 0.0, math.pi / 2)
+    assert np.allclose(t.center_m, (-10.0, 0.0)) and t.semi_axes_m == z.semi_axes_m
+    assert math.isclose(t.orientation_rad, -math.pi / 2) and t.core_semi_axes_m == z.core_semi_axes_m
+    (back,) = core.turned([t], math.pi / 2, 0.0)
+    assert np.allclose(back.center_m, z.center_m) and math.isclose(back.orientation_rad, 0.0, abs_tol=1e-12)
+
+
+def test_a_verdict_given_stands_when_the_vehicle_comes_half_a_metre_nearer():
+    """Holding, the estimate moves with the GPS's noise: 0.6 m nearer undid a ring's verdict
+    three seconds after it was given (run 495). Only plans that reach the goal undo it."""
+    r = core.Reachability()
+    for t in np.arange(0.0, 46.0, 1.6):
+        r.update(core.UNREACHABLE, True, float(t), 30.0, distance_m=max(5.8, 20.0 - t))
+    assert r.unreachable
+    assert not r.update(core.UNREACHABLE, False, 47.0, 30.0, distance_m=5.2)
+    assert r.unreachable
+    for t in (48.6, 50.2, 51.8):
+        r.update("", True, t, 30.0, distance_m=5.2)
+    assert not r.unreachable
+
+
 def _fairway():
     """A fairway pile 2.4 m ahead with side piles 3 m either side of it: the full zones
     close the way; narrowed to core + 0.5 m they leave a passage either side."""

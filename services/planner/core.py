@@ -257,6 +257,18 @@ def _no_deeper(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndar
     return free_space(geometry, shrunk if shrunk is not None else zones, barriers)
 
 
+def turned(zones: list[Zone], heading_rad: float, to_heading_rad: float) -> list[Zone]:
+    """Zones in the vehicle frame of `heading_rad`, as seen from the same place facing
+    `to_heading_rad` (compass angles)."""
+    turn = to_heading_rad - heading_rad
+    out = []
+    for z in zones:
+        c = world_to_vehicle(vehicle_to_world(np.asarray(z.center_m, float), np.zeros(2), heading_rad),
+                             np.zeros(2), to_heading_rad)
+        out.append(replace(z, center_m=(float(c[0]), float(c[1])), orientation_rad=z.orientation_rad - turn))
+    return out
+
+
 def narrowed(zone: Zone, clearance_m: float) -> Zone:
     """A zone at its least: its core grown by `clearance_m`, never wider than the zone (one
     without a known core stays as it is)."""
@@ -657,7 +669,9 @@ class Reachability:
         if self.squeeze and held_s >= SQUEEZE_SPENT * squeeze_after_s:
             self.squeeze, self.squeeze_spent = False, True
         self.squeeze |= not self.squeeze_spent and evidence_s >= squeeze_after_s and held_s >= squeeze_after_s
-        verdict = evidence_s >= after_s and held_s >= after_s / 2
+        # once given, the verdict stands until plans reach the goal again: coming half a metre
+        # nearer (the GPS's noise, holding) is no evidence (it undid a ring's verdict at once)
+        verdict = evidence_s >= after_s and (held_s >= after_s / 2 or self.unreachable)
         changed, self.unreachable = verdict != self.unreachable, verdict
         return changed
 

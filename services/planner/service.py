@@ -14,7 +14,7 @@ import numpy as np
 
 from ...schemas import messages as m
 from ..fan import FanGeometry
-from ..geometry import vehicle_to_world, world_to_vehicle
+from ..geometry import bearing, vehicle_to_world, world_to_vehicle
 from ..runtime import Service
 from ..estimator.core import latlon_to_local
 from ..tracking.core import (Measurement, Report, Tracker, TrackerParams, restore_tracker, sonar_covariance,
@@ -24,6 +24,7 @@ from . import astar, colregs, core
 log = logging.getLogger(__name__)
 STATE_FILE = "planner-state.msgpack"  # in the runtime's state_dir: survives a crash and restart
 STATE_VERSION = 1
+FACING_MARGIN_M = 1.0  # a goal out of the sector this much inside the view's range is judged facing it
 
 
 @dataclass(frozen=True)
@@ -320,8 +321,20 @@ class Planner(Service):
         self._save()
         _, clamped = core.goal_in_view(self.geometry, goal_w, pose)
         goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w, narrow) if holding else goal_evidence
+        distance_m = float(np.hypot(*(pose.position - goal_w)))
+        if clamped and distance_m < self.geometry.max_range_m - FACING_MARGIN_M:
+            # a goal in range but abeam or astern: what stands still, held round the vehicle and
+            # seen facing the goal, may wall it off (beside a ring, its goal mostly out of the
+            # sector, the vehicle gathered no evidence and went round it to the time limit). It
+            # cannot open a way: what was never seen looks free
+            facing = bearing(pose.position, goal_w)
+            facing_reason = core.goal_reason(
+                self.geometry, core.turned(standing, pose.heading_rad, facing), core.Pose(pose.x_m, pose.y_m, facing),
+                goal_w, None if narrow_standing is None else core.turned(narrow_standing, pose.heading_rad, facing))
+            if facing_reason in core.GOAL_OUT_OF_REACH:
+                goal_reason, clamped = facing_reason, False
         if self.reach.update(goal_reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
-                             float(np.hypot(*(pose.position - goal_w))), self.params.narrow_after_s):
+                             distance_m, self.params.narrow_after_s):
             if self.reach.unreachable:
                 # where the vehicle is, or if that is inside a zone, the end of the approach
                 inside = any(core.inside_zone(np.zeros(2), z) for z in zones)

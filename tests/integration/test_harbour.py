@@ -75,12 +75,7 @@ def ring_toml() -> str:
     text = scenario.builtin_text("harbour-shallow")
     text = re.sub(r"\[\[obstacles\]\].*?(?=\[sensors\])", piles, text, flags=re.S)
     return text.replace('name = "harbour-shallow"', 'name = "ring"').replace(
-        "goal_m = [0.0, 25.0]", "goal_m = [0.0, 20.0]").replace("time_limit_s = 300.0", "time_limit_s = 250.0") + (
-        # the verdict as the full zones give it: with narrow passages (the default) the vehicle
-        # sometimes goes round the ring, trying the gaps its unseen piles leave, to the time
-        # limit (2 of the 500-run Monte Carlo study's 62 rings on 1748b2c; this run, 1 of 2 CI
-        # runs on 0149e40)
-        "\n[planner]\nnarrow_passages = false\n")
+        "goal_m = [0.0, 25.0]", "goal_m = [0.0, 20.0]").replace("time_limit_s = 300.0", "time_limit_s = 250.0")
 
 
 def test_a_goal_inside_a_ring_is_reported_unreachable_over_zenoh(tmp_path):
