@@ -207,6 +207,38 @@ class PoseEstimate:
                           doc="1-sigma position uncertainty per axis (the Kalman filter's); -1: not estimated")
 
 
+# Path.reason: why a plan is what it is; "" for a path to the goal. The planner makes them
+# (services/planner/core.py); guidance drives by them.
+# No path:
+START_BLOCKED = "start_blocked"  # the vehicle is inside a protection zone (paper Fig. 4c)
+GOAL_BLOCKED = "goal_blocked"  # the goal (or its projection onto the view) is inside a zone
+UNREACHABLE = "unreachable"  # zones wall the goal off from the vehicle
+# Found paths that stop short of a blocked or walled-off goal, at the reachable free cell
+# nearest to it (beyond the paper, which keeps the previous waypoints or stops).
+APPROACH_BLOCKED = "approach_goal_blocked"
+APPROACH_UNREACHABLE = "approach_unreachable"
+# A found path out of a protection zone the vehicle is inside (leaving a berth next to a pile,
+# or cut in while rounding one): the zones it is in shrunk to just short of it, never into the
+# obstacle grown by the vehicle's radius (beyond the paper, where the vehicle keeps its
+# previous waypoints; with none yet, at a berth, it would never move).
+LEAVING_ZONE = "leaving_zone"
+# A found path out of a moving vessel's way: the vehicle is where the vessel's zone will be
+# within the horizon (beyond the paper: holding there, or creeping on to a goal beyond the
+# vessel's track, it would be run down). It ends at the nearest place clear of that sweep.
+CLEARING_WAY = "clearing_way"
+# A found path to the goal through a passage the protection zones close but the obstacles
+# leave room in: standing obstacles' zones narrowed to their least, taken only when the full
+# zones put the goal out of reach (beyond the paper: a 7 m channel with a pile in it is closed
+# by 2.5 m zones, and the boat held 10-17 m short of its goal).
+NARROW_PASSAGE = "narrow_passage"
+# A plan to take the way off (COLREGs rule 8(e)) for a vessel we must give way to when no
+# path in view keeps the rules (astern of a vessel from abeam is outside the sonar's
+# sector), and stopping keeps clear of it: its one waypoint is where the vehicle is.
+GIVING_WAY = "giving_way"
+PATH_REASONS = ("", START_BLOCKED, GOAL_BLOCKED, UNREACHABLE, APPROACH_BLOCKED, APPROACH_UNREACHABLE, LEAVING_ZONE,
+                CLEARING_WAY, NARROW_PASSAGE, GIVING_WAY)
+
+
 @dataclass(frozen=True, eq=False, kw_only=True)
 class Path:
     """A planner result. `waypoints_world_m` are the waypoints to track; when no path was
@@ -217,10 +249,12 @@ class Path:
     ping_number: int = spec(lo=0)
     plan_id: int = spec(lo=0, doc="id of the plan whose waypoints these are")
     path_found: bool = spec()
+    # not held to PATH_REASONS on the wire: a newer planner may give a reason this decoder does not know
     reason: str = spec("", doc="no path: start_blocked, goal_blocked, unreachable; a path that stops short of "
                                 "the goal: approach_goal_blocked, approach_unreachable; a path out of a protection "
                                 "zone: leaving_zone; out of a moving vessel's way: clearing_way; through a passage the zones "
-                                "close, with them narrowed: narrow_passage; empty otherwise")
+                                "close, with them narrowed: narrow_passage; the way taken off for a vessel: giving_way; "
+                                "empty otherwise (a path to the goal)")
     sonar_path_px: np.ndarray = spec(dtype="<i4", shape=(None, 2), lo=0, hi=100000,
                                      doc="A* path in the sonar view, (row, col) pixels; empty when no path")
     waypoints_world_m: np.ndarray = spec(dtype="<f8", shape=(None, 2), lo=-1e7, hi=1e7, unit="m")

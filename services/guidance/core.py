@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...schemas.messages import (APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY, LEAVING_ZONE,
+                                 NARROW_PASSAGE)
 from ..geometry import bearing, heading_deviation
 
 
@@ -128,12 +130,9 @@ class GuidanceState:
     wide_slips: int = 0  # passes wide of the goal turned back for (wide_slip_turns)
 
 
-CLEARING_WAY = "clearing_way"  # Path.reason of a plan out of a moving vessel's way (planner.core)
 # Path.reason of the found plans that do not go to the goal: out of a vessel's way or of a
-# zone, or to the nearest place to a goal that is blocked or walled off (planner.core)
-GIVING_WAY = "giving_way"  # Path.reason of a plan that takes the way off for a vessel (planner.core)
-NARROW_PASSAGE = "narrow_passage"  # Path.reason of a plan through a passage the zones close (planner.core)
-NOT_TO_GOAL = (CLEARING_WAY, "leaving_zone", "approach_goal_blocked", "approach_unreachable", GIVING_WAY)
+# zone, to the nearest place to a goal that is blocked or walled off, or the way taken off
+NOT_TO_GOAL = (CLEARING_WAY, LEAVING_ZONE, APPROACH_BLOCKED, APPROACH_UNREACHABLE, GIVING_WAY)
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:

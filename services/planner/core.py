@@ -16,36 +16,13 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
+# Path.reason, the why of each plan, is defined with the message
+from ...schemas.messages import (APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY, GOAL_BLOCKED,
+                                 LEAVING_ZONE, NARROW_PASSAGE, START_BLOCKED, UNREACHABLE)
 from ..fan import FanGeometry
 from ..geometry import vehicle_to_world, world_to_vehicle
 from .astar import astar, smooth_path
 
-# Reasons a plan fails; also published in the Path message.
-START_BLOCKED = "start_blocked"  # the vehicle is inside a protection zone (paper Fig. 4c)
-GOAL_BLOCKED = "goal_blocked"  # the goal (or its projection onto the view) is inside a zone
-UNREACHABLE = "unreachable"  # zones wall the goal off from the vehicle
-# Found paths that stop short of a blocked or walled-off goal, at the reachable free cell
-# nearest to it (beyond the paper, which keeps the previous waypoints or stops).
-APPROACH_BLOCKED = "approach_goal_blocked"
-APPROACH_UNREACHABLE = "approach_unreachable"
-# A found path out of a protection zone the vehicle is inside (leaving a berth next to a pile,
-# or cut in while rounding one): the zones it is in shrunk to just short of it, never into the
-# obstacle grown by the vehicle's radius (beyond the paper, where the vehicle keeps its
-# previous waypoints; with none yet, at a berth, it would never move).
-LEAVING_ZONE = "leaving_zone"
-# A found path out of a moving vessel's way: the vehicle is where the vessel's zone will be
-# within the horizon (beyond the paper: holding there, or creeping on to a goal beyond the
-# vessel's track, it would be run down). It ends at the nearest place clear of that sweep.
-CLEARING_WAY = "clearing_way"
-# A found path to the goal through a passage the protection zones close but the obstacles
-# leave room in: standing obstacles' zones narrowed to their least (see `narrowed`), taken
-# only when the full zones put the goal out of reach (beyond the paper: a 7 m channel with a
-# pile in it is closed by 2.5 m zones, and the boat held 10-17 m short of its goal).
-NARROW_PASSAGE = "narrow_passage"
-# A plan to take the way off (COLREGs rule 8(e)) for a vessel we must give way to when no
-# path in view keeps the rules (astern of a vessel from abeam is outside the sonar's
-# sector), and stopping keeps clear of it: its one waypoint is where the vehicle is.
-GIVING_WAY = "giving_way"
 APPROACH_TOLERANCE_M = 0.3  # approaching a goal out of reach: as near as this to the nearest is near enough
 
 
