@@ -235,8 +235,6 @@ NARROW_PASSAGE = "narrow_passage"
 # path in view keeps the rules (astern of a vessel from abeam is outside the sonar's
 # sector), and stopping keeps clear of it: its one waypoint is where the vehicle is.
 GIVING_WAY = "giving_way"
-PATH_REASONS = ("", START_BLOCKED, GOAL_BLOCKED, UNREACHABLE, APPROACH_BLOCKED, APPROACH_UNREACHABLE, LEAVING_ZONE,
-                CLEARING_WAY, NARROW_PASSAGE, GIVING_WAY)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -249,7 +247,7 @@ class Path:
     ping_number: int = spec(lo=0)
     plan_id: int = spec(lo=0, doc="id of the plan whose waypoints these are")
     path_found: bool = spec()
-    # not held to PATH_REASONS on the wire: a newer planner may give a reason this decoder does not know
+    # not held to the reasons above on the wire: a newer planner may give one this decoder does not know
     reason: str = spec("", doc="no path: start_blocked, goal_blocked, unreachable; a path that stops short of "
                                 "the goal: approach_goal_blocked, approach_unreachable; a path out of a protection "
                                 "zone: leaving_zone; out of a moving vessel's way: clearing_way; through a passage the zones "

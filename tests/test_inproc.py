@@ -210,6 +210,7 @@ def test_a_ring_whose_gap_closed_with_its_goal_out_of_view_is_reported_unreachab
     beside the ring the goal lay mostly outside the sonar's sector, so no new evidence came,
     and the vehicle went round the ring to the time limit. What stands still, seen facing the
     goal, now walls it off: the goal is reported unreachable, and nothing is touched."""
+    from sonarnav.services.planner.core import NARROW_PASSAGE
     from sonarnav.tools import montecarlo
 
     sc = montecarlo.draw(439, "unreachable", 1)
@@ -218,7 +219,7 @@ def test_a_ring_whose_gap_closed_with_its_goal_out_of_view_is_reported_unreachab
     r = run.result
     assert not r["collided"] and r["min_inoffensive_distance_m"] > 0.3, r
     assert r["outcome"] == "goal_unreachable" and not r["reached_goal"], r["ended"]
-    assert r["plan_reasons"].get("narrow_passage", 0) >= 1  # it did squeeze first
+    assert r["plan_reasons"].get(NARROW_PASSAGE, 0) >= 1  # it did squeeze first
 
 
 def test_an_arrival_undone_is_no_arrival_until_the_vehicle_arrives_again():

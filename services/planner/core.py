@@ -237,13 +237,13 @@ def _no_deeper(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndar
 def turned(zones: list[Zone], heading_rad: float, to_heading_rad: float) -> list[Zone]:
     """Zones in the vehicle frame of `heading_rad`, as seen from the same place facing
     `to_heading_rad` (compass angles)."""
+    if not zones:
+        return []
     turn = to_heading_rad - heading_rad
-    out = []
-    for z in zones:
-        c = world_to_vehicle(vehicle_to_world(np.asarray(z.center_m, float), np.zeros(2), heading_rad),
-                             np.zeros(2), to_heading_rad)
-        out.append(replace(z, center_m=(float(c[0]), float(c[1])), orientation_rad=z.orientation_rad - turn))
-    return out
+    centres = world_to_vehicle(vehicle_to_world(np.array([z.center_m for z in zones], float), np.zeros(2),
+                                                heading_rad), np.zeros(2), to_heading_rad)
+    return [replace(z, center_m=(float(x), float(y)), orientation_rad=z.orientation_rad - turn)
+            for z, (x, y) in zip(zones, centres)]
 
 
 def narrowed(zone: Zone, clearance_m: float) -> Zone:

@@ -322,6 +322,7 @@ class Planner(Service):
         _, clamped = core.goal_in_view(self.geometry, goal_w, pose)
         goal_reason = core.goal_reason(self.geometry, zones, pose, goal_w, narrow) if holding else goal_evidence
         distance_m = float(np.hypot(*(pose.position - goal_w)))
+        judged_in_view = not clamped
         if clamped and distance_m < self.geometry.max_range_m - FACING_MARGIN_M:
             # a goal in range but abeam or astern: what stands still, held round the vehicle and
             # seen facing the goal, may wall it off (beside a ring, its goal mostly out of the
@@ -332,8 +333,8 @@ class Planner(Service):
                 self.geometry, core.turned(standing, pose.heading_rad, facing), core.Pose(pose.x_m, pose.y_m, facing),
                 goal_w, None if narrow_standing is None else core.turned(narrow_standing, pose.heading_rad, facing))
             if facing_reason in core.GOAL_OUT_OF_REACH:
-                goal_reason, clamped = facing_reason, False
-        if self.reach.update(goal_reason, not clamped, msg.stamp_s, self.params.unreachable_after_s,
+                goal_reason, judged_in_view = facing_reason, True
+        if self.reach.update(goal_reason, judged_in_view, msg.stamp_s, self.params.unreachable_after_s,
                              distance_m, self.params.narrow_after_s):
             if self.reach.unreachable:
                 # where the vehicle is, or if that is inside a zone, the end of the approach

@@ -550,6 +550,7 @@ def clutter_study(out: str | Path, scenario: str = "harbour-clutter", every: int
                     row["recall_by_run"].append(r["recall"])
                     say(f"  seed {seed}: {name:20s} {'within %g m' % scope if scope else 'whole range':12s} recall "
                         f"{_fmt(r['recall'])}, {r['false_alarms_per_frame']:.3f} false alarms per frame")
+
     def ratio(row, a, b):
         return row[a] / row[b] if row[b] else None
 
