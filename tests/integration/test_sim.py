@@ -93,7 +93,9 @@ def test_agrees_with_the_in_process_runner(paper_static):
     ref = run.result
     assert r["reached_goal"] == ref["reached_goal"] and r["collided"] == ref["collided"]
     assert r["time_to_goal_s"] == pytest.approx(ref["time_to_goal_s"], abs=6.0)
-    assert r["min_inoffensive_distance_m"] == pytest.approx(ref["min_inoffensive_distance_m"], abs=0.15)
+    # the multi-process run rides the protection circle's edge for ~35 s, and how deep it dips
+    # varies with the scheduling: 2.41-2.67 m over 23 runs at speeds 2 and 5, 2.59 in-process
+    assert r["min_inoffensive_distance_m"] == pytest.approx(ref["min_inoffensive_distance_m"], abs=0.25)
     assert r["final_position_error_m"] == pytest.approx(ref["final_position_error_m"], abs=0.15)
 
     # the swing of the heading on the way to the goal, as an rms: its maximum is one sample of
