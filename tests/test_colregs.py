@@ -192,6 +192,21 @@ def test_piles_that_drift_together_with_the_pose_estimate_are_not_vessels():
     assert colregs.under_way([np.array([0.1, 0.0])], 0.2).tolist() == [False]
 
 
+def test_each_speed_is_against_the_median_of_the_others_as_one_by_one():
+    """The vectorised speeds equal, bit for bit, the definition taken track by track
+    (np.median of the others, ties and even counts included)."""
+    def one_by_one(v):
+        return np.array([np.hypot(*(v[i] - (np.median(np.delete(v, i, axis=0), axis=0) if len(v) > 1 else 0.0)))
+                         for i in range(len(v))])
+
+    rng = np.random.default_rng(3)
+    for n in list(range(0, 14)) * 20:
+        v = rng.normal(0.0, 0.3, (n, 2))
+        if rng.random() < 0.5:
+            v = np.round(v, 1)  # ties
+        assert np.array_equal(colregs.speeds_against_scene(v), one_by_one(v).reshape(-1))
+
+
 @pytest.mark.parametrize("run, cls, what", [
     (70, "overtaking", "the goal lies on the overtaken vessel's track: held there, the vehicle was run down at 62 s"),
     (54, "overtaking", "the overtaken vessel, abeam and out of view for 20 s, stopped counting as moving and was put "

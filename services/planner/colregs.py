@@ -70,12 +70,21 @@ def speeds_against_scene(velocities) -> np.ndarray:
     not take a wall of piles for a line of vessels. Most of a harbour stands still, so the
     scene's median is that drift."""
     v = np.asarray(velocities, float).reshape(-1, 2)
-    out = np.zeros(len(v))
-    for i in range(len(v)):
-        others = np.delete(v, i, axis=0)
-        reference = np.median(others, axis=0) if len(others) else np.zeros(2)
-        out[i] = float(np.hypot(*(v[i] - reference)))
-    return out
+    n = len(v)
+    if n <= 1:
+        return np.hypot(v[:, 0], v[:, 1])
+    # The median of the others, for every track at once: in the sorted column, leaving out
+    # the track at rank k shifts the values above it down by one.
+    ordered = np.sort(v, axis=0)
+    rank = np.argsort(np.argsort(v, axis=0, kind="stable"), axis=0, kind="stable")
+    others = n - 1
+    mid = others // 2
+
+    def reduced(j: int) -> np.ndarray:  # the j-th smallest of the others, per track and axis
+        return np.where(j < rank, ordered[j], ordered[min(j + 1, n - 1)])
+
+    reference = reduced(mid) if others % 2 else (reduced(mid - 1) + reduced(mid)) / 2
+    return np.hypot(v[:, 0] - reference[:, 0], v[:, 1] - reference[:, 1])
 
 
 def under_way(velocities, min_speed_m_s: float) -> np.ndarray:
