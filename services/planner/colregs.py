@@ -80,8 +80,8 @@ def speeds_against_scene(velocities) -> np.ndarray:
     others = n - 1
     mid = others // 2
 
-    def reduced(j: int) -> np.ndarray:  # the j-th smallest of the others, per track and axis
-        return np.where(j < rank, ordered[j], ordered[min(j + 1, n - 1)])
+    def reduced(j: int) -> np.ndarray:  # the j-th smallest of the others (j < n - 1), per track and axis
+        return np.where(j < rank, ordered[j], ordered[j + 1])
 
     reference = reduced(mid) if others % 2 else (reduced(mid - 1) + reduced(mid)) / 2
     return np.hypot(v[:, 0] - reference[:, 0], v[:, 1] - reference[:, 1])
