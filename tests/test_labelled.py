@@ -123,11 +123,12 @@ def test_the_simulators_pings_exported_as_a_labelled_set_score_back(tmp_path):
 
 
 def test_persistence_over_frames_drops_what_is_seen_once_and_keeps_what_stays(tmp_path):
-    """A fish at 8 m in one frame of five, a can in all of them: with 2 of 3 the fish is no
-    false alarm and the can is found from its second frame; a fish within 5 m counts at once."""
+    """A fish at 8 m in one frame of five, a can in all of them but the first: with 2 of 3 the
+    fish is no false alarm and the can is found from its second frame; a fish within 5 m counts
+    at once. (What the first frame sees counts at once: it has nothing to persist against.)"""
     can = (0.0, 7.0, 6, 2)
-    frames = []
-    for k in range(5):
+    frames = [labelled_frame(0, [], [])]
+    for k in range(1, 5):
         echoes = [can[:3] + (0,)]
         if k == 2:
             echoes.append((0.6, 8.5, 4, 0))  # the fish, not labelled
@@ -137,16 +138,16 @@ def test_persistence_over_frames_drops_what_is_seen_once_and_keeps_what_stays(tm
     write_set(tmp_path, frames)
     plain = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "a", SegmentationParams(),
                                  say=lambda _: None)
-    assert plain["found"] == 5 and plain["false_alarms"] == 2
+    assert plain["found"] == 4 and plain["false_alarms"] == 2
     kept = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "b", SegmentationParams(),
                                 persistence=labelled.Persistence(2, 3), say=lambda _: None)
-    assert kept["found"] == 4 and kept["false_alarms"] == 1  # the first frame's can waits; the close fish stays
+    assert kept["found"] == 3 and kept["false_alarms"] == 1  # the can's first frame waits; the close fish stays
     assert kept["persistence"] == "2 of 3 frames (sonar frame), at once within 5 m"
     # in the world frame, from the poses (the sonar held still)
     poses = {f"{k:03d}.png": (0.1 * k, 0.0, 0.0, 0.0) for k in range(5)}
     world = labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "c", SegmentationParams(),
                                  persistence=labelled.Persistence(2, 3), poses=poses, say=lambda _: None)
-    assert world["found"] == 4 and "world frame" in world["persistence"]
+    assert world["found"] == 3 and "world frame" in world["persistence"]
     del poses["004.png"]
     try:
         labelled.eval_frames(tmp_path / "frames", tmp_path / "masks", LAYOUT, tmp_path / "d", SegmentationParams(),

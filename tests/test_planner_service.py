@@ -39,8 +39,11 @@ def plan(p, bus, k, obstacles):
 def test_a_far_detection_is_avoided_once_persistent_a_near_one_at_once():
     p, bus = planner(3, 5)
     far = [obstacle(0.0, 12.0)]
-    assert [plan(p, bus, k, far) for k in range(3)][:2] == [-1.0, -1.0]  # a fish would be gone by now
-    assert plan(p, bus, 3, far) > 0 and p.unconfirmed == 2
+    assert plan(p, bus, 0, []) == -1.0  # the first ping avoids all it sees (test_tracking); it saw nothing
+    assert [plan(p, bus, k, far) for k in range(1, 4)][:2] == [-1.0, -1.0]  # a fish would be gone by now
+    assert plan(p, bus, 4, far) > 0 and p.unconfirmed == 2
+    p, bus = planner(3, 5)
+    assert plan(p, bus, 0, far) > 0  # what the first ping sees, it avoids at once
     p, bus = planner(3, 5)
     assert plan(p, bus, 0, [obstacle(0.5, 4.0)]) > 0  # within 5 m: no time to wait
     p, bus = planner(1, 1)  # persistence off: every detection is avoided from its first ping

@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-from sonarnav.services.tracking.core import Measurement, Tracker, TrackerParams
+from sonarnav.services.tracking.core import Measurement, Tracker, TrackerParams, restore_tracker, tracker_record
 
 
 def meas(x, y):
@@ -134,22 +134,39 @@ def test_vectorised_prediction_and_gating_are_the_per_pair_arithmetic():
 
 def test_a_track_is_persistent_after_m_of_the_last_n_pings_in_view_and_stays_so():
     tr = Tracker(TrackerParams(persist_hits=3, persist_of=5))
+    tr.update([], 0.0, always)  # the first ping (see below)
     seen = [True, False, False, True, False, True, False, True]  # 3 of the last 5 first at the last ping
     states = []
-    for k, hit in enumerate(seen):
+    for k, hit in enumerate(seen, 1):
         tr.update([meas(0.0, 10.0)] if hit else [], 0.1 * k, always)
         states.append(tr.tracks[0].persistent)
     assert states == [False] * 7 + [True]
-    for k in range(8, 11):  # missed since: still real (a pile does not vanish because a ping missed it)
+    for k in range(9, 12):  # missed since: still real (a pile does not vanish because a ping missed it)
         tr.update([], 0.1 * k, always)
     assert tr.tracks[0].persistent
     # a fish: seen once, gone, never avoided; out of view a miss does not count against it
     tr = Tracker(TrackerParams(persist_hits=2, persist_of=3))
-    tr.update([meas(5.0, 5.0)], 0.0, always)
-    tr.update([], 0.1, lambda xy: False)
-    tr.update([meas(5.0, 5.0)], 0.2, always)
+    tr.update([], 0.0, always)
+    tr.update([meas(5.0, 5.0)], 0.1, always)
+    assert not tr.tracks[0].persistent
+    tr.update([], 0.2, lambda xy: False)
+    tr.update([meas(5.0, 5.0)], 0.3, always)
     assert tr.tracks[0].persistent and tr.tracks[0].recent == 0b11
     assert Tracker().update([meas(1.0, 1.0)], 0.0, always)[0].persistent  # 1 of 1: every detection is
+
+
+def test_the_first_ping_has_nothing_to_persist_against_and_a_restored_tracker_has_had_one():
+    """What the tracker's first ping sees is avoided at once (the piles a boat lies among at
+    its berth); what comes into view later waits for its M of N; a planner restarted with
+    its tracks does not take its next ping for a first."""
+    tr = Tracker(TrackerParams(persist_hits=10, persist_of=15))
+    first = tr.update([meas(0.0, 6.0), meas(3.0, 14.0)], 0.0, always)
+    assert all(t.persistent for t in first)
+    later = tr.update([meas(0.0, 6.0), meas(3.0, 14.0), meas(-4.0, 12.0)], 0.1, always)
+    assert later[0] is first[0] and later[1] is first[1] and not later[2].persistent
+    restored = Tracker(TrackerParams(persist_hits=10, persist_of=15))
+    restore_tracker(tracker_record(tr), restored)
+    assert not restored.update([meas(8.0, 8.0)], 0.2, always)[-1].persistent
 
 
 def test_persistence_parameters_are_checked():

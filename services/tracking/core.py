@@ -149,6 +149,7 @@ class Tracker:
     params: TrackerParams = field(default_factory=TrackerParams)
     tracks: list[Track] = field(default_factory=list)
     next_id: int = 1
+    pings: int = 0  # updates so far (a restored tracker counts as having had one)
 
     def predict(self, track: Track, t: float) -> tuple[np.ndarray, np.ndarray]:
         dt = max(0.0, t - track.stamp_s)
@@ -207,6 +208,7 @@ class Tracker:
         the wall by the false velocity of a sliding piece, came into view with nothing there,
         and the boat turned into the end it could no longer see)."""
         p = self.params
+        self.pings += 1
         r2 = p.measurement_noise_m ** 2
         R = [m.covariance if m.covariance is not None else r2 * np.eye(2) for m in measurements]
         H = np.zeros((2, 4))
@@ -258,7 +260,10 @@ class Tracker:
                 track = Track(self.next_id, np.array([*meas.center_w, 0.0, 0.0]), P0, now,
                               meas.semi_axes_m, meas.protection_semi_axes_m, meas.orientation_w_rad, now,
                               np.asarray(meas.center_w, float))
-                track.persistent = p.persist_hits <= 1
+                # the first ping has nothing to persist against: what it sees is avoided at
+                # once (a boat leaving its berth ignored the piles it lay among, beyond
+                # one_ping_within_m, for the first 1-1.5 s of persistence)
+                track.persistent = p.persist_hits <= 1 or self.pings == 1
                 track.extended = meas.extended
                 track.sonar_seen_s = now
                 self.next_id += 1
@@ -381,3 +386,4 @@ def restore_tracker(record: dict, tracker: Tracker) -> None:
     if not all(np.isfinite(t.x).all() and np.isfinite(t.P).all() for t in tracks):
         raise ValueError("non-finite track")
     tracker.tracks, tracker.next_id = tracks, max(next_id, 1 + max((t.id for t in tracks), default=0))
+    tracker.pings = max(tracker.pings, 1)  # the tracks carry their history: the next ping is not a first
