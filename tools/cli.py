@@ -266,8 +266,8 @@ def _parser() -> argparse.ArgumentParser:
     add_segmentation_options(ef)
     add_zone_options(ef)
     ef.add_argument("--persistence", metavar="M/N",
-                    help="count a detection once its track is seen in M of the last N frames (the planner's filter; "
-                    "default off)")
+                    help="count a detection once its track is seen in M of the last N frames, and what the first "
+                    "frame sees at once (the planner's filter; default off)")
     ef.add_argument("--one-ping-within-m", type=float, default=5.0,
                     help="with --persistence: within this range one frame is enough (default 5 m)")
     ef.add_argument("--poses", metavar="CSV", help="with --persistence: each frame's pose (frame, stamp_s, x_m, y_m, "
