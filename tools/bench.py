@@ -255,7 +255,7 @@ def _pin_to_one_core() -> None:
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
 
-def _speed_run(name: str, every_ping: bool) -> dict:
+def _speed_run(name: str, every_ping: bool, one_cv_thread: bool = True) -> dict:
     """One in-process run (in a child pinned to one core): simulated seconds per wall second
     over each 10 s of simulated time, past the first 10 s (compilation, tables)."""
     import dataclasses
@@ -264,7 +264,8 @@ def _speed_run(name: str, every_ping: bool) -> dict:
 
     from . import inproc, scenario
 
-    cv2.setNumThreads(1)
+    if one_cv_thread:
+        cv2.setNumThreads(1)
     sc = scenario.load(name)
     if every_ping:
         sc = dataclasses.replace(sc, mission=dataclasses.replace(sc.mission, replan_period_s=0.0))
@@ -301,6 +302,38 @@ def bench_speed() -> dict:
     return {"what": "in-process speed, one core: simulated seconds per wall second over each 10 s (median and the "
                     "slowest 5 %), re-planning every ping, against re-planning every 1.6 s",
             **out, **ratios, "target": ">= 30x real time re-planning every ping, both scenarios", "met": worst >= 30.0}
+
+
+def bench_study_workers() -> dict:
+    """A study's workers as a study runs them: harbour-ten re-planning every ping, one run per
+    core side by side, unpinned, with sonarnav's one OpenBLAS thread a process; the reference
+    is the same with numpy's own default (a thread per core), in the same run."""
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
+    cores = len(os.sched_getaffinity(0))
+    out = {}
+    saved = os.environ.get("OPENBLAS_NUM_THREADS")
+    try:
+        for label, threads in (("one_blas_thread", "1"), ("numpy_default", str(cores))):
+            os.environ["OPENBLAS_NUM_THREADS"] = threads  # read by each spawned child as it imports numpy
+            with ProcessPoolExecutor(cores, mp_context=multiprocessing.get_context("spawn")) as pool:
+                runs = [f.result() for f in [pool.submit(_speed_run, "harbour-ten", True, False)
+                                             for _ in range(cores)]]
+            f = sorted(x for r in runs for x in r["factors"])
+            out[label] = {"workers": cores, "median_x": round(statistics.median(f), 1),
+                          "p5_x": round(f[max(0, math.floor(0.05 * (len(f) - 1)))], 1),
+                          "sim_s": sum(r["sim_s"] for r in runs), "wall_s": max(r["wall_s"] for r in runs),
+                          "outcome": ", ".join(r["outcome"] for r in runs)}
+    finally:
+        if saved is None:
+            os.environ.pop("OPENBLAS_NUM_THREADS", None)
+        else:
+            os.environ["OPENBLAS_NUM_THREADS"] = saved
+    return {"what": f"in-process speed of {cores} harbour-ten runs side by side (re-planning every ping), one per core "
+                    "as a study's workers run: one OpenBLAS thread a process against numpy's default",
+            **out, "ratio_one_thread_over_default": round(out["one_blas_thread"]["median_x"]
+                                                          / out["numpy_default"]["median_x"], 2)}
 
 
 def wait_for_services(session, vehicle: str, names, launcher, timeout_s: float = 120.0) -> None:
@@ -483,12 +516,13 @@ def _print(name: str, r: dict) -> None:
     for k, v in r.items():
         if k.startswith("ratio"):
             print(f"  {k:40s} {v}×")
-    print(f"  target: {r['target']}  ->  {'met' if r['met'] else 'NOT met'}")
+    if "target" in r:
+        print(f"  target: {r['target']}  ->  {'met' if r['met'] else 'NOT met'}")
 
 
 def main(args) -> int:
-    only = set(args.only or ["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed", "latency",
-                             "latency-25hz", "instruments"])  # memory takes its --minutes: on request
+    only = set(args.only or ["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed", "study-workers",
+                             "latency", "latency-25hz", "instruments"])  # memory takes its --minutes: on request
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
@@ -496,6 +530,7 @@ def main(args) -> int:
                   ("planner", lambda: bench_planner(args.repeat)), ("no-path", lambda: bench_no_path(args.repeat)),
                   ("sonar", lambda: bench_sonar(args.repeat)),
                   ("segmentation", lambda: bench_segmentation(args.repeat)), ("speed", bench_speed),
+                  ("study-workers", bench_study_workers),
                   ("latency", lambda: bench_latency(args.pings)),
                   ("latency-25hz", lambda: bench_latency(args.pings, 25.0, target_p95_ms=20.0)),
                   ("memory", lambda: bench_memory(args.minutes)),

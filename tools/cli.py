@@ -5,8 +5,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from pathlib import Path
+
+# The matrices here are small (a ping's beams, 2 x 2 and 4 x 4 filters): OpenBLAS's threads
+# only spin against each other, the other services and a study's other workers on the same
+# cores (with two Monte Carlo workers on two cores, a ping rendered 13x slower). One thread,
+# unless the environment says otherwise; OpenBLAS reads it when numpy is first imported,
+# which no module does before this one (services and studies are started through it).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 EPILOG = """examples:
   sonarnav sim paper-static --out runs/static      run the paper's static-obstacle scenario
@@ -333,7 +341,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--minutes", type=float, default=10.0,
                    help="length of the memory benchmark's 25 Hz run (default 10; run it with --only memory)")
     b.add_argument("--only", choices=["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed",
-                                      "latency", "latency-25hz", "memory", "instruments"],
+                                      "study-workers", "latency", "latency-25hz", "memory", "instruments"],
                    action="append",
                    help="run only these benchmarks")
     return p
