@@ -11,7 +11,7 @@ from pathlib import Path
 
 # The matrices here are small (a ping's beams, 2 x 2 and 4 x 4 filters): OpenBLAS's threads
 # only spin against each other, the other services and a study's other workers on the same
-# cores (with two Monte Carlo workers on two cores, a ping rendered 13x slower). One thread,
+# cores (beside two Monte Carlo workers on two cores, a ping rendered 13x slower). One thread,
 # unless the environment says otherwise; OpenBLAS reads it when numpy is first imported,
 # which no module does before this one (services and studies are started through it).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -261,8 +261,8 @@ class Tracker:
                               meas.semi_axes_m, meas.protection_semi_axes_m, meas.orientation_w_rad, now,
                               np.asarray(meas.center_w, float))
                 # the first ping has nothing to persist against: what it sees is avoided at
-                # once (a boat leaving its berth ignored the piles it lay among, beyond
-                # one_ping_within_m, for the first 1-1.5 s of persistence)
+                # once (the piles in view at the start, beyond one_ping_within_m, went
+                # unavoided for the first 1-1.5 s of harbour-clutter's persistence)
                 track.persistent = p.persist_hits <= 1 or self.pings == 1
                 track.extended = meas.extended
                 track.sonar_seen_s = now
