@@ -18,8 +18,8 @@ def test_input_ages_are_the_clock_less_the_stamp_of_what_is_acted_on():
     assert ages.take_window() == 0.1 and round(ages.max_s, 6) == 0.3
 
 
-def status(name, age, max_age=None):
-    return m.Status(service=name, stamp_s=1.0, state="running", input_age_s=age,
+def status(name, age, max_age=None, stamp_s=1.0):
+    return m.Status(service=name, stamp_s=stamp_s, state="running", input_age_s=age,
                     max_input_age_s=age if max_age is None else max_age)
 
 
@@ -27,18 +27,19 @@ def test_behind_means_two_statuses_in_a_row_over_the_limit():
     ev = sim.Evaluation(vehicle_radius_m=0.5)
     ev.on_status(status("segmentation", 1.2))  # one hiccup (the first ping, every process starting)
     ev.on_status(status("segmentation", 0.05, 1.2))
-    ev.on_status(status("planner", 0.9))
-    ev.on_status(status("planner", 2.1))
-    ev.on_status(status("planner", 0.7, 2.1))
-    r = sim.lag_summary(ev.statuses, ev.behind_s)
-    assert r["fell_behind"] == {"planner": 2.1}
+    ev.on_status(status("planner", 0.9, stamp_s=3.0))
+    ev.on_status(status("planner", 2.1, stamp_s=4.0))
+    ev.on_status(status("planner", 0.7, 2.1, stamp_s=5.0))
+    r = sim.lag_summary(ev.statuses, ev.behind_s, ev.behind_from_s)
+    assert r["fell_behind"] == {"planner": 2.1} and r["fell_behind_from_s"] == {"planner": 4.0}
     assert r["max_input_age_s"] == {"planner": 2.1, "segmentation": 1.2}
     text = sim.summary_text({"scenario": "s", "outcome": "arrived", "reached_goal": True,
                              "final_position_m": [0, 0], "final_position_error_m": 0.1, "time_to_goal_s": 1.0,
                              "min_inoffensive_distance_m": 1.0, "collided": False, "replans": 1,
                              "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
                              "sim_time_s": 1.0, "wall_time_s": 1.0, **r})
-    assert "FELL BEHIND            planner: planner acted on inputs up to 2.10 s old" in text
+    assert "FELL BEHIND            planner: planner acted on inputs up to 2.10 s old (simulated), first at t = 4.0 s" \
+        in text
 
 
 def test_a_queue_puts_back_what_a_pass_did_not_reach_in_order_and_within_capacity():

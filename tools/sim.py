@@ -121,6 +121,7 @@ class Evaluation:
     statuses: dict[str, m.Status] = field(default_factory=dict)
     behind_windows: dict[str, int] = field(default_factory=dict)  # statuses in a row over BEHIND_S, by service
     behind_s: dict[str, float] = field(default_factory=dict)  # the oldest input while behind, by service
+    behind_from_s: dict[str, float] = field(default_factory=dict)  # when each was first found behind (simulated)
 
     def on_status(self, st: m.Status) -> None:
         """Behind is sustained: two statuses in a row (a second each) over BEHIND_S. One alone
@@ -131,6 +132,7 @@ class Evaluation:
             self.behind_windows[name] = self.behind_windows.get(name, 0) + 1
             if self.behind_windows[name] >= 2:
                 self.behind_s[name] = max(self.behind_s.get(name, 0.0), st.input_age_s)
+                self.behind_from_s.setdefault(name, st.stamp_s)
         else:
             self.behind_windows[name] = 0
     trace: list[tuple] = field(default_factory=list)
@@ -472,8 +474,8 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                     behind = {n: ev.statuses[n].input_age_s for n, k in ev.behind_windows.items() if k >= 2}
                 for name, age in sorted(behind.items()):
                     if now >= warned.get(name, 0.0):
-                        _say(quiet, f"  BEHIND: {name} acts on inputs {age:.2f} s old (simulated): this machine does "
-                                    f"not keep up with --speed {speed:g}")
+                        _say(quiet, f"  BEHIND at t = {t:.1f} s: {name} acts on inputs {age:.2f} s old (simulated): this "
+                                    f"machine does not keep up with --speed {speed:g}")
                         warned[name] = now + 5.0
                 while todo_faults and t >= todo_faults[0][1]:
                     name, _ = todo_faults.pop(0)
@@ -494,7 +496,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             for s in subs:
                 s.undeclare()
         result["rejected_messages"] = {n: sum(s.rejected.values()) for n, s in statuses.items()}
-        result.update(lag_summary(statuses, ev.behind_s))
+        result.update(lag_summary(statuses, ev.behind_s, ev.behind_from_s))
         if adapters:
             result["instrument_status"] = {n: statuses[n].detail for n in adapters if n in statuses}
     except SimError as exc:
@@ -581,12 +583,15 @@ def _ended(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, err: float) 
     return f"{outcome.replace('_', ' ')} ({ev.guidance_state or 'no guidance'}), {err:.2f} m from the goal"
 
 
-def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float]) -> dict:
+def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float],
+                behind_from_s: dict[str, float] | None = None) -> dict:
     """How far each service lagged the simulated clock (the oldest input it acted on), which
-    fell behind (over BEHIND_S, sustained) and by how much, and the pings skipped for a newer one."""
+    fell behind (over BEHIND_S, sustained), by how much and from when (a start that every
+    process makes at once, or all along), and the pings skipped for a newer one."""
     ages = {n: st.max_input_age_s for n, st in sorted(statuses.items()) if st.max_input_age_s >= 0}
     return {"max_input_age_s": ages,
             "fell_behind": {n: round(a, 3) for n, a in sorted(behind_s.items())},
+            "fell_behind_from_s": {n: round(t, 1) for n, t in sorted((behind_from_s or {}).items())},
             # pings the pipeline skipped for a newer one (latest-only): what falling behind costs
             "skipped_pings": {n: sum(st.overwritten.get(k, 0) for k in PING_KEYS) for n, st in sorted(statuses.items())
                               if any(st.overwritten.get(k, 0) for k in PING_KEYS)}}
@@ -618,9 +623,11 @@ def summary_text(result: dict) -> str:
                      f"were up to {result['max_picture_age_s']:.1f} s old (the computer fell behind)")
     if result.get("fell_behind"):
         worst = max(result["fell_behind"], key=result["fell_behind"].get)
+        since = result.get("fell_behind_from_s", {})
+        first = f", first at t = {min(since.values()):.1f} s" if since else ""
         lines.append(f"  FELL BEHIND            {', '.join(result['fell_behind'])}: {worst} acted on inputs up to "
-                     f"{result['fell_behind'][worst]:.2f} s old (simulated); the machine did not keep up with the "
-                     f"speed")
+                     f"{result['fell_behind'][worst]:.2f} s old (simulated){first}; the machine did not keep up "
+                     f"with the speed")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
     unclean = [n for n, r in result.get("shutdown", {}).items() if not r["clean"]]
     if unclean:

@@ -44,7 +44,8 @@ def test_a_computer_too_slow_for_the_pipeline_slows_the_boat_instead_of_hitting(
     assert r["fell_behind"]["planner"] > 3.0 and r["max_input_age_s"]["planner"] >= r["fell_behind"]["planner"], r
     assert r["skipped_pings"]["planner"] > 0
     assert "FELL BEHIND" in sim.summary_text(r)
-    assert "BEHIND: planner acts on inputs" in capfd.readouterr().err
+    assert 0.0 < r["fell_behind_from_s"]["planner"] < 20.0, r  # from its first slow plans, not at the end
+    assert re.search(r"BEHIND at t = [0-9.]+ s: planner acts on inputs", capfd.readouterr().err)
 
 
 def test_arriving_with_a_metre_of_gps_noise_over_zenoh(tmp_path):
