@@ -277,6 +277,13 @@ def _speed_run(name: str, every_ping: bool, one_cv_thread: bool = True) -> dict:
     return {"factors": factors, "sim_s": run.result["sim_time_s"], "wall_s": wall, "outcome": run.result["outcome"]}
 
 
+def _speed_figures(factors) -> dict:
+    """The median and the slowest 5 % of a run's (or runs') speed factors."""
+    f = sorted(factors)
+    return {"n": len(f), "median_x": round(statistics.median(f), 1),
+            "p5_x": round(f[max(0, math.floor(0.05 * (len(f) - 1)))], 1)}
+
+
 def bench_speed() -> dict:
     """The in-process runner's speed (simulated seconds per wall second) on one core, re-planning
     on every ping with the realistic sonar; the reference is the same scenario re-planning at
@@ -290,11 +297,9 @@ def bench_speed() -> dict:
         for name in SPEED_SCENARIOS:
             for every in (True, False):
                 r = pool.submit(_speed_run, name, every).result()
-                f = sorted(r["factors"])
                 key = f"{name}_{'every_ping' if every else 'replan_period'}"
-                out[key] = {"n": len(f), "median_x": round(statistics.median(f), 1),
-                            "p5_x": round(f[max(0, math.floor(0.05 * (len(f) - 1)))], 1),
-                            "sim_s": r["sim_s"], "wall_s": round(r["wall_s"], 1), "outcome": r["outcome"]}
+                out[key] = {**_speed_figures(r["factors"]), "sim_s": r["sim_s"], "wall_s": round(r["wall_s"], 1),
+                            "outcome": r["outcome"]}
     ratios = {f"ratio_every_ping_over_period_{n}": round(out[f"{n}_every_ping"]["median_x"]
                                                          / out[f"{n}_replan_period"]["median_x"], 2)
               for n in SPEED_SCENARIOS}
@@ -320,9 +325,7 @@ def bench_study_workers() -> dict:
             with ProcessPoolExecutor(cores, mp_context=multiprocessing.get_context("spawn")) as pool:
                 runs = [f.result() for f in [pool.submit(_speed_run, "harbour-ten", True, False)
                                              for _ in range(cores)]]
-            f = sorted(x for r in runs for x in r["factors"])
-            out[label] = {"workers": cores, "median_x": round(statistics.median(f), 1),
-                          "p5_x": round(f[max(0, math.floor(0.05 * (len(f) - 1)))], 1),
+            out[label] = {"workers": cores, **_speed_figures(x for r in runs for x in r["factors"]),
                           "sim_s": sum(r["sim_s"] for r in runs), "wall_s": max(r["wall_s"] for r in runs),
                           "outcome": ", ".join(r["outcome"] for r in runs)}
     finally:

@@ -584,14 +584,14 @@ def _ended(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, err: float) 
 
 
 def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float],
-                behind_from_s: dict[str, float] | None = None) -> dict:
+                behind_from_s: dict[str, float]) -> dict:
     """How far each service lagged the simulated clock (the oldest input it acted on), which
     fell behind (over BEHIND_S, sustained), by how much and from when (a start that every
     process makes at once, or all along), and the pings skipped for a newer one."""
     ages = {n: st.max_input_age_s for n, st in sorted(statuses.items()) if st.max_input_age_s >= 0}
     return {"max_input_age_s": ages,
             "fell_behind": {n: round(a, 3) for n, a in sorted(behind_s.items())},
-            "fell_behind_from_s": {n: round(t, 1) for n, t in sorted((behind_from_s or {}).items())},
+            "fell_behind_from_s": {n: round(t, 1) for n, t in sorted(behind_from_s.items())},
             # pings the pipeline skipped for a newer one (latest-only): what falling behind costs
             "skipped_pings": {n: sum(st.overwritten.get(k, 0) for k in PING_KEYS) for n, st in sorted(statuses.items())
                               if any(st.overwritten.get(k, 0) for k in PING_KEYS)}}

@@ -575,8 +575,9 @@ def study_report(r: dict) -> str:
              "frames` with neither filter, each, and both. The runs are pooled (every object and frame counted "
              "once); each run's recall follows in brackets. Persistence tracks in the world frame (the frames' true "
              "poses) over these frames, 0.5 s apart (2 of 3 frames: the 1-1.5 s of the scenario's planner, 10 of 15 "
-             "pings at 10 Hz); within 5 m, and in the first frame, one frame is enough. [report.md](report.md) is the full report of "
-             f"both filters within range on the first run (seed {r['seeds'][0]}), with the worst frames drawn.", "",
+             "pings at 10 Hz); within 5 m, and in the first frame, one frame is enough. [report.md](report.md) is the "
+             f"full report of both filters within range on the first run (seed {r['seeds'][0]}), with the worst frames "
+             "drawn.", "",
              "| filters | scored | recall (each run) | recall, wholly in view | false alarms per frame | precision | "
              "pixel IoU |",
              "|---|---|---|---|---|---|---|"]
