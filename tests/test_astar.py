@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from sonarnav.services.planner.astar import (DIAGONAL_COST, NEIGHBOURS_8, STRAIGHT_COST, UNITS_PER_PX, _line_free,
-                                             astar, astar_reference, smooth_path)
+from sonarnav.services.planner.astar import (DIAGONAL_COST, NEIGHBOURS_8, SMOOTH_BLOCK, STRAIGHT_COST, UNITS_PER_PX,
+                                             _line_free, _line_free_blocks, astar, astar_reference, smooth_path)
 
 
 def dijkstra(free, start, goal):
@@ -67,6 +67,78 @@ def test_smoothing_keeps_the_path_free_and_shortens_it():
     # the true shortest path around the block: via its two near corners
     true = 2 * math.hypot(5.5, 19.5) + 20  # roughly; the smoothed one is within 3 % of it
     assert smooth_len == pytest.approx(true, rel=0.03)
+
+
+def _generic_search(free, start, goal):
+    """The search of the generic kernel (any neighbourhood) with the 8 neighbours."""
+    from sonarnav.services.planner import astar as A
+
+    work = A._Workspace(free.shape)
+    work.padded[A.PAD:-A.PAD, A.PAD:-A.PAD] = free != 0
+    d_row, d_col, units, long, kappa = A._ARRAYS[8]
+    return A._astar(work.padded, *start, *goal, d_row, d_col, units, long, int(units.max()), True, kappa,
+                    work.g, work.parent, work.mark, 1, -1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_eight_neighbour_kernel_is_the_generic_search(seed):
+    """Every path, G and expansion count the same, on speckled grids and on blob fields of
+    the sonar view's size."""
+    rng = np.random.default_rng(seed)
+    for k in range(30):
+        if k % 3:
+            shape = (int(rng.integers(5, 120)), int(rng.integers(5, 160)))
+            free = (rng.random(shape) > rng.uniform(0.05, 0.45)).astype(np.uint8)
+        else:
+            shape = (500, 866)
+            free = _blobs(rng, shape, 12, 0.0)
+        cells = np.argwhere(free > 0)
+        if not len(cells):
+            continue
+        start, goal = (tuple(int(x) for x in cells[rng.integers(len(cells))]) for _ in range(2))
+        got = astar(free, start, goal)
+        path, g, expanded = _generic_search(free, start, goal)
+        assert np.array_equal(got.path_rc, path) and got.expanded == expanded
+        assert got.cost_px == (g / UNITS_PER_PX if g >= 0 else math.inf)
+
+
+def _blobs(rng, shape, n, speckle):
+    import cv2
+
+    free = np.ones(shape, np.uint8)
+    for r, c, radius in zip(rng.integers(0, shape[0], n), rng.integers(0, shape[1], n), rng.integers(1, 40, n)):
+        cv2.circle(free, (int(c), int(r)), int(radius), 0, -1)
+    free[rng.random(shape) < speckle] = 0
+    return free
+
+
+def test_line_check_skipping_free_blocks_is_the_sampled_check():
+    """Lines between random free cells of grids with blobs and speckle, the blocks' states
+    carried from line to line as smoothing carries them: the same answer every time."""
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        shape = (int(rng.integers(20, 200)), int(rng.integers(20, 300)))
+        free = _blobs(rng, shape, int(rng.integers(0, 20)), float(rng.choice([0.0, 0.002, 0.05])))
+        blocks = np.zeros((-(-shape[0] // SMOOTH_BLOCK), -(-shape[1] // SMOOTH_BLOCK)), np.uint8)
+        cells = np.argwhere(free > 0)
+        if not len(cells):
+            continue
+        for (r0, c0), (r1, c1) in zip(cells[rng.integers(len(cells), size=40)], cells[rng.integers(len(cells), size=40)]):
+            assert _line_free_blocks(free, blocks, r0, c0, r1, c1) == _line_free(free, r0, c0, r1, c1)
+
+
+def test_a_search_stops_at_its_budget_and_within_it_is_the_same_search():
+    free = np.ones((200, 300), np.uint8)
+    free[50:150, 100:110] = 0
+    whole = astar(free, (100, 0), (100, 299))
+    assert whole.found and whole.complete
+    within = astar(free, (100, 0), (100, 299), max_expanded=whole.expanded)
+    assert within.complete and np.array_equal(within.path_rc, whole.path_rc) and within.expanded == whole.expanded
+    short = astar(free, (100, 0), (100, 299), max_expanded=whole.expanded - 1)
+    assert not short.found and not short.complete and short.expanded == whole.expanded - 1
+    free[:, 150] = 0  # walled off: the search ends, unfound, within a budget bigger than the half it searches
+    walled = astar(free, (100, 0), (100, 299), max_expanded=200 * 150)
+    assert not walled.found and walled.complete and walled.expanded == 200 * 150 - 100 * 10
 
 
 def dijkstra_moves(free, start, goal, moves, units_per_px):

@@ -36,6 +36,7 @@ class SearchResult:
     path_rc: np.ndarray  # (N, 2) int32, start first; empty when not found
     cost_px: float  # G(goal) in pixels; inf when not found
     expanded: int
+    complete: bool = True  # False: stopped at its expansion budget, neither found nor shown unreachable
 
     @property
     def found(self) -> bool:
@@ -44,7 +45,7 @@ class SearchResult:
 
 @njit(cache=True)
 def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, octile, kappa,
-           g, parent, mark, gen):
+           g, parent, mark, gen, max_expanded):
     """A* with a bucket queue (Dial): with integer costs and a consistent heuristic, F of a
     new entry lies within [F, F + 2 * max_units] of the entry being expanded, so a ring of
     2 * max_units + 1 LIFO buckets orders the open list in O(1). `padded` has a border of
@@ -53,7 +54,8 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
 
     `g`, `parent` and `mark` are a workspace kept between searches: a cell's G and parent hold
     for this search only where `mark` is 2 gen (reached) or 2 gen + 1 (closed), so nothing is
-    cleared: a search costs what it expands, not the grid's size."""
+    cleared: a search costs what it expands, not the grid's size. It gives up (expanded -1)
+    after `max_expanded` expansions."""
     rows, cols = padded.shape
     free = padded.ravel()
     n_nb = d_row.shape[0]
@@ -93,6 +95,8 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
         u = entry_cell[k]
         if mark[u] == done:
             continue  # a stale entry: u was reached more cheaply since
+        if expanded == max_expanded:
+            return np.empty((0, 2), dtype=np.int32), -1, -1
         mark[u] = done
         expanded += 1
         if u == goal:
@@ -133,18 +137,7 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
                 pending += 1
     if not found:
         return np.empty((0, 2), dtype=np.int32), -1, expanded
-    length = 1
-    v = goal
-    while v != start:
-        v = parent[v]
-        length += 1
-    path = np.empty((length, 2), dtype=np.int32)
-    v = goal
-    for k in range(length - 1, -1, -1):
-        path[k, 0] = v // cols - PAD
-        path[k, 1] = v % cols - PAD
-        v = parent[v]
-    return path, g[goal], expanded
+    return _path_to(parent, start, goal, cols), g[goal], expanded
 
 
 @njit(cache=True, inline="always")
@@ -158,6 +151,127 @@ def _heuristic(r, c, gr, gc, octile, kappa):
 
 
 PAD = 2  # blocked border: the longest move is two cells
+
+
+@njit(cache=True)
+def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_cell, entry_next):
+    """`_astar` for the paper's 8 neighbours, its moves and costs written out so that the
+    compiler holds them as constants (a third faster). The same moves in the same order, so
+    the same search: every path, G and expansion count is `_astar`'s (tests/test_astar.py).
+    `entry_cell` and `entry_next` are kept between searches too: returned, grown if it grew."""
+    rows, cols = padded.shape
+    free = padded.ravel()
+    big = np.iinfo(np.int32).max
+    reached = 2 * gen
+    done = reached + 1
+    n_buckets = 2 * DIAGONAL_UNITS + 1
+    head = np.full(n_buckets, -1, dtype=np.int32)
+    cap = entry_cell.shape[0]
+    sr += PAD
+    sc += PAD
+    gr += PAD
+    gc += PAD
+    start = sr * cols + sc
+    goal = gr * cols + gc
+    g[start] = 0
+    mark[start] = reached
+    f = _heuristic(sr, sc, gr, gc, True, 0.0)
+    entry_cell[0] = start
+    entry_next[0] = -1
+    b = f % n_buckets
+    head[b] = 0
+    used = 1
+    pending = 1
+    expanded = 0
+    found = False
+    while pending > 0:
+        k = head[b]
+        if k < 0:
+            f += 1
+            b += 1
+            if b == n_buckets:
+                b = 0
+            continue
+        head[b] = entry_next[k]
+        pending -= 1
+        u = entry_cell[k]
+        if mark[u] == done:
+            continue  # a stale entry: u was reached more cheaply since
+        if expanded == max_expanded:
+            return np.empty((0, 2), dtype=np.int32), -1, -1, entry_cell, entry_next
+        mark[u] = done
+        expanded += 1
+        if u == goal:
+            found = True
+            break
+        gu = g[u]
+        ur = u // cols
+        uc = u - ur * cols
+        if used + 8 > cap:
+            cap *= 2
+            grown = np.empty(cap, dtype=np.int32)
+            grown[:used] = entry_cell[:used]
+            entry_cell = grown
+            grown = np.empty(cap, dtype=np.int32)
+            grown[:used] = entry_next[:used]
+            entry_next = grown
+        for i in range(8):  # NEIGHBOURS_8, in its order
+            if i == 0:
+                dr, dc, w = -1, 0, STRAIGHT_UNITS
+            elif i == 1:
+                dr, dc, w = 1, 0, STRAIGHT_UNITS
+            elif i == 2:
+                dr, dc, w = 0, -1, STRAIGHT_UNITS
+            elif i == 3:
+                dr, dc, w = 0, 1, STRAIGHT_UNITS
+            elif i == 4:
+                dr, dc, w = -1, -1, DIAGONAL_UNITS
+            elif i == 5:
+                dr, dc, w = -1, 1, DIAGONAL_UNITS
+            elif i == 6:
+                dr, dc, w = 1, -1, DIAGONAL_UNITS
+            else:
+                dr, dc, w = 1, 1, DIAGONAL_UNITS
+            v = u + dr * cols + dc
+            if free[v] == 0:
+                continue
+            mv = mark[v]
+            if mv == done:
+                continue
+            ng = gu + w
+            if ng < (g[v] if mv == reached else big):
+                g[v] = ng
+                mark[v] = reached
+                parent[v] = u
+                fv = ng + _heuristic(ur + dr, uc + dc, gr, gc, True, 0.0)
+                bb = b + (fv - f)  # fv % n_buckets, as fv lies in [f, f + 2 * DIAGONAL_UNITS]
+                if bb >= n_buckets:
+                    bb -= n_buckets
+                entry_cell[used] = v
+                entry_next[used] = head[bb]
+                head[bb] = used
+                used += 1
+                pending += 1
+    if not found:
+        return np.empty((0, 2), dtype=np.int32), -1, expanded, entry_cell, entry_next
+    return _path_to(parent, start, goal, cols), g[goal], expanded, entry_cell, entry_next
+
+
+@njit(cache=True)
+def _path_to(parent, start, goal, cols):
+    """The path from `start` to `goal` along `parent`, in cells of the unpadded grid."""
+    length = 1
+    v = goal
+    while v != start:
+        v = parent[v]
+        length += 1
+    path = np.empty((length, 2), dtype=np.int32)
+    v = goal
+    for k in range(length - 1, -1, -1):
+        path[k, 0] = v // cols - PAD
+        path[k, 1] = v % cols - PAD
+        v = parent[v]
+    return path
 
 
 @dataclass(frozen=True)
@@ -200,9 +314,11 @@ _ARRAYS = {k: n.arrays() for k, n in NEIGHBOURHOODS.items()}
 
 
 def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
-          neighbours: int = 8) -> SearchResult:
+          neighbours: int = 8, max_expanded: int | None = None) -> SearchResult:
     """Shortest path over cells where `free` is non-zero; `neighbours` is 8 (the paper's
-    4-geometry), 16 or 24 (its 8-geometry)."""
+    4-geometry), 16 or 24 (its 8-geometry). With `max_expanded`, a search that has not ended
+    after that many expansions stops there (`complete` false); one that ends within it is
+    the same search as without it."""
     _check_cells(free, start_rc, goal_rc)
     if neighbours not in NEIGHBOURHOODS:
         raise ValueError(f"neighbours must be one of {sorted(NEIGHBOURHOODS)}, not {neighbours}")
@@ -211,15 +327,22 @@ def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
     work = _workspace(free.shape)
     work.padded[PAD:-PAD, PAD:-PAD] = free != 0
     work.gen += 1
-    path, g, expanded = _astar(work.padded, int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1]),
-                               d_row, d_col, units, long, int(units.max()), nb.octile, kappa,
-                               work.g, work.parent, work.mark, work.gen)
+    cells = int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1])
+    budget = -1 if max_expanded is None else int(max_expanded)
+    if neighbours == 8:
+        path, g, expanded, work.entry_cell, work.entry_next = _astar_8(
+            work.padded, *cells, work.g, work.parent, work.mark, work.gen, budget, work.entry_cell, work.entry_next)
+    else:
+        path, g, expanded = _astar(work.padded, *cells, d_row, d_col, units, long, int(units.max()), nb.octile, kappa,
+                                   work.g, work.parent, work.mark, work.gen, budget)
+    if expanded < 0:
+        return SearchResult(path, math.inf, int(max_expanded), complete=False)
     cost = g / nb.units_per_px if g >= 0 else math.inf
     return SearchResult(path, cost, int(expanded))
 
 
 class _Workspace:
-    """The search's arrays for one grid size, allocated once (see `_astar`)."""
+    """The search's arrays for one grid size, allocated once (see `_astar`, `_astar_8`)."""
 
     def __init__(self, shape: tuple[int, int]):
         rows, cols = shape[0] + 2 * PAD, shape[1] + 2 * PAD
@@ -228,6 +351,8 @@ class _Workspace:
         self.parent = np.zeros(rows * cols, np.int32)
         self.mark = np.zeros(rows * cols, np.int32)
         self.gen = 0
+        self.entry_cell = np.empty(1 << 16, np.int32)  # the open list's entries (`_astar_8`)
+        self.entry_next = np.empty(1 << 16, np.int32)
 
 
 _WORKSPACES: dict[tuple[int, int], _Workspace] = {}
@@ -314,16 +439,68 @@ def _line_free(free, r0, c0, r1, c1):
     return True
 
 
+SMOOTH_BLOCK = 8  # cells a side of the blocks `_smooth` knows wholly free
+
+
+@njit(cache=True, inline="always")
+def _sample(r0, c0, r1, c1, k, n):
+    """The cell of `_line_free`'s k-th of n samples."""
+    t = k / n
+    return int(np.floor(r0 + (r1 - r0) * t + 0.5)), int(np.floor(c0 + (c1 - c0) * t + 0.5))
+
+
+@njit(cache=True)
+def _line_free_blocks(free, blocks, r0, c0, r1, c1):
+    """`_line_free`, the same samples, skipping those inside a block wholly free. A sample's
+    row and column are each monotone in k, so the samples in one block are consecutive:
+    from one inside a free block, galloping then bisecting finds the last."""
+    n = int(max(abs(r1 - r0), abs(c1 - c0)) * 4) + 1
+    k = 0
+    while k <= n:
+        r, c = _sample(r0, c0, r1, c1, k, n)
+        if free[r, c] == 0:
+            return False
+        br, bc = r // SMOOTH_BLOCK, c // SMOOTH_BLOCK
+        if blocks[br, bc] == 0:  # not looked at yet: wholly free (1) or not (2)
+            blocks[br, bc] = 1 if free[br * SMOOTH_BLOCK:(br + 1) * SMOOTH_BLOCK,
+                                       bc * SMOOTH_BLOCK:(bc + 1) * SMOOTH_BLOCK].all() else 2
+        if blocks[br, bc] != 1:
+            k += 1
+            continue
+        inside, step = k, 1  # the last sample known in the block; then one known past it
+        while True:
+            j = inside + step
+            if j > n:
+                outside = n + 1
+                break
+            rj, cj = _sample(r0, c0, r1, c1, j, n)
+            if rj // SMOOTH_BLOCK != br or cj // SMOOTH_BLOCK != bc:
+                outside = j
+                break
+            inside, step = j, step * 2
+        while outside - inside > 1:
+            j = (inside + outside) // 2
+            rj, cj = _sample(r0, c0, r1, c1, j, n)
+            if rj // SMOOTH_BLOCK == br and cj // SMOOTH_BLOCK == bc:
+                inside = j
+            else:
+                outside = j
+        k = outside
+    return True
+
+
 @njit(cache=True)
 def _smooth(free, path):
     n = path.shape[0]
     keep = np.zeros(n, dtype=np.bool_)
     keep[0] = True
     keep[n - 1] = True
+    blocks = np.zeros(((free.shape[0] + SMOOTH_BLOCK - 1) // SMOOTH_BLOCK,
+                       (free.shape[1] + SMOOTH_BLOCK - 1) // SMOOTH_BLOCK), dtype=np.uint8)
     anchor = 0
     j = 1
     while j < n - 1:
-        if _line_free(free, path[anchor, 0], path[anchor, 1], path[j + 1, 0], path[j + 1, 1]):
+        if _line_free_blocks(free, blocks, path[anchor, 0], path[anchor, 1], path[j + 1, 0], path[j + 1, 1]):
             j += 1
         else:
             keep[j] = True
