@@ -478,3 +478,33 @@ def test_a_goal_walled_off_by_the_obstacles_themselves_stays_out_of_reach_narrow
     p = core.plan(GEOM, core.PlannerState(), ring, core.Pose(0.0, 0.0, 0.0), np.array([0.0, 20.0]), 1.3,
                   approach=True, narrow_zones=narrow)
     assert p.reason in (core.APPROACH_BLOCKED, core.APPROACH_UNREACHABLE)
+
+
+def test_plans_while_the_goal_is_reached_are_the_plans_of_a_fresh_planner():
+    """A planner whose last plan reached the goal skips the reachability labelling: its plans
+    are the same as one that labels every time, and so is its answer when the goal is walled
+    off, after which it labels again."""
+    rng = np.random.default_rng(5)
+    goal = np.array([0.0, 28.0])
+    kept, reached = core.PlannerState(), 0
+    for k in range(12):
+        zones = [core.Zone((float(x), float(y)), (2.5, 2.5)) for x, y in zip(rng.uniform(-9, 9, 8), rng.uniform(5, 26, 8))]
+        pose = core.Pose(float(rng.normal(0, 0.5)), 0.3 * k, float(rng.normal(0, 0.1)))
+        fresh = core.plan(GEOM, core.PlannerState(), zones, pose, goal, 1.3)
+        got = core.plan(GEOM, kept, zones, pose, goal, 1.3)
+        assert got.found == fresh.found and got.reason == fresh.reason
+        np.testing.assert_array_equal(got.path_px, fresh.path_px)
+        if fresh.found:  # (a plan that finds none gives each its own previous waypoints)
+            np.testing.assert_array_equal(got.waypoints_world_m, fresh.waypoints_world_m)
+            assert got.expanded == fresh.expanded
+        assert kept.goal_reached == (fresh.found and fresh.reason == "")
+        reached += kept.goal_reached
+    assert reached >= 6  # the shortcut was taken
+    kept.goal_reached = True
+    wall = [core.Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
+    walled = core.plan(GEOM, kept, wall, core.Pose(0, 0, 0), goal, 1.3)
+    assert (walled.found, walled.reason) == (False, core.UNREACHABLE)
+    assert walled.expanded > 0  # the search that found the goal no longer reachable is counted
+    assert not kept.goal_reached
+    again = core.plan(GEOM, kept, wall, core.Pose(0, 0, 0), goal, 1.3)
+    assert (again.found, again.reason, again.expanded) == (False, core.UNREACHABLE, 0)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
+from numba import njit
 
 # Path.reason, the why of each plan, is defined with the message
 from ...schemas.messages import (APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY, GOAL_BLOCKED,
@@ -24,6 +25,7 @@ from ..geometry import vehicle_to_world, world_to_vehicle
 from .astar import astar, smooth_path
 
 APPROACH_TOLERANCE_M = 0.3  # approaching a goal out of reach: as near as this to the nearest is near enough
+REACHED_SEARCH_BUDGET = 40_000  # expansions (about 5 ms): see `plan`
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,7 @@ class PlannerState:
     no_path: int = 0
     blocked_in_a_row: int = 0  # plans in a row that found the vehicle inside a protection zone
     squeezing: bool = False  # the latest plan went through a narrow passage (NARROW_PASSAGE)
+    goal_reached: bool = False  # the latest plan's search reached the goal within REACHED_SEARCH_BUDGET
 
 
 def free_space(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndarray:
@@ -307,41 +310,53 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
 
     reason = ""
     result = None
+    searched = 0  # expansions of a search, below, that did not find the goal
     if not free[start]:
         reason = START_BLOCKED
     else:
-        # A reachability check answers "no path" in about a millisecond, where a failing
-        # A* would first exhaust the whole reachable view.
-        _, labels = cv2.connectedComponents(free, connectivity=8)
-        if squeezing:
-            reason = NARROW_PASSAGE
-        elif (not free[goal] or labels[start] != labels[goal]) and narrow_zones is not None and not leaving:
-            narrow = free_space(geometry, narrow_zones, barriers)
-            _, narrow_labels = cv2.connectedComponents(narrow, connectivity=8)
-            if narrow[start] and narrow[goal] and narrow_labels[start] == narrow_labels[goal]:
-                free, labels, reason = narrow, narrow_labels, NARROW_PASSAGE
-        if not free[goal] or labels[start] != labels[goal]:
-            reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
-            # inside zones, shrunk to let the vehicle out: the goal is approached from outside
-            # them, or where none is in reach, no deeper in than the vehicle is (with a metre of
-            # GPS noise, each plan's shrink followed the estimate 0.15 m further in, towards a
-            # ring's pile round the goal or onto a channel's fairway pile, and it touched)
-            prefer = (full_free, _no_deeper(geometry, zones, barriers)) if leaving else ()
-            target = nearest_reachable(free, labels, start, _approach_point(geometry, goal_world, pose, goal),
-                                       APPROACH_TOLERANCE_M / geometry.resolution_m, prefer) if approach else None
-            if target is not None:
-                result = astar(free, start, target, neighbours)
-                reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
-        else:
-            result = astar(free, start, goal, neighbours)
-        if result is not None and not result.found:  # cannot happen after the check; kept honest
-            reason = UNREACHABLE
+        # While the goal is being reached, A* alone shows it still reachable, and the labelling
+        # below (a third of a millisecond) is not needed; within a budget, as a goal no longer
+        # reachable would have A* search the whole reachable view before it said so.
+        if state.goal_reached and not squeezing and free[goal]:
+            result = astar(free, start, goal, neighbours, max_expanded=REACHED_SEARCH_BUDGET)
+        if result is None or not result.found:
+            searched, result = result.expanded if result else 0, None
+            # A reachability check answers "no path" in about a millisecond, where a failing
+            # A* would first exhaust the whole reachable view.
+            _, labels = cv2.connectedComponents(free, connectivity=8)
+            if squeezing:
+                reason = NARROW_PASSAGE
+            elif (not free[goal] or labels[start] != labels[goal]) and narrow_zones is not None and not leaving:
+                narrow = free_space(geometry, narrow_zones, barriers)
+                _, narrow_labels = cv2.connectedComponents(narrow, connectivity=8)
+                if narrow[start] and narrow[goal] and narrow_labels[start] == narrow_labels[goal]:
+                    free, labels, reason = narrow, narrow_labels, NARROW_PASSAGE
+            if not free[goal] or labels[start] != labels[goal]:
+                reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
+                # inside zones, shrunk to let the vehicle out: the goal is approached from outside
+                # them, or where none is in reach, no deeper in than the vehicle is (with a metre of
+                # GPS noise, each plan's shrink followed the estimate 0.15 m further in, towards a
+                # ring's pile round the goal or onto a channel's fairway pile, and it touched)
+                prefer = (full_free, _no_deeper(geometry, zones, barriers)) if leaving else ()
+                target = nearest_reachable(free, labels, start, _approach_point(geometry, goal_world, pose, goal),
+                                           APPROACH_TOLERANCE_M / geometry.resolution_m, prefer) if approach else None
+                if target is not None:
+                    result = astar(free, start, target, neighbours)
+                    reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
+            else:
+                result = astar(free, start, goal, neighbours)
+            if result is not None and not result.found:  # cannot happen after the check; kept honest
+                reason = UNREACHABLE
+            if searched and result is not None:
+                result = replace(result, expanded=result.expanded + searched)
     state.squeezing = reason == NARROW_PASSAGE
+    state.goal_reached = (result is not None and result.found and reason == ""
+                          and result.expanded <= REACHED_SEARCH_BUDGET)
 
     if result is None or not result.found:
         state.no_path += 1
         return Plan(False, reason, np.empty((0, 2), np.int32), state.previous_waypoints.copy(), goal, 0.0,
-                    result.expanded if result else 0, state.previous_plan_id)
+                    result.expanded if result else searched, state.previous_plan_id)
 
     return _found(geometry, state, free, result, pose, spacing_m, smooth, reason or (LEAVING_ZONE if leaving else ""),
                   goal)
@@ -796,23 +811,33 @@ def passing_sides(geometry: FanGeometry, plan_: Plan, zones: list[Zone], ids: li
 
 def passing_sides_of(path_v: np.ndarray, centres: np.ndarray, near_m: np.ndarray) -> np.ndarray:
     """`passing_side` of each of several points (with its own `near_m`) at once: the same
-    arithmetic, vectorised over the points."""
+    arithmetic, compiled (as numpy's, it was a third of a millisecond of each plan)."""
     if len(path_v) < 2:
         return np.zeros(len(centres), int)
-    a, b = path_v[:-1], path_v[1:]
-    seg = b - a
-    length2 = np.maximum((seg ** 2).sum(axis=1), 1e-12)
-    rel = centres[:, None, :] - a[None, :, :]  # (points, segments, 2)
-    t = np.clip((rel * seg[None]).sum(axis=2) / length2[None], 0.0, 1.0)
-    closest = a[None] + seg[None] * t[..., None]
-    off = centres[:, None, :] - closest
-    dist = np.hypot(off[..., 0], off[..., 1])
-    i = np.argmin(dist, axis=1)
-    k = np.arange(len(centres))
-    ti = t[k, i]
-    passed = ~((dist[k, i] > near_m) | ((i == len(seg) - 1) & (ti >= 1.0)) | ((i == 0) & (ti <= 0.0)))
-    cross = seg[i, 0] * off[k, i, 1] - seg[i, 1] * off[k, i, 0]
-    return np.where(passed, np.where(cross < 0, 1, -1), 0)
+    return _passing_sides(np.ascontiguousarray(path_v, float), np.ascontiguousarray(centres, float),
+                          np.ascontiguousarray(near_m, float))
+
+
+@njit(cache=True)
+def _passing_sides(path_v, centres, near_m):
+    n_seg = path_v.shape[0] - 1
+    out = np.zeros(centres.shape[0], np.int64)
+    for p in range(centres.shape[0]):
+        cx, cy = centres[p, 0], centres[p, 1]
+        best, i, ti, ox, oy = np.inf, -1, 0.0, 0.0, 0.0
+        for s in range(n_seg):
+            ax, ay = path_v[s, 0], path_v[s, 1]
+            sx, sy = path_v[s + 1, 0] - ax, path_v[s + 1, 1] - ay
+            t = min(max(((cx - ax) * sx + (cy - ay) * sy) / max(sx * sx + sy * sy, 1e-12), 0.0), 1.0)
+            dx, dy = cx - (ax + sx * t), cy - (ay + sy * t)
+            d = np.hypot(dx, dy)
+            if d < best:  # the first of equals, as argmin
+                best, i, ti, ox, oy = d, s, t, dx, dy
+        if best > near_m[p] or (i == n_seg - 1 and ti >= 1.0) or (i == 0 and ti <= 0.0):
+            continue
+        sx, sy = path_v[i + 1, 0] - path_v[i, 0], path_v[i + 1, 1] - path_v[i, 1]
+        out[p] = 1 if sx * oy - sy * ox < 0 else -1
+    return out
 
 
 def plan_with_commitment(geometry: FanGeometry, state: PlannerState, zones: list[Zone], ids: list[int | None],
