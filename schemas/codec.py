@@ -234,10 +234,17 @@ def decode_reference(cls: type, payload: bytes) -> Any:
 # --- the compiled codec -----------------------------------------------------------------
 
 
+_DTYPE_STR: dict[np.dtype, str] = {}  # dtype.str is a quarter of a microsecond; a look-up a twentieth
+
+
 def _enc_hook(value: Any) -> Any:
     if isinstance(value, np.ndarray):
-        arr = np.ascontiguousarray(value)
-        return {"dtype": arr.dtype.str, "shape": list(arr.shape), "data": arr.data}
+        arr = value if value.flags.c_contiguous and value.ndim else np.ascontiguousarray(value)
+        dtype = arr.dtype
+        name = _DTYPE_STR.get(dtype)
+        if name is None:
+            name = _DTYPE_STR[dtype] = dtype.str
+        return {"dtype": name, "shape": list(arr.shape), "data": arr.data}
     if isinstance(value, np.generic):
         return value.item()
     raise NotImplementedError(f"the codec cannot encode a {type(value).__name__}")
@@ -313,14 +320,14 @@ def _wire_type(tp: Any, s: Spec) -> tuple[Any, Any]:
 
 def _array_builder(s: Spec):
     want = np.dtype(s.dtype) if s.dtype is not None else None
+    want_str = want.str if want is not None else None
     n_dims = None if s.shape is None else len(s.shape)
     fixed = [] if s.shape is None else [(i, n) for i, n in enumerate(s.shape) if n is not None]
     lo, hi = s.lo, s.hi
     ranged = lo is not None or hi is not None
-    smallest, largest = np.minimum.reduce, np.maximum.reduce  # arr.min() without its Python wrapper
 
     def build(w: _WireArray) -> np.ndarray:
-        dtype = want if want is not None and w.dtype == want.str else np.dtype(w.dtype)
+        dtype = want if w.dtype == want_str else np.dtype(w.dtype)
         if want is not None and dtype != want:
             raise _Refused
         shape = w.shape
@@ -333,9 +340,15 @@ def _array_builder(s: Spec):
         if arr.nbytes != w.data.nbytes:
             raise _Refused
         if arr.size:
-            # A NaN fails both comparisons, and an infinity the one on its side.
-            if ranged and not ((lo is None or smallest(arr, None) >= lo) and (hi is None or largest(arr, None) <= hi)):
-                raise _Refused
+            # The extremes by argmin/argmax, a fifth of min/max on a message's small arrays; both
+            # give the first NaN where there is one, and a NaN fails both comparisons (an
+            # infinity the one on its side).
+            if ranged:
+                flat = arr.ravel()
+                if lo is not None and not flat.item(flat.argmin()) >= lo:
+                    raise _Refused
+                if hi is not None and not flat.item(flat.argmax()) <= hi:
+                    raise _Refused
             if dtype.kind == "f" and (lo is None or hi is None) and not np.isfinite(arr).all():
                 raise _Refused
         return arr
@@ -375,11 +388,12 @@ def _compiled(cls: type, top_level: bool = True) -> _Compiled:
     as_dict = msgspec.structs.asdict
     new = object.__new__
     post_init = getattr(cls, "__post_init__", None)
+    type_name, version = cls.__name__, getattr(cls, "SCHEMA_VERSION", None)
 
     def build(wire: Any) -> Any:
         kwargs = as_dict(wire)
         if top_level:
-            if kwargs.pop("type") != cls.__name__ or kwargs.pop("v") > cls.SCHEMA_VERSION:
+            if kwargs.pop("type") != type_name or kwargs.pop("v") > version:
                 raise _Refused
         for name, convert in converters:
             kwargs[name] = convert(kwargs[name])
@@ -399,16 +413,26 @@ def _compiled(cls: type, top_level: bool = True) -> _Compiled:
 _REFUSALS = (msgspec.MsgspecError, _Refused, ValueError, TypeError)
 
 
+_DECODING: dict[type, tuple[Any, Any]] = {}  # message class -> (payload -> wire struct, wire struct -> message)
+
+
+def _decoding(cls: type) -> tuple[Any, Any]:
+    compiled = _compiled(cls)
+    _DECODING[cls] = compiled.decoder.decode, compiled.build
+    return _DECODING[cls]
+
+
 def _decode_compiled(cls: type, payload: bytes) -> Any:
     """The compiled decoder alone; raises one of _REFUSALS, without saying why."""
-    compiled = _compiled(cls)
-    return compiled.build(compiled.decoder.decode(payload))
+    raw, build = _DECODING.get(cls) or _decoding(cls)
+    return build(raw(payload))
 
 
 def decode(cls: type, payload: bytes) -> Any:
     """Decode and validate `payload` as a `cls` message; raises DecodeError naming the field."""
+    raw, build = _DECODING.get(cls) or _decoding(cls)  # (`_decode_compiled`, written out: a call less)
     try:
-        return _decode_compiled(cls, payload)
+        return build(raw(payload))
     except _REFUSALS:
         pass
     # Refused: the reference decoder names the field and the reason. Were it to accept what the

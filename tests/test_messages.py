@@ -158,12 +158,14 @@ def mutations(name, rng):
             for part, odd in [("dtype", "<f4"), ("dtype", "<i8"), ("shape", [1]), ("shape", [value["shape"][0], 3]),
                               ("data", value["data"][:-1]), ("data", value["data"] + b"\x00")]:
                 yield dict(base, **{key: dict(value, **{part: odd})})
-            if value["dtype"].endswith("f8") or value["dtype"].endswith("f4"):
-                arr = np.frombuffer(value["data"], value["dtype"]).copy()
-                for odd in (math.nan, math.inf, -1e12, 1e12):
-                    if arr.size:
-                        arr.flat[rng.integers(arr.size)] = odd
-                        yield dict(base, **{key: dict(value, data=arr.tobytes())})
+            kind = np.dtype(value["dtype"]).kind
+            odds = {"f": (math.nan, math.inf, -math.inf, -1e12, 1e12), "i": (-1, -2**31, 2**31 - 1)}.get(kind, ())
+            size = np.frombuffer(value["data"], value["dtype"]).size
+            for odd in odds:  # first, last and anywhere: the extremes are found wherever they are
+                for at in {0, size - 1, int(rng.integers(size))} if size else ():
+                    arr = np.frombuffer(value["data"], value["dtype"]).copy()
+                    arr.flat[at] = odd
+                    yield dict(base, **{key: dict(value, data=arr.tobytes())})
         if isinstance(value, list) and value and isinstance(value[0], dict):  # nested messages
             for inner in list(value[0]):
                 for odd in ODD_VALUES[:16]:
