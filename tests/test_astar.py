@@ -123,7 +123,8 @@ def test_line_check_skipping_free_blocks_is_the_sampled_check():
         cells = np.argwhere(free > 0)
         if not len(cells):
             continue
-        for (r0, c0), (r1, c1) in zip(cells[rng.integers(len(cells), size=40)], cells[rng.integers(len(cells), size=40)]):
+        ends = cells[rng.integers(len(cells), size=(40, 2))]
+        for (r0, c0), (r1, c1) in ends:
             assert _line_free_blocks(free, blocks, r0, c0, r1, c1) == _line_free(free, r0, c0, r1, c1)
 
 

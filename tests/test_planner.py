@@ -488,7 +488,8 @@ def test_plans_while_the_goal_is_reached_are_the_plans_of_a_fresh_planner():
     goal = np.array([0.0, 28.0])
     kept, reached = core.PlannerState(), 0
     for k in range(12):
-        zones = [core.Zone((float(x), float(y)), (2.5, 2.5)) for x, y in zip(rng.uniform(-9, 9, 8), rng.uniform(5, 26, 8))]
+        centres = zip(rng.uniform(-9, 9, 8), rng.uniform(5, 26, 8))
+        zones = [core.Zone((float(x), float(y)), (2.5, 2.5)) for x, y in centres]
         pose = core.Pose(float(rng.normal(0, 0.5)), 0.3 * k, float(rng.normal(0, 0.1)))
         fresh = core.plan(GEOM, core.PlannerState(), zones, pose, goal, 1.3)
         got = core.plan(GEOM, kept, zones, pose, goal, 1.3)
