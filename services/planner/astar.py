@@ -325,7 +325,11 @@ def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
     nb = NEIGHBOURHOODS[neighbours]
     d_row, d_col, units, long, kappa = _ARRAYS[neighbours]
     work = _workspace(free.shape)
-    work.padded[PAD:-PAD, PAD:-PAD] = free != 0
+    inner = work.padded[PAD:-PAD, PAD:-PAD]
+    if free.dtype == np.uint8:
+        inner[...] = free  # (what is not 0 is free, whatever its value)
+    else:
+        inner[...] = free != 0
     work.gen += 1
     cells = int(start_rc[0]), int(start_rc[1]), int(goal_rc[0]), int(goal_rc[1])
     budget = -1 if max_expanded is None else int(max_expanded)

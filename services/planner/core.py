@@ -83,8 +83,8 @@ def free_space(geometry: FanGeometry, zones: list[Zone], barriers=()) -> np.ndar
         cv2.line(free, (int(round(c0)), int(round(r0))), (int(round(c1)), int(round(r1))), 0, thickness=3)
     shift = 4  # sub-pixel drawing: coordinates in 1/16 px
     scale = 1 << shift
-    for z in zones:
-        row, col = geometry.vehicle_to_pixel(np.asarray(z.center_m))
+    centres_px = geometry.vehicle_to_pixel(np.array([z.center_m for z in zones], float).reshape(-1, 2)).tolist()
+    for z, (row, col) in zip(zones, centres_px):
         # cv2 draws around integer pixel centres; +0.5 px keeps every cell whose centre
         # is inside the zone blocked.
         a = z.semi_axes_m[0] / geometry.resolution_m + 0.5
