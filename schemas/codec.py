@@ -244,7 +244,7 @@ def _enc_hook(value: Any) -> Any:
         name = _DTYPE_STR.get(dtype)
         if name is None:
             name = _DTYPE_STR[dtype] = dtype.str
-        return {"dtype": name, "shape": list(arr.shape), "data": arr.data}
+        return {"dtype": name, "shape": arr.shape, "data": arr.data}  # (a tuple is a list on the wire)
     if isinstance(value, np.generic):
         return value.item()
     raise NotImplementedError(f"the codec cannot encode a {type(value).__name__}")
@@ -325,10 +325,11 @@ def _array_builder(s: Spec):
     fixed = [] if s.shape is None else [(i, n) for i, n in enumerate(s.shape) if n is not None]
     lo, hi = s.lo, s.hi
     ranged = lo is not None or hi is not None
+    unbounded = lo is None or hi is None  # then NaN and infinities are looked for too
 
     def build(w: _WireArray) -> np.ndarray:
         dtype = want if w.dtype == want_str else np.dtype(w.dtype)
-        if want is not None and dtype != want:
+        if want is not None and dtype is not want and dtype != want:
             raise _Refused
         shape = w.shape
         if n_dims is not None and len(shape) != n_dims:
@@ -336,21 +337,21 @@ def _array_builder(s: Spec):
         for i, n in fixed:
             if shape[i] != n:
                 raise _Refused
-        arr = np.ndarray(shape, dtype, w.data)  # read-only, as the payload is; refuses too little data
-        if arr.nbytes != w.data.nbytes:
+        data = w.data
+        arr = np.ndarray(shape, dtype, data)  # read-only, as the payload is; refuses too little data
+        if arr.nbytes != data.nbytes:
             raise _Refused
-        if arr.size:
+        if ranged and arr.size:
             # The extremes by argmin/argmax, a fifth of min/max on a message's small arrays; both
             # give the first NaN where there is one, and a NaN fails both comparisons (an
             # infinity the one on its side).
-            if ranged:
-                flat = arr.ravel()
-                if lo is not None and not flat.item(flat.argmin()) >= lo:
-                    raise _Refused
-                if hi is not None and not flat.item(flat.argmax()) <= hi:
-                    raise _Refused
-            if dtype.kind == "f" and (lo is None or hi is None) and not np.isfinite(arr).all():
+            flat = arr.ravel()
+            if lo is not None and not flat.item(flat.argmin()) >= lo:
                 raise _Refused
+            if hi is not None and not flat.item(flat.argmax()) <= hi:
+                raise _Refused
+        if unbounded and dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
+            raise _Refused
         return arr
 
     return build

@@ -142,7 +142,8 @@ def bench_no_path(repeat: int) -> dict:
 def bench_codec(repeat: int) -> dict:
     """Encode + decode (with validation) of a SonarPing and a Path: the compiled codec against
     the field-by-field Python codec it replaced, in the same run. Each sample is the mean of a
-    batch of 50 round trips, so the timer's resolution does not count."""
+    batch of 50 round trips, so the timer's resolution does not count; the two codecs' batches
+    alternate, so that a moment when the machine is slower falls on both."""
     from ..schemas import codec
     from ..schemas import messages as m
 
@@ -154,20 +155,26 @@ def bench_codec(repeat: int) -> dict:
                   waypoints_world_m=np.linspace((0.0, 1.3), (3.0, 20.0), 15), clearance_m=1.2)
     batch = 50
 
-    def per_trip(encode, decode, msg):
+    def batch_of(encode, decode, msg):
         cls = type(msg)
 
         def run():
             for _ in range(batch):
                 decode(cls, encode(msg))
-        run()
-        return [s / batch for s in timed(run, max(5, repeat // 5))]
+        return run
 
     out = {}
     for name, msg in (("ping", ping), ("path", path)):
         assert codec.encode(msg) == codec.encode_reference(msg), "the two encoders disagree"
-        out[f"{name}_compiled"] = stats_us(per_trip(codec.encode, codec.decode, msg))
-        out[f"{name}_reference_python"] = stats_us(per_trip(codec.encode_reference, codec.decode_reference, msg))
+        compiled = batch_of(codec.encode, codec.decode, msg)
+        reference = batch_of(codec.encode_reference, codec.decode_reference, msg)
+        compiled(), reference()
+        times = {compiled: [], reference: []}
+        for _ in range(max(10, repeat // 2)):
+            for run in times:
+                times[run] += [s / batch for s in timed(run, 1)]
+        out[f"{name}_compiled"] = stats_us(times[compiled])
+        out[f"{name}_reference_python"] = stats_us(times[reference])
     ratios = {name: round(out[f"{name}_reference_python"]["median_us"] / out[f"{name}_compiled"]["median_us"], 1)
               for name in ("ping", "path")}
     return {
