@@ -216,15 +216,20 @@ class Tracker:
         predicted = self.predict_all(now)
         pairs = self._gated_pairs(predicted, measurements, R)
         assigned: list[Track | None] = [None] * len(measurements)
-        used_tracks = set()
+        used_tracks, used_measurements, matches = set(), set(), []
         for _, ti, mi in sorted(pairs):  # most likely first: a greedy assignment, enough for a few obstacles
-            if ti in used_tracks or assigned[mi] is not None:
+            if ti in used_tracks or mi in used_measurements:
                 continue
             used_tracks.add(ti)
+            used_measurements.add(mi)
+            matches.append((ti, mi))
+        # the innovations' inverses in one call (the same LAPACK solve of each; one call a track
+        # was a third of the update)
+        S_inv = np.linalg.inv(np.stack([H @ predicted[ti][1] @ H.T + R[mi] for ti, mi in matches])) if matches else ()
+        for (ti, mi), S_i in zip(matches, S_inv):
             track, (x, P) = self.tracks[ti], predicted[ti]
             meas = measurements[mi]
-            S = H @ P @ H.T + R[mi]
-            K = P @ H.T @ np.linalg.inv(S)
+            K = P @ H.T @ S_i
             track.x = x + K @ (np.asarray(meas.center_w) - H @ x)
             track.P = (np.eye(4) - K @ H) @ P
             track.stamp_s = now
