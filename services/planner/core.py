@@ -25,7 +25,7 @@ from ..geometry import vehicle_to_world, world_to_vehicle
 from .astar import astar, smooth_path
 
 APPROACH_TOLERANCE_M = 0.3  # approaching a goal out of reach: as near as this to the nearest is near enough
-REACHED_SEARCH_BUDGET = 40_000  # expansions (about 5 ms): see `plan`
+REACHED_SEARCH_BUDGET = 40_000  # expansions (3-5 ms of search): see `plan`
 
 
 @dataclass(frozen=True)
