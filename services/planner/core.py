@@ -310,45 +310,45 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
 
     reason = ""
     result = None
-    searched = 0  # expansions of a search, below, that did not find the goal
+    # While the goal is being reached, A* alone shows it still reachable, and the labelling
+    # below (a third of a millisecond) is not needed; within a budget, as a goal no longer
+    # reachable would have A* search the whole reachable view before it said so.
+    tried = (astar(free, start, goal, neighbours, max_expanded=REACHED_SEARCH_BUDGET)
+             if state.goal_reached and not squeezing and free[start] and free[goal] else None)
+    searched = tried.expanded if tried is not None and not tried.found else 0
     if not free[start]:
         reason = START_BLOCKED
+    elif tried is not None and tried.found:
+        result = tried
     else:
-        # While the goal is being reached, A* alone shows it still reachable, and the labelling
-        # below (a third of a millisecond) is not needed; within a budget, as a goal no longer
-        # reachable would have A* search the whole reachable view before it said so.
-        if state.goal_reached and not squeezing and free[goal]:
-            result = astar(free, start, goal, neighbours, max_expanded=REACHED_SEARCH_BUDGET)
-        if result is None or not result.found:
-            searched, result = result.expanded if result else 0, None
-            # A reachability check answers "no path" in about a millisecond, where a failing
-            # A* would first exhaust the whole reachable view.
-            _, labels = cv2.connectedComponents(free, connectivity=8)
-            if squeezing:
-                reason = NARROW_PASSAGE
-            elif (not free[goal] or labels[start] != labels[goal]) and narrow_zones is not None and not leaving:
-                narrow = free_space(geometry, narrow_zones, barriers)
-                _, narrow_labels = cv2.connectedComponents(narrow, connectivity=8)
-                if narrow[start] and narrow[goal] and narrow_labels[start] == narrow_labels[goal]:
-                    free, labels, reason = narrow, narrow_labels, NARROW_PASSAGE
-            if not free[goal] or labels[start] != labels[goal]:
-                reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
-                # inside zones, shrunk to let the vehicle out: the goal is approached from outside
-                # them, or where none is in reach, no deeper in than the vehicle is (with a metre of
-                # GPS noise, each plan's shrink followed the estimate 0.15 m further in, towards a
-                # ring's pile round the goal or onto a channel's fairway pile, and it touched)
-                prefer = (full_free, _no_deeper(geometry, zones, barriers)) if leaving else ()
-                target = nearest_reachable(free, labels, start, _approach_point(geometry, goal_world, pose, goal),
-                                           APPROACH_TOLERANCE_M / geometry.resolution_m, prefer) if approach else None
-                if target is not None:
-                    result = astar(free, start, target, neighbours)
-                    reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
-            else:
-                result = astar(free, start, goal, neighbours)
-            if result is not None and not result.found:  # cannot happen after the check; kept honest
-                reason = UNREACHABLE
-            if searched and result is not None:
-                result = replace(result, expanded=result.expanded + searched)
+        # A reachability check answers "no path" in about a millisecond, where a failing
+        # A* would first exhaust the whole reachable view.
+        _, labels = cv2.connectedComponents(free, connectivity=8)
+        if squeezing:
+            reason = NARROW_PASSAGE
+        elif (not free[goal] or labels[start] != labels[goal]) and narrow_zones is not None and not leaving:
+            narrow = free_space(geometry, narrow_zones, barriers)
+            _, narrow_labels = cv2.connectedComponents(narrow, connectivity=8)
+            if narrow[start] and narrow[goal] and narrow_labels[start] == narrow_labels[goal]:
+                free, labels, reason = narrow, narrow_labels, NARROW_PASSAGE
+        if not free[goal] or labels[start] != labels[goal]:
+            reason = GOAL_BLOCKED if not free[goal] else UNREACHABLE
+            # inside zones, shrunk to let the vehicle out: the goal is approached from outside
+            # them, or where none is in reach, no deeper in than the vehicle is (with a metre of
+            # GPS noise, each plan's shrink followed the estimate 0.15 m further in, towards a
+            # ring's pile round the goal or onto a channel's fairway pile, and it touched)
+            prefer = (full_free, _no_deeper(geometry, zones, barriers)) if leaving else ()
+            target = nearest_reachable(free, labels, start, _approach_point(geometry, goal_world, pose, goal),
+                                       APPROACH_TOLERANCE_M / geometry.resolution_m, prefer) if approach else None
+            if target is not None:
+                result = astar(free, start, target, neighbours)
+                reason = APPROACH_BLOCKED if reason == GOAL_BLOCKED else APPROACH_UNREACHABLE
+        else:
+            result = astar(free, start, goal, neighbours)
+        if result is not None and not result.found:  # cannot happen after the check; kept honest
+            reason = UNREACHABLE
+        if searched and result is not None:  # the search that found the goal no longer reached, counted
+            result = replace(result, expanded=result.expanded + searched)
     state.squeezing = reason == NARROW_PASSAGE
     state.goal_reached = (result is not None and result.found and reason == ""
                           and result.expanded <= REACHED_SEARCH_BUDGET)
