@@ -77,7 +77,7 @@ def _generic_search(free, start, goal):
     work.padded[A.PAD:-A.PAD, A.PAD:-A.PAD] = free != 0
     d_row, d_col, units, long, kappa = A._ARRAYS[8]
     return A._astar(work.padded, *start, *goal, d_row, d_col, units, long, int(units.max()), True, kappa,
-                    work.g, work.parent, work.mark, 1, -1)
+                    work.g, work.parent, work.mark, 1, -1, work.entry_cell, work.entry_next)[:3]
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -100,6 +100,21 @@ def test_the_eight_neighbour_kernel_is_the_generic_search(seed):
         path, g, expanded = _generic_search(free, start, goal)
         assert np.array_equal(got.path_rc, path) and got.expanded == expanded
         assert got.cost_px == (g / UNITS_PER_PX if g >= 0 else math.inf)
+
+
+@pytest.mark.parametrize("neighbours", [8, 16])
+def test_the_open_list_grows_as_a_search_needs(neighbours):
+    """A workspace whose open list starts at 16 entries gives the same search as a roomy one."""
+    from sonarnav.services.planner import astar as A
+
+    free = np.ones((200, 300), np.uint8)
+    free[20:180, 150] = 0
+    roomy = astar(free, (100, 0), (100, 299), neighbours)
+    work = A._workspace(free.shape)
+    work.entry_cell, work.entry_next = np.empty(16, np.int32), np.empty(16, np.int32)
+    grown = astar(free, (100, 0), (100, 299), neighbours)
+    assert len(work.entry_cell) > 1000
+    assert np.array_equal(grown.path_rc, roomy.path_rc) and grown.expanded == roomy.expanded
 
 
 def _blobs(rng, shape, n, speckle):

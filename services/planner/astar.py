@@ -45,7 +45,7 @@ class SearchResult:
 
 @njit(cache=True)
 def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, octile, kappa,
-           g, parent, mark, gen, max_expanded):
+           g, parent, mark, gen, max_expanded, entry_cell, entry_next):
     """A* with a bucket queue (Dial): with integer costs and a consistent heuristic, F of a
     new entry lies within [F, F + 2 * max_units] of the entry being expanded, so a ring of
     2 * max_units + 1 LIFO buckets orders the open list in O(1). `padded` has a border of
@@ -54,8 +54,9 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
 
     `g`, `parent` and `mark` are a workspace kept between searches: a cell's G and parent hold
     for this search only where `mark` is 2 gen (reached) or 2 gen + 1 (closed), so nothing is
-    cleared: a search costs what it expands, not the grid's size. It gives up (expanded -1)
-    after `max_expanded` expansions."""
+    cleared: a search costs what it expands, not the grid's size; so are the open list's
+    entries, `entry_cell` and `entry_next`, returned (grown, if they grew). It gives up
+    (expanded -1) after `max_expanded` expansions."""
     rows, cols = padded.shape
     free = padded.ravel()
     n_nb = d_row.shape[0]
@@ -64,10 +65,7 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
     reached = 2 * gen
     done = reached + 1
     n_buckets = 2 * max_units + 1
-    head = np.full(n_buckets, -1, dtype=np.int64)
-    cap = 1 << 15
-    entry_cell = np.empty(cap, dtype=np.int32)
-    entry_next = np.empty(cap, dtype=np.int64)
+    head = np.full(n_buckets, -1, dtype=np.int32)
     sr += PAD
     sc += PAD
     gr += PAD
@@ -96,7 +94,7 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
         if mark[u] == done:
             continue  # a stale entry: u was reached more cheaply since
         if expanded == max_expanded:
-            return np.empty((0, 2), dtype=np.int32), -1, -1
+            return np.empty((0, 2), dtype=np.int32), -1, -1, entry_cell, entry_next
         mark[u] = done
         expanded += 1
         if u == goal:
@@ -119,14 +117,8 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
                 g[v] = ng
                 mark[v] = reached
                 parent[v] = u
-                if used == cap:
-                    cap *= 2
-                    grown_cell = np.empty(cap, dtype=np.int32)
-                    grown_cell[:used] = entry_cell[:used]
-                    entry_cell = grown_cell
-                    grown_next = np.empty(cap, dtype=np.int64)
-                    grown_next[:used] = entry_next[:used]
-                    entry_next = grown_next
+                if used == entry_cell.shape[0]:
+                    entry_cell, entry_next = _grown(entry_cell, entry_next, used)
                 vr = v // cols
                 fv = ng + _heuristic(vr, v - vr * cols, gr, gc, octile, kappa)
                 bb = fv % n_buckets
@@ -136,8 +128,8 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
                 used += 1
                 pending += 1
     if not found:
-        return np.empty((0, 2), dtype=np.int32), -1, expanded
-    return _path_to(parent, start, goal, cols), g[goal], expanded
+        return np.empty((0, 2), dtype=np.int32), -1, expanded, entry_cell, entry_next
+    return _path_to(parent, start, goal, cols), g[goal], expanded, entry_cell, entry_next
 
 
 @njit(cache=True, inline="always")
@@ -157,8 +149,7 @@ PAD = 2  # blocked border: the longest move is two cells
 def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_cell, entry_next):
     """`_astar` for the paper's 8 neighbours, its moves and costs written out so that the
     compiler holds them as constants (a third faster). The same moves in the same order, so
-    the same search: every path, G and expansion count is `_astar`'s (tests/test_astar.py).
-    `entry_cell` and `entry_next` are kept between searches too: returned, grown if it grew."""
+    the same search: every path, G and expansion count is `_astar`'s (tests/test_astar.py)."""
     rows, cols = padded.shape
     free = padded.ravel()
     big = np.iinfo(np.int32).max
@@ -166,7 +157,6 @@ def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_c
     done = reached + 1
     n_buckets = 2 * DIAGONAL_UNITS + 1
     head = np.full(n_buckets, -1, dtype=np.int32)
-    cap = entry_cell.shape[0]
     sr += PAD
     sc += PAD
     gr += PAD
@@ -207,14 +197,8 @@ def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_c
         gu = g[u]
         ur = u // cols
         uc = u - ur * cols
-        if used + 8 > cap:
-            cap *= 2
-            grown = np.empty(cap, dtype=np.int32)
-            grown[:used] = entry_cell[:used]
-            entry_cell = grown
-            grown = np.empty(cap, dtype=np.int32)
-            grown[:used] = entry_next[:used]
-            entry_next = grown
+        if used + 8 > entry_cell.shape[0]:
+            entry_cell, entry_next = _grown(entry_cell, entry_next, used)
         for i in range(8):  # NEIGHBOURS_8, in its order
             if i == 0:
                 dr, dc, w = -1, 0, STRAIGHT_UNITS
@@ -255,6 +239,16 @@ def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_c
     if not found:
         return np.empty((0, 2), dtype=np.int32), -1, expanded, entry_cell, entry_next
     return _path_to(parent, start, goal, cols), g[goal], expanded, entry_cell, entry_next
+
+
+@njit(cache=True)
+def _grown(entry_cell, entry_next, used):
+    """The open list's entries in arrays twice as long, the first `used` kept."""
+    cell = np.empty(2 * entry_cell.shape[0], dtype=np.int32)
+    cell[:used] = entry_cell[:used]
+    nxt = np.empty(2 * entry_next.shape[0], dtype=np.int32)
+    nxt[:used] = entry_next[:used]
+    return cell, nxt
 
 
 @njit(cache=True)
@@ -337,8 +331,9 @@ def astar(free: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
         path, g, expanded, work.entry_cell, work.entry_next = _astar_8(
             work.padded, *cells, work.g, work.parent, work.mark, work.gen, budget, work.entry_cell, work.entry_next)
     else:
-        path, g, expanded = _astar(work.padded, *cells, d_row, d_col, units, long, int(units.max()), nb.octile, kappa,
-                                   work.g, work.parent, work.mark, work.gen, budget)
+        path, g, expanded, work.entry_cell, work.entry_next = _astar(
+            work.padded, *cells, d_row, d_col, units, long, int(units.max()), nb.octile, kappa,
+            work.g, work.parent, work.mark, work.gen, budget, work.entry_cell, work.entry_next)
     if expanded < 0:
         return SearchResult(path, math.inf, int(max_expanded), complete=False)
     cost = g / nb.units_per_px if g >= 0 else math.inf
@@ -355,7 +350,7 @@ class _Workspace:
         self.parent = np.zeros(rows * cols, np.int32)
         self.mark = np.zeros(rows * cols, np.int32)
         self.gen = 0
-        self.entry_cell = np.empty(1 << 16, np.int32)  # the open list's entries (`_astar_8`)
+        self.entry_cell = np.empty(1 << 16, np.int32)  # the open list's entries
         self.entry_next = np.empty(1 << 16, np.int32)
 
 
