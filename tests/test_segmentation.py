@@ -168,6 +168,34 @@ def test_the_median_along_range_is_the_median(k):
     assert np.array_equal(median_along_range(ping, k), expected.astype(np.uint8))
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_components_are_opencvs_default_labelling(threads):
+    """BBDT, chosen for its speed, labels and measures as the default algorithm does: on
+    speckle, blobs and a realistic ping's candidates, into a buffer of their own or not."""
+    import cv2
+    from sonarnav.services.segmentation.core import components
+    rng = np.random.default_rng(threads)
+    images = []
+    for k in range(40):
+        binary = (rng.random((rng.integers(1, 300), rng.integers(1, 500))) < rng.uniform(0.01, 0.6)).astype(np.uint8)
+        images.append(cv2.medianBlur(binary * 255, 3) if k % 2 else binary)
+    ping = render_ping(REALISTIC, np.zeros(2), 0.0, [(0.0, 10.0, 0.5), (-4.0, 18.0, 1.0)], rng)
+    images.append(((ping > 60) * 255).astype(np.uint8))
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(threads)
+    try:
+        for binary in images:
+            expected = cv2.connectedComponentsWithStats(binary, connectivity=8)
+            buffer = np.full(binary.size + 1, 7, np.int32)
+            for got in (components(binary), components(binary, buffer[:-1].reshape(binary.shape))):
+                assert got[0] == expected[0]
+                for a, b in zip(got[1:], expected[1:]):
+                    assert np.array_equal(a, b)
+            assert np.array_equal(buffer[:-1], expected[1].ravel()) and buffer[-1] == 7
+    finally:
+        cv2.setNumThreads(before)
+
+
 def test_on_the_papers_images_both_domains_find_the_same_obstacles():
     rng = np.random.default_rng(1)
     for _ in range(15):

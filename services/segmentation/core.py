@@ -31,6 +31,15 @@ SEED_SLACK = 5
 COARSE = 4  # the adaptive threshold's background is found on a fan this many times coarser
 
 
+def components(binary: np.ndarray, labels: np.ndarray | None = None):
+    """cv2.connectedComponentsWithStats, 8-connected, by the BBDT algorithm: the same labels and
+    stats as the default (Spaghetti; tests hold them to it), whose statistics OpenCV 5.1 gathers
+    three times slower on one thread (250 against 90 µs on a ping's 120 x 500 samples; on two
+    threads both take 150 µs).
+    `labels`: an int32 array of the image's shape to write the labels into."""
+    return cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S, cv2.CCL_BBDT, labels)
+
+
 @dataclass(frozen=True)
 class SegmentationParams:
     threshold_mode: str = "adaptive"  # "fixed": the paper's; "adaptive": above the local background
@@ -108,6 +117,7 @@ class Segmenter:
         self._fan_mask = geometry.mask.astype(np.float32)
         self._polar_key = None
         self._polar: PolarTables | None = None
+        self._labels_or_none: np.ndarray | None = None
 
     def fan_image(self, intensities, beam_angles_rad, start_range_m, range_resolution_m) -> np.ndarray:
         return self.scan_convert(intensities, beam_angles_rad, start_range_m, range_resolution_m)
@@ -130,7 +140,7 @@ class Segmenter:
         binary = self.threshold(filtered)
         if p.open_kernel_px > 1:
             binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, self._open_kernel)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+        n, labels, stats, _ = components(binary)
         detections = []
         for i in range(1, n):
             area = int(stats[i, cv2.CC_STAT_AREA])
@@ -181,10 +191,17 @@ class Segmenter:
                 & (smoothed > local + (p.adaptive_margin - slack)) & (smoothed > p.adaptive_floor - slack)
             weak = (excess > p.adaptive_margin - slack) & (filtered > p.adaptive_floor - slack)
         binary = weak.astype(np.uint8) * 255
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(binary, connectivity=8)
+        # the labels are written into a buffer one longer, whose last entry stays 0: fan pixels
+        # off the ping point there (a copy of the labels with a 0 appended cost 35 µs a ping)
+        size = binary.size
+        if self._labels_or_none is None or self._labels_or_none.size != size + 1:
+            self._labels_or_none = np.zeros(size + 1, np.int32)
+        labels_or_none = self._labels_or_none
+        n, labels, stats, centroids = components(binary, labels_or_none[:size].reshape(binary.shape))
         if n <= 1:
             return [], binary
-        flat = labels.ravel()
+        if not np.shares_memory(labels, labels_or_none):  # (OpenCV wrote them elsewhere)
+            labels_or_none = np.append(labels.ravel(), 0)
         # a component's area in fan pixels (samples x their mean range x the beam spacing): the
         # small ones are dropped here
         # (and so are those whose seeds cover less: the fan's blob grows from them)
@@ -193,7 +210,6 @@ class Segmenter:
         seed_area = np.bincount(labels[strong], minlength=n) * sample_area
         candidates = np.nonzero((area >= p.min_area_px) & (seed_area >= p.min_area_px))[0]
         candidates = candidates[candidates > 0]
-        labels_or_none = np.append(flat, 0)  # fan pixels off the ping point past the end, at 0
         pad = p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1
         ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
         if p.contrast_min > 0:
@@ -216,6 +232,10 @@ class Segmenter:
             else:
                 near = tables.background_at_pixels(background, r0, r1, c0, c1)
                 above = (values > near + p.adaptive_margin) & (values > p.adaptive_floor)
+            # the blob is some of these pixels (an opening only takes more away): most
+            # candidates, a patch of seabed, have none, and need go no further
+            if cv2.countNonZero(above.view(np.uint8)) < p.min_area_px:
+                continue
             # the component's own pixels, and one more all round (an opening must not lose its
             # edge, which another sample may show)
             own = cv2.dilate((labels_or_none[samples] == i).astype(np.uint8), self._one_pixel)
@@ -225,7 +245,7 @@ class Segmenter:
             if cv2.countNonZero(blob) < p.min_area_px:
                 continue
             # the fan may see apart what the ping's samples joined: each of its blobs is one
-            n_fan, fan_labels, fan_stats, _ = cv2.connectedComponentsWithStats(blob, connectivity=8)
+            n_fan, fan_labels, fan_stats, _ = components(blob)
             for j in range(1, n_fan):
                 fan_area = fan_stats[j, cv2.CC_STAT_AREA]
                 if fan_area < p.min_area_px:
@@ -265,7 +285,7 @@ class Segmenter:
             return [self._detection(pts, area, mean_intensity, protection_radius_m)]
         xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
         if float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) <= 2 * piece:
-            return [self._detection(pts, area, mean_intensity, protection_radius_m)]
+            return [self._detection(pts, area, mean_intensity, protection_radius_m, xy=xy)]
         cells = np.floor(xy / piece).astype(np.int64)
         _, group = np.unique(cells, axis=0, return_inverse=True)
         pieces = [pts[group.ravel() == g] for g in range(int(group.max()) + 1)]
@@ -274,9 +294,11 @@ class Segmenter:
                 for part in pieces if len(part) >= max(3, self.params.min_area_px // 4)]
 
     def _detection(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
-                   shape: str | None = None, circle_fit: str | None = None) -> Detection:
+                   shape: str | None = None, circle_fit: str | None = None,
+                   xy: np.ndarray | None = None) -> Detection:
         """The fitted circle or ellipse of a blob given as fan pixels (x = col, y = row);
-        `shape` and `circle_fit` override the params' (an extended echo's pieces)."""
+        `shape` and `circle_fit` override the params' (an extended echo's pieces); `xy`: the
+        pixels in metres, when the caller has them already."""
         p = self.params
         fit_shape, circle_fit = shape or p.shape, circle_fit or p.circle_fit
         res = self.geometry.resolution_m
@@ -300,7 +322,7 @@ class Segmenter:
             orientation = 0.0
             shape = "circle"
         else:
-            centre, a, footprint = self._circle_behind_front(pts)
+            centre, a, footprint = self._circle_behind_front(pts, xy)
             b = a
             orientation = 0.0
             shape = "circle"
@@ -309,14 +331,15 @@ class Segmenter:
         return Detection(shape, (float(centre[0]), float(centre[1])), (float(a), float(b)),
                          float(orientation), protection, area, mean_intensity)
 
-    def _circle_behind_front(self, pts: np.ndarray) -> tuple[np.ndarray, float, float]:
+    def _circle_behind_front(self, pts: np.ndarray, xy: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
         """A sonar sees the near side of an obstacle (the far side is in its own shadow), so
         the circle is not the one enclosing the blob: its radius is half the blob's width
         across the bearing, less the beam's smear, and its centre lies that radius behind the
         blob's front. On a filled disc (the paper's clean images) this is the disc itself.
         Returns (centre, radius, beam footprint) in metres."""
         res = self.geometry.resolution_m
-        xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
+        if xy is None:
+            xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
         mx, my = xy.mean(axis=0)
         beta = math.atan2(mx, my)
         sb, cb = math.sin(beta), math.cos(beta)
