@@ -196,6 +196,42 @@ def test_components_are_opencvs_default_labelling(threads):
         cv2.setNumThreads(before)
 
 
+def _first_hits_disc_by_disc(ray_angles_rad, local):
+    """The rays' nearest discs the plain way, one disc after another (the oracle)."""
+    ux, uy = np.sin(ray_angles_rad), np.cos(ray_angles_rad)
+    hit, cos_inc = np.full(ray_angles_rad.shape, np.inf), np.zeros(ray_angles_rad.shape)
+    which = np.full(ray_angles_rad.shape, -1)
+    for k, (ox, oy, radius) in enumerate(local):
+        proj = ux * ox + uy * oy
+        disc = radius * radius - (ox * ox + oy * oy) + proj * proj
+        ok = disc >= 0
+        t = np.where(ok, proj - np.sqrt(np.where(ok, disc, 0.0)), np.inf)
+        t = np.where(t >= 0, t, np.where(ok & (proj >= 0), 0.0, np.inf))
+        nearer = t < hit
+        nx, ny = (t * ux - ox) / radius, (t * uy - oy) / radius
+        cos_inc = np.where(nearer, np.abs(nx * ux + ny * uy), cos_inc)
+        hit = np.where(nearer, t, hit)
+        which[nearer] = k
+    return hit, cos_inc, which
+
+
+def test_first_hits_of_all_discs_at_once_are_those_disc_by_disc():
+    from sonarnav.services.sonar.core import first_hits
+    rays = REALISTIC.ray_angles_rad
+    rng = np.random.default_rng(4)
+    for k in range(60):
+        local = [(float(rng.uniform(-15, 15)), float(rng.uniform(-2, 30)), float(rng.uniform(0.05, 2.0)))
+                 for _ in range(rng.integers(1, 15))]
+        if k % 3 == 0:
+            local += [local[0], (0.0, 0.3, 0.5)]  # a disc twice (the first keeps its rays), the sonar inside one
+        which = np.full(rays.shape, -1)
+        with np.errstate(invalid="ignore"):
+            hit, cos_inc = first_hits(rays, local, which)
+            expected = _first_hits_disc_by_disc(rays, local)
+        assert np.array_equal(hit, expected[0]) and np.array_equal(cos_inc, expected[1])
+        assert np.array_equal(which, expected[2])
+
+
 def test_on_the_papers_images_both_domains_find_the_same_obstacles():
     rng = np.random.default_rng(1)
     for _ in range(15):

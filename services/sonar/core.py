@@ -318,7 +318,10 @@ def _speckle(params: SonarParams, shape, rng) -> np.ndarray:
         return np.ones(shape, np.float32)
     table = speckle_quantiles(float(params.speckle_looks))
     u = rng.random(shape, dtype=np.float32)
-    return table.take((u * np.float32(len(table))).astype(np.int32).clip(0, len(table) - 1))
+    u *= np.float32(len(table))
+    index = u.astype(np.int32)
+    np.minimum(index, len(table) - 1, out=index)  # (u >= 0: no lower bound to hold)
+    return table.take(index)
 
 
 @functools.lru_cache(maxsize=8)
@@ -379,20 +382,29 @@ def first_hits(ray_angles_rad: np.ndarray, local, which: np.ndarray | None = Non
         cos_inc, hit = np.where(nearer, c, cos_inc), np.where(nearer, t, hit)
         if which is not None:
             which[nearer] = k
-    for k, (ox, oy, radius) in enumerate(local):
-        proj = ux * ox + uy * oy
-        disc = radius * radius - (ox * ox + oy * oy) + proj * proj
-        ok = disc >= 0
-        t = np.where(ok, proj - np.sqrt(np.where(ok, disc, 0.0)), np.inf)
-        t = np.where(t >= 0, t, np.where(ok & (proj >= 0), 0.0, np.inf))  # a sonar inside an obstacle
-        nearer = t < hit
-        if nearer.any():
-            nx = (t * ux - ox) / radius
-            ny = (t * uy - oy) / radius
-            cos_inc = np.where(nearer, np.abs(nx * ux + ny * uy), cos_inc)
-            hit = np.where(nearer, t, hit)
-            if which is not None:
-                which[nearer] = k
+    if not len(local):
+        return hit, cos_inc
+    # every disc on every ray at once (a row each), then the nearest: argmin takes the first of
+    # equal ranges, as a disc must be strictly nearer to take a ray from one before it
+    ox, oy, radius = (np.array(column, dtype=float)[:, None] for column in list(zip(*local))[:3])
+    # (the scalar part in Python, as it was computed disc by disc)
+    c = np.array([r * r - (x * x + y * y) for x, y, r, *_ in local], dtype=float)[:, None]
+    proj = ux * ox + uy * oy
+    disc = c + proj * proj
+    ok = disc >= 0
+    t = np.where(ok, proj - np.sqrt(np.where(ok, disc, 0.0)), np.inf)
+    t = np.where(t >= 0, t, np.where(ok & (proj >= 0), 0.0, np.inf))  # a sonar inside an obstacle
+    k = np.argmin(t, axis=0)
+    t = np.take_along_axis(t, k[None, :], axis=0)[0]
+    nearer = t < hit
+    if nearer.any():
+        ox, oy, radius = ox[k, 0], oy[k, 0], radius[k, 0]
+        nx = (t * ux - ox) / radius
+        ny = (t * uy - oy) / radius
+        cos_inc = np.where(nearer, np.abs(nx * ux + ny * uy), cos_inc)
+        hit = np.where(nearer, t, hit)
+        if which is not None:
+            which[nearer] = k[nearer]
     return hit, cos_inc
 
 
@@ -491,10 +503,19 @@ def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndar
         beams += params.surface_profile[None, :] * _surface_patches(params, rng)
     if params.ringing_level > 0:
         beams += params.ringing_profile[None, :] * np.float32(max(0.0, rng.normal(1.0, 0.2)))
-    image = beams * _speckle(params, beams.shape, rng)
+    # (in place from here: the same operations in the same order, without a 240 kB array each)
+    image = beams
+    image *= _speckle(params, beams.shape, rng)
     # reverberation (shadowed with the seabed) and TVG-raised receiver noise add as powers
     if params.noise_floor > 0 or params.receiver_noise > 0:
-        noise_var = np.square(np.clip(lit, 0.0, 1.0) * np.float32(params.noise_floor)) + params.receiver_noise_var
+        noise_var = np.clip(lit, 0.0, 1.0, out=lit)
+        noise_var *= np.float32(params.noise_floor)
+        np.square(noise_var, out=noise_var)
+        noise_var += params.receiver_noise_var
         u = rng.random(image.shape, dtype=np.float32)
-        image += np.sqrt(-2.0 * noise_var * np.log1p(-u))  # Rayleigh of that variance
-    return np.clip(image, 0, 255).astype(np.uint8)
+        np.negative(u, out=u)
+        np.log1p(u, out=u)
+        noise_var *= -2.0
+        noise_var *= u
+        image += np.sqrt(noise_var, out=noise_var)  # Rayleigh of that variance
+    return np.clip(image, 0, 255, out=image).astype(np.uint8)
