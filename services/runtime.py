@@ -107,6 +107,8 @@ class Service:
     publishes: tuple[str, ...] = ()
     period_s: float | None = None  # iterate() cadence in clock seconds; None: never
     keep_all: bool = False  # every message in order (a bounded queue) instead of the latest per key
+    queue_capacity: int = 2000  # with keep_all: the messages held before the oldest is dropped
+    nice: int = 0  # added to the process's nice value at start, by a service that gives way to the others
     watch_alive: str | None = None  # liveliness tokens to follow (a key-expression chunk: "shore-$*")
 
     def __init__(self, params: Any, bus: Bus):
@@ -385,7 +387,9 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
     stop = stop or StopFlag()
     rt: RuntimeConfig = cfg.runtime
     vehicle = rt.vehicle
-    mailbox = Mailbox(keep_all=service_cls.keep_all)
+    if service_cls.nice:
+        os.nice(service_cls.nice)  # before Zenoh's and Rerun's threads start: they inherit it
+    mailbox = Mailbox(keep_all=service_cls.keep_all, capacity=service_cls.queue_capacity)
     clock = SimClockSource() if rt.clock == "sim" else None
     ages = InputAges()
 
@@ -436,11 +440,14 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
         token = session.liveliness().declare_token(K.alive_key(vehicle, rt.instance or service_cls.name))
 
         def publish_status(state: str, t: float | None) -> None:
+            detail = {k: float(v) for k, v in service.detail().items()}
+            if service_cls.keep_all:
+                detail["queued"] = float(mailbox.pending())  # the backlog (the monitor's, at a high --speed)
             st = m.Status(service=service_cls.name, stamp_s=max(0.0, t or 0.0), state=state,
                           mission_id=service.mission_id, received=dict(mailbox.received),
                           rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),
                           published=bus.published, last_error=mailbox.last_error[:500],
-                          detail={k: float(v) for k, v in service.detail().items()}, instance=rt.instance,
+                          detail=detail, instance=rt.instance,
                           input_age_s=ages.take_window(), max_input_age_s=round(ages.max_s, 4))
             status_pub.put(encode(st))
 

@@ -56,3 +56,44 @@ def test_a_queue_puts_back_what_a_pass_did_not_reach_in_order_and_within_capacit
     box.requeue([("sensors/sonar/ping", 1), ("sensors/sonar/ping", 2), ("sensors/sonar/ping", 3)])
     assert [msg for _, msg in box.drain()] == [2, 3, 4]  # full: the oldest goes, and is counted
     assert box.overwritten == {"sensors/sonar/ping": 1}
+
+
+def test_the_recording_catches_up_before_the_monitor_is_stopped(tmp_path):
+    """At a high --speed the monitor falls behind: the launcher stops the other services, waits
+    until the monitor reports nothing queued, and says what the recording lacks."""
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    launcher = sim.Launcher(tmp_path)
+    for name in ("planner", "monitor"):  # real processes, stopped by real signals
+        launcher.logs[name] = open(tmp_path / f"{name}.log", "ab")
+        launcher.procs[name] = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    ev, lock = sim.Evaluation(vehicle_radius_m=0.5), threading.Lock()
+
+    def monitor_status(queued):
+        st = m.Status(service="monitor", stamp_s=1.0, state="running", overwritten={"sim/truth": 7},
+                      detail={"queued": float(queued)})
+        with lock:
+            ev.on_status(st)
+
+    monitor_status(900)
+    said = []
+    threading.Timer(0.5, monitor_status, (0,)).start()
+    t0 = time.monotonic()
+    try:
+        lacks = sim._let_the_recording_catch_up(launcher, ev, lock, said.append)
+        assert 0.4 < time.monotonic() - t0 < 5.0
+        assert lacks == {"recording_dropped_messages": 7, "recording_unwritten_messages": 0}
+        assert launcher.procs["planner"].poll() is not None and launcher.procs["monitor"].poll() is None
+        assert said == ["  the recording is 900 messages behind the run: waiting for the monitor to write them"]
+    finally:
+        report = launcher.stop_all()
+    assert set(report) == {"planner", "monitor"} and all(r["clean"] for r in report.values())
+    text = sim.summary_text({"scenario": "s", "outcome": "arrived", "reached_goal": True,
+                             "final_position_m": [0, 0], "final_position_error_m": 0.1, "time_to_goal_s": 1.0,
+                             "min_inoffensive_distance_m": 1.0, "collided": False, "replans": 1,
+                             "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
+                             "sim_time_s": 1.0, "wall_time_s": 1.0, **lacks})
+    assert "RECORDING INCOMPLETE   the monitor fell behind and did not record 7 messages (7 dropped" in text

@@ -44,6 +44,8 @@ SETTLE_S = 3.0  # simulated seconds run on after arrival, so the recording shows
 # A service acting on inputs older than this (simulated seconds: five pings) has fallen behind
 # the simulated clock: the machine does not keep up with the run's --speed.
 BEHIND_S = 0.5
+# Wall seconds the monitor may take, once a run is over, to record what it has queued.
+RECORDING_CATCH_UP_S = 30.0
 PING_KEYS = ("sensors/sonar/ping", "perception/obstacles")  # one per ping, for segmentation and the planner
 
 
@@ -198,6 +200,7 @@ class Launcher:
         self.args: dict[str, list[str]] = {}
         self.restarts: dict[str, list[float]] = {}
         self.pending: dict[str, float] = {}  # name -> when to restart
+        self.stopped: dict[str, dict] = {}  # name -> how it ended
         (out / "logs").mkdir(parents=True, exist_ok=True)
         (out / "config").mkdir(parents=True, exist_ok=True)
 
@@ -263,17 +266,18 @@ class Launcher:
         p.send_signal(signal.SIGKILL)
         return p.pid
     def stop(self, names: list[str]) -> dict[str, dict]:
-        """SIGTERM, then SIGKILL after STOP_TIMEOUT_S; reports how each one ended."""
-        report = {}
+        """SIGTERM, then SIGKILL after STOP_TIMEOUT_S; reports how each one ended (one stopped
+        before, as it ended then)."""
+        names = [n for n in names if n in self.procs]
+        report = {n: self.stopped[n] for n in names if n in self.stopped}
+        names = [n for n in names if n not in self.stopped]
         t0 = time.monotonic()
         for n in names:
-            p = self.procs.get(n)
-            if p is not None and p.poll() is None:
+            p = self.procs[n]
+            if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
         for n in names:
-            p = self.procs.get(n)
-            if p is None:
-                continue
+            p = self.procs[n]
             clean = True
             try:
                 p.wait(timeout=max(0.05, STOP_TIMEOUT_S - (time.monotonic() - t0)))
@@ -281,14 +285,16 @@ class Launcher:
                 clean = False
                 p.kill()
                 p.wait()
-            report[n] = {"exit_code": p.returncode, "stopped_within_s": round(time.monotonic() - t0, 3),
-                         "clean": clean}
+            report[n] = self.stopped[n] = {"exit_code": p.returncode,
+                                           "stopped_within_s": round(time.monotonic() - t0, 3), "clean": clean}
             self.logs[n].close()
         return report
 
     def stop_all(self) -> dict[str, dict]:
-        services = [n for n in self.procs if n != "router"]
-        report = self.stop(services)
+        """The services, the monitor once they have stopped (it records what they sent last),
+        and the router."""
+        report = self.stop([n for n in self.procs if n not in ("router", "monitor")])
+        report.update(self.stop(["monitor"]))
         report.update(self.stop(["router"]))
         return report
 
@@ -493,6 +499,8 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 result.update(_summarise(sc, ev, outcome, wall_run))
             result["faults"] = fault_log
             result["restarts"] = {n: len(ts) for n, ts in launcher.restarts.items()}
+            if "monitor" in launcher.procs:
+                result.update(_let_the_recording_catch_up(launcher, ev, lock, lambda text: _say(quiet, text)))
             for s in subs:
                 s.undeclare()
         result["rejected_messages"] = {n: sum(s.rejected.values()) for n, s in statuses.items()}
@@ -583,6 +591,27 @@ def _ended(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, err: float) 
     return f"{outcome.replace('_', ' ')} ({ev.guidance_state or 'no guidance'}), {err:.2f} m from the goal"
 
 
+def _let_the_recording_catch_up(launcher: Launcher, ev: Evaluation, lock, say) -> dict:
+    """Stops every service but the monitor and the router, then waits (up to
+    RECORDING_CATCH_UP_S) until the monitor reports nothing queued: at a high --speed it gives
+    way to the control services and falls behind. What the recording lacks, for result.json."""
+    launcher.stop([n for n in launcher.procs if n not in ("monitor", "router")])
+    deadline = time.monotonic() + RECORDING_CATCH_UP_S
+    told = False
+    while True:
+        with lock:
+            st = ev.statuses.get("monitor")
+        queued = int(st.detail.get("queued", 0)) if st is not None else 0
+        if queued == 0 or time.monotonic() > deadline or launcher.procs["monitor"].poll() is not None:
+            break
+        if not told and queued >= 100:  # (a few, the last pass's, are not worth a line)
+            say(f"  the recording is {queued} messages behind the run: waiting for the monitor to write them")
+            told = True
+        time.sleep(0.1)
+    dropped = sum(st.overwritten.values()) if st is not None else 0
+    return {"recording_dropped_messages": dropped, "recording_unwritten_messages": queued}
+
+
 def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float],
                 behind_from_s: dict[str, float]) -> dict:
     """How far each service lagged the simulated clock (the oldest input it acted on), which
@@ -629,6 +658,11 @@ def summary_text(result: dict) -> str:
                      f"{result['fell_behind'][worst]:.2f} s old (simulated){first}; the machine did not keep up "
                      f"with the speed")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
+    lost = result.get("recording_dropped_messages", 0) + result.get("recording_unwritten_messages", 0)
+    if lost:
+        lines.append(f"  RECORDING INCOMPLETE   the monitor fell behind and did not record {lost} messages "
+                     f"({result.get('recording_dropped_messages', 0)} dropped from its full queue, "
+                     f"{result.get('recording_unwritten_messages', 0)} still queued when it was stopped)")
     unclean = [n for n, r in result.get("shutdown", {}).items() if not r["clean"]]
     if unclean:
         lines.append(f"  UNCLEAN SHUTDOWN       {', '.join(unclean)} needed SIGKILL")

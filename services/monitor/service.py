@@ -100,6 +100,10 @@ class Monitor(Service):
     subscribes = tuple(s for s in K.TOPICS if s not in ("sim/clock", "sim/control"))
     publishes = ("telemetry/sonar/fan",)
     keep_all = True  # every frame is recorded, not just the latest
+    # A backlog of some seconds at a high --speed (a tenth of the messages are pings of 60 kB:
+    # some 60 MB when full), which `sonarnav sim` waits for at the end of a run; beyond it,
+    # the oldest are dropped, and the status counts them.
+    queue_capacity = 10000
 
     def __init__(self, params: MonitorParams, bus):
         super().__init__(params, bus)
