@@ -108,7 +108,6 @@ class Service:
     period_s: float | None = None  # iterate() cadence in clock seconds; None: never
     keep_all: bool = False  # every message in order (a bounded queue) instead of the latest per key
     queue_capacity: int = 2000  # with keep_all: the messages held before the oldest is dropped
-    nice: int = 0  # added to the process's nice value at start, by a service that gives way to the others
     watch_alive: str | None = None  # liveliness tokens to follow (a key-expression chunk: "shore-$*")
 
     def __init__(self, params: Any, bus: Bus):
@@ -387,8 +386,6 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
     stop = stop or StopFlag()
     rt: RuntimeConfig = cfg.runtime
     vehicle = rt.vehicle
-    if service_cls.nice:
-        os.nice(service_cls.nice)  # before Zenoh's and Rerun's threads start: they inherit it
     mailbox = Mailbox(keep_all=service_cls.keep_all, capacity=service_cls.queue_capacity)
     clock = SimClockSource() if rt.clock == "sim" else None
     ages = InputAges()
