@@ -11,6 +11,7 @@ key), so a simulation can run faster than real time; on a boat it is the system 
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import logging
 import os
@@ -435,6 +436,11 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
             subscribers.append(session.liveliness().declare_subscriber(
                 K.alive_key(vehicle, service_cls.watch_alive), on_token, history=True))
         token = session.liveliness().declare_token(K.alive_key(vehicle, rt.instance or service_cls.name))
+        # What start-up made (modules, numba's and Zenoh's objects: 140 000 in the planner) lives
+        # as long as the process: frozen, Python's full collections no longer walk it (40 ms each
+        # in the planner, a pause of its loop, against 0.01 ms).
+        gc.collect()
+        gc.freeze()
 
         def publish_status(state: str, t: float | None) -> None:
             detail = {k: float(v) for k, v in service.detail().items()}

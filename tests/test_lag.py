@@ -78,13 +78,14 @@ def test_the_recording_catches_up_before_the_monitor_is_stopped(tmp_path):
         with lock:
             ev.on_status(st)
 
-    monitor_status(900)
+    monitor_status(0)  # sent before the others stopped: what they sent last is not in it
     said = []
-    threading.Timer(0.5, monitor_status, (0,)).start()
+    threading.Timer(0.3, monitor_status, (900,)).start()
+    threading.Timer(0.6, monitor_status, (0,)).start()
     t0 = time.monotonic()
     try:
         lacks = sim._let_the_recording_catch_up(launcher, ev, lock, said.append)
-        assert 0.4 < time.monotonic() - t0 < 5.0
+        assert 0.5 < time.monotonic() - t0 < 5.0
         assert lacks == {"recording_dropped_messages": 7, "recording_unwritten_messages": 0}
         assert launcher.procs["planner"].poll() is not None and launcher.procs["monitor"].poll() is None
         assert said == ["  the recording is 900 messages behind the run: waiting for the monitor to write them"]

@@ -596,13 +596,17 @@ def _let_the_recording_catch_up(launcher: Launcher, ev: Evaluation, lock, say) -
     RECORDING_CATCH_UP_S) until the monitor reports nothing queued: at a high --speed it gives
     way to the control services and falls behind. What the recording lacks, for result.json."""
     launcher.stop([n for n in launcher.procs if n not in ("monitor", "router")])
+    with lock:
+        before = ev.statuses.get("monitor")
     deadline = time.monotonic() + RECORDING_CATCH_UP_S
     told = False
     while True:
         with lock:
             st = ev.statuses.get("monitor")
         queued = int(st.detail.get("queued", 0)) if st is not None else 0
-        if queued == 0 or time.monotonic() > deadline or launcher.procs["monitor"].poll() is not None:
+        # a status sent since the others stopped (one from before does not count what they sent last)
+        if (st is not before and queued == 0) or time.monotonic() > deadline \
+                or launcher.procs["monitor"].poll() is not None:
             break
         if not told and queued >= 100:  # (a few, the last pass's, are not worth a line)
             say(f"  the recording is {queued} messages behind the run: waiting for the monitor to write them")
