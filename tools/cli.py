@@ -367,6 +367,13 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"sonarnav sim: --kill {spec!r}: no service {name!r}; the services are {', '.join(SERVICES)}",
                       file=sys.stderr)
                 return 2
+        import signal
+
+        def stop(signum, frame):  # as Ctrl-C does: sim.run's finally stops every process it started
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)  # (once: a second must not cut that short)
+            raise KeyboardInterrupt
+
+        signal.signal(signal.SIGTERM, stop)
         try:
             instruments = ()
             if args.instruments:
@@ -380,6 +387,9 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt:
+            print("sonarnav sim: stopped before the run's end; every process it started has stopped", file=sys.stderr)
+            return 130
         print(json.dumps(result, indent=2) if args.json else sim.summary_text(result))
         return 0 if not result.get("error") and result.get("reached_goal") is not None else 1
     if args.command == "service":

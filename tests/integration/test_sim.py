@@ -187,3 +187,59 @@ def test_harbour_quay_over_zenoh(tmp_path):
     walls = [c for c in RrdReader(out / "recording.rrd").store().stream() if c.entity_path == "/world/walls"]
     assert walls and any("LineStrips3D:strips" in n for c in walls for n in c.to_record_batch().schema.names)
     assert all(s["clean"] for s in r["shutdown"].values())
+
+
+def _children(pid):
+    """The PIDs of the processes `pid` started (the router and the services)."""
+    from pathlib import Path
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    found.append(int(d.name))
+            except (OSError, IndexError, ValueError):
+                pass  # gone meanwhile
+    return found
+
+
+def _alive(pid):
+    from pathlib import Path
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_sigterm_mid_run_stops_every_process_the_sim_started(tmp_path):
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "sonarnav.tools.cli", "sim", "paper-static", "--out", str(out),
+                             "--quiet", "--speed", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=child_env(tmp_path))
+    children = []
+    try:
+        deadline = time.monotonic() + 60
+        while not ((out / "logs" / "monitor.log").exists() and "running" in (out / "logs" / "monitor.log").read_text()):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.2)
+        time.sleep(2.0)  # under way
+        children = _children(proc.pid)
+        assert len(children) == 9  # the router, the plant, the sonar ... the monitor
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=15)
+        stopped_s = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        left = [pid for pid in children if _alive(pid)]
+        for pid in left:  # (were the test to fail, nothing of it is left running)
+            os.kill(pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "every process it started has stopped" in err
+    assert left == []
+    assert stopped_s < 5.0  # each of its three groups within the 2 s a process has, in practice far less
