@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -347,8 +348,24 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _interrupt(signum, frame):
+    """SIGTERM as Ctrl-C: the command's own clean-up runs (a run stops the processes it started)."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # (once: a second must not cut that short)
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.command not in ("service", "router"):  # (which stop on their own, as systemd expects)
+        signal.signal(signal.SIGTERM, _interrupt)  # (the recorder and the simulated instruments set their own)
+    try:
+        return _command(args)
+    except KeyboardInterrupt:
+        print(f"sonarnav {args.command}: stopped before its end", file=sys.stderr)
+        return 130
+
+
+def _command(args: argparse.Namespace) -> int:
     if args.command == "sim":
         from . import sim
         from ..services.config import ConfigError
@@ -367,13 +384,6 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"sonarnav sim: --kill {spec!r}: no service {name!r}; the services are {', '.join(SERVICES)}",
                       file=sys.stderr)
                 return 2
-        import signal
-
-        def stop(signum, frame):  # as Ctrl-C does: sim.run's finally stops every process it started
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)  # (once: a second must not cut that short)
-            raise KeyboardInterrupt
-
-        signal.signal(signal.SIGTERM, stop)
         try:
             instruments = ()
             if args.instruments:
