@@ -281,10 +281,14 @@ def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] =
     failures = 0
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = [pool.submit(run_one, t) for t in todo]
-        for f in as_completed(futures):
-            rows.append(f.result())
-            failures += not rows[-1]["success"]
-            _progress(len(rows), runs, t0, failures)
+        try:
+            for f in as_completed(futures):
+                rows.append(f.result())
+                failures += not rows[-1]["success"]
+                _progress(len(rows), runs, t0, failures)
+        except BaseException:  # Ctrl-C, SIGTERM: the runs going on end, the others never start
+            pool.shutdown(cancel_futures=True)
+            raise
     sys.stderr.write("\n")
     rows.sort(key=lambda r: r["run"])
     wall = time.monotonic() - t0

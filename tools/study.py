@@ -458,12 +458,17 @@ def run_study(study: str, out_dir: str, workers: int | None = None, quick: bool 
     done: dict[str, Outcome] = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(run_variant, v): v for v in todo}
-        for i, f in enumerate(as_completed(futures), 1):
-            o = f.result()
-            done[o.variant.label] = o
-            r = o.result
-            print(f"  [{i}/{len(todo)}] {o.variant.label}: {r['outcome']}, min ID {_fmt(r['min_inoffensive_distance_m'])} m"
-                  f"{', COLLISION' if r['collided'] else ''} ({o.wall_s:.1f} s)", file=sys.stderr, flush=True)
+        try:
+            for i, f in enumerate(as_completed(futures), 1):
+                o = f.result()
+                done[o.variant.label] = o
+                r = o.result
+                print(f"  [{i}/{len(todo)}] {o.variant.label}: {r['outcome']}, min ID "
+                      f"{_fmt(r['min_inoffensive_distance_m'])} m{', COLLISION' if r['collided'] else ''} "
+                      f"({o.wall_s:.1f} s)", file=sys.stderr, flush=True)
+        except BaseException:  # Ctrl-C, SIGTERM: the runs going on end, the others never start
+            pool.shutdown(cancel_futures=True)
+            raise
     outcomes = [done[v.label] for v in todo]
     rows = [row(o) for o in outcomes]
     (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
