@@ -361,7 +361,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _command(args)
     except KeyboardInterrupt:
-        print(f"sonarnav {args.command}: stopped before its end", file=sys.stderr)
+        print(f"sonarnav {args.command}: stopped before its end; every process it started has stopped",
+              file=sys.stderr)
         return 130
 
 
@@ -397,9 +398,6 @@ def _command(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2
-        except KeyboardInterrupt:
-            print("sonarnav sim: stopped before the run's end; every process it started has stopped", file=sys.stderr)
-            return 130
         print(json.dumps(result, indent=2) if args.json else sim.summary_text(result))
         return 0 if not result.get("error") and result.get("reached_goal") is not None else 1
     if args.command == "service":

@@ -33,6 +33,7 @@ from ..services.walls import WallSpec
 from . import inproc
 from . import scenario as scenario_mod
 from .scenario import Scenario
+from .study import pending_cancelled_on_stop
 
 CLASSES = ("scattered", "channel", "quay_wall", "berth", "head_on", "crossing", "overtaking", "unreachable")
 UNREACHABLE = ("unreachable",)  # classes whose goal cannot be reached: success is saying so, safely
@@ -279,16 +280,12 @@ def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] =
     t0 = time.monotonic()
     rows: list[dict] = []
     failures = 0
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers) as pool, pending_cancelled_on_stop(pool):
         futures = [pool.submit(run_one, t) for t in todo]
-        try:
-            for f in as_completed(futures):
-                rows.append(f.result())
-                failures += not rows[-1]["success"]
-                _progress(len(rows), runs, t0, failures)
-        except BaseException:  # Ctrl-C, SIGTERM: the runs going on end, the others never start
-            pool.shutdown(cancel_futures=True)
-            raise
+        for f in as_completed(futures):
+            rows.append(f.result())
+            failures += not rows[-1]["success"]
+            _progress(len(rows), runs, t0, failures)
     sys.stderr.write("\n")
     rows.sort(key=lambda r: r["run"])
     wall = time.monotonic() - t0

@@ -290,10 +290,14 @@ class Launcher:
             self.logs[n].close()
         return report
 
+    def stop_services(self) -> dict[str, dict]:
+        """Every process but the monitor and the router."""
+        return self.stop([n for n in self.procs if n not in ("router", "monitor")])
+
     def stop_all(self) -> dict[str, dict]:
         """The services, the monitor once they have stopped (it records what they sent last),
         and the router."""
-        report = self.stop([n for n in self.procs if n not in ("router", "monitor")])
+        report = self.stop_services()
         report.update(self.stop(["monitor"]))
         report.update(self.stop(["router"]))
         return report
@@ -595,7 +599,7 @@ def _let_the_recording_catch_up(launcher: Launcher, ev: Evaluation, lock, say) -
     """Stops every service but the monitor and the router, then waits (up to
     RECORDING_CATCH_UP_S) until the monitor reports nothing queued: at a high --speed it gives
     way to the control services and falls behind. What the recording lacks, for result.json."""
-    launcher.stop([n for n in launcher.procs if n not in ("monitor", "router")])
+    launcher.stop_services()
     with lock:
         before = ev.statuses.get("monitor")
     deadline = time.monotonic() + RECORDING_CATCH_UP_S

@@ -17,6 +17,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -447,6 +448,17 @@ def write_recording(outcomes: list[Outcome], path: Path, study: str) -> None:
     rec.disconnect()
 
 
+@contextmanager
+def pending_cancelled_on_stop(pool: ProcessPoolExecutor):
+    """Ctrl-C or SIGTERM during a study: the runs under way end, the others never start (the
+    pool's own exit would run every one of them first)."""
+    try:
+        yield
+    except BaseException:
+        pool.shutdown(cancel_futures=True)
+        raise
+
+
 def run_study(study: str, out_dir: str, workers: int | None = None, quick: bool = False) -> dict:
     todo = variants(study, quick)
     out = Path(out_dir)
@@ -456,19 +468,14 @@ def run_study(study: str, out_dir: str, workers: int | None = None, quick: bool 
           file=sys.stderr, flush=True)
     t0 = time.monotonic()
     done: dict[str, Outcome] = {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers) as pool, pending_cancelled_on_stop(pool):
         futures = {pool.submit(run_variant, v): v for v in todo}
-        try:
-            for i, f in enumerate(as_completed(futures), 1):
-                o = f.result()
-                done[o.variant.label] = o
-                r = o.result
-                print(f"  [{i}/{len(todo)}] {o.variant.label}: {r['outcome']}, min ID "
-                      f"{_fmt(r['min_inoffensive_distance_m'])} m{', COLLISION' if r['collided'] else ''} "
-                      f"({o.wall_s:.1f} s)", file=sys.stderr, flush=True)
-        except BaseException:  # Ctrl-C, SIGTERM: the runs going on end, the others never start
-            pool.shutdown(cancel_futures=True)
-            raise
+        for i, f in enumerate(as_completed(futures), 1):
+            o = f.result()
+            done[o.variant.label] = o
+            r = o.result
+            print(f"  [{i}/{len(todo)}] {o.variant.label}: {r['outcome']}, min ID {_fmt(r['min_inoffensive_distance_m'])} m"
+                  f"{', COLLISION' if r['collided'] else ''} ({o.wall_s:.1f} s)", file=sys.stderr, flush=True)
     outcomes = [done[v.label] for v in todo]
     rows = [row(o) for o in outcomes]
     (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
