@@ -11,6 +11,7 @@ key), so a simulation can run faster than real time; on a boat it is the system 
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
 import gc
 import json
 import logging
@@ -325,6 +326,12 @@ class SimClockSource:
         self.now = msg.stamp_s
 
 
+# A process has 2 s from SIGTERM to exit (the launcher's and deploy's TimeoutStopSec); one
+# still running after this long writes every thread's stack to stderr (its log), so that what
+# held it up can be read after its SIGKILL.
+STACKS_AFTER_STOP_S = 1.5
+
+
 class StopFlag:
     """Set by SIGTERM/SIGINT (or by a caller); the main loop checks it."""
 
@@ -332,8 +339,13 @@ class StopFlag:
         self.event = threading.Event()
 
     def install_signal_handlers(self) -> None:
+        def on_signal(signum, frame) -> None:
+            if not self.event.is_set():
+                faulthandler.dump_traceback_later(STACKS_AFTER_STOP_S, exit=False)
+            self.event.set()
+
         for sig in (signal.SIGTERM, signal.SIGINT):
-            signal.signal(sig, lambda signum, frame: self.event.set())
+            signal.signal(sig, on_signal)
 
 
 class ZenohBus(Bus):

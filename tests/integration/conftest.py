@@ -43,6 +43,19 @@ def wait_listening(port: int, timeout: float = 20.0) -> None:
     raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {timeout:.0f} s")
 
 
+def unclean_stops(out: Path, result: dict) -> str:
+    """'' when every process of a `sonarnav sim` run stopped on SIGTERM with exit code 0;
+    otherwise, for each one that did not, how it ended and the end of its log (where a
+    process held up after SIGTERM wrote its threads' stacks)."""
+    lines = []
+    for name, s in result["shutdown"].items():
+        if not (s["clean"] and s["exit_code"] == 0):
+            log = out / "logs" / f"{name}.log"
+            tail = log.read_text(errors="replace").splitlines()[-60:] if log.exists() else ["(no log)"]
+            lines += [f"{name}: {s}", *tail]
+    return "\n".join(lines)
+
+
 def child_env(tmp: Path) -> dict:
     return dict(os.environ, PYTHONUNBUFFERED="1", XDG_CONFIG_HOME=str(tmp / "xdg"))
 

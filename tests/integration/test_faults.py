@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from conftest import child_env
+from conftest import child_env, unclean_stops
 from sonarnav.tools.sim import summary_text
 
 pytestmark = pytest.mark.integration
@@ -41,8 +41,7 @@ def test_kill_minus_nine_in_turn(tmp_path, kills):
     assert r["restarts"] == {k: 1 for k, _ in kills}, r["restarts"]
     assert not r["collided"] and r["min_inoffensive_distance_m"] > 1.5, summary_text(r)
     assert r["reached_goal"], summary_text(r)
-    for s in r["shutdown"].values():
-        assert s["clean"]
+    assert not unclean_stops(out, r), unclean_stops(out, r)
     if "planner" in r["restarts"]:
         assert "restored" in (out / "logs" / "planner.log").read_text()
     if "estimator" in r["restarts"]:  # not from the mission's start: the boat is 4 m on by then

@@ -5,6 +5,7 @@ import re
 
 import pytest
 
+from conftest import unclean_stops
 from sonarnav.tools import scenario, sim
 
 pytestmark = pytest.mark.integration
@@ -23,7 +24,7 @@ def test_leaving_a_berth_over_zenoh(tmp_path):
     assert r["error"] == "" and r["reached_goal"] and not r["collided"], r
     assert r["fell_behind"] == {} and "FELL BEHIND" not in sim.summary_text(r), r["max_input_age_s"]
     assert r["min_inoffensive_distance_m"] > 0.0
-    assert all(s["clean"] for s in r["shutdown"].values())
+    assert not unclean_stops(tmp_path / "run", r), unclean_stops(tmp_path / "run", r)
 
 
 def test_a_computer_too_slow_for_the_pipeline_slows_the_boat_instead_of_hitting(tmp_path, capfd):

@@ -7,22 +7,22 @@ from collections import Counter
 
 import pytest
 
+from conftest import unclean_stops
 from sonarnav.tools import sim
 
 pytestmark = pytest.mark.integration
 
 
-def check_clean(r):
+def check_clean(r, out):
     assert r["error"] == "", r["error"]
-    for name, s in r["shutdown"].items():
-        assert s["clean"] and s["exit_code"] == 0, (name, s)
+    assert not unclean_stops(out, r), unclean_stops(out, r)
     assert all(v == 0 for v in r["rejected_messages"].values()), r["rejected_messages"]
 
 
 @pytest.mark.parametrize("kinds", [("nmea", "maestro"), ("gpsd",), ("mavlink",)], ids=",".join)
 def test_paper_static_reaches_its_goal_through_the_real_protocols(kinds, tmp_path):
     r = sim.run("paper-static", str(tmp_path / "run"), speed=5.0, vehicle="hil", quiet=True, instruments=kinds)
-    check_clean(r)
+    check_clean(r, tmp_path / "run")
     assert r["reached_goal"] and not r["collided"], r
     assert r["min_inoffensive_distance_m"] > 2.0
     st = r["instrument_status"]
@@ -47,7 +47,7 @@ def test_paper_static_reaches_its_goal_through_the_real_protocols(kinds, tmp_pat
 def test_instruments_failing_mid_run_stop_the_boat_until_they_return(tmp_path):
     r = sim.run("paper-static", str(tmp_path / "run"), speed=5.0, vehicle="hil", quiet=True,
                 instruments=("nmea", "maestro"), instrument_faults=("heading-silent@40-46", "unplug@60-64"))
-    check_clean(r)
+    check_clean(r, tmp_path / "run")
     assert r["reached_goal"] and not r["collided"]
     assert "stale_pose" in r["guidance_states"]  # no heading -> no pose -> guidance stopped the boat
     logs = tmp_path / "run" / "logs"
@@ -63,7 +63,7 @@ def test_a_vessel_out_of_the_sonars_sector_is_given_way_to_from_its_ais_reports(
     boat's ais adapter (deploy/boat/config/ais.toml) decoding it for the planner."""
     r = sim.run("colregs-crossing-ais", str(tmp_path / "run"), speed=3.0, vehicle="hil", quiet=True,
                 instruments=("ais",))
-    check_clean(r)
+    check_clean(r, tmp_path / "run")
     assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 2.0, r["ended"]
     assert "giving_way" in r["guidance_states"]
     st = r["instrument_status"]["ais"]

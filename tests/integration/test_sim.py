@@ -10,7 +10,7 @@ from collections import Counter
 
 import pytest
 
-from conftest import child_env
+from conftest import child_env, unclean_stops
 
 pytestmark = pytest.mark.integration
 
@@ -56,11 +56,10 @@ def test_reaches_the_goal(paper_static):
 
 
 def test_every_process_stopped_cleanly(paper_static):
-    _, r, _ = paper_static
+    out, r, _ = paper_static
     assert set(r["shutdown"]) == {"router", "plant", "sonar", "segmentation", "planner", "guidance", "actuator",
                                   "estimator", "monitor"}
-    for name, s in r["shutdown"].items():
-        assert s["clean"] and s["exit_code"] == 0, (name, s)
+    assert not unclean_stops(out, r), unclean_stops(out, r)
     assert all(v == 0 for v in r["rejected_messages"].values())
 
 
@@ -118,7 +117,7 @@ def test_paper_moving_over_zenoh(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     r = json.loads((out / "result.json").read_text())
     assert r["reached_goal"] and not r["collided"] and r["min_inoffensive_distance_m"] > 1.5
-    assert all(s["clean"] for s in r["shutdown"].values())
+    assert not unclean_stops(out, r), unclean_stops(out, r)
 
 
 def test_crossing_vessel_is_given_way_astern_over_zenoh(tmp_path):
@@ -133,7 +132,7 @@ def test_crossing_vessel_is_given_way_astern_over_zenoh(tmp_path):
     assert r["reached_goal"] and not r["collided"]
     (enc,) = r["encounters"]
     assert enc["situation"] == "crossing_give_way" and enc["passed_on"] == "port" and enc["cpa_id_m"] > 1.0
-    assert all(s["clean"] for s in r["shutdown"].values())
+    assert not unclean_stops(out, r), unclean_stops(out, r)
 
 
 def test_realistic_sonar_scenario_over_zenoh(tmp_path):
@@ -186,7 +185,7 @@ def test_harbour_quay_over_zenoh(tmp_path):
     assert min(float(row["min_id_m"]) for row in rows if float(row["t_s"]) > 20.0) > 1.0
     walls = [c for c in RrdReader(out / "recording.rrd").store().stream() if c.entity_path == "/world/walls"]
     assert walls and any("LineStrips3D:strips" in n for c in walls for n in c.to_record_batch().schema.names)
-    assert all(s["clean"] for s in r["shutdown"].values())
+    assert not unclean_stops(out, r), unclean_stops(out, r)
 
 
 def _children(pid):
