@@ -109,6 +109,8 @@ class Evaluation:
     no_path_replans: int = 0
     no_path_reasons: dict[str, int] = field(default_factory=dict)
     plan_reasons: dict[str, int] = field(default_factory=dict)  # every plan's Path.reason ("" a plan to the goal)
+    # when the plans' reason changed, [simulated s, reason]: how a run that ended badly got there
+    plan_reason_changes: list[list] = field(default_factory=list)
     first_no_path_s: float = -1.0
     arrived_at_s: float | None = None
     arrivals_undone: int = 0  # arrivals guidance left again, to get out of a vessel's way
@@ -167,6 +169,8 @@ class Evaluation:
     def on_path(self, p: m.Path) -> None:
         self.replans += 1
         self.plan_reasons[p.reason] = self.plan_reasons.get(p.reason, 0) + 1
+        if not self.plan_reason_changes or self.plan_reason_changes[-1][1] != p.reason:
+            self.plan_reason_changes.append([round(p.stamp_s, 2), p.reason])
         if not p.path_found:
             self.no_path_replans += 1
             self.no_path_reasons[p.reason] = self.no_path_reasons.get(p.reason, 0) + 1
@@ -563,6 +567,7 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "no_path_replans": ev.no_path_replans,
         "no_path_reasons": ev.no_path_reasons,
         "plan_reasons": dict(sorted(ev.plan_reasons.items())),
+        "plan_reason_changes": ev.plan_reason_changes,
         "first_no_path_s": round(ev.first_no_path_s, 2) if ev.first_no_path_s >= 0 else None,
         "max_abs_heading_deg": round(ev.max_abs_heading_deg, 2),
         "heading_at_26s_deg": round(heading_26, 2) if math.isfinite(heading_26) else None,

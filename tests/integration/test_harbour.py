@@ -107,8 +107,10 @@ def test_a_channel_its_zones_close_is_passed_through_over_zenoh(tmp_path):
     path.write_text(to_toml(to_dict(sc)))
     r = sim.run(str(path), str(tmp_path / "run"), speed=4.0, vehicle="channel", quiet=True)
     assert r["error"] == "" and not r["collided"] and r["min_inoffensive_distance_m"] > 0.3, r
-    assert r["outcome"] == "arrived" and r["reached_goal"], r["ended"]
+    how = (r["ended"], r["plan_reasons"], r["plan_reason_changes"])
+    assert r["outcome"] == "arrived" and r["reached_goal"], how
     assert sum(r["plan_reasons"].values()) == r["replans"] > 0
+    assert {reason for _, reason in r["plan_reason_changes"]} == set(r["plan_reasons"])
 
 
 def test_the_mission_service_tells_the_shore_when_the_goal_is_unreachable(cluster):
