@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,13 +23,34 @@ from ..runtime import Service
 log = logging.getLogger("sonarnav")
 
 TIMELINE = "sim_time"
-CURRENT_WP = (255, 220, 0)
-PREVIOUS_WP = (255, 0, 255)
-OBSTACLE = (230, 40, 40)
-PROTECTION = (120, 230, 120)
-VEHICLE = (40, 120, 255)
-ESTIMATE = (0, 200, 200)
-AIS = (255, 140, 0)  # other vessels, where their AIS reports put them
+
+
+def rgba(r: int, g: int, b: int) -> int:
+    """A colour packed as 0xRRGGBBAA, which Rerun takes as it is (a tuple it converts on each
+    call: 70 µs)."""
+    return (r << 24) | (g << 16) | (b << 8) | 0xFF
+
+
+def rgba_each(colours: list[int]) -> np.ndarray:
+    """Colours, one an item (a list of 3 or 4 plain ints would be taken for one colour)."""
+    return np.array(colours, dtype=np.uint32)
+
+
+CURRENT_WP = rgba(255, 220, 0)
+PREVIOUS_WP = rgba(255, 0, 255)
+OBSTACLE = rgba(230, 40, 40)
+PROTECTION = rgba(120, 230, 120)
+VEHICLE = rgba(40, 120, 255)
+ESTIMATE = rgba(0, 200, 200)
+AIS = rgba(255, 140, 0)  # other vessels, where their AIS reports put them
+GOAL = rgba(0, 255, 0)
+START = rgba(200, 200, 200)
+ACTIVE_WP = rgba(255, 128, 0)
+# The plots' values are sent a line at a time (Rerun's send_columns), at most this long (wall
+# time) after they came or once this many wait: logged one by one, at 80 µs each, they were a
+# third of the monitor's work at a high --speed. A live viewer's plots lag by as much.
+PLOTS_EVERY_S = 0.25
+PLOTS_AT_MOST = 1000
 
 
 @dataclass(frozen=True)
@@ -134,6 +156,10 @@ class Monitor(Service):
         self.last_fan_telemetry = -math.inf
         self.gps_track: list[tuple[float, float]] = []  # (lat, lon) of every fix, for the chart
         self.last_gps_track = -math.inf
+        self.stamp_s = 0.0  # the time of what is being logged
+        self.plots: dict[str, tuple[list[float], list[float]]] = {}  # entity -> (times, values) not yet sent
+        self.plots_waiting = 0
+        self.plots_sent_at = time.monotonic()
 
     # -- helpers -----------------------------------------------------------------------------
     def _time(self, stamp_s: float) -> None:
@@ -141,7 +167,31 @@ class Monitor(Service):
             self.rec.set_time(TIMELINE, timestamp=stamp_s)
         else:
             self.rec.set_time(TIMELINE, duration=stamp_s)
+        self.stamp_s = stamp_s
         self.last_stamp = max(self.last_stamp, stamp_s)
+
+    def _plot(self, entity: str, value: float) -> None:
+        """A plot's value at the time being logged, sent with the others of its line later."""
+        times, values = self.plots.setdefault(entity, ([], []))
+        times.append(self.stamp_s)
+        values.append(float(value))
+        self.plots_waiting += 1
+
+    def _send_plots(self) -> None:
+        rr = self.rr
+        clock = "timestamp" if self.params.wall_clock_stamps else "duration"
+        for entity, (times, values) in self.plots.items():
+            if times:
+                self.rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, **{clock: times})],
+                                      columns=rr.Scalars.columns(scalars=values))
+        self.plots = {}
+        self.plots_waiting = 0
+        self.plots_sent_at = time.monotonic()
+
+    def poll(self, now):
+        if self.plots_waiting and (self.plots_waiting >= PLOTS_AT_MOST
+                                   or time.monotonic() - self.plots_sent_at >= PLOTS_EVERY_S):
+            self._send_plots()
 
     def _px(self, xy_vehicle: np.ndarray) -> np.ndarray:
         """Vehicle-frame points to Rerun image coordinates (x = column, y = row, continuous)."""
@@ -182,7 +232,7 @@ class Monitor(Service):
     def _log_fan(self, jpeg: bytes, ping_number: int) -> None:
         rr = self.rr
         self.rec.log("sonar/fan", rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
-        self.rec.log("sonar/ping_number", rr.Scalars(float(ping_number)))
+        self._plot("sonar/ping_number", ping_number)
 
     def _log_telemetry_sonar_fan(self, msg: m.CompressedFan):
         if self.params.remote:
@@ -197,8 +247,8 @@ class Monitor(Service):
                  for o in msg.obstacles]
         self.rec.log("sonar/fan/obstacles", rr.LineStrips2D(obstacles, colors=OBSTACLE, radii=1.5))
         self.rec.log("sonar/fan/protection", rr.LineStrips2D(zones, colors=PROTECTION, radii=1.5))
-        self.rec.log("plots/segmentation/obstacles", rr.Scalars(float(len(msg.obstacles))))
-        self.rec.log("plots/segmentation/time_ms", rr.Scalars(msg.process_time_ms))
+        self._plot("plots/segmentation/obstacles", len(msg.obstacles))
+        self._plot("plots/segmentation/time_ms", msg.process_time_ms)
 
     def _log_perception_tracks(self, msg: m.Tracks):
         """Each track where the tracker has it, with its id, and an arrow to where its
@@ -211,13 +261,13 @@ class Monitor(Service):
             vectors=self._w([(10 * t.vx_m_s, 10 * t.vy_m_s) for t in msg.tracks]) if pos else np.zeros((0, 3)),
             labels=[f"#{t.id}{' moving' if t.moving else ''}{' ' + t.encounter if t.encounter else ''}"
                     for t in msg.tracks],
-            colors=[OBSTACLE if t.moving else ESTIMATE for t in msg.tracks]))
-        self.rec.log("plots/tracks/moving", rr.Scalars(float(sum(t.moving for t in msg.tracks))))
+            colors=rgba_each([OBSTACLE if t.moving else ESTIMATE for t in msg.tracks])))
+        self._plot("plots/tracks/moving", sum(t.moving for t in msg.tracks))
         if self.mission is not None:
             self.rec.log("map/obstacles", rr.GeoPoints(
                 lat_lon=self._geo(pos) if pos else np.zeros((0, 2)),
                 radii=[max(t.protection_semi_axes_m) for t in msg.tracks],
-                colors=[OBSTACLE if t.moving else PROTECTION for t in msg.tracks]))
+                colors=rgba_each([OBSTACLE if t.moving else PROTECTION for t in msg.tracks])))
 
     def _log_planning_path(self, msg: m.Path):
         rr = self.rr
@@ -233,10 +283,10 @@ class Monitor(Service):
             self.rec.log("world/waypoints/previous", rr.Points3D(self._w(msg.waypoints_world_m), colors=PREVIOUS_WP,
                                                                  radii=0.2))
         goal = np.array(msg.goal_view_px, dtype=float)[::-1] + 0.5
-        self.rec.log("sonar/fan/goal", rr.Points2D([goal], colors=(0, 255, 0), radii=4))
-        self.rec.log("plots/planner/path_found", rr.Scalars(1.0 if msg.path_found else 0.0))
-        self.rec.log("plots/planner/time_ms", rr.Scalars(msg.plan_time_ms))
-        self.rec.log("plots/planner/path_length_m", rr.Scalars(msg.path_length_m))
+        self.rec.log("sonar/fan/goal", rr.Points2D([goal], colors=GOAL, radii=4))
+        self._plot("plots/planner/path_found", 1.0 if msg.path_found else 0.0)
+        self._plot("plots/planner/time_ms", msg.plan_time_ms)
+        self._plot("plots/planner/path_length_m", msg.path_length_m)
 
     def _log_mission_ack(self, msg: m.MissionAck):
         self._time(msg.stamp_s)
@@ -247,15 +297,15 @@ class Monitor(Service):
     # -- the world -----------------------------------------------------------------------------
     def _log_mission_current(self, msg: m.Mission):
         rr = self.rr
-        self.rec.log("world/goal", rr.Points3D(self._w(msg.goal_m), colors=(0, 255, 0), radii=msg.waypoint_radius_m,
+        self.rec.log("world/goal", rr.Points3D(self._w(msg.goal_m), colors=GOAL, radii=msg.waypoint_radius_m,
                                               labels=["goal"]), static=True)
-        self.rec.log("world/start", rr.Points3D(self._w(msg.start_m), colors=(200, 200, 200), radii=0.2,
+        self.rec.log("world/start", rr.Points3D(self._w(msg.start_m), colors=START, radii=0.2,
                                                labels=["start"]), static=True)
         self.mission = msg
         self.rec.log("map/goal", rr.GeoPoints(lat_lon=self._geo(msg.goal_m), radii=msg.waypoint_radius_m,
-                                              colors=(0, 255, 0)), static=True)
+                                              colors=GOAL), static=True)
         self.rec.log("map/start", rr.GeoPoints(lat_lon=self._geo(msg.start_m), radii=rr.Radius.ui_points(5.0),
-                                               colors=(200, 200, 200)), static=True)
+                                               colors=START), static=True)
 
     # -- the chart (Rerun's map view: WGS 84 latitude, longitude) ------------------------------
     def _geo(self, xy) -> np.ndarray:
@@ -269,7 +319,7 @@ class Monitor(Service):
         self._time(msg.stamp_s)
         self.rec.log("map/vehicle/gps", rr.GeoPoints(lat_lon=[(msg.latitude_deg, msg.longitude_deg)],
                                                      radii=rr.Radius.ui_points(6.0), colors=VEHICLE))
-        self.rec.log("plots/gps/hdop", rr.Scalars(msg.hdop))
+        self._plot("plots/gps/hdop", msg.hdop)
         self.gps_track.append((msg.latitude_deg, msg.longitude_deg))
         if msg.stamp_s - self.last_gps_track >= self.params.trajectory_every_s:
             self.last_gps_track = msg.stamp_s
@@ -302,9 +352,9 @@ class Monitor(Service):
                                                         radii=[w.thickness_m / 2 for w in msg.walls]), static=True)
         if msg.obstacles or msg.walls:
             ids = [inoffensive_distance(pos, msg.vehicle_radius_m, (o.x_m, o.y_m), o.radius_m) for o in msg.obstacles]
-            self.rec.log("plots/inoffensive_distance_m", rr.Scalars(min(ids + [self.wall_clearance(msg)])))
-        self.rec.log("plots/heading/truth_deg", rr.Scalars(math.degrees(msg.heading_rad)))
-        self.rec.log("plots/speed_m_s", rr.Scalars(msg.surge_m_s))
+            self._plot("plots/inoffensive_distance_m", min(ids + [self.wall_clearance(msg)]))
+        self._plot("plots/heading/truth_deg", math.degrees(msg.heading_rad))
+        self._plot("plots/speed_m_s", msg.surge_m_s)
         self.trail_truth.append(pos)
         if msg.stamp_s - self.last_trail >= self.params.trajectory_every_s:
             self.last_trail = msg.stamp_s
@@ -326,21 +376,21 @@ class Monitor(Service):
     def _log_control_guidance(self, msg: m.GuidanceCommand):
         rr = self.rr
         self._time(msg.stamp_s)
-        self.rec.log("plots/heading/psi_b_deg", rr.Scalars(math.degrees(msg.heading_rad)))
-        self.rec.log("plots/heading/psi_r_deg", rr.Scalars(math.degrees(msg.psi_r_rad)))
-        self.rec.log("plots/guidance/head_ref", rr.Scalars(float(msg.head_ref)))
-        self.rec.log("plots/guidance/surge_ref", rr.Scalars(float(msg.surge_ref)))
+        self._plot("plots/heading/psi_b_deg", math.degrees(msg.heading_rad))
+        self._plot("plots/heading/psi_r_deg", math.degrees(msg.psi_r_rad))
+        self._plot("plots/guidance/head_ref", msg.head_ref)
+        self._plot("plots/guidance/surge_ref", msg.surge_ref)
         if msg.active_waypoint >= 0:
-            self.rec.log("world/waypoints/active", rr.Points3D(self._w(msg.waypoint_m), colors=(255, 128, 0),
+            self.rec.log("world/waypoints/active", rr.Points3D(self._w(msg.waypoint_m), colors=ACTIVE_WP,
                                                                radii=0.25))
 
     def _log_control_thrust(self, msg: m.ThrustCommand):
-        rr = self.rr
         self._time(msg.stamp_s)
-        self.rec.log("plots/thrust/left", rr.Scalars(float(msg.left)))
-        self.rec.log("plots/thrust/right", rr.Scalars(float(msg.right)))
+        self._plot("plots/thrust/left", msg.left)
+        self._plot("plots/thrust/right", msg.right)
 
     def shutdown(self, now):
+        self._send_plots()
         self.rec.flush(timeout_sec=1.0)  # what it can within the 2 s a service has to stop
         self.rec.disconnect()
 
