@@ -458,6 +458,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
             detail = {k: float(v) for k, v in service.detail().items()}
             if service_cls.keep_all:
                 detail["queued"] = float(mailbox.pending())  # the backlog (the monitor's, at a high --speed)
+            detail["cpu_s"] = time.process_time()  # the process's CPU time, every thread's, since it started
             st = m.Status(service=service_cls.name, stamp_s=max(0.0, t or 0.0), state=state,
                           mission_id=service.mission_id, received=dict(mailbox.received),
                           rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),

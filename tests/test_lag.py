@@ -98,3 +98,27 @@ def test_the_recording_catches_up_before_the_monitor_is_stopped(tmp_path):
                              "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
                              "sim_time_s": 1.0, "wall_time_s": 1.0, **lacks})
     assert "RECORDING INCOMPLETE   the monitor fell behind and did not record 7 messages (7 dropped" in text
+
+
+def test_the_cores_each_service_kept_busy_leave_out_its_start_up(monkeypatch):
+    """CPU seconds per wall second from a service's first status under way (stamp > 0) to its
+    last; the launcher's summary names the busiest."""
+    wall = iter([100.0, 101.0, 103.0, 100.5, 102.5])
+    monkeypatch.setattr(sim.time, "monotonic", lambda: next(wall))
+    ev = sim.Evaluation(vehicle_radius_m=0.5)
+
+    def st(name, stamp_s, cpu_s):
+        return m.Status(service=name, stamp_s=stamp_s, state="running", detail={"cpu_s": cpu_s})
+
+    ev.on_status(st("planner", 0.0, 3.0))  # start-up, before the clock runs: not counted (no wall time drawn)
+    for name, stamp, cpu in (("planner", 1.0, 3.5), ("planner", 2.0, 3.8), ("planner", 4.0, 4.5),
+                             ("monitor", 1.0, 1.0), ("monitor", 5.0, 2.0)):
+        ev.on_status(st(name, stamp, cpu))
+    cores = sim.cpu_cores(ev.first_cpu, ev.last_cpu)
+    assert cores == {"monitor": 0.5, "planner": 0.333}
+    text = sim.summary_text({"scenario": "s", "outcome": "arrived", "reached_goal": True,
+                             "final_position_m": [0, 0], "final_position_error_m": 0.1, "time_to_goal_s": 1.0,
+                             "min_inoffensive_distance_m": 1.0, "collided": False, "replans": 1,
+                             "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
+                             "sim_time_s": 1.0, "wall_time_s": 1.0, "cpu_cores": cores})
+    assert "cores                  0.83 for the services: monitor 0.50, planner 0.33" in text

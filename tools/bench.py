@@ -346,6 +346,47 @@ def bench_study_workers() -> dict:
                                                           / out["numpy_default"]["median_x"], 2)}
 
 
+KEEP_UP_SCENARIO = "harbour-shallow"
+
+
+def bench_keep_up(runs: int = 3) -> dict:
+    """`sonarnav sim` of harbour-shallow, every service its own process, `runs` times at
+    --speed 10, and once at --speed 5 as the reference, in the same run: whether the
+    pipeline kept up (no service behind, as the run's summary judges it), the oldest input
+    each acted on, what the recording lost and the cores each service kept busy."""
+    import shutil
+
+    from . import sim
+
+    out = {}
+    for speed, n in ((5.0, 1), (10.0, runs)):
+        rows = []
+        for _ in range(n):
+            d = tempfile.mkdtemp(prefix="sonarnav-bench-keep-up-")
+            try:
+                r = sim.run(KEEP_UP_SCENARIO, d, speed=speed, vehicle="keepup", quiet=True)
+            finally:
+                shutil.rmtree(d, ignore_errors=True)
+            rows.append({"outcome": r.get("outcome", r["error"]), "fell_behind": r.get("fell_behind", {}),
+                         "max_input_age_s": r.get("max_input_age_s", {}),
+                         "slowed_for_lag_commands": r.get("slowed_for_lag_commands", 0),
+                         "min_inoffensive_distance_m": r.get("min_inoffensive_distance_m"),
+                         "recording_lost_messages": r.get("recording_dropped_messages", 0)
+                         + r.get("recording_unwritten_messages", 0),
+                         "cpu_cores": r.get("cpu_cores", {})})
+        out[f"speed_{speed:g}"] = rows
+    fast, ref = out["speed_10"], out["speed_5"][0]
+
+    def oldest(row):  # the oldest input the control chain acted on
+        return max(row["max_input_age_s"].get(n, 0.0) for n in ("segmentation", "planner", "guidance"))
+
+    kept_up = sum(1 for row in fast if not row["fell_behind"] and row["outcome"] == "arrived")
+    return {"what": f"{KEEP_UP_SCENARIO} with every service its own process: {runs} runs at --speed 10 against one "
+                    "at --speed 5", **out, "kept_up_at_speed_10": f"{kept_up} of {runs}",
+            "ratio_oldest_input_speed_10_over_5": round(max(oldest(row) for row in fast) / max(oldest(ref), 1e-3), 2),
+            "target": "keeps up at --speed 10 (arrives, no service behind) in every run", "met": kept_up == runs}
+
+
 def wait_for_services(session, vehicle: str, names, launcher, timeout_s: float = 120.0) -> None:
     """Until every one of `names` holds its liveliness token (a benchmark's processes are up)."""
     from ..schemas import keys as K
@@ -518,6 +559,17 @@ def _print(name: str, r: dict) -> None:
                   f"simulated in {v['wall_s']:.0f} s, {v['outcome']})")
         elif isinstance(v, dict) and "median_us" in v:
             print(f"  {k:40s} median {v['median_us']:9.2f} µs   p95 {v['p95_us']:9.2f} µs   (n={v['n']})")
+    for k, v in r.items():
+        if isinstance(v, list) and v and "fell_behind" in v[0]:
+            for row in v:
+                behind = ", ".join(f"{n} {a:.2f} s" for n, a in row["fell_behind"].items()) or "none"
+                busiest = sorted(row["cpu_cores"].items(), key=lambda kv: -kv[1])[:3]
+                print(f"  {k:12s} {row['outcome']:9s} behind: {behind:38s} "
+                      f"lag slowdowns {row['slowed_for_lag_commands']:2d}  recording lost "
+                      f"{row['recording_lost_messages']:5d}  cores {sum(row['cpu_cores'].values()):.2f} ("
+                      + ", ".join(f"{n} {c:.2f}" for n, c in busiest) + ")")
+    if "kept_up_at_speed_10" in r:
+        print(f"  kept up at --speed 10: {r['kept_up_at_speed_10']}")
     if "resident_memory_kb" in r:
         for k, v in r["resident_memory_kb"].items():
             settled = f"{v['settled_kb'] / 1024:7.1f} after the first minute, " if r.get("settle_s") else ""
@@ -532,7 +584,7 @@ def _print(name: str, r: dict) -> None:
 
 def main(args) -> int:
     only = set(args.only or ["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed", "study-workers",
-                             "latency", "latency-25hz", "instruments"])  # memory takes its --minutes: on request
+                             "latency", "latency-25hz", "keep-up", "instruments"])  # memory: on request
     report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
@@ -543,6 +595,7 @@ def main(args) -> int:
                   ("study-workers", bench_study_workers),
                   ("latency", lambda: bench_latency(args.pings)),
                   ("latency-25hz", lambda: bench_latency(args.pings, 25.0, target_p95_ms=20.0)),
+                  ("keep-up", bench_keep_up),
                   ("memory", lambda: bench_memory(args.minutes)),
                   ("instruments", lambda: bench_instruments(min(args.pings, 100))))
     for name, run in benchmarks:

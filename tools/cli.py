@@ -332,8 +332,8 @@ def _parser() -> argparse.ArgumentParser:
     isim.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: never)")
 
     b = sub.add_parser("bench", help="benchmarks: message codec, A*, the planner's ping, no-path answers, sonar "
-                       "rendering, segmentation, in-process speed, pipeline latency (10 and 25 Hz), memory, "
-                       "instrument adapters",
+                       "rendering, segmentation, in-process speed, pipeline latency (10 and 25 Hz), keeping up "
+                       "at --speed 10, memory, instrument adapters",
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
@@ -342,7 +342,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--minutes", type=float, default=10.0,
                    help="length of the memory benchmark's 25 Hz run (default 10; run it with --only memory)")
     b.add_argument("--only", choices=["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed",
-                                      "study-workers", "latency", "latency-25hz", "memory", "instruments"],
+                                      "study-workers", "latency", "latency-25hz", "keep-up", "memory",
+                                      "instruments"],
                    action="append",
                    help="run only these benchmarks")
     return p

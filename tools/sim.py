@@ -126,12 +126,18 @@ class Evaluation:
     behind_windows: dict[str, int] = field(default_factory=dict)  # statuses in a row over BEHIND_S, by service
     behind_s: dict[str, float] = field(default_factory=dict)  # the oldest input while behind, by service
     behind_from_s: dict[str, float] = field(default_factory=dict)  # when each was first found behind (simulated)
+    # each service's (wall time, CPU seconds) from its first status under way and its latest
+    first_cpu: dict[str, tuple[float, float]] = field(default_factory=dict)
+    last_cpu: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def on_status(self, st: m.Status) -> None:
         """Behind is sustained: two statuses in a row (a second each) over BEHIND_S. One alone
         is a hiccup, such as the first ping of a run while every process starts at once."""
         name = st.instance or st.service
         self.statuses[name] = st
+        if st.stamp_s > 0 and "cpu_s" in st.detail:
+            self.last_cpu[name] = (time.monotonic(), st.detail["cpu_s"])
+            self.first_cpu.setdefault(name, self.last_cpu[name])
         if st.input_age_s > BEHIND_S:
             self.behind_windows[name] = self.behind_windows.get(name, 0) + 1
             if self.behind_windows[name] >= 2:
@@ -504,6 +510,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
             wall_run = time.monotonic() - start_wall
             with lock:
                 statuses = dict(ev.statuses)
+                first_cpu, last_cpu = dict(ev.first_cpu), dict(ev.last_cpu)
                 result.update(_summarise(sc, ev, outcome, wall_run))
             result["faults"] = fault_log
             result["restarts"] = {n: len(ts) for n, ts in launcher.restarts.items()}
@@ -513,6 +520,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 s.undeclare()
         result["rejected_messages"] = {n: sum(s.rejected.values()) for n, s in statuses.items()}
         result.update(lag_summary(statuses, ev.behind_s, ev.behind_from_s))
+        result["cpu_cores"] = cpu_cores(first_cpu, last_cpu)
         if adapters:
             result["instrument_status"] = {n: statuses[n].detail for n in adapters if n in statuses}
     except SimError as exc:
@@ -625,6 +633,13 @@ def _let_the_recording_catch_up(launcher: Launcher, ev: Evaluation, lock, say) -
     return {"recording_dropped_messages": dropped, "recording_unwritten_messages": queued}
 
 
+def cpu_cores(first: dict[str, tuple[float, float]], last: dict[str, tuple[float, float]]) -> dict:
+    """The cores each service kept busy from its first status under way to its last of the
+    run (start-up, the compilation of its kernels, left out): CPU seconds per wall second."""
+    return {name: round((last[name][1] - cpu0) / (last[name][0] - t0), 3)
+            for name, (t0, cpu0) in sorted(first.items()) if last[name][0] > t0}
+
+
 def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float],
                 behind_from_s: dict[str, float]) -> dict:
     """How far each service lagged the simulated clock (the oldest input it acted on), which
@@ -671,6 +686,10 @@ def summary_text(result: dict) -> str:
                      f"{result['fell_behind'][worst]:.2f} s old (simulated){first}; the machine did not keep up "
                      f"with the speed")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
+    if result.get("cpu_cores"):
+        busiest = sorted(result["cpu_cores"].items(), key=lambda kv: -kv[1])
+        lines.append(f"  cores                  {sum(result['cpu_cores'].values()):.2f} for the services: "
+                     + ", ".join(f"{n} {c:.2f}" for n, c in busiest[:4]) + (", …" if len(busiest) > 4 else ""))
     lost = result.get("recording_dropped_messages", 0) + result.get("recording_unwritten_messages", 0)
     if lost:
         lines.append(f"  RECORDING INCOMPLETE   the monitor fell behind and did not record {lost} messages "

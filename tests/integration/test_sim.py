@@ -63,6 +63,16 @@ def test_every_process_stopped_cleanly(paper_static):
     assert all(v == 0 for v in r["rejected_messages"].values())
 
 
+def test_reports_the_cores_each_service_kept_busy(paper_static):
+    import os
+
+    _, r, summary = paper_static
+    assert set(r["cpu_cores"]) == {"plant", "sonar", "segmentation", "planner", "guidance", "actuator", "estimator",
+                                   "monitor"}
+    assert all(0.0 < c < os.cpu_count() for c in r["cpu_cores"].values()), r["cpu_cores"]
+    assert "cores                  " in summary
+
+
 def test_recording_holds_every_view(paper_static):
     from rerun.chunk import RrdReader
 
