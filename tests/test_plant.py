@@ -48,3 +48,27 @@ def test_moving_obstacle_stops_at_its_end():
     o = ObstacleSpec(x_m=-0.25, y_m=6.5, radius_m=0.5, vy_m_s=-0.11, stop_x_m=-0.25, stop_y_m=0.0)
     assert o.position(10.0)[:2] == pytest.approx((-0.25, 5.4))
     assert o.position(100.0) == (-0.25, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("speed, clock_every", [(1.0, 1), (5.0, 1), (10.0, 2), (20.0, 4)])
+def test_the_clock_goes_every_step_up_to_250_a_wall_second_the_truth_always(speed, clock_every):
+    """Each message costs every service 100-200 µs to receive: beyond --speed 5 the clock goes
+    out every k-th step (the truth, which the evaluation judges collisions by, every step)."""
+    from sonarnav.services.plant.service import Plant, PlantParams
+
+    sent = []
+
+    class Bus:
+        published = 0
+
+        def publish(self, suffix, msg):
+            sent.append((suffix, msg))
+
+    plant = Plant(PlantParams(speed=speed, autostart=True), Bus())
+    for _ in range(40):
+        plant.iterate(0.0)
+    clocks = [msg.stamp_s for suffix, msg in sent if suffix == "sim/clock"]
+    truths = [msg.stamp_s for suffix, msg in sent if suffix == "sim/truth"]
+    assert len(truths) == 40 and len(clocks) == 40 // clock_every
+    assert clocks == pytest.approx(truths[clock_every - 1::clock_every])
+    assert 40 // clock_every / (40 * plant.period_s) <= 250.0 + 1e-6  # a clock per wall second, at the speed

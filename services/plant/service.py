@@ -16,6 +16,12 @@ from ..walls import WallSpec
 from .core import ObstacleSpec, SensorParams, VehicleParams, VehicleState, World
 from .instruments import InstrumentBench, InstrumentSimParams
 
+# The clock goes out at most this many times a wall second: every service spends 100-200 µs of
+# CPU on each message it receives through Zenoh, and at --speed 10 a clock every step (2 ms)
+# kept some 0.6 of the machine's 2 cores busy in the eight services. Up to --speed 5 it goes
+# every step; beyond, every other step or less often (no service ticks faster than 20 Hz).
+CLOCK_AT_MOST_HZ = 250.0
+
 
 @dataclass(frozen=True)
 class PlantParams:
@@ -71,6 +77,7 @@ class Plant(Service):
         self.steps = 0
         self._heading_every = max(1, round(1 / (params.heading_rate_hz * params.dt_s)))
         self._gps_every = max(1, round(1 / (params.gps_rate_hz * params.dt_s)))
+        self._clock_every = max(1, math.ceil(params.speed / params.dt_s / CLOCK_AT_MOST_HZ - 1e-9))
         self._idle_ticks = 0
         ip = params.instruments
         self.bench = None
@@ -100,7 +107,8 @@ class Plant(Service):
         if self.bench is not None:
             self.bench.step(time.time())
         t = w.t
-        self.bus.publish("sim/clock", m.SimClock(stamp_s=t))
+        if self.steps % self._clock_every == 0:
+            self.bus.publish("sim/clock", m.SimClock(stamp_s=t))
         s = w.state
         self.bus.publish("sim/truth", m.Truth(
             stamp_s=t, x_m=s.x_m, y_m=s.y_m, heading_rad=s.heading_rad, surge_m_s=s.surge_m_s,
