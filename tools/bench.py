@@ -561,13 +561,14 @@ def _print(name: str, r: dict) -> None:
             print(f"  {k:40s} median {v['median_us']:9.2f} µs   p95 {v['p95_us']:9.2f} µs   (n={v['n']})")
     for k, v in r.items():
         if isinstance(v, list) and v and "fell_behind" in v[0]:
+            from .sim import busiest
+
             for row in v:
                 behind = ", ".join(f"{n} {a:.2f} s" for n, a in row["fell_behind"].items()) or "none"
-                busiest = sorted(row["cpu_cores"].items(), key=lambda kv: -kv[1])[:3]
                 print(f"  {k:12s} {row['outcome']:9s} behind: {behind:38s} "
                       f"lag slowdowns {row['slowed_for_lag_commands']:2d}  recording lost "
-                      f"{row['recording_lost_messages']:5d}  cores {sum(row['cpu_cores'].values()):.2f} ("
-                      + ", ".join(f"{n} {c:.2f}" for n, c in busiest) + ")")
+                      f"{row['recording_lost_messages']:5d}  cores {sum(row['cpu_cores'].values()):.2f} "
+                      f"({busiest(row['cpu_cores'], 3)})")
     if "kept_up_at_speed_10" in r:
         print(f"  kept up at --speed 10: {r['kept_up_at_speed_10']}")
     if "resident_memory_kb" in r:

@@ -640,6 +640,12 @@ def cpu_cores(first: dict[str, tuple[float, float]], last: dict[str, tuple[float
             for name, (t0, cpu0) in sorted(first.items()) if last[name][0] > t0}
 
 
+def busiest(cores: dict[str, float], most: int) -> str:
+    """"monitor 0.61, sonar 0.26, …": the services keeping the most cores busy, the busiest first."""
+    ranked = sorted(cores.items(), key=lambda kv: -kv[1])
+    return ", ".join(f"{n} {c:.2f}" for n, c in ranked[:most]) + (", …" if len(ranked) > most else "")
+
+
 def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float],
                 behind_from_s: dict[str, float]) -> dict:
     """How far each service lagged the simulated clock (the oldest input it acted on), which
@@ -687,9 +693,8 @@ def summary_text(result: dict) -> str:
                      f"with the speed")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
     if result.get("cpu_cores"):
-        busiest = sorted(result["cpu_cores"].items(), key=lambda kv: -kv[1])
         lines.append(f"  cores                  {sum(result['cpu_cores'].values()):.2f} for the services: "
-                     + ", ".join(f"{n} {c:.2f}" for n, c in busiest[:4]) + (", …" if len(busiest) > 4 else ""))
+                     + busiest(result["cpu_cores"], 4))
     lost = result.get("recording_dropped_messages", 0) + result.get("recording_unwritten_messages", 0)
     if lost:
         lines.append(f"  RECORDING INCOMPLETE   the monitor fell behind and did not record {lost} messages "
