@@ -12,10 +12,14 @@ from pathlib import Path
 
 # The matrices here are small (a ping's beams, 2 x 2 and 4 x 4 filters): OpenBLAS's threads
 # only spin against each other, the other services and a study's other workers on the same
-# cores (beside two Monte Carlo workers on two cores, a ping rendered 13x slower). One thread,
-# unless the environment says otherwise; OpenBLAS reads it when numpy is first imported,
-# which no module does before this one (services and studies are started through it).
+# cores (beside two Monte Carlo workers on two cores, a ping rendered 13x slower). OpenCV's
+# pool is no better on images this size: segmenting a ping took 2.4 ms of CPU on two threads
+# against 1.2 ms on one, in no less wall time. A process per service (or a worker per core)
+# already spreads the work over the cores: one thread each, unless the environment says
+# otherwise. Both libraries read it when first imported, which no module does before this one
+# (services and studies are started through it).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
 
 EPILOG = """examples:
   sonarnav sim paper-static --out runs/static      run the paper's static-obstacle scenario
