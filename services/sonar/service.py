@@ -92,6 +92,10 @@ class Sonar(Service):
         # fish and bubbles: their own random stream, so turning them on changes nothing else
         self.shoal = Shoal(sp, np.random.default_rng([params.seed, 1])) \
             if sp.fish_rate_hz > 0 and sp.model == "realistic" else None
+        if params.source == "sim":
+            # a ping of an empty world, from a generator of its own: the model's tables (the
+            # speckle's quantiles: 58 ms) are built now, not on the first ping of the run
+            render_ping(sp, np.zeros(2), 0.0, [], np.random.default_rng(0))
         self.truth: m.Truth | None = None
         self.ping_number = 0
         self.rejected_83b = 0
