@@ -50,10 +50,10 @@ def test_moving_obstacle_stops_at_its_end():
     assert o.position(100.0) == (-0.25, 0.0, 0.0, 0.0)
 
 
-@pytest.mark.parametrize("speed, clock_every", [(1.0, 1), (5.0, 1), (10.0, 2), (20.0, 4)])
-def test_the_clock_goes_every_step_up_to_250_a_wall_second_the_truth_always(speed, clock_every):
-    """Each message costs every service 100-200 µs to receive: beyond --speed 5 the clock goes
-    out every k-th step (the truth, which the evaluation judges collisions by, every step)."""
+@pytest.mark.parametrize("speed, every", [(1.0, 1), (5.0, 1), (10.0, 2), (20.0, 4)])
+def test_the_clock_and_the_truth_go_every_step_up_to_250_a_wall_second(speed, every):
+    """Each message costs every service 100-200 µs to receive: beyond --speed 5 the clock and
+    the truth go out every k-th step, together."""
     from sonarnav.services.plant.service import Plant, PlantParams
 
     sent = []
@@ -69,6 +69,6 @@ def test_the_clock_goes_every_step_up_to_250_a_wall_second_the_truth_always(spee
         plant.iterate(0.0)
     clocks = [msg.stamp_s for suffix, msg in sent if suffix == "sim/clock"]
     truths = [msg.stamp_s for suffix, msg in sent if suffix == "sim/truth"]
-    assert len(truths) == 40 and len(clocks) == 40 // clock_every
-    assert clocks == pytest.approx(truths[clock_every - 1::clock_every])
-    assert 40 // clock_every / (40 * plant.period_s) <= 250.0 + 1e-6  # a clock per wall second, at the speed
+    assert len(clocks) == 40 // every
+    assert clocks == truths == pytest.approx([0.02 * every * (i + 1) for i in range(40 // every)])
+    assert 40 // every / (40 * plant.period_s) <= 250.0 + 1e-6  # clocks per wall second, at the speed

@@ -60,7 +60,7 @@ class MonitorParams:
     application_id: str = "sonarnav"
     recording_id: str = ""
     jpeg_quality: int = 80
-    truth_rate_hz: float = 10.0  # truth arrives every simulation step; log it at this rate
+    truth_rate_hz: float = 10.0  # truth arrives every simulation step (up to --speed 5); log it at this rate
     trajectory_every_s: float = 1.0
     wall_clock_stamps: bool = False  # stamps are UNIX time (a boat) rather than simulated seconds
     # on the boat: also publish the fan as JPEG on telemetry/sonar/fan at this rate, for the

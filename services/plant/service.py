@@ -16,10 +16,13 @@ from ..walls import WallSpec
 from .core import ObstacleSpec, SensorParams, VehicleParams, VehicleState, World
 from .instruments import InstrumentBench, InstrumentSimParams
 
-# The clock goes out at most this many times a wall second: every service spends 100-200 µs of
-# CPU on each message it receives through Zenoh, and at --speed 10 a clock every step (2 ms)
-# kept some 0.6 of the machine's 2 cores busy in the eight services. Up to --speed 5 it goes
-# every step; beyond, every other step or less often (no service ticks faster than 20 Hz).
+# The clock, and the truth with it, go out at most this many times a wall second: every
+# service spends 100-200 µs of CPU on each message it receives through Zenoh, and at --speed 10
+# a clock every step (2 ms) kept some 0.6 of the machine's 2 cores busy in the eight services.
+# Up to --speed 5 they go every step; beyond, every other step or less often (no service ticks
+# faster than 20 Hz, the sonar pings at 10). Collisions are then judged every other step: in
+# eight scenarios run in process, the least clearance so judged was every step's to 0.01 mm
+# (every fourth step's, at --speed 20, to 2 mm).
 CLOCK_AT_MOST_HZ = 250.0
 
 
@@ -108,14 +111,14 @@ class Plant(Service):
             self.bench.step(time.time())
         t = w.t
         if self.steps % self._clock_every == 0:
+            s = w.state
             self.bus.publish("sim/clock", m.SimClock(stamp_s=t))
-        s = w.state
-        self.bus.publish("sim/truth", m.Truth(
-            stamp_s=t, x_m=s.x_m, y_m=s.y_m, heading_rad=s.heading_rad, surge_m_s=s.surge_m_s,
-            yaw_rate_rad_s=s.yaw_rate_rad_s, vehicle_radius_m=w.vehicle.radius_m,
-            obstacles=[m.TruthObstacle(x_m=x, y_m=y, radius_m=r, vx_m_s=vx, vy_m_s=vy)
-                       for x, y, r, vx, vy in w.obstacles_now()],
-            thrust_left=w.thrust[0], thrust_right=w.thrust[1], walls=self.truth_walls))
+            self.bus.publish("sim/truth", m.Truth(
+                stamp_s=t, x_m=s.x_m, y_m=s.y_m, heading_rad=s.heading_rad, surge_m_s=s.surge_m_s,
+                yaw_rate_rad_s=s.yaw_rate_rad_s, vehicle_radius_m=w.vehicle.radius_m,
+                obstacles=[m.TruthObstacle(x_m=x, y_m=y, radius_m=r, vx_m_s=vx, vy_m_s=vy)
+                           for x, y, r, vx, vy in w.obstacles_now()],
+                thrust_left=w.thrust[0], thrust_right=w.thrust[1], walls=self.truth_walls))
         ip = self.params.instruments
         if ip.bus_heading and self.steps % self._heading_every == 0:
             self.bus.publish("sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=w.ahrs_heading()))
