@@ -111,6 +111,7 @@ class Service:
     keep_all: bool = False  # every message in order (a bounded queue) instead of the latest per key
     queue_capacity: int = 2000  # with keep_all: the messages held before the oldest is dropped
     watch_alive: str | None = None  # liveliness tokens to follow (a key-expression chunk: "shore-$*")
+    nice: int = 0  # run this much below the others (os.nice): an observer's CPU goes last under load
 
     def __init__(self, params: Any, bus: Bus):
         self.params = params
@@ -421,6 +422,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
 
         return callback
 
+    if service_cls.nice:
+        os.nice(service_cls.nice)  # lowering its own priority needs no privilege (systemd, NoNewPrivileges)
     with zenoh.open(zenoh_config(cfg.zenoh)) as session:
         bus = ZenohBus(session, vehicle, service_cls.publishes_for(cfg.params))
         service = service_cls(cfg.params, bus)

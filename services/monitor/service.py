@@ -126,6 +126,10 @@ class Monitor(Service):
     # some 60 MB when full), which `sonarnav sim` waits for at the end of a run; beyond it,
     # the oldest are dropped, and the status counts them.
     queue_capacity = 10000
+    # It only records: under load the services that steer go first, and it catches up after
+    # (at --speed 10 on 2 cores, 6 of 6 runs kept up so against 5 of 6, the oldest input acted
+    # on 0.60-0.88 s against 0.64-1.40 s, nothing lost from the recordings).
+    nice = 10
 
     def __init__(self, params: MonitorParams, bus):
         super().__init__(params, bus)

@@ -18,7 +18,7 @@ from sonarnav.services.registry import SERVICES
 pytestmark = pytest.mark.integration
 
 
-def test_every_service_stops_on_sigterm_within_2s(cluster):
+def test_every_service_runs_at_its_priority_and_stops_on_sigterm_within_2s(cluster):
     own = {"monitor": {"recording_path": str(cluster.tmp / "m.rrd")},
            # the instrument adapters with no instrument there: a device not plugged in, a port on loopback
            "gps": {"link": {"kind": "serial", "device": str(cluster.tmp / "no-gps")}},
@@ -27,6 +27,9 @@ def test_every_service_stops_on_sigterm_within_2s(cluster):
         cluster.start_service(name, own.get(name))
     with cluster.session() as s:
         wait_alive(s, set(SERVICES))
+    ours = os.getpriority(os.PRIO_PROCESS, 0)
+    for name in SERVICES:  # the monitor only records: under load the services that steer go first
+        assert os.getpriority(os.PRIO_PROCESS, cluster.procs[name].pid) == ours + (10 if name == "monitor" else 0)
     for name in SERVICES:
         p = cluster.procs[name]
         t0 = time.monotonic()
