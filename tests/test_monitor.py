@@ -2,7 +2,9 @@
 values, sent a line at a time, are each at its message's time, in order."""
 
 import datetime
+import math
 
+import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
@@ -48,3 +50,15 @@ def test_every_thrust_command_is_plotted_at_its_time(tmp_path, monkeypatch, wall
     assert [v for _, v in left] == [float(i) for i in range(30)]
     assert [v for _, v in right] == [-float(i) for i in range(30)]
     assert all(abs((a - b).total_seconds()) < 1e-6 for a, b in zip(times, expected)) and len(times) == 30
+
+
+@pytest.mark.parametrize("orientation_deg", [0.0, 30.0, -120.0])
+def test_an_ellipse_outline_is_closed_and_on_the_ellipse(orientation_deg):
+    o = math.radians(orientation_deg)
+    pts = monitor_mod.ellipse_outline((2.0, 7.0), (1.5, 0.5), o)
+    assert pts.shape == (48, 2) and np.allclose(pts[0], pts[-1])
+    d = pts - (2.0, 7.0)
+    along = d @ (math.sin(o), math.cos(o))  # the major axis points along (sin o, cos o)
+    across = d @ (math.cos(o), -math.sin(o))
+    assert np.allclose((along / 1.5) ** 2 + (across / 0.5) ** 2, 1.0)
+    assert along.max() == pytest.approx(1.5) and across.max() == pytest.approx(0.5, abs=1e-3)

@@ -105,15 +105,16 @@ def blueprint():
         collapse_panels=False)
 
 
-def ellipse_outline(center, axes, orientation_rad, n=48) -> np.ndarray:
-    """Outline of an ellipse in the vehicle frame (x starboard, y forward)."""
-    t = np.linspace(0, 2 * math.pi, n)
+_UNIT_CIRCLE = np.column_stack([np.cos(np.linspace(0, 2 * math.pi, 48)), np.sin(np.linspace(0, 2 * math.pi, 48))])
+
+
+def ellipse_outline(center, axes, orientation_rad) -> np.ndarray:
+    """Outline of an ellipse in the vehicle frame (x starboard, y forward): 48 points of the
+    unit circle, scaled and turned (one product: several obstacles a ping, ten pings a second)."""
     a, b = axes
-    # major axis along (sin o, cos o)
+    # major axis along (sin o, cos o), minor along (cos o, -sin o)
     ux, uy = math.sin(orientation_rad), math.cos(orientation_rad)
-    vx, vy = uy, -ux
-    return np.column_stack([center[0] + a * np.cos(t) * ux + b * np.sin(t) * vx,
-                            center[1] + a * np.cos(t) * uy + b * np.sin(t) * vy])
+    return _UNIT_CIRCLE @ np.array([[a * ux, a * uy], [b * uy, -b * ux]]) + (center[0], center[1])
 
 
 class Monitor(Service):
