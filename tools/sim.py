@@ -97,7 +97,7 @@ class Evaluation:
 
     vehicle_radius_m: float = 0.5
     sim_time_s: float = 0.0
-    running: bool = False
+    running: bool = False  # the plant has started: it sends the truth only then
     position: tuple[float, float] = (0.0, 0.0)
     heading_rad: float = 0.0
     min_id_m: float = math.inf
@@ -154,6 +154,7 @@ class Evaluation:
         self.encounters = EncounterLog(self.vehicle_radius_m)
 
     def on_truth(self, t: m.Truth) -> None:
+        self.running = True
         self.sim_time_s = max(self.sim_time_s, t.stamp_s)
         self.position = (t.x_m, t.y_m)
         self.heading_rad = t.heading_rad
@@ -413,15 +414,11 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 with lock:
                     (alive.add if sample.kind == zenoh.SampleKind.PUT else alive.discard)(name)
 
-            def on_clock(msg):
-                ev.running = msg.running
-                ev.sim_time_s = max(ev.sim_time_s, msg.stamp_s)
-
             def on_pose(msg):
                 ev.estimate = (msg.x_m, msg.y_m)
 
             subs = [sub("sim/truth", ev.on_truth), sub("planning/path", ev.on_path),
-                    sub("control/guidance", ev.on_guidance), sub("sim/clock", on_clock), sub("nav/pose", on_pose),
+                    sub("control/guidance", ev.on_guidance), sub("nav/pose", on_pose),
                     session.declare_subscriber(f"{K.PREFIX}/{vehicle}/{K.STATUS}/*", on_status),
                     session.liveliness().declare_subscriber(f"{K.PREFIX}/{vehicle}/{K.ALIVE}/*", on_alive,
                                                             history=True)]
