@@ -1,5 +1,7 @@
 """The planner service on messages: persistence decides what it avoids."""
 
+import subprocess
+import sys
 
 from sonarnav.schemas import messages as m
 from sonarnav.services.planner.service import Planner, PlannerServiceParams
@@ -48,3 +50,15 @@ def test_a_far_detection_is_avoided_once_persistent_a_near_one_at_once():
     assert plan(p, bus, 0, [obstacle(0.5, 4.0)]) > 0  # within 5 m: no time to wait
     p, bus = planner(1, 1)  # persistence off: every detection is avoided from its first ping
     assert plan(p, bus, 0, far) > 0 and p.unconfirmed == 0
+
+
+
+def test_the_compiled_code_is_loaded_before_the_first_ping():
+    """In a fresh process (this one's tests may have loaded it already)."""
+    probe = ("from sonarnav.services.planner import astar, core; "
+             "from sonarnav.services.planner.service import Planner, PlannerServiceParams; "
+             "Planner(PlannerServiceParams(), None); "
+             "print(*[k.py_func.__name__ for k in (astar._astar_8, astar._smooth, core._passing_sides) "
+             "if not k.signatures])")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split() == [], f"compiled or loaded on the first ping: {out.stdout}"

@@ -181,6 +181,8 @@ class Planner(Service):
         # a first plan here, so that the first ping's is not late (the view's tables, the
         # search's arrays)
         core.plan(self.geometry, core.PlannerState(), [], core.Pose(0.0, 0.0, 0.0), np.array([0.0, 10.0]), 1.3)
+        # and the sides it passes tracks on, which that plan has none of (6 ms, loading the compiled code)
+        core.passing_sides_of(np.array([[0.0, 0.0], [0.0, 10.0]]), np.array([[1.0, 5.0]]), np.array([2.0]))
         self.state = core.PlannerState()
         self.poses = PoseHistory(params.pose_history_s)
         self.memory = core.ObstacleMemory(self.geometry, params.obstacle_memory_s)
