@@ -15,6 +15,7 @@ import faulthandler
 import gc
 import json
 import logging
+import math
 import os
 import signal
 import sys
@@ -320,11 +321,18 @@ class Mailbox:
 
 
 class SimClockSource:
+    """The simulated time, and whether it is time to wake the main loop: at the service's next
+    tick, not on every clock (a wake is a thread switch and a pass of the loop, and the clock
+    comes up to 250 times a wall second; segmentation and the planner have no tick at all)."""
+
     def __init__(self):
         self.now: float | None = None
+        self.wake_at: float | None = None  # None: wake on every clock, until the loop says when
 
-    def update(self, msg: m.SimClock) -> None:
+    def update(self, msg: m.SimClock) -> bool:
+        """Take the clock; True when the main loop should wake for it."""
         self.now = msg.stamp_s
+        return self.wake_at is None or self.now >= self.wake_at
 
 
 # A process has 2 s from SIGTERM to exit (the launcher's and deploy's TimeoutStopSec); one
@@ -437,11 +445,12 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
         if clock is not None:
             def on_clock(sample) -> None:
                 try:
-                    clock.update(decode(m.SimClock, sample.payload.to_bytes()))
+                    due = clock.update(decode(m.SimClock, sample.payload.to_bytes()))
                 except DecodeError as exc:
                     mailbox.reject("sim/clock", str(exc))
                     return
-                mailbox.wake.set()
+                if due:
+                    mailbox.wake.set()
 
             subscribers.append(session.declare_subscriber(K.key(vehicle, "sim/clock"), on_clock))
         if service_cls.watch_alive:
@@ -513,6 +522,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                     if t >= next_tick:
                         service.iterate(t)
                         next_tick += period
+                if clock is not None:  # (messages still wake it, and it passes at least every 0.05 s)
+                    clock.wake_at = next_tick if period else math.inf
                 wall = time.monotonic()
                 if wall >= next_status:
                     publish_status("running", t)
