@@ -4,6 +4,12 @@ from sonarnav.schemas import messages as m
 from sonarnav.services.runtime import InputAges
 from sonarnav.tools import sim
 
+# the least of a run's result that its summary reads: an uneventful arrival
+ARRIVED = {"scenario": "s", "outcome": "arrived", "reached_goal": True, "final_position_m": [0, 0],
+           "final_position_error_m": 0.1, "time_to_goal_s": 1.0, "min_inoffensive_distance_m": 1.0, "collided": False,
+           "replans": 1, "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0, "sim_time_s": 1.0,
+           "wall_time_s": 1.0}
+
 
 def test_input_ages_are_the_clock_less_the_stamp_of_what_is_acted_on():
     ages = InputAges()
@@ -33,11 +39,7 @@ def test_behind_means_two_statuses_in_a_row_over_the_limit():
     r = sim.lag_summary(ev.statuses, ev.behind_s, ev.behind_from_s)
     assert r["fell_behind"] == {"planner": 2.1} and r["fell_behind_from_s"] == {"planner": 4.0}
     assert r["max_input_age_s"] == {"planner": 2.1, "segmentation": 1.2}
-    text = sim.summary_text({"scenario": "s", "outcome": "arrived", "reached_goal": True,
-                             "final_position_m": [0, 0], "final_position_error_m": 0.1, "time_to_goal_s": 1.0,
-                             "min_inoffensive_distance_m": 1.0, "collided": False, "replans": 1,
-                             "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
-                             "sim_time_s": 1.0, "wall_time_s": 1.0, **r})
+    text = sim.summary_text({**ARRIVED, **r})
     assert "FELL BEHIND            planner: planner acted on inputs up to 2.10 s old (simulated), first at t = 4.0 s" \
         in text
 
@@ -92,11 +94,7 @@ def test_the_recording_catches_up_before_the_monitor_is_stopped(tmp_path):
     finally:
         report = launcher.stop_all()
     assert set(report) == {"planner", "monitor"} and all(r["clean"] for r in report.values())
-    text = sim.summary_text({"scenario": "s", "outcome": "arrived", "reached_goal": True,
-                             "final_position_m": [0, 0], "final_position_error_m": 0.1, "time_to_goal_s": 1.0,
-                             "min_inoffensive_distance_m": 1.0, "collided": False, "replans": 1,
-                             "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
-                             "sim_time_s": 1.0, "wall_time_s": 1.0, **lacks})
+    text = sim.summary_text({**ARRIVED, **lacks})
     assert "RECORDING INCOMPLETE   the monitor fell behind and did not record 7 messages (7 dropped" in text
 
 
@@ -116,9 +114,5 @@ def test_the_cores_each_service_kept_busy_leave_out_its_start_up(monkeypatch):
         ev.on_status(st(name, stamp, cpu))
     cores = sim.cpu_cores(ev.first_cpu, ev.last_cpu)
     assert cores == {"monitor": 0.5, "planner": 0.333}
-    text = sim.summary_text({"scenario": "s", "outcome": "arrived", "reached_goal": True,
-                             "final_position_m": [0, 0], "final_position_error_m": 0.1, "time_to_goal_s": 1.0,
-                             "min_inoffensive_distance_m": 1.0, "collided": False, "replans": 1,
-                             "no_path_replans": 0, "first_no_path_s": None, "max_abs_heading_deg": 1.0,
-                             "sim_time_s": 1.0, "wall_time_s": 1.0, "cpu_cores": cores})
+    text = sim.summary_text({**ARRIVED, "cpu_cores": cores})
     assert "cores                  0.83 for the services: monitor 0.50, planner 0.33" in text
