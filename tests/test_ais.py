@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from pyais.encode import encode_dict
 
+from buses import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.estimator import nmea
 from sonarnav.services.links import LinkParams
 from sonarnav.services.plant.core import ObstacleSpec, SensorParams, VehicleParams, World
 from sonarnav.services.plant.instruments import ais_sentences
 from sonarnav.services.planner.ais import AisAdapter, AisAssembler, AisParams
-from sonarnav.services.runtime import Bus
 from sonarnav.services.tracking.core import Measurement, Report, Tracker, restore_tracker, tracker_record
 
 
@@ -63,31 +63,23 @@ def test_what_is_not_a_usable_report_is_refused_by_reason():
     assert isinstance(decode_all(good)[0], m.AisReport)  # and the same sentence, whole, is taken
 
 
-class ListBus(Bus):
-    def __init__(self):
-        self.messages = []
-
-    def publish(self, suffix, msg):
-        self.messages.append((suffix, msg))
-
-
 def test_the_adapter_reads_a_receiver_over_udp_on_loopback():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    bus = ListBus()
+    bus = RecordingBus()
     adapter = AisAdapter(AisParams(link=LinkParams(kind="udp", listen=f"127.0.0.1:{port}")), bus)
     try:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             deadline = time.monotonic() + 10.0
-            while not bus.messages and time.monotonic() < deadline:
+            while not bus.sent and time.monotonic() < deadline:
                 # garbage, then a vessel's size and position: what a receiver on the network sends
                 tx.sendto(b"\x00\xffnoise" + ais_sentences(235000004, 43.3, 5.36, 0.8, 45.0, 3.0, 1.0),
                           ("127.0.0.1", port))
                 time.sleep(0.05)
                 adapter.poll(1.0)
-        assert bus.messages, "no report from the adapter"
-        suffix, r = bus.messages[0]
+        assert bus.sent, "no report from the adapter"
+        suffix, r = bus.sent[0]
         assert suffix == "sensors/ais/report" and r.mmsi == 235000004 and r.length_m == 4.0
         d = adapter.detail()
         assert d["vessels"] == 1.0 and d["published_readings"] >= 1 and d["garbage_bytes"] >= 1 and d["link_up"] == 1.0

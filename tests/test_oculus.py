@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
+from buses import RecordingBus
 from sonarnav.schemas import messages as m
-from sonarnav.services.runtime import Bus
 from sonarnav.services.sonar import oculus
 from sonarnav.services.sonar.core import SonarParams
 from sonarnav.services.sonar.oculus_link import OculusLink
@@ -114,14 +114,6 @@ def wait_for(condition, timeout=5.0, step=None):
     return False
 
 
-class Recorder(Bus):
-    def __init__(self):
-        self.sent = []
-
-    def publish(self, suffix, msg):
-        self.sent.append((suffix, msg))
-
-
 def truth(t):
     return m.Truth(stamp_s=t, x_m=0.0, y_m=0.0, heading_rad=0.0, surge_m_s=0.0, yaw_rate_rad_s=0.0,
                    vehicle_radius_m=0.5, obstacles=[m.TruthObstacle(x_m=1.0, y_m=10.0, radius_m=0.5)])
@@ -133,7 +125,7 @@ def test_the_simulated_head_and_the_client_over_loopback(bits):
     publishes what the head rendered, sample for sample (16 bits scaled back to 8)."""
     tcp, udp = free_port(), free_port("udp")
     sonar = SonarParams(model="clean")
-    head_bus, client_bus = Recorder(), Recorder()
+    head_bus, client_bus = RecordingBus(), RecordingBus()
     head = Sonar(SonarServiceParams(sonar=sonar, oculus=OculusLink(serve=f"127.0.0.1:{tcp}",
                                                                    status_to=f"127.0.0.1:{udp}")), head_bus)
     # the status broadcast carries the host, not the port: a real head listens on 52100
@@ -167,7 +159,7 @@ def test_a_bad_message_is_counted_and_skipped_and_a_lost_link_comes_back():
     server.bind(("127.0.0.1", 0))
     server.listen(1)
     server.settimeout(5.0)
-    bus = Recorder()
+    bus = RecordingBus()
     client = Sonar(SonarServiceParams(source="oculus", oculus=OculusLink(
         address=f"127.0.0.1:{server.getsockname()[1]}")), bus)
     try:

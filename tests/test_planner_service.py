@@ -3,18 +3,10 @@
 import subprocess
 import sys
 
+from buses import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.planner.service import Planner, PlannerServiceParams
-from sonarnav.services.runtime import Bus
 from sonarnav.services.tracking.core import TrackerParams
-
-
-class Recorder(Bus):
-    def __init__(self):
-        self.sent = []
-
-    def publish(self, suffix, msg):
-        self.sent.append((suffix, msg))
 
 
 def obstacle(x, y):
@@ -22,7 +14,7 @@ def obstacle(x, y):
 
 
 def planner(persist_hits, persist_of, one_ping_within_m=5.0):
-    bus = Recorder()
+    bus = RecordingBus()
     p = Planner(PlannerServiceParams(tracking=TrackerParams(persist_hits=persist_hits, persist_of=persist_of),
                                      one_ping_within_m=one_ping_within_m), bus)
     mission = m.Mission(mission_id="t", start_m=(0.0, 0.0), goal_m=(0.0, 25.0), replan_period_s=0.0)

@@ -2,6 +2,7 @@
 
 import pytest
 
+from buses import RecordingBus
 from sonarnav.services.actuator.core import thrust_mapping
 from sonarnav.services.plant.core import ObstacleSpec, SensorParams, VehicleParams, World
 
@@ -56,19 +57,12 @@ def test_the_clock_and_the_truth_go_every_step_up_to_250_a_wall_second(speed, ev
     the truth go out every k-th step, together."""
     from sonarnav.services.plant.service import Plant, PlantParams
 
-    sent = []
-
-    class Bus:
-        published = 0
-
-        def publish(self, suffix, msg):
-            sent.append((suffix, msg))
-
-    plant = Plant(PlantParams(speed=speed, autostart=True), Bus())
+    bus = RecordingBus()
+    plant = Plant(PlantParams(speed=speed, autostart=True), bus)
     for _ in range(40):
         plant.iterate(0.0)
-    clocks = [msg.stamp_s for suffix, msg in sent if suffix == "sim/clock"]
-    truths = [msg.stamp_s for suffix, msg in sent if suffix == "sim/truth"]
+    clocks = [msg.stamp_s for suffix, msg in bus.sent if suffix == "sim/clock"]
+    truths = [msg.stamp_s for suffix, msg in bus.sent if suffix == "sim/truth"]
     assert len(clocks) == 40 // every
     assert clocks == truths == pytest.approx([0.02 * every * (i + 1) for i in range(40 // every)])
     assert 40 // every / (40 * plant.period_s) <= 250.0 + 1e-6  # clocks per wall second, at the speed

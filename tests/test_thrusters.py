@@ -3,6 +3,7 @@ widths for ESCs, the Maestro's compact protocol, MAVLink's speed and yaw-rate ta
 
 import pytest
 
+from buses import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.actuator import maestro
 from sonarnav.services.actuator.core import NEUTRAL, PwmParams, command_to_pulse_us, pulse_to_command
@@ -66,14 +67,6 @@ def test_mavlink_speed_is_limited():
     assert targets_for(255, 255, MavlinkParams(max_speed_m_s=0.5))[0] == 0.5
 
 
-class Bus:
-    def __init__(self):
-        self.msgs = []
-
-    def publish(self, suffix, msg):
-        self.msgs.append((suffix, msg))
-
-
 class FlakyDriver(ThrusterDriver):
     """Fails once on a driving command, as a driver whose device misbehaves."""
 
@@ -101,7 +94,7 @@ class NotReadyDriver(ThrusterDriver):
 
 
 def drive(driver):
-    bus = Bus()
+    bus = RecordingBus()
     a = Actuator(ActuatorServiceParams(), bus)
     a.driver = driver
     a.on_message("control/guidance", m.GuidanceCommand(stamp_s=1.0, surge_ref=22, head_ref=10, state="tracking"),
@@ -112,13 +105,13 @@ def drive(driver):
 def test_a_failing_driver_is_told_neutral_next_and_the_actuator_carries_on():
     a, bus = drive(FlakyDriver())
     assert a.driver.sent == [(NEUTRAL, NEUTRAL)]  # right after the failure
-    assert bus.msgs[-1][1].neutral_reason == "driver_failed" and a.driver_errors == 1
+    assert bus.sent[-1][1].neutral_reason == "driver_failed" and a.driver_errors == 1
     a.iterate(1.05)
-    assert a.driver.sent[-1] == (179, 159) and bus.msgs[-1][1].left == 179  # the next command goes through
+    assert a.driver.sent[-1] == (179, 159) and bus.sent[-1][1].left == 179  # the next command goes through
 
 
 def test_a_driver_that_is_not_ready_gets_neutral_and_says_why():
     a, bus = drive(NotReadyDriver())
     assert a.driver.sent == 0
-    t = bus.msgs[-1][1]
+    t = bus.sent[-1][1]
     assert (t.left, t.right, t.neutral_reason) == (NEUTRAL, NEUTRAL, "driver_disarmed")
