@@ -513,8 +513,10 @@ def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndar
         np.square(noise_var, out=noise_var)
         noise_var += params.receiver_noise_var
         u = rng.random(image.shape, dtype=np.float32)
-        np.negative(u, out=u)
-        np.log1p(u, out=u)
+        # ln(1 - u): 1 - u is exact in float32 (u is a multiple of 2**-24), and numpy's
+        # float32 log is vectorised where its log1p is not (0.1 against 0.6 ms a ping)
+        np.subtract(np.float32(1.0), u, out=u)
+        np.log(u, out=u)
         noise_var *= -2.0
         noise_var *= u
         image += np.sqrt(noise_var, out=noise_var)  # Rayleigh of that variance
