@@ -62,3 +62,39 @@ def test_an_ellipse_outline_is_closed_and_on_the_ellipse(orientation_deg):
     across = d @ (math.cos(o), -math.sin(o))
     assert np.allclose((along / 1.5) ** 2 + (across / 0.5) ** 2, 1.0)
     assert along.max() == pytest.approx(1.5) and across.max() == pytest.approx(0.5, abs=1e-3)
+
+
+def rows_of(path, entity: str, component: str) -> list[tuple[float, object]]:
+    """(simulated time in s, the component's value) of each row logged to `entity`."""
+    rows = []
+    for chunk in RrdReader(path).store().stream():
+        if str(chunk.entity_path) == entity:
+            batch = chunk.to_record_batch()
+            times, values = batch.column("sim_time").to_pylist(), batch.column(component).to_pylist()
+            rows += [(t.total_seconds(), v) for t, v in zip(times, values)]
+    return sorted(rows, key=lambda row: row[0])
+
+
+def test_what_stands_still_is_logged_again_only_when_it_moves(tmp_path):
+    """Static piles and a waypoint held for a while are logged once, not every truth and
+    command (the viewer shows them till the next): a moved pile or a new waypoint is."""
+    params = monitor_mod.MonitorParams(recording_path=str(tmp_path / "rec.rrd"))
+    monitor = service_class("monitor")(params, NoBus())
+    piles = [m.TruthObstacle(x_m=0.5, y_m=6.0, radius_m=0.5), m.TruthObstacle(x_m=-3.0, y_m=11.0, radius_m=0.8)]
+    moved = [piles[0], m.TruthObstacle(x_m=-2.9, y_m=11.0, radius_m=0.8)]
+    for i, obstacles in enumerate([piles] * 5 + [moved] * 3):
+        monitor.on_message("sim/truth", m.Truth(stamp_s=0.2 * i, x_m=0.0, y_m=0.1 * i, heading_rad=0.0, surge_m_s=0.5,
+                                                yaw_rate_rad_s=0.0, vehicle_radius_m=0.3, obstacles=obstacles), 0.0)
+    for i, waypoint in enumerate([(0.0, 1.3)] * 4 + [(0.2, 2.6)] * 4):
+        monitor.on_message("control/guidance", m.GuidanceCommand(
+            stamp_s=0.1 * i, state="tracking", heading_rad=0.0, head_ref=128, surge_ref=22, active_waypoint=1 + i // 4,
+            waypoint_m=waypoint), 0.0)
+    monitor.shutdown(0.0)
+    obstacles = rows_of(monitor.recording_path, "/world/obstacles", "LineStrips3D:strips")
+    assert [t for t, _ in obstacles] == pytest.approx([0.0, 1.0])
+    assert [len(strips) for _, strips in obstacles] == [2, 2]
+    assert np.mean(np.array(obstacles[1][1][1])[:, 0]) == pytest.approx(-2.9, abs=1e-6)  # the moved pile's centre
+    assert len(rows_of(monitor.recording_path, "/world/vehicle/truth", "Points3D:positions")) == 8  # every truth
+    waypoints = rows_of(monitor.recording_path, "/world/waypoints/active", "Points3D:positions")
+    assert [t for t, _ in waypoints] == pytest.approx([0.0, 0.4])
+    assert [p[0][:2] for _, p in waypoints] == [pytest.approx([0.0, 1.3]), pytest.approx([0.2, 2.6])]

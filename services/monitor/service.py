@@ -153,6 +153,8 @@ class Monitor(Service):
         self.last_truth = -math.inf
         self.wall_clearance = WallClearance()
         self.walls_logged = False
+        self.obstacles_logged: list | None = None  # what was last logged, to log it again only when it changes
+        self.waypoint_logged: tuple | None = None
         self.trail_truth: list[tuple[float, float]] = []
         self.trail_estimate: list[tuple[float, float]] = []
         self.last_trail = -math.inf
@@ -348,8 +350,11 @@ class Monitor(Service):
         self._time(msg.stamp_s)
         pos = (msg.x_m, msg.y_m)
         self.rec.log("world/vehicle/truth", rr.Points3D(self._w(pos), colors=VEHICLE, radii=msg.vehicle_radius_m))
-        circles = [self._w(ellipse_outline((o.x_m, o.y_m), (o.radius_m, o.radius_m), 0.0)) for o in msg.obstacles]
-        self.rec.log("world/obstacles", rr.LineStrips3D(circles, colors=OBSTACLE, radii=0.03))
+        obstacles = [(o.x_m, o.y_m, o.radius_m) for o in msg.obstacles]
+        if obstacles != self.obstacles_logged:  # piles stand still: logged again only when one moves
+            self.obstacles_logged = obstacles
+            circles = [self._w(ellipse_outline((x, y), (r, r), 0.0)) for x, y, r in obstacles]
+            self.rec.log("world/obstacles", rr.LineStrips3D(circles, colors=OBSTACLE, radii=0.03))
         if msg.walls and not self.walls_logged:  # walls stand still: drawn once, as thick as they are
             self.walls_logged = True
             lines = [self._w(np.vstack([w.points_m, w.points_m[:1]]) if w.closed else w.points_m) for w in msg.walls]
@@ -385,7 +390,8 @@ class Monitor(Service):
         self._plot("plots/heading/psi_r_deg", math.degrees(msg.psi_r_rad))
         self._plot("plots/guidance/head_ref", msg.head_ref)
         self._plot("plots/guidance/surge_ref", msg.surge_ref)
-        if msg.active_waypoint >= 0:
+        if msg.active_waypoint >= 0 and msg.waypoint_m != self.waypoint_logged:  # (it stays in view till the next)
+            self.waypoint_logged = msg.waypoint_m
             self.rec.log("world/waypoints/active", rr.Points3D(self._w(msg.waypoint_m), colors=ACTIVE_WP,
                                                                radii=0.25))
 
