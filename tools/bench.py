@@ -349,17 +349,22 @@ def bench_study_workers() -> dict:
 KEEP_UP_SCENARIO = "harbour-shallow"
 
 
-def bench_keep_up(runs: int = 3) -> dict:
+KEEP_UP_SPEED = 10.0  # issue 10's
+
+
+def bench_keep_up(runs: int = 3, speed_x: float = KEEP_UP_SPEED) -> dict:
     """`sonarnav sim` of harbour-shallow, every service its own process, `runs` times at
-    --speed 10, and once at --speed 5 as the reference, in the same run: whether the
+    --speed `speed_x`, and once at --speed 5 as the reference, in the same run: whether the
     pipeline kept up (no service behind, as the run's summary judges it), the oldest input
-    each acted on, what the recording lost and the cores each service kept busy."""
+    each acted on, what the recording lost and the cores each service kept busy. Whether a
+    run keeps up is a matter of chance near the machine's limit: more runs give its rate."""
     import shutil
 
     from . import sim
 
     out = {}
-    for speed, n in ((5.0, 1), (10.0, runs)):
+    fast_key = f"speed_{speed_x:g}"
+    for speed, n in ((5.0, 1), (speed_x, runs)):
         rows = []
         for _ in range(n):
             d = tempfile.mkdtemp(prefix="sonarnav-bench-keep-up-")
@@ -375,16 +380,18 @@ def bench_keep_up(runs: int = 3) -> dict:
                          + r.get("recording_unwritten_messages", 0),
                          "cpu_cores": r.get("cpu_cores", {})})
         out[f"speed_{speed:g}"] = rows
-    fast, ref = out["speed_10"], out["speed_5"][0]
+    fast, ref = out[fast_key], out["speed_5"][0]
 
     def oldest(row):  # the oldest input the control chain acted on
         return max(row["max_input_age_s"].get(n, 0.0) for n in ("segmentation", "planner", "guidance"))
 
     kept_up = sum(1 for row in fast if not row["fell_behind"] and row["outcome"] == "arrived")
-    return {"what": f"{KEEP_UP_SCENARIO} with every service its own process: {runs} runs at --speed 10 against one "
-                    "at --speed 5", **out, "kept_up_at_speed_10": f"{kept_up} of {runs}",
-            "ratio_oldest_input_speed_10_over_5": round(max(oldest(row) for row in fast) / max(oldest(ref), 1e-3), 2),
-            "target": "keeps up at --speed 10 (arrives, no service behind) in every run", "met": kept_up == runs}
+    return {"what": f"{KEEP_UP_SCENARIO} with every service its own process: {runs} runs at --speed {speed_x:g} "
+                    "against one at --speed 5", **out, f"kept_up_at_{fast_key}": f"{kept_up} of {runs}",
+            f"ratio_oldest_input_{fast_key}_over_5": round(max(oldest(row) for row in fast) / max(oldest(ref), 1e-3),
+                                                           2),
+            "target": f"keeps up at --speed {speed_x:g} (arrives, no service behind) in every run",
+            "met": kept_up == runs}
 
 
 def wait_for_services(session, vehicle: str, names, launcher, timeout_s: float = 120.0) -> None:
@@ -569,8 +576,9 @@ def _print(name: str, r: dict) -> None:
                       f"lag slowdowns {row['slowed_for_lag_commands']:2d}  recording lost "
                       f"{row['recording_lost_messages']:5d}  cores {sum(row['cpu_cores'].values()):.2f} "
                       f"({busiest(row['cpu_cores'], 3)})")
-    if "kept_up_at_speed_10" in r:
-        print(f"  kept up at --speed 10: {r['kept_up_at_speed_10']}")
+    for k, v in r.items():
+        if k.startswith("kept_up_at_speed_"):
+            print(f"  kept up at --speed {k.rsplit('_', 1)[1]}: {v}")
     if "resident_memory_kb" in r:
         for k, v in r["resident_memory_kb"].items():
             settled = f"{v['settled_kb'] / 1024:7.1f} after the first minute, " if r.get("settle_s") else ""
@@ -596,7 +604,7 @@ def main(args) -> int:
                   ("study-workers", bench_study_workers),
                   ("latency", lambda: bench_latency(args.pings)),
                   ("latency-25hz", lambda: bench_latency(args.pings, 25.0, target_p95_ms=20.0)),
-                  ("keep-up", bench_keep_up),
+                  ("keep-up", lambda: bench_keep_up(args.keep_up_runs, args.keep_up_speed)),
                   ("memory", lambda: bench_memory(args.minutes)),
                   ("instruments", lambda: bench_instruments(min(args.pings, 100))))
     for name, run in benchmarks:
