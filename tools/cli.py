@@ -21,6 +21,25 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
 
+def _at_least(kind: type, lo: float, hi: float = float("inf"), *, above: bool = False):
+    """An argparse type: a `kind` of at least `lo` (above it, with `above`) and at most `hi`;
+    argparse says which argument was wrong and why (a bad --speed had ended in a traceback,
+    and --runs 0 in a study of the default 100 runs)."""
+    def parse(text: str):
+        try:
+            x = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        if not (x > lo if above else x >= lo) or not x <= hi:  # (NaN fails both)
+            bound = f"{'above' if above else 'at least'} {lo:g}" + (f" and at most {hi:g}" if hi < float("inf") else "")
+            raise argparse.ArgumentTypeError(f"must be {bound}, not {text}")
+        return x
+    return parse
+
+
+SPEED = _at_least(float, 0.0, 1000.0, above=True)  # the plant's range
+COUNT = _at_least(int, 1)
+
 EPILOG = """examples:
   sonarnav sim paper-static --out runs/static      run the paper's static-obstacle scenario
   sonarnav study paper --out runs/paper           every scenario, plots and the comparison with the paper
@@ -122,7 +141,7 @@ def _parser() -> argparse.ArgumentParser:
                        "OUT/trajectory.csv, OUT/logs/ and OUT/config/.")
     s.add_argument("scenario", help="a built-in scenario name (see: sonarnav scenario list) or a scenario file")
     s.add_argument("--out", required=True, help="output directory (created if missing)")
-    s.add_argument("--speed", type=float, default=5.0,
+    s.add_argument("--speed", type=SPEED, default=5.0,
                    help="simulated seconds per wall second (default 5; the 2-core reference machine keeps up to ~8)")
     s.add_argument("--vehicle", default="asv1", help="vehicle name in the key expressions (default asv1)")
     s.add_argument("--viewer", default="", metavar="URL",
@@ -188,9 +207,9 @@ def _parser() -> argparse.ArgumentParser:
                         "(OUT/study.md).")
     st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper", "montecarlo", "clutter"])
     st.add_argument("--out", required=True, help="output directory")
-    st.add_argument("--workers", type=int, default=None, help="parallel runs (default: the number of cores)")
+    st.add_argument("--workers", type=COUNT, default=None, help="parallel runs (default: the number of cores)")
     st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")
-    st.add_argument("--runs", type=int, default=None,
+    st.add_argument("--runs", type=COUNT, default=None,
                     help="montecarlo: how many random runs (default 100); clutter: how many runs of harbour-clutter, "
                          "each with its next seed (default 3)")
     st.add_argument("--seed", type=int, default=1, help="montecarlo: the same seed draws the same scenarios")
@@ -341,10 +360,15 @@ def _parser() -> argparse.ArgumentParser:
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
-    b.add_argument("--repeat", type=int, default=50, help="repetitions of the planner benchmarks (default 50)")
-    b.add_argument("--pings", type=int, default=200, help="pings sent in the latency benchmark (default 200)")
-    b.add_argument("--minutes", type=float, default=10.0,
+    b.add_argument("--repeat", type=COUNT, default=50, help="repetitions of the planner benchmarks (default 50)")
+    b.add_argument("--pings", type=COUNT, default=200, help="pings sent in the latency benchmark (default 200)")
+    b.add_argument("--minutes", type=_at_least(float, 0.0, above=True), default=10.0,
                    help="length of the memory benchmark's 25 Hz run (default 10; run it with --only memory)")
+    b.add_argument("--keep-up-runs", type=COUNT, default=3, metavar="N",
+                   help="runs of the keep-up benchmark at its speed (default 3); near the machine's limit whether "
+                        "a run keeps up is chance, and more runs give the rate")
+    b.add_argument("--keep-up-speed", type=SPEED, default=10.0, metavar="X",
+                   help="the keep-up benchmark's --speed (default 10, the target's)")
     b.add_argument("--only", choices=["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed",
                                       "study-workers", "latency", "latency-25hz", "keep-up", "memory",
                                       "instruments"],
