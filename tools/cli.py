@@ -142,7 +142,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", help="a built-in scenario name (see: sonarnav scenario list) or a scenario file")
     s.add_argument("--out", required=True, help="output directory (created if missing)")
     s.add_argument("--speed", type=SPEED, default=5.0,
-                   help="simulated seconds per wall second (default 5; the 2-core reference machine keeps up to ~8)")
+                   help="simulated seconds per wall second (default 5; on the 2-core reference machine 5 always kept up, "
+                        "8 and 10 mostly: see docs/speed.md)")
     s.add_argument("--vehicle", default="asv1", help="vehicle name in the key expressions (default asv1)")
     s.add_argument("--viewer", default="", metavar="URL",
                    help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy "
