@@ -191,9 +191,23 @@ def stats_us(samples_s: list[float]) -> dict:
     return {"n": len(us), "median_us": round(statistics.median(us), 2), "p95_us": round(p95, 2)}
 
 
+def paced_cpu(fn, repeat: int, period_s: float = 0.01) -> list[float]:
+    """The CPU time of each call when the calls come `period_s` apart, as a service's do (a ping
+    every 10 ms at --speed 10), not back to back: after an idle wait the caches are cold, and
+    on this machine a ping's rendering then costs almost twice as much."""
+    out = []
+    for _ in range(repeat):
+        time.sleep(period_s)
+        t0 = time.thread_time()
+        fn()
+        out.append(time.thread_time() - t0)
+    return out
+
+
 def bench_sonar(repeat: int) -> dict:
     """Rendering one simulated ping: the realistic model in shallow water against the
-    paper's clean model, four obstacles (harbour-shallow's)."""
+    paper's clean model, four obstacles (harbour-shallow's); and the realistic model's CPU
+    time with the pings 10 ms apart, as the sonar service renders them at --speed 10."""
     from ..services.sonar.core import Shoal, SonarParams, render_ping
 
     obstacles = [(0.5, 6.0, 0.5), (-3.0, 11.0, 0.8), (2.5, 14.0, 0.3), (-0.5, 19.0, 0.6)]
@@ -207,13 +221,17 @@ def bench_sonar(repeat: int) -> dict:
                                     ("clean", SonarParams(model="clean"), ()), ("clutter", cluttered, fish)):
         render_ping(sonar, np.zeros(2), 0.0, obstacles, rng, transients)  # the cached pattern and profiles
         out[name] = stats(timed(lambda: render_ping(sonar, np.zeros(2), 0.0, obstacles, rng, transients), repeat))
+    realistic = SonarParams(water_depth_m=2.5)  # (last: its idle waits come after the back-to-back figures)
+    out["paced"] = stats(paced_cpu(lambda: render_ping(realistic, np.zeros(2), 0.0, obstacles, rng), repeat))
     return {
         "what": "rendering one ping (120 beams x 500 bins): the realistic model in 2.5 m of water against the "
                 "paper's clean model; and with harbour-clutter's clutter (%d fish in view)" % len(fish),
         "render_realistic": out["realistic"], "render_paper_clean": out["clean"],
         "render_realistic_with_clutter": out["clutter"],
+        "render_realistic_cpu_a_ping_every_10ms": out["paced"],
         "ratio_realistic_over_clean": round(out["realistic"]["median_ms"] / out["clean"]["median_ms"], 2),
         "ratio_clutter_over_realistic": round(out["clutter"]["median_ms"] / out["realistic"]["median_ms"], 2),
+        "ratio_paced_over_back_to_back": round(out["paced"]["median_ms"] / out["realistic"]["median_ms"], 2),
         "target": "realistic median <= 2 ms", "met": out["realistic"]["median_ms"] <= 2.0,
     }
 
