@@ -22,6 +22,12 @@ def test_a_number_out_of_range_is_refused_by_name(argv, said, capsys):
     assert said in capsys.readouterr().err
 
 
+def test_the_speed_bound_is_the_plants():
+    from sonarnav.services.plant.service import MAX_SPEED
+
+    assert cli.SPEED_MAX == MAX_SPEED
+
+
 def test_numbers_in_range_are_taken():
     args = cli._parser().parse_args(["bench", "--keep-up-runs", "10", "--keep-up-speed", "8"])
     assert args.keep_up_runs == 10 and args.keep_up_speed == 8.0

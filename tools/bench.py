@@ -217,11 +217,12 @@ def bench_sonar(repeat: int) -> dict:
 
     cluttered = scenario.load("harbour-clutter").sonar  # textured seabed, streaks, ringing, surface, fish
     fish = Shoal(cluttered, np.random.default_rng(1)).step(0.0, np.zeros(2), 0.0)
-    for name, sonar, transients in (("realistic", SonarParams(water_depth_m=2.5), ()),
+    realistic = SonarParams(water_depth_m=2.5)
+    for name, sonar, transients in (("realistic", realistic, ()),
                                     ("clean", SonarParams(model="clean"), ()), ("clutter", cluttered, fish)):
         render_ping(sonar, np.zeros(2), 0.0, obstacles, rng, transients)  # the cached pattern and profiles
         out[name] = stats(timed(lambda: render_ping(sonar, np.zeros(2), 0.0, obstacles, rng, transients), repeat))
-    realistic = SonarParams(water_depth_m=2.5)  # (last: its idle waits come after the back-to-back figures)
+    # (last: its idle waits come after the back-to-back figures)
     out["paced"] = stats(paced_cpu(lambda: render_ping(realistic, np.zeros(2), 0.0, obstacles, rng), repeat))
     return {
         "what": "rendering one ping (120 beams x 500 bins): the realistic model in 2.5 m of water against the "

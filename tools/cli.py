@@ -21,6 +21,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
 
+
 def _at_least(kind: type, lo: float, hi: float = float("inf"), *, above: bool = False):
     """An argparse type: a `kind` of at least `lo` (above it, with `above`) and at most `hi`;
     argparse says which argument was wrong and why (a bad --speed had ended in a traceback,
@@ -37,7 +38,10 @@ def _at_least(kind: type, lo: float, hi: float = float("inf"), *, above: bool = 
     return parse
 
 
-SPEED = _at_least(float, 0.0, 1000.0, above=True)  # the plant's range
+# the plant's MAX_SPEED, written out: importing the plant would cost every command 0.4 s
+# (tests/test_cli.py holds the two together)
+SPEED_MAX = 1000.0
+SPEED = _at_least(float, 0.0, SPEED_MAX, above=True)
 COUNT = _at_least(int, 1)
 
 EPILOG = """examples:

@@ -24,6 +24,7 @@ from .instruments import InstrumentBench, InstrumentSimParams
 # eight scenarios run in process, the least clearance so judged was every step's to 0.01 mm
 # (every fourth step's, at --speed 20, to 2 mm).
 CLOCK_AT_MOST_HZ = 250.0
+MAX_SPEED = 1000.0  # simulated seconds per wall second, at the most
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,8 @@ class PlantParams:
     instruments: InstrumentSimParams = InstrumentSimParams()
 
     def __post_init__(self):
-        if not (0 < self.speed <= 1000):
-            raise ValueError(f"speed must be in (0, 1000], got {self.speed}")
+        if not (0 < self.speed <= MAX_SPEED):
+            raise ValueError(f"speed must be in (0, {MAX_SPEED:g}], got {self.speed}")
         if not (0 < self.dt_s <= 0.1):
             raise ValueError(f"dt_s must be in (0, 0.1] s, got {self.dt_s}")
         for name in ("heading_rate_hz", "gps_rate_hz"):
