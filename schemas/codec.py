@@ -9,10 +9,12 @@ Evolution rules (after msgspec's): fields added later must have defaults, decode
 fields they do not know, and a payload of a newer *major* version is rejected.
 
 Two decoders read the same specs. The fast one (`decode`) is compiled once per message
-class into a msgspec Struct whose types carry the ranges, so msgspec checks them in C;
-arrays are checked with a few numpy calls. When it refuses a payload, the reference
-decoder (`decode_reference`, field by field in Python) runs on it to name the field and
-the reason. Both accept and refuse the same payloads; tests/test_messages.py holds them to it.
+class: into a msgspec Struct whose types carry the ranges, so msgspec checks them in C, and
+a builder written out as Python for the class, with each array's checks written out for its
+spec (a few numpy calls; an array that `repeats` is looked at again only when it changes).
+When it refuses a payload, the reference decoder (`decode_reference`, field by field in
+Python) runs on it to name the field and the reason. Both accept and refuse the same
+payloads; tests/test_messages.py holds them to it.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class Spec:
     shape: tuple[int | None, ...] | None = None  # None entries: any length
     choices: tuple[str, ...] | None = None
     doc: str = ""
+    repeats: bool = False  # an array usually the same from one message to the next: checked once
 
 
 def spec(default: Any = dataclasses.MISSING, *, factory: Any = dataclasses.MISSING, **kw: Any) -> Any:
@@ -237,34 +240,56 @@ def decode_reference(cls: type, payload: bytes) -> Any:
 _DTYPE_STR: dict[np.dtype, str] = {}  # dtype.str is a quarter of a microsecond; a look-up a twentieth
 
 
+def _dtype_str(dtype: np.dtype) -> str:
+    name = _DTYPE_STR[dtype] = dtype.str
+    return name
+
+
 def _enc_hook(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         arr = value if value.flags.c_contiguous and value.ndim else np.ascontiguousarray(value)
-        dtype = arr.dtype
-        name = _DTYPE_STR.get(dtype)
-        if name is None:
-            name = _DTYPE_STR[dtype] = dtype.str
-        return {"dtype": name, "shape": arr.shape, "data": arr.data}  # (a tuple is a list on the wire)
+        return {"dtype": _DTYPE_STR.get(arr.dtype) or _dtype_str(arr.dtype), "shape": arr.shape,
+                "data": arr.data}  # (a tuple is a list on the wire)
     if isinstance(value, np.generic):
         return value.item()
     raise NotImplementedError(f"the codec cannot encode a {type(value).__name__}")
 
 
 _ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+_ARRAY_FIELDS: dict[type, tuple[str, ...]] = {}  # message class -> its array fields
+
+
+def _array_fields(cls: type) -> tuple[str, ...]:
+    hints = _hints(cls)
+    names = tuple(f.name for f in dataclasses.fields(cls)
+                  if np.ndarray in (hints[f.name], *typing.get_args(hints[f.name])))
+    _ARRAY_FIELDS[cls] = names
+    return names
 
 
 def encode(msg: Any) -> bytes:
-    cls = type(msg)
+    cls = msg.__class__
     # A dataclass's __dict__ holds its fields in order (messages set no other attributes), so
     # the map is the reference encoder's, byte for byte, with "type" and "v" last.
-    return _ENCODER.encode({**msg.__dict__, "type": cls.__name__, "v": cls.SCHEMA_VERSION})
+    body = {**msg.__dict__, "type": cls.__name__, "v": cls.SCHEMA_VERSION}
+    arrays = _ARRAY_FIELDS.get(cls)
+    for name in _array_fields(cls) if arrays is None else arrays:
+        # A message's own arrays here rather than through _enc_hook: a call back from msgspec
+        # into Python costs as much as the map. (Arrays in nested parts still go to the hook.)
+        value = body[name]
+        if value.__class__ is np.ndarray and value.flags.c_contiguous and value.ndim:
+            body[name] = {"dtype": _DTYPE_STR.get(value.dtype) or _dtype_str(value.dtype), "shape": value.shape,
+                          "data": value.data}
+    return _ENCODER.encode(body)
 
 
 class _Refused(Exception):
     """The compiled decoder will not take a payload; the reference decoder says why."""
 
 
-class _WireArray(msgspec.Struct, forbid_unknown_fields=True):
+# gc=False: a wire struct holds numbers, strings, lists, views and other wire structs, never
+# itself, so the collector need not track it (a few per cent of a decode)
+class _WireArray(msgspec.Struct, forbid_unknown_fields=True, gc=False):
     dtype: str
     shape: list[typing.Annotated[int, msgspec.Meta(ge=0)]]
     data: memoryview  # a view into the payload: the array is not copied out of it
@@ -319,42 +344,55 @@ def _wire_type(tp: Any, s: Spec) -> tuple[Any, Any]:
 
 
 def _array_builder(s: Spec):
+    """The converter of an array field, written out as Python for its spec: only its checks."""
     want = np.dtype(s.dtype) if s.dtype is not None else None
-    want_str = want.str if want is not None else None
-    n_dims = None if s.shape is None else len(s.shape)
-    fixed = [] if s.shape is None else [(i, n) for i, n in enumerate(s.shape) if n is not None]
     lo, hi = s.lo, s.hi
-    ranged = lo is not None or hi is not None
-    unbounded = lo is None or hi is None  # then NaN and infinities are looked for too
-
-    def build(w: _WireArray) -> np.ndarray:
-        dtype = want if w.dtype == want_str else np.dtype(w.dtype)
-        if want is not None and dtype is not want and dtype != want:
-            raise _Refused
-        shape = w.shape
-        if n_dims is not None and len(shape) != n_dims:
-            raise _Refused
-        for i, n in fixed:
-            if shape[i] != n:
-                raise _Refused
-        data = w.data
-        arr = np.ndarray(shape, dtype, data)  # read-only, as the payload is; refuses too little data
-        if arr.nbytes != data.nbytes:
-            raise _Refused
-        if ranged and arr.size:
-            # The extremes by argmin/argmax, a fifth of min/max on a message's small arrays; both
-            # give the first NaN where there is one, and a NaN fails both comparisons (an
-            # infinity the one on its side).
-            flat = arr.ravel()
-            if lo is not None and not flat.item(flat.argmin()) >= lo:
-                raise _Refused
-            if hi is not None and not flat.item(flat.argmax()) <= hi:
-                raise _Refused
-        if unbounded and dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
-            raise _Refused
-        return arr
-
-    return build
+    floats = want is None or want.kind == "f"
+    if s.repeats and want is None:
+        raise TypeError("a field that repeats needs a dtype")  # a bug in a message definition
+    namespace = {"ndarray": np.ndarray, "np_dtype": np.dtype, "Refused": _Refused, "want": want,
+                 "isfinite": np.isfinite, "lo": lo, "hi": hi, "checked": b""}
+    code = ["def build(w):"]
+    if want is None:
+        code.append("    dtype = np_dtype(w.dtype)")
+    else:  # another spelling of the same dtype ("<u1" for "|u1") is the same dtype
+        code.append(f"    if w.dtype != {want.str!r} and np_dtype(w.dtype) != want: raise Refused")
+        code.append("    dtype = want")
+    code.append("    shape = w.shape")
+    if s.shape is not None:
+        code.append(f"    if len(shape) != {len(s.shape)}: raise Refused")
+        code += [f"    if shape[{i}] != {n}: raise Refused" for i, n in enumerate(s.shape) if n is not None]
+    code += ["    data = w.data",
+             "    arr = ndarray(shape, dtype, data)  # read-only, as the payload is; refuses too little data",
+             "    if arr.nbytes != data.nbytes: raise Refused"]
+    checks = []
+    if lo == 0 and hi is not None and want is not None and want.kind == "i" and hi < 2 ** (8 * want.itemsize - 1):
+        # Seen as unsigned, a negative integer is above any such maximum: one extreme to find.
+        namespace["unsigned"] = np.dtype(f"{want.byteorder}u{want.itemsize}")
+        checks += ["    as_unsigned = arr.view(unsigned)",
+                   "    if not as_unsigned.item(as_unsigned.argmax()) <= hi: raise Refused"]
+    else:
+        # The extremes by argmin/argmax (an index into the flat array), a fifth of min/max on a
+        # message's small arrays; both give the first NaN where there is one, and a NaN fails
+        # both comparisons (an infinity the one on its side).
+        if lo is not None:
+            checks.append("    if not arr.item(arr.argmin()) >= lo: raise Refused")
+        if hi is not None:
+            checks.append("    if not arr.item(arr.argmax()) <= hi: raise Refused")
+        if (lo is None or hi is None) and floats:
+            checks.append("    if dtype.kind == 'f' and not isfinite(arr).all(): raise Refused")
+    if checks:
+        code.append("    if not arr.size: return arr")
+        if s.repeats:
+            # The same values as the last ones that passed pass again without a look at each
+            # (the dtype is the spec's): the copy to compare costs a tenth of the look.
+            code = code[:1] + ["    global checked"] + code[1:]
+            code += ["    key = bytes(data)", "    if key == checked: return arr"]
+            checks.append("    checked = key")
+        code += checks
+    code.append("    return arr")
+    exec(compile("\n".join(code) + "\n", f"<codec: array {s.dtype}>", "exec"), namespace)
+    return namespace["build"]
 
 
 @dataclass(frozen=True)
@@ -372,7 +410,10 @@ def _compiled(cls: type, top_level: bool = True) -> _Compiled:
     if (cls, top_level) in _COMPILED:
         return _COMPILED[cls, top_level]
     hints = _hints(cls)
-    fields, converters = [], []
+    fields, values = [], []
+    # The builder is written out as Python for each class, as dataclasses writes __init__: no
+    # loop over the fields nor dict of them, a converter called only where a field has one.
+    namespace = {"new": object.__new__, "cls": cls, "post_init": getattr(cls, "__post_init__", None)}
     for f in dataclasses.fields(cls):
         wire, convert = _wire_type(hints[f.name], f.metadata.get("spec", Spec()))
         if f.default is not dataclasses.MISSING:
@@ -381,32 +422,21 @@ def _compiled(cls: type, top_level: bool = True) -> _Compiled:
             fields.append((f.name, wire, msgspec.field(default_factory=f.default_factory)))
         else:
             fields.append((f.name, wire))
-        if convert is not None:
-            converters.append((f.name, convert))
-    if top_level:
-        fields += [("type", str), ("v", int)]
-    struct = msgspec.defstruct(f"Wire{cls.__name__}", fields, kw_only=True)
-    as_dict = msgspec.structs.asdict
-    new = object.__new__
-    post_init = getattr(cls, "__post_init__", None)
-    type_name, version = cls.__name__, getattr(cls, "SCHEMA_VERSION", None)
-
-    def build(wire: Any) -> Any:
-        kwargs = as_dict(wire)
-        if top_level:
-            if kwargs.pop("type") != type_name or kwargs.pop("v") > version:
-                raise _Refused
-        for name, convert in converters:
-            kwargs[name] = convert(kwargs[name])
-        # What a frozen dataclass's __init__ does, without its object.__setattr__ per field:
-        # the wire struct has given every field a value.
-        msg = new(cls)
-        msg.__dict__.update(kwargs)
-        if post_init is not None:
-            post_init(msg)
-        return msg
-
-    compiled = _Compiled(struct, build, msgspec.msgpack.Decoder(struct) if top_level else None)
+        if convert is None:
+            values.append(f"{f.name!r}: w.{f.name}")
+        else:
+            namespace[f"convert_{f.name}"] = convert
+            values.append(f"{f.name!r}: convert_{f.name}(w.{f.name})")
+    if top_level:  # checked in C: the name, and a version no newer than this decoder's
+        fields += [("type", typing.Literal[cls.__name__]),
+                   ("v", typing.Annotated[int, msgspec.Meta(le=cls.SCHEMA_VERSION)])]
+    struct = msgspec.defstruct(f"Wire{cls.__name__}", fields, kw_only=True, gc=False)
+    # What a frozen dataclass's __init__ does, without its object.__setattr__ per field: the
+    # wire struct has given every field a value.
+    source = (f"def build(w):\n    msg = new(cls)\n    msg.__dict__.update({{{', '.join(values)}}})\n"
+              + ("    post_init(msg)\n" if namespace["post_init"] else "") + "    return msg\n")
+    exec(compile(source, f"<codec: build {cls.__name__}>", "exec"), namespace)
+    compiled = _Compiled(struct, namespace["build"], msgspec.msgpack.Decoder(struct) if top_level else None)
     _COMPILED[cls, top_level] = compiled
     return compiled
 

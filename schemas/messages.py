@@ -34,10 +34,11 @@ class SonarPing:
     ProjectedSonarImage and of the Imagenex DeltaT's 83B record."""
 
     SCHEMA_VERSION = 1
+    _ascending_angles = b""  # the last beam angles found ascending: a sonar's are the same every ping
     stamp_s: float = spec(**STAMP)
     ping_number: int = spec(lo=0, doc="increments by one per ping; gaps mean lost pings")
     intensities: np.ndarray = spec(dtype="u1", shape=(None, None), doc="beams × range bins, echo intensity 0-255")
-    beam_angles_rad: np.ndarray = spec(dtype="<f4", shape=(None,), lo=-PI / 2, hi=PI / 2, unit="rad",
+    beam_angles_rad: np.ndarray = spec(dtype="<f4", shape=(None,), lo=-PI / 2, hi=PI / 2, unit="rad", repeats=True,
                                        doc="bearing of each beam, positive to starboard, ascending")
     range_resolution_m: float = spec(unit="m", lo=1e-4, hi=10.0, doc="range bin size")
     sound_speed_m_s: float = spec(unit="m/s", lo=1300.0, hi=1700.0)
@@ -51,8 +52,11 @@ class SonarPing:
         if n_beams < 2 or self.intensities.shape[1] < 2:
             raise ValueError(f"a ping needs at least 2 beams and 2 bins, got {self.intensities.shape}")
         angles = self.beam_angles_rad
-        if np.count_nonzero(angles[1:] <= angles[:-1]):  # (.any() is twice as long, every ping)
-            raise ValueError("beam angles must be strictly ascending")
+        key = angles.tobytes()  # (a tenth of the look at each angle)
+        if key != SonarPing._ascending_angles:
+            if np.count_nonzero(angles[1:] <= angles[:-1]):  # (.any() is twice as long)
+                raise ValueError("beam angles must be strictly ascending")
+            SonarPing._ascending_angles = key
 
     @property
     def max_range_m(self) -> float:

@@ -217,3 +217,24 @@ def test_valid_payloads_take_the_compiled_path(name):
     from sonarnav.schemas import codec
     same(codec._decode_compiled(TYPES[name], encode(samples()[name])), samples()[name])
     same(codec._decode_compiled(TYPES[name], (FIXTURES / f"{name}.v1.msgpack").read_bytes()), samples()[name])
+
+
+def test_a_repeated_array_is_checked_again_when_it_changes():
+    """Beam angles that repeat are looked at once, by the decoder and by SonarPing itself; a
+    change, even after many repeats, is looked at again."""
+    d = raw("SonarPing")
+    good = d["beam_angles_rad"]["data"]
+    angles = np.frombuffer(good, "<f4").copy()
+    for _ in range(3):
+        assert decode(m.SonarPing, msgpack.packb(d, use_bin_type=True)).beam_angles_rad.tobytes() == good
+    for at, odd, words in [(5, 2.0, "above the maximum"), (0, np.nan, "NaN"), (7, angles[6], "strictly ascending")]:
+        bad = angles.copy()
+        bad[at] = odd
+        payload = msgpack.packb(dict(d, beam_angles_rad=dict(d["beam_angles_rad"], data=bad.tobytes())),
+                                use_bin_type=True)
+        with pytest.raises(DecodeError, match=words):
+            decode(m.SonarPing, payload)
+        assert decode(m.SonarPing, msgpack.packb(d, use_bin_type=True)).beam_angles_rad.tobytes() == good
+    ping = samples()["SonarPing"]
+    with pytest.raises(ValueError, match="strictly ascending"):
+        m.SonarPing(**{**ping.__dict__, "beam_angles_rad": ping.beam_angles_rad[::-1].copy()})
