@@ -256,31 +256,40 @@ def _enc_hook(value: Any) -> Any:
 
 
 _ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
-_ARRAY_FIELDS: dict[type, tuple[str, ...]] = {}  # message class -> its array fields
+_ENCODERS: dict[type, Any] = {}  # message class -> its encoder
 
 
-def _array_fields(cls: type) -> tuple[str, ...]:
+def _encoder_of(cls: type) -> Any:
+    """The encoder of a message class, written out as Python: the map of its fields in their
+    order, as the reference encoder writes it, with "type" and "v" last. Its own arrays go
+    into the map here rather than through _enc_hook (a call back from msgspec into Python
+    costs as much as the map); arrays in nested parts still go to the hook."""
     hints = _hints(cls)
-    names = tuple(f.name for f in dataclasses.fields(cls)
-                  if np.ndarray in (hints[f.name], *typing.get_args(hints[f.name])))
-    _ARRAY_FIELDS[cls] = names
-    return names
+    code, values = ["def encode(msg):", "    d = msg.__dict__"], []
+    for i, f in enumerate(dataclasses.fields(cls)):
+        if np.ndarray in (hints[f.name], *typing.get_args(hints[f.name])):
+            # (the array's buffer says whether it is contiguous, and its shape, in less time
+            # than the array's flags)
+            code += [f"    value_{i} = d[{f.name!r}]",
+                     f"    if value_{i}.__class__ is ndarray:",
+                     f"        data = value_{i}.data",
+                     "        if data.c_contiguous and data.ndim:",
+                     f"            value_{i} = {{'dtype': dtype_strs.get(value_{i}.dtype) or dtype_str(value_{i}.dtype), "
+                     "'shape': data.shape, 'data': data}"]
+            values.append(f"{f.name!r}: value_{i}")
+        else:
+            values.append(f"{f.name!r}: d[{f.name!r}]")
+    values += [f"'type': {cls.__name__!r}", f"'v': {cls.SCHEMA_VERSION!r}"]
+    code.append(f"    return encode_map({{{', '.join(values)}}})")
+    namespace = {"ndarray": np.ndarray, "dtype_strs": _DTYPE_STR, "dtype_str": _dtype_str,
+                 "encode_map": _ENCODER.encode}
+    exec(compile("\n".join(code) + "\n", f"<codec: encode {cls.__name__}>", "exec"), namespace)
+    _ENCODERS[cls] = namespace["encode"]
+    return namespace["encode"]
 
 
 def encode(msg: Any) -> bytes:
-    cls = msg.__class__
-    # A dataclass's __dict__ holds its fields in order (messages set no other attributes), so
-    # the map is the reference encoder's, byte for byte, with "type" and "v" last.
-    body = {**msg.__dict__, "type": cls.__name__, "v": cls.SCHEMA_VERSION}
-    arrays = _ARRAY_FIELDS.get(cls)
-    for name in _array_fields(cls) if arrays is None else arrays:
-        # A message's own arrays here rather than through _enc_hook: a call back from msgspec
-        # into Python costs as much as the map. (Arrays in nested parts still go to the hook.)
-        value = body[name]
-        if value.__class__ is np.ndarray and value.flags.c_contiguous and value.ndim:
-            body[name] = {"dtype": _DTYPE_STR.get(value.dtype) or _dtype_str(value.dtype), "shape": value.shape,
-                          "data": value.data}
-    return _ENCODER.encode(body)
+    return (_ENCODERS.get(msg.__class__) or _encoder_of(msg.__class__))(msg)
 
 
 class _Refused(Exception):
@@ -343,55 +352,66 @@ def _wire_type(tp: Any, s: Spec) -> tuple[Any, Any]:
     raise TypeError(f"codec cannot decode field type {tp!r}")  # a bug in a message definition
 
 
-def _array_builder(s: Spec):
-    """The converter of an array field, written out as Python for its spec: only its checks."""
+def _array_lines(s: Spec, src: str, dst: str, namespace: dict, tag: str) -> tuple[list[str], list[str]]:
+    """(lines, globals) that check the wire array `src` against its spec and bind the array to
+    `dst`: only the checks the spec asks for, written out. Names it needs go in `namespace`,
+    with `tag` on them."""
     want = np.dtype(s.dtype) if s.dtype is not None else None
     lo, hi = s.lo, s.hi
-    floats = want is None or want.kind == "f"
     if s.repeats and want is None:
         raise TypeError("a field that repeats needs a dtype")  # a bug in a message definition
-    namespace = {"ndarray": np.ndarray, "np_dtype": np.dtype, "Refused": _Refused, "want": want,
-                 "isfinite": np.isfinite, "lo": lo, "hi": hi, "checked": b""}
-    code = ["def build(w):"]
+    namespace.update({"ndarray": np.ndarray, "np_dtype": np.dtype, "Refused": _Refused, "isfinite": np.isfinite,
+                      f"want_{tag}": want, f"lo_{tag}": lo, f"hi_{tag}": hi})
+    x = f"wire_{tag}"
+    code = [f"    {x} = {src}"]
     if want is None:
-        code.append("    dtype = np_dtype(w.dtype)")
+        code.append(f"    dtype_{tag} = np_dtype({x}.dtype)")
     else:  # another spelling of the same dtype ("<u1" for "|u1") is the same dtype
-        code.append(f"    if w.dtype != {want.str!r} and np_dtype(w.dtype) != want: raise Refused")
-        code.append("    dtype = want")
-    code.append("    shape = w.shape")
+        code += [f"    if {x}.dtype != {want.str!r} and np_dtype({x}.dtype) != want_{tag}: raise Refused",
+                 f"    dtype_{tag} = want_{tag}"]
+    code.append(f"    shape_{tag} = {x}.shape")
     if s.shape is not None:
-        code.append(f"    if len(shape) != {len(s.shape)}: raise Refused")
-        code += [f"    if shape[{i}] != {n}: raise Refused" for i, n in enumerate(s.shape) if n is not None]
-    code += ["    data = w.data",
-             "    arr = ndarray(shape, dtype, data)  # read-only, as the payload is; refuses too little data",
-             "    if arr.nbytes != data.nbytes: raise Refused"]
+        code.append(f"    if len(shape_{tag}) != {len(s.shape)}: raise Refused")
+        code += [f"    if shape_{tag}[{i}] != {n}: raise Refused" for i, n in enumerate(s.shape) if n is not None]
+    code += [f"    data_{tag} = {x}.data",
+             f"    {dst} = ndarray(shape_{tag}, dtype_{tag}, data_{tag})  # read-only, as the payload is; "
+             "refuses too little data",
+             f"    if {dst}.nbytes != data_{tag}.nbytes: raise Refused"]
     checks = []
     if lo == 0 and hi is not None and want is not None and want.kind == "i" and hi < 2 ** (8 * want.itemsize - 1):
         # Seen as unsigned, a negative integer is above any such maximum: one extreme to find.
-        namespace["unsigned"] = np.dtype(f"{want.byteorder}u{want.itemsize}")
-        checks += ["    as_unsigned = arr.view(unsigned)",
-                   "    if not as_unsigned.item(as_unsigned.argmax()) <= hi: raise Refused"]
+        namespace[f"unsigned_{tag}"] = np.dtype(f"{want.byteorder}u{want.itemsize}")
+        checks += [f"as_unsigned = {dst}.view(unsigned_{tag})",
+                   f"if not as_unsigned.item(as_unsigned.argmax()) <= hi_{tag}: raise Refused"]
     else:
         # The extremes by argmin/argmax (an index into the flat array), a fifth of min/max on a
         # message's small arrays; both give the first NaN where there is one, and a NaN fails
         # both comparisons (an infinity the one on its side).
         if lo is not None:
-            checks.append("    if not arr.item(arr.argmin()) >= lo: raise Refused")
+            checks.append(f"if not {dst}.item({dst}.argmin()) >= lo_{tag}: raise Refused")
         if hi is not None:
-            checks.append("    if not arr.item(arr.argmax()) <= hi: raise Refused")
-        if (lo is None or hi is None) and floats:
-            checks.append("    if dtype.kind == 'f' and not isfinite(arr).all(): raise Refused")
-    if checks:
-        code.append("    if not arr.size: return arr")
-        if s.repeats:
-            # The same values as the last ones that passed pass again without a look at each
-            # (the dtype is the spec's): the copy to compare costs a tenth of the look.
-            code = code[:1] + ["    global checked"] + code[1:]
-            code += ["    key = bytes(data)", "    if key == checked: return arr"]
-            checks.append("    checked = key")
-        code += checks
-    code.append("    return arr")
-    exec(compile("\n".join(code) + "\n", f"<codec: array {s.dtype}>", "exec"), namespace)
+            checks.append(f"if not {dst}.item({dst}.argmax()) <= hi_{tag}: raise Refused")
+        if (lo is None or hi is None) and (want is None or want.kind == "f"):
+            checks.append(f"if dtype_{tag}.kind == 'f' and not isfinite({dst}).all(): raise Refused")
+    if not checks:
+        return code, []
+    code.append(f"    if {dst}.size:")
+    if not s.repeats:
+        return code + [f"        {c}" for c in checks], []
+    # The same values as the last ones that passed pass again without a look at each (the
+    # dtype is the spec's): the copy to compare costs a tenth of the look.
+    namespace[f"checked_{tag}"] = b""
+    code += [f"        key = bytes(data_{tag})", f"        if key != checked_{tag}:"]
+    code += [f"            {c}" for c in checks] + [f"            checked_{tag} = key"]
+    return code, [f"checked_{tag}"]
+
+
+def _array_builder(s: Spec):
+    """The converter of an array in a part of a message."""
+    namespace: dict[str, Any] = {}
+    code, names = _array_lines(s, "w", "arr", namespace, "a")
+    source = "def build(w):\n" + "".join(f"    global {n}\n" for n in names) + "\n".join(code) + "\n    return arr\n"
+    exec(compile(source, f"<codec: array {s.dtype}>", "exec"), namespace)
     return namespace["build"]
 
 
@@ -399,7 +419,7 @@ def _array_builder(s: Spec):
 class _Compiled:
     struct: type
     build: Any  # wire struct -> message
-    decoder: Any = None
+    decode: Any = None  # payload -> message (a message's, not a part's)
 
 
 _COMPILED: dict[tuple[type, bool], _Compiled] = {}
@@ -410,33 +430,47 @@ def _compiled(cls: type, top_level: bool = True) -> _Compiled:
     if (cls, top_level) in _COMPILED:
         return _COMPILED[cls, top_level]
     hints = _hints(cls)
-    fields, values = [], []
+    fields, values, code, names = [], [], [], []
     # The builder is written out as Python for each class, as dataclasses writes __init__: no
-    # loop over the fields nor dict of them, a converter called only where a field has one.
+    # loop over the fields nor dict of them, a converter only where a field has one, and the
+    # message's own arrays checked in it.
     namespace = {"new": object.__new__, "cls": cls, "post_init": getattr(cls, "__post_init__", None)}
-    for f in dataclasses.fields(cls):
-        wire, convert = _wire_type(hints[f.name], f.metadata.get("spec", Spec()))
+    for i, f in enumerate(dataclasses.fields(cls)):
+        s = f.metadata.get("spec", Spec())
+        # (the message's own arrays are checked in its builder, below, not by a converter)
+        wire, convert = (_WireArray, None) if hints[f.name] is np.ndarray else _wire_type(hints[f.name], s)
         if f.default is not dataclasses.MISSING:
             fields.append((f.name, wire, f.default))
         elif f.default_factory is not dataclasses.MISSING:
             fields.append((f.name, wire, msgspec.field(default_factory=f.default_factory)))
         else:
             fields.append((f.name, wire))
-        if convert is None:
-            values.append(f"{f.name!r}: w.{f.name}")
+        if hints[f.name] is np.ndarray:
+            lines, globals_ = _array_lines(s, f"w.{f.name}", f"field_{i}", namespace, str(i))
+            code += lines
+            names += globals_
+            values.append(f"field_{i}")
+        elif convert is None:
+            values.append(f"w.{f.name}")
         else:
             namespace[f"convert_{f.name}"] = convert
-            values.append(f"{f.name!r}: convert_{f.name}(w.{f.name})")
+            values.append(f"convert_{f.name}(w.{f.name})")
     if top_level:  # checked in C: the name, and a version no newer than this decoder's
         fields += [("type", typing.Literal[cls.__name__]),
                    ("v", typing.Annotated[int, msgspec.Meta(le=cls.SCHEMA_VERSION)])]
     struct = msgspec.defstruct(f"Wire{cls.__name__}", fields, kw_only=True, gc=False)
-    # What a frozen dataclass's __init__ does, without its object.__setattr__ per field: the
-    # wire struct has given every field a value.
-    source = (f"def build(w):\n    msg = new(cls)\n    msg.__dict__.update({{{', '.join(values)}}})\n"
-              + ("    post_init(msg)\n" if namespace["post_init"] else "") + "    return msg\n")
-    exec(compile(source, f"<codec: build {cls.__name__}>", "exec"), namespace)
-    compiled = _Compiled(struct, namespace["build"], msgspec.msgpack.Decoder(struct) if top_level else None)
+    namespace["wire_of"] = msgspec.msgpack.Decoder(struct).decode if top_level else None
+    # What a frozen dataclass's __init__ does, without its object.__setattr__ per field (the
+    # wire struct has given every field a value): a store each, in the fields' order.
+    head = "".join(f"    global {n}\n" for n in names)
+    body = "".join(f"{line}\n" for line in code) + "    msg = new(cls)\n    fields = msg.__dict__\n" + "".join(
+        f"    fields[{f.name!r}] = {value}\n" for f, value in zip(dataclasses.fields(cls), values)) + (
+        "    post_init(msg)\n" if namespace["post_init"] else "") + "    return msg\n"
+    source = f"def build(w):\n{head}{body}"
+    if top_level:  # the same, from the payload: a call less
+        source += f"def decode(payload):\n{head}    w = wire_of(payload)\n{body}"
+    exec(compile(source, f"<codec: decode {cls.__name__}>", "exec"), namespace)
+    compiled = _Compiled(struct, namespace["build"], namespace.get("decode"))
     _COMPILED[cls, top_level] = compiled
     return compiled
 
@@ -444,26 +478,23 @@ def _compiled(cls: type, top_level: bool = True) -> _Compiled:
 _REFUSALS = (msgspec.MsgspecError, _Refused, ValueError, TypeError)
 
 
-_DECODING: dict[type, tuple[Any, Any]] = {}  # message class -> (payload -> wire struct, wire struct -> message)
+_DECODERS: dict[type, Any] = {}  # message class -> its compiled decoder
 
 
-def _decoding(cls: type) -> tuple[Any, Any]:
-    compiled = _compiled(cls)
-    _DECODING[cls] = compiled.decoder.decode, compiled.build
-    return _DECODING[cls]
+def _decoder_of(cls: type) -> Any:
+    _DECODERS[cls] = _compiled(cls).decode
+    return _DECODERS[cls]
 
 
 def _decode_compiled(cls: type, payload: bytes) -> Any:
     """The compiled decoder alone; raises one of _REFUSALS, without saying why."""
-    raw, build = _DECODING.get(cls) or _decoding(cls)
-    return build(raw(payload))
+    return (_DECODERS.get(cls) or _decoder_of(cls))(payload)
 
 
 def decode(cls: type, payload: bytes) -> Any:
     """Decode and validate `payload` as a `cls` message; raises DecodeError naming the field."""
-    raw, build = _DECODING.get(cls) or _decoding(cls)  # (`_decode_compiled`, written out: a call less)
     try:
-        return build(raw(payload))
+        return (_DECODERS.get(cls) or _decoder_of(cls))(payload)  # (`_decode_compiled`, written out: a call less)
     except _REFUSALS:
         pass
     # Refused: the reference decoder names the field and the reason. Were it to accept what the

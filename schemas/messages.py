@@ -46,12 +46,12 @@ class SonarPing:
     frequency_hz: float = spec(260e3, unit="Hz", lo=0.0, hi=1e7)
 
     def __post_init__(self):
-        n_beams = self.intensities.shape[0]
-        if self.beam_angles_rad.shape[0] != n_beams:
-            raise ValueError(f"{self.beam_angles_rad.shape[0]} beam angles for {n_beams} beams")
-        if n_beams < 2 or self.intensities.shape[1] < 2:
-            raise ValueError(f"a ping needs at least 2 beams and 2 bins, got {self.intensities.shape}")
-        angles = self.beam_angles_rad
+        shape, angles = self.intensities.shape, self.beam_angles_rad
+        n_beams = shape[0]
+        if len(angles) != n_beams:
+            raise ValueError(f"{len(angles)} beam angles for {n_beams} beams")
+        if n_beams < 2 or shape[1] < 2:
+            raise ValueError(f"a ping needs at least 2 beams and 2 bins, got {shape}")
         key = angles.tobytes()  # (a tenth of the look at each angle)
         if key != SonarPing._ascending_angles:
             if np.count_nonzero(angles[1:] <= angles[:-1]):  # (.any() is twice as long)
