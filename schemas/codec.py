@@ -373,10 +373,10 @@ def _array_lines(s: Spec, src: str, dst: str, namespace: dict, tag: str) -> tupl
     if s.shape is not None:
         code.append(f"    if len(shape_{tag}) != {len(s.shape)}: raise Refused")
         code += [f"    if shape_{tag}[{i}] != {n}: raise Refused" for i, n in enumerate(s.shape) if n is not None]
-    code += [f"    data_{tag} = {x}.data",
-             f"    {dst} = ndarray(shape_{tag}, dtype_{tag}, data_{tag})  # read-only, as the payload is; "
+    code.append(f"    data_{tag} = {x}.data")
+    build = [f"{dst} = ndarray(shape_{tag}, dtype_{tag}, data_{tag})  # read-only, as the payload is; "
              "refuses too little data",
-             f"    if {dst}.nbytes != data_{tag}.nbytes: raise Refused"]
+             f"if {dst}.nbytes != data_{tag}.nbytes: raise Refused"]
     checks = []
     if lo == 0 and hi is not None and want is not None and want.kind == "i" and hi < 2 ** (8 * want.itemsize - 1):
         # Seen as unsigned, a negative integer is above any such maximum: one extreme to find.
@@ -393,16 +393,25 @@ def _array_lines(s: Spec, src: str, dst: str, namespace: dict, tag: str) -> tupl
             checks.append(f"if not {dst}.item({dst}.argmax()) <= hi_{tag}: raise Refused")
         if (lo is None or hi is None) and (want is None or want.kind == "f"):
             checks.append(f"if dtype_{tag}.kind == 'f' and not isfinite({dst}).all(): raise Refused")
-    if not checks:
+    if not s.repeats or not checks:
+        code += [f"    {line}" for line in build]
+        if checks:
+            code += [f"    if {dst}.size:"] + [f"        {c}" for c in checks]
         return code, []
-    code.append(f"    if {dst}.size:")
-    if not s.repeats:
-        return code + [f"        {c}" for c in checks], []
-    # The same values as the last ones that passed pass again without a look at each (the
-    # dtype is the spec's): the copy to compare costs a tenth of the look.
-    namespace[f"checked_{tag}"] = b""
-    code += [f"        key = bytes(data_{tag})", f"        if key != checked_{tag}:"]
-    code += [f"            {c}" for c in checks] + [f"            checked_{tag} = key"]
+    # The same values in the same shape as the last ones that passed are the same array: the
+    # one kept from then (read-only, over bytes of its own), without a look at each value. The
+    # copy to compare costs a tenth of the look and half the array's making. (One tuple, set
+    # at once: another thread's decoder sees the old one or the new one, never half of each.)
+    namespace[f"checked_{tag}"] = (b"", None, None)
+    code += [f"    key = bytes(data_{tag})",
+             f"    last = checked_{tag}",
+             f"    if key == last[0] and shape_{tag} == last[1]:",
+             f"        {dst} = last[2]",
+             "    else:"]
+    code += [f"        {line}" for line in build]
+    code += [f"        if {dst}.size:"] + [f"            {c}" for c in checks]
+    code += [f"        {dst} = ndarray(shape_{tag}, dtype_{tag}, key)",
+             f"        checked_{tag} = key, shape_{tag}, {dst}"]
     return code, [f"checked_{tag}"]
 
 

@@ -34,7 +34,10 @@ class SonarPing:
     ProjectedSonarImage and of the Imagenex DeltaT's 83B record."""
 
     SCHEMA_VERSION = 1
-    _ascending_angles = b""  # the last beam angles found ascending: a sonar's are the same every ping
+    # The last beam angles found ascending (a sonar's are the same every ping), and the array
+    # itself when nothing can change it (a decoder's, over bytes): that one needs no copy to compare.
+    _ascending_angles = b""
+    _ascending_array = None
     stamp_s: float = spec(**STAMP)
     ping_number: int = spec(lo=0, doc="increments by one per ping; gaps mean lost pings")
     intensities: np.ndarray = spec(dtype="u1", shape=(None, None), doc="beams × range bins, echo intensity 0-255")
@@ -52,11 +55,16 @@ class SonarPing:
             raise ValueError(f"{len(angles)} beam angles for {n_beams} beams")
         if n_beams < 2 or shape[1] < 2:
             raise ValueError(f"a ping needs at least 2 beams and 2 bins, got {shape}")
+        if angles is SonarPing._ascending_array:
+            return
         key = angles.tobytes()  # (a tenth of the look at each angle)
         if key != SonarPing._ascending_angles:
             if np.count_nonzero(angles[1:] <= angles[:-1]):  # (.any() is twice as long)
                 raise ValueError("beam angles must be strictly ascending")
             SonarPing._ascending_angles = key
+        base = angles.base
+        if base.__class__ is bytes and len(base) == angles.nbytes:  # (not a payload's: kept, it stays)
+            SonarPing._ascending_array = angles  # (numpy will not make an array over bytes writeable)
 
     @property
     def max_range_m(self) -> float:

@@ -238,3 +238,14 @@ def test_a_repeated_array_is_checked_again_when_it_changes():
     ping = samples()["SonarPing"]
     with pytest.raises(ValueError, match="strictly ascending"):
         m.SonarPing(**{**ping.__dict__, "beam_angles_rad": ping.beam_angles_rad[::-1].copy()})
+
+
+def test_repeated_beam_angles_decode_to_one_read_only_array():
+    d = raw("SonarPing")
+    payload = msgpack.packb(d, use_bin_type=True)
+    first, second = decode(m.SonarPing, payload), decode(m.SonarPing, payload)
+    assert second.beam_angles_rad is first.beam_angles_rad  # kept from the first, not made again
+    assert not first.beam_angles_rad.flags.writeable
+    with pytest.raises(ValueError):
+        first.beam_angles_rad.flags.writeable = True  # over bytes: nothing can change it
+    assert first.beam_angles_rad.tobytes() == d["beam_angles_rad"]["data"]
