@@ -32,6 +32,7 @@ from ..schemas import messages as m
 from .config import ConfigError, from_dict, load_toml, to_dict, to_toml
 from .sdnotify import Notifier
 
+LOOP_WAIT_S = 0.05  # the main loop's longest wait: for the stop flag, statuses and the watchdog
 PASS_BUDGET_S = 0.2  # a queued service's work per pass of the loop, before it looks up again
 
 log = logging.getLogger("sonarnav")
@@ -113,6 +114,9 @@ class Service:
     queue_capacity: int = 2000  # with keep_all: the messages held before the oldest is dropped
     watch_alive: str | None = None  # liveliness tokens to follow (a key-expression chunk: "shore-$*")
     nice: int = 0  # run this much below the others (os.nice): an observer's CPU goes last under load
+    # False: a message does not wake the loop, which takes what has come at its next pass (at
+    # least every LOOP_WAIT_S): for an observer, whose work can wait that long
+    wakes_on_message: bool = True
 
     def __init__(self, params: Any, bus: Bus):
         self.params = params
@@ -241,8 +245,9 @@ class Mailbox:
     per key (a control service wants the freshest input, never a backlog), or, with
     `keep_all`, every message in order up to `capacity` (the monitor records every frame)."""
 
-    def __init__(self, keep_all: bool = False, capacity: int = 2000):
+    def __init__(self, keep_all: bool = False, capacity: int = 2000, wake_on_put: bool = True):
         self._lock = threading.Lock()
+        self._wake_on_put = wake_on_put
         self._latest: dict[str, tuple[int, Any]] = {}
         self._queue: deque[tuple[str, Any]] | None = deque() if keep_all else None
         self._capacity = capacity
@@ -264,12 +269,12 @@ class Mailbox:
                     dropped, _ = self._queue.popleft()
                     self.overwritten[dropped] = self.overwritten.get(dropped, 0) + 1
                 self._queue.append((suffix, msg))
-                self.wake.set()
-                return
-            if suffix in self._latest:
-                self.overwritten[suffix] = self.overwritten.get(suffix, 0) + 1
-            self._latest[suffix] = (self._seq, msg)
-        self.wake.set()
+            else:
+                if suffix in self._latest:
+                    self.overwritten[suffix] = self.overwritten.get(suffix, 0) + 1
+                self._latest[suffix] = (self._seq, msg)
+        if self._wake_on_put:
+            self.wake.set()
 
     def reject(self, suffix: str, error: str) -> int:
         with self._lock:
@@ -408,7 +413,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
     stop = stop or StopFlag()
     rt: RuntimeConfig = cfg.runtime
     vehicle = rt.vehicle
-    mailbox = Mailbox(keep_all=service_cls.keep_all, capacity=service_cls.queue_capacity)
+    mailbox = Mailbox(keep_all=service_cls.keep_all, capacity=service_cls.queue_capacity,
+                      wake_on_put=service_cls.wakes_on_message)
     clock = SimClockSource() if rt.clock == "sim" else None
     ages = InputAges()
 
@@ -489,7 +495,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
         try:
             while not stop.event.is_set():
                 t = now()
-                timeout = 0.05
+                timeout = LOOP_WAIT_S
                 if clock is None and service.period_s and next_tick is not None:
                     timeout = min(timeout, max(0.0, next_tick - t))
                 mailbox.wake.wait(timeout)

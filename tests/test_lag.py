@@ -60,6 +60,23 @@ def test_a_queue_puts_back_what_a_pass_did_not_reach_in_order_and_within_capacit
     assert box.overwritten == {"sensors/sonar/ping": 1}
 
 
+def test_an_observer_is_not_woken_by_each_message():
+    """The monitor takes its mail at each pass of its loop (at least every LOOP_WAIT_S), not a
+    wake for each of some 5 000 messages a wall second at --speed 10."""
+    from sonarnav.services.monitor.service import Monitor
+    from sonarnav.services.runtime import Mailbox, Service
+
+    assert not Monitor.wakes_on_message and Service.wakes_on_message
+    quiet, woken = Mailbox(keep_all=True, wake_on_put=False), Mailbox(keep_all=True)
+    for box in (quiet, woken):
+        box.put("sim/truth", 1)
+        box.put("sim/truth", 2)
+    assert not quiet.wake.is_set() and woken.wake.is_set()
+    assert [msg for _, msg in quiet.drain()] == [1, 2]
+    quiet.reject("sim/truth", "bad")  # what is wrong still wakes it
+    assert quiet.wake.is_set()
+
+
 def test_the_recording_catches_up_before_the_monitor_is_stopped(tmp_path):
     """At a high --speed the monitor falls behind: the launcher stops the other services, waits
     until the monitor reports nothing queued, and says what the recording lacks."""

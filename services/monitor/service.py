@@ -131,6 +131,9 @@ class Monitor(Service):
     # (at --speed 10 on 2 cores, 6 of 6 runs kept up so against 5 of 6, the oldest input acted
     # on 0.60-0.88 s against 0.64-1.40 s, nothing lost from the recordings).
     nice = 10
+    # Nor does it need to be woken for each message: it takes what has come every 0.05 s
+    # (some 250 messages at --speed 10), not one wake and pass of its loop each.
+    wakes_on_message = False
 
     def __init__(self, params: MonitorParams, bus):
         super().__init__(params, bus)
