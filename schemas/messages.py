@@ -62,9 +62,11 @@ class SonarPing:
             if np.count_nonzero(angles[1:] <= angles[:-1]):  # (.any() is twice as long)
                 raise ValueError("beam angles must be strictly ascending")
             SonarPing._ascending_angles = key
+        # Kept when over bytes of its own (numpy will not make such an array writeable), not
+        # over a whole payload, which it would keep alive.
         base = angles.base
-        if base.__class__ is bytes and len(base) == angles.nbytes:  # (not a payload's: kept, it stays)
-            SonarPing._ascending_array = angles  # (numpy will not make an array over bytes writeable)
+        if base.__class__ is bytes and len(base) == angles.nbytes:
+            SonarPing._ascending_array = angles
 
     @property
     def max_range_m(self) -> float:
