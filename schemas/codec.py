@@ -427,8 +427,8 @@ def _array_builder(s: Spec):
 @dataclass(frozen=True)
 class _Compiled:
     struct: type
-    build: Any  # wire struct -> message
-    decode: Any = None  # payload -> message (a message's, not a part's)
+    build: Any  # wire struct -> part of a message (None for a message)
+    decode: Any  # payload -> message (None for a part)
 
 
 _COMPILED: dict[tuple[type, bool], _Compiled] = {}
@@ -475,11 +475,12 @@ def _compiled(cls: type, top_level: bool = True) -> _Compiled:
     body = "".join(f"{line}\n" for line in code) + "    msg = new(cls)\n    fields = msg.__dict__\n" + "".join(
         f"    fields[{f.name!r}] = {value}\n" for f, value in zip(dataclasses.fields(cls), values)) + (
         "    post_init(msg)\n" if namespace["post_init"] else "") + "    return msg\n"
-    source = f"def build(w):\n{head}{body}"
-    if top_level:  # the same, from the payload: a call less
-        source += f"def decode(payload):\n{head}    w = wire_of(payload)\n{body}"
+    # A message is built from its payload (the wire struct decoded in the same function: a
+    # call less); a part of one from the wire struct its message's decoder gives it.
+    source = (f"def decode(payload):\n{head}    w = wire_of(payload)\n{body}" if top_level
+              else f"def build(w):\n{head}{body}")
     exec(compile(source, f"<codec: decode {cls.__name__}>", "exec"), namespace)
-    compiled = _Compiled(struct, namespace["build"], namespace.get("decode"))
+    compiled = _Compiled(struct, namespace.get("build"), namespace.get("decode"))
     _COMPILED[cls, top_level] = compiled
     return compiled
 
