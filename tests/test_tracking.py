@@ -127,9 +127,40 @@ def test_vectorised_prediction_and_gating_are_the_per_pair_arithmetic():
             d2 = float(y @ np.linalg.inv(S) @ y)
             if d2 <= CHI2_2DOF_999 and float(np.hypot(*y)) <= tracker.params.max_gate_m:
                 expected.append((d2 + math.log(np.linalg.det(S)), ti, mi))
-    got = tracker._gated_pairs(predicted, meas, R)
+    got = tracker._gated_pairs(np.array([x[:2] for x, _ in predicted]), np.array([P[:2, :2] for _, P in predicted]),
+                               np.array([m.center_w for m in meas]), np.array(R))
     assert [(t, m) for _, t, m in got] == [(t, m) for _, t, m in expected] and len(got) > 0
     assert np.allclose([c for c, _, _ in got], [c for c, _, _ in expected])
+
+
+def test_the_batched_kalman_update_is_the_matrix_form_bit_for_bit():
+    """The matched tracks are updated in one batch; each gets what the textbook matrix form
+    (H, S = H P H' + R, K = P H' S^-1) gives it, to the bit: the studies' numbers do not move."""
+    import math
+
+    from sonarnav.services.tracking.core import Measurement, Tracker, sonar_covariance
+
+    rng = np.random.default_rng(7)
+    piles = rng.uniform(-10, 10, (9, 2))
+    H = np.zeros((2, 4))
+    H[0, 0] = H[1, 1] = 1.0
+    tracker, checked = Tracker(), 0
+    for k in range(12):
+        now = 0.1 * k + rng.uniform(0, 0.03)
+        meas = [Measurement((float(x), float(y)), (0.4, 0.4), (2.5, 2.5),
+                            covariance=sonar_covariance(rng.uniform(-1, 1), rng.uniform(2, 30), 0.15, math.radians(1))
+                            if rng.random() < 0.7 else None)
+                for x, y in piles + rng.normal(0, 0.1, piles.shape)]
+        before = {t.id: xp for t, xp in zip(tracker.tracks, tracker.predict_all(now))}
+        for m, track in zip(meas, tracker.update(meas, now, lambda xy: True)):
+            if track.id not in before:
+                continue
+            (x, P), R = before[track.id], m.covariance if m.covariance is not None else 0.15 ** 2 * np.eye(2)
+            K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+            assert track.x.tobytes() == (x + K @ (np.asarray(m.center_w) - H @ x)).tobytes()
+            assert track.P.tobytes() == ((np.eye(4) - K @ H) @ P).tobytes()
+            checked += 1
+    assert checked >= 90
 
 
 def test_a_track_is_persistent_after_m_of_the_last_n_pings_in_view_and_stays_so():

@@ -162,12 +162,16 @@ class Tracker:
 
     def predict_all(self, t: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """`predict` of every track at once (the same arithmetic, vectorised)."""
+        return list(zip(*self._predicted(t)))
+
+    def _predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """`predict_all` as two stacks: states (T, 4) and covariances (T, 4, 4)."""
         if not self.tracks:
-            return []
+            return np.zeros((0, 4)), np.zeros((0, 4, 4))
         dt = np.maximum(0.0, t - np.array([tr.stamp_s for tr in self.tracks]))
-        X = np.stack([tr.x for tr in self.tracks])
-        P = np.stack([tr.P for tr in self.tracks])
-        F = np.broadcast_to(np.eye(4), (len(dt), 4, 4)).copy()
+        X = np.array([tr.x for tr in self.tracks])
+        P = np.array([tr.P for tr in self.tracks])
+        F = np.tile(np.eye(4), (len(dt), 1, 1))
         F[:, 0, 2] = F[:, 1, 3] = dt
         q = self.params.acceleration_noise_m_s2 ** 2
         Q = np.zeros((len(dt), 4, 4))
@@ -176,17 +180,17 @@ class Tracker:
         Q[:, 2, 2] = Q[:, 3, 3] = dt ** 2
         Xp = np.einsum("tij,tj->ti", F, X)
         Pp = F @ P @ F.transpose(0, 2, 1) + q * Q
-        return list(zip(Xp, Pp))
+        return Xp, Pp
 
-    def _gated_pairs(self, predicted, measurements: list[Measurement],
-                     R: list[np.ndarray]) -> list[tuple[float, int, int]]:
+    def _gated_pairs(self, X: np.ndarray, P: np.ndarray, Z: np.ndarray,
+                     R: np.ndarray) -> list[tuple[float, int, int]]:
         """(cost, track, measurement) of every pair inside the gate, the cost the negative
-        log-likelihood d2 + log det S, with S = P_pos + R inverted in closed form (2 x 2)."""
-        if not predicted or not measurements:
+        log-likelihood d2 + log det S, with S = P_pos + R inverted in closed form (2 x 2).
+        X (T, 2) and P (T, 2, 2): the tracks' predicted positions and their covariances;
+        Z (M, 2) and R (M, 2, 2): the measurements' centres and theirs."""
+        if not len(X) or not len(Z):
             return []
-        X = np.stack([x[:2] for x, _ in predicted])  # (T, 2)
-        S = np.stack([P[:2, :2] for _, P in predicted])[:, None] + np.stack(R)[None]  # (T, M, 2, 2)
-        Z = np.array([m.center_w for m in measurements], float)  # (M, 2)
+        S = P[:, None] + R[None]  # (T, M, 2, 2)
         y = Z[None, :, :] - X[:, None, :]
         a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
         det = a * d - b * c
@@ -195,7 +199,8 @@ class Tracker:
         # the negative log-likelihood: an uncertain new track does not steal a detection from
         # an established one just because its gate is wide
         cost = d2 + np.log(det)
-        return [(float(cost[ti, mi]), int(ti), int(mi)) for ti, mi in zip(*np.nonzero(inside))]
+        ti, mi = np.nonzero(inside)
+        return list(zip(cost[ti, mi].tolist(), ti.tolist(), mi.tolist()))
 
     def update(self, measurements: list[Measurement], now: float, in_view: Callable[[np.ndarray], bool],
                where: Callable[[Track], np.ndarray] | None = None) -> list[Track | None]:
@@ -210,11 +215,11 @@ class Tracker:
         p = self.params
         self.pings += 1
         r2 = p.measurement_noise_m ** 2
-        R = [m.covariance if m.covariance is not None else r2 * np.eye(2) for m in measurements]
-        H = np.zeros((2, 4))
-        H[0, 0] = H[1, 1] = 1.0
-        predicted = self.predict_all(now)
-        pairs = self._gated_pairs(predicted, measurements, R)
+        R = np.array([m.covariance if m.covariance is not None else r2 * np.eye(2) for m in measurements],
+                     float).reshape(-1, 2, 2)
+        Z = np.array([m.center_w for m in measurements], float).reshape(-1, 2)
+        Xp, Pp = self._predicted(now)
+        pairs = self._gated_pairs(Xp[:, :2], Pp[:, :2, :2], Z, R)
         assigned: list[Track | None] = [None] * len(measurements)
         used_tracks, used_measurements, matches = set(), set(), []
         for _, ti, mi in sorted(pairs):  # most likely first: a greedy assignment, enough for a few obstacles
@@ -223,32 +228,37 @@ class Tracker:
             used_tracks.add(ti)
             used_measurements.add(mi)
             matches.append((ti, mi))
-        # the innovations' inverses in one call (the same LAPACK solve of each; one call a track
-        # was a third of the update)
-        S_inv = np.linalg.inv(np.stack([H @ predicted[ti][1] @ H.T + R[mi] for ti, mi in matches])) if matches else ()
-        for (ti, mi), S_i in zip(matches, S_inv):
-            track, (x, P) = self.tracks[ti], predicted[ti]
-            meas = measurements[mi]
-            K = P @ H.T @ S_i
-            track.x = x + K @ (np.asarray(meas.center_w) - H @ x)
-            track.P = (np.eye(4) - K @ H) @ P
+        if matches:
+            # the Kalman update of every match at once. H picks the position, so H P H', P H'
+            # and K H are slices of P and K, and each product is the one BLAS call per match
+            # that the matrix form made (the same bits: tests/test_tracking.py)
+            ti, mi = np.array(matches).T
+            P = Pp[ti]
+            K = P[:, :, :2] @ np.linalg.inv(P[:, :2, :2] + R[mi])
+            X = Xp[ti] + (K @ (Z[mi] - Xp[ti, :2])[:, :, None])[:, :, 0]
+            I_KH = np.tile(np.eye(4), (len(matches), 1, 1))
+            I_KH[:, :, :2] -= K
+            P = I_KH @ P
+            seen_velocity_P = P[:, 2:, 2:].copy()
+        for k, (ti, mi) in enumerate(matches):
+            track, meas = self.tracks[ti], measurements[mi]
+            track.x, track.P = X[k], P[k]
             track.stamp_s = now
             track.semi_axes_m, track.protection_semi_axes_m = meas.semi_axes_m, meas.protection_semi_axes_m
             track.orientation_w_rad = meas.orientation_w_rad
             track.last_seen_s = track.sonar_seen_s = now
-            track.seen_position = np.asarray(meas.center_w, float)
+            track.seen_position = Z[mi]
             track.hits += 1
             track.misses = 0
-            track.seen_velocity_P = track.P[2:, 2:].copy()
+            track.seen_velocity_P = seen_velocity_P[k]
             track.extended |= meas.extended
             self._remember(track, True)
             assigned[mi] = track
         kept = []
         for ti, track in enumerate(self.tracks):
             if ti not in used_tracks:
-                x, P = predicted[ti]
-                track.x, track.P, track.stamp_s = x, P, now
-                if in_view(x[:2] if where is None else where(track)):
+                track.x, track.P, track.stamp_s = Xp[ti], Pp[ti], now
+                if in_view(track.x[:2] if where is None else where(track)):
                     track.misses += 1
                     self._remember(track, False)
                 # a vessel that reports itself is not dropped for being missed (it may be
@@ -350,7 +360,7 @@ class Tracker:
     def _remember(self, track: Track, seen: bool) -> None:
         p = self.params
         track.recent = ((track.recent << 1) | int(seen)) & ((1 << p.persist_of) - 1)
-        if seen and bin(track.recent).count("1") >= p.persist_hits:
+        if seen and track.recent.bit_count() >= p.persist_hits:
             track.persistent = True
 
     def moving(self, track: Track, min_speed_m_s: float) -> bool:
