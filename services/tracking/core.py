@@ -171,7 +171,7 @@ class Tracker:
         dt = np.maximum(0.0, t - np.array([tr.stamp_s for tr in self.tracks]))
         X = np.array([tr.x for tr in self.tracks])
         P = np.array([tr.P for tr in self.tracks])
-        F = np.tile(np.eye(4), (len(dt), 1, 1))
+        F = np.repeat(np.eye(4)[None], len(dt), axis=0)
         F[:, 0, 2] = F[:, 1, 3] = dt
         q = self.params.acceleration_noise_m_s2 ** 2
         Q = np.zeros((len(dt), 4, 4))
@@ -236,7 +236,7 @@ class Tracker:
             P = Pp[ti]
             K = P[:, :, :2] @ np.linalg.inv(P[:, :2, :2] + R[mi])
             X = Xp[ti] + (K @ (Z[mi] - Xp[ti, :2])[:, :, None])[:, :, 0]
-            I_KH = np.tile(np.eye(4), (len(matches), 1, 1))
+            I_KH = np.repeat(np.eye(4)[None], len(matches), axis=0)
             I_KH[:, :, :2] -= K
             P = I_KH @ P
             seen_velocity_P = P[:, 2:, 2:].copy()
