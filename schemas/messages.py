@@ -400,6 +400,12 @@ class Status:
                               doc="the oldest input acted on since the last status: the clock once it was handled, "
                                   "less its stamp (-1: none); what a service lags its sources by")
     max_input_age_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e9, doc="the same, since the service started")
+    tick_late_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e9,
+                              doc="a periodic service: the latest any tick ran after it was due since the last status "
+                                  "(-1: no tick)")
+    max_tick_late_s: float = spec(-1.0, unit="s", lo=-1.0, hi=1e9, doc="the same, since the service started")
+    ticks_skipped: int = spec(0, lo=0, doc="ticks passed over, since the start, for falling more than five "
+                                           "periods behind")
 
 
 # --- simulation only (never read by a control service) --------------------------------------

@@ -380,26 +380,62 @@ class ZenohBus(Bus):
         self.published += 1
 
 
-class InputAges:
-    """How old a service's inputs are by the time it has acted on them: the clock then, less
-    the stamp of the data (sensor, ping or plan). In a simulation it is how far the service
-    lags the simulated clock; on a boat, how stale what it acted on was. Missions carry no stamp."""
+class _WindowedMax:
+    """The largest of some measure since the last status, and since the start (-1: none yet)."""
 
     def __init__(self):
         self.window_s = -1.0  # since the last status
         self.max_s = -1.0
 
+    def note(self, value_s: float) -> None:
+        self.window_s = max(self.window_s, value_s)
+        self.max_s = max(self.max_s, value_s)
+
+    def take_window(self) -> float:
+        value, self.window_s = self.window_s, -1.0
+        return round(value, 4)
+
+
+class InputAges(_WindowedMax):
+    """How old a service's inputs are by the time it has acted on them: the clock then, less
+    the stamp of the data (sensor, ping or plan). In a simulation it is how far the service
+    lags the simulated clock; on a boat, how stale what it acted on was. Missions carry no stamp."""
+
     def add(self, suffix: str, msg: Any, now: float) -> None:
         stamp = getattr(msg, "stamp_s", None)
         if stamp is None or suffix == "mission/current" or abs(now - stamp) > 1e6:
             return  # no stamp, or another clock's (simulated seconds seen by a wall-clock monitor)
-        age = max(0.0, now - stamp)
-        self.window_s = max(self.window_s, age)
-        self.max_s = max(self.max_s, age)
+        self.note(max(0.0, now - stamp))
 
-    def take_window(self) -> float:
-        age, self.window_s = self.window_s, -1.0
-        return round(age, 4)
+
+class TickSchedule(_WindowedMax):
+    """When a periodic service ticks, and how late. A tick runs once the clock has passed it;
+    the window and the maximum are how long after it was due. One more than RESTART_PERIODS
+    periods late starts the schedule afresh from now, and the ticks passed over are counted
+    as skipped (a sonar that cannot keep up renders fewer pings, and its inputs, the latest
+    truth, stay fresh: its lateness is how it falls behind). A clock that jumped back starts
+    it afresh too, and skips nothing."""
+
+    RESTART_PERIODS = 5
+
+    def __init__(self):
+        super().__init__()
+        self.next_s: float | None = None
+        self.skipped = 0
+
+    def due(self, t: float, period_s: float) -> bool:
+        limit = self.RESTART_PERIODS * period_s
+        if self.next_s is not None and t - self.next_s > limit:
+            self.note(t - self.next_s)
+            self.skipped += int((t - self.next_s) / period_s + 1e-9)  # those due before now; now's runs
+            self.next_s = t
+        elif self.next_s is None or t < self.next_s - limit:
+            self.next_s = t  # the first tick, or the clock jumped back
+        if t < self.next_s:
+            return False
+        self.note(t - self.next_s)
+        self.next_s += period_s
+        return True
 
 
 def _rate_limited(count: int) -> bool:
@@ -417,6 +453,7 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                       wake_on_put=service_cls.wakes_on_message)
     clock = SimClockSource() if rt.clock == "sim" else None
     ages = InputAges()
+    ticks = TickSchedule()
 
     def now() -> float | None:
         return clock.now if clock is not None else time.time()
@@ -482,13 +519,14 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                           rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),
                           published=bus.published, last_error=mailbox.last_error[:500],
                           detail=detail, instance=rt.instance,
-                          input_age_s=ages.take_window(), max_input_age_s=round(ages.max_s, 4))
+                          input_age_s=ages.take_window(), max_input_age_s=round(ages.max_s, 4),
+                          tick_late_s=ticks.take_window(), max_tick_late_s=round(ticks.max_s, 4),
+                          ticks_skipped=ticks.skipped)
             status_pub.put(encode(st))
 
         log.info("%s: running (vehicle %s, clock %s)", service_cls.name, vehicle, rt.clock)
         notifier = Notifier()
         notifier.ready(f"{service_cls.name} running")
-        next_tick: float | None = None
         next_status = 0.0
         next_watchdog = 0.0
         exit_code = 0
@@ -496,8 +534,8 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
             while not stop.event.is_set():
                 t = now()
                 timeout = LOOP_WAIT_S
-                if clock is None and service.period_s and next_tick is not None:
-                    timeout = min(timeout, max(0.0, next_tick - t))
+                if clock is None and service.period_s and ticks.next_s is not None:
+                    timeout = min(timeout, max(0.0, ticks.next_s - t))
                 mailbox.wake.wait(timeout)
                 mailbox.wake.clear()
                 if notifier.watchdog_period_s and time.monotonic() >= next_watchdog:
@@ -522,14 +560,10 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                     ages.add(suffix, msg, now() or t)  # once acted on: a service's own slowness counts
                 service.poll(t)
                 period = service.period_s
-                if period:
-                    if next_tick is None or t - next_tick > 5 * period or t < next_tick - 5 * period:
-                        next_tick = t  # first tick, fallen far behind, or the clock jumped: start afresh
-                    if t >= next_tick:
-                        service.iterate(t)
-                        next_tick += period
+                if period and ticks.due(t, period):
+                    service.iterate(t)
                 if clock is not None:  # (messages still wake it, and it passes at least every 0.05 s)
-                    clock.wake_at = next_tick if period else math.inf
+                    clock.wake_at = ticks.next_s if period else math.inf
                 wall = time.monotonic()
                 if wall >= next_status:
                     publish_status("running", t)

@@ -1,7 +1,7 @@
 """How far a service lags its inputs: measured by the runtime, judged by the launcher."""
 
 from sonarnav.schemas import messages as m
-from sonarnav.services.runtime import InputAges
+from sonarnav.services.runtime import InputAges, TickSchedule
 from sonarnav.tools import sim
 
 # the least of a run's result that its summary reads: an uneventful arrival
@@ -22,6 +22,33 @@ def test_input_ages_are_the_clock_less_the_stamp_of_what_is_acted_on():
     assert ages.take_window() == -1.0  # nothing since the last status
     ages.add("nav/pose", m.Heading(stamp_s=11.0, heading_rad=0.0), 11.1)
     assert ages.take_window() == 0.1 and round(ages.max_s, 6) == 0.3
+
+
+def test_a_tick_runs_once_due_and_its_lateness_and_the_ticks_passed_over_are_counted():
+    ticks, period = TickSchedule(), 0.1
+    ran = [t for t in (0.0, 0.04, 0.08, 0.12, 0.16, 0.2, 0.24) if ticks.due(t, period)]
+    assert ran == [0.0, 0.12, 0.2] and ticks.take_window() == 0.02  # the second was 0.02 s late
+    assert ticks.due(0.45, period) and ticks.due(0.46, period)  # late: it catches up, tick by tick
+    assert not ticks.due(0.48, period) and ticks.skipped == 0 and ticks.take_window() == 0.15
+    # a clock at 1.5 s: the tick due at 0.5 s is 10 periods late; start afresh, 0.5-1.4 s passed over
+    assert ticks.due(1.5, period) and ticks.skipped == 10 and ticks.take_window() == 1.0
+    assert ticks.next_s == 1.6 and round(ticks.max_s, 6) == 1.0
+    assert ticks.due(0.2, period) and ticks.skipped == 10  # the clock jumped back: afresh, nothing skipped
+    assert ticks.take_window() == 0.0 and ticks.take_window() == -1.0
+
+
+def test_a_service_whose_ticks_run_late_has_fallen_behind_though_its_inputs_are_fresh():
+    ev = sim.Evaluation(vehicle_radius_m=0.5)
+    for k in range(3):  # the sonar: the latest truth is fresh, its pings are 0.7-0.9 s late
+        ev.on_status(m.Status(service="sonar", stamp_s=10.0 + k, state="running", input_age_s=0.04,
+                              max_input_age_s=0.08, tick_late_s=(0.7, 0.8, 0.9)[k], max_tick_late_s=(0.7, 0.8, 0.9)[k],
+                              ticks_skipped=12 * k))
+    r = sim.lag_summary(ev.statuses, ev.behind_s, ev.behind_from_s)
+    assert r["fell_behind"] == {"sonar": 0.9} and r["fell_behind_from_s"] == {"sonar": 11.0}
+    assert r["skipped_ticks"] == {"sonar": 24} and r["max_tick_late_s"] == {"sonar": 0.9}
+    text = sim.summary_text({**ARRIVED, **r})
+    assert "FELL BEHIND            sonar: sonar ticked up to 0.90 s late (simulated), first at t = 11.0 s" in text
+    assert "SKIPPED TICKS          sonar 24 (" in text
 
 
 def status(name, age, max_age=None, stamp_s=1.0):

@@ -138,10 +138,10 @@ class Evaluation:
         if st.stamp_s > 0 and "cpu_s" in st.detail:
             self.last_cpu[name] = (time.monotonic(), st.detail["cpu_s"])
             self.first_cpu.setdefault(name, self.last_cpu[name])
-        if st.input_age_s > BEHIND_S:
+        if lag_of(st) > BEHIND_S:
             self.behind_windows[name] = self.behind_windows.get(name, 0) + 1
             if self.behind_windows[name] >= 2:
-                self.behind_s[name] = max(self.behind_s.get(name, 0.0), st.input_age_s)
+                self.behind_s[name] = max(self.behind_s.get(name, 0.0), lag_of(st))
                 self.behind_from_s.setdefault(name, st.stamp_s)
         else:
             self.behind_windows[name] = 0
@@ -488,10 +488,12 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 if t >= sc.time_limit_s:
                     break
                 with lock:
-                    behind = {n: ev.statuses[n].input_age_s for n, k in ev.behind_windows.items() if k >= 2}
-                for name, age in sorted(behind.items()):
+                    behind = {n: ev.statuses[n] for n, k in ev.behind_windows.items() if k >= 2}
+                for name, st in sorted(behind.items()):
                     if now >= warned.get(name, 0.0):
-                        _say(quiet, f"  BEHIND at t = {t:.1f} s: {name} acts on inputs {age:.2f} s old (simulated): this "
+                        how = (f"acts on inputs {st.input_age_s:.2f} s old" if st.input_age_s >= st.tick_late_s else
+                               f"ticks {st.tick_late_s:.2f} s late")
+                        _say(quiet, f"  BEHIND at t = {t:.1f} s: {name} {how} (simulated): this "
                                     f"machine does not keep up with --speed {speed:g}")
                         warned[name] = now + 5.0
                 while todo_faults and t >= todo_faults[0][1]:
@@ -643,13 +645,23 @@ def busiest(cores: dict[str, float], most: int) -> str:
     return ", ".join(f"{n} {c:.2f}" for n, c in ranked[:most]) + (", …" if len(ranked) > most else "")
 
 
+def lag_of(st: m.Status) -> float:
+    """How far a service lagged the simulated clock since its last status: the oldest input it
+    acted on, or its latest tick (a periodic service whose inputs are always fresh, the
+    sonar on the latest truth, falls behind by ticking late)."""
+    return max(st.input_age_s, st.tick_late_s)
+
+
 def lag_summary(statuses: dict[str, m.Status], behind_s: dict[str, float],
                 behind_from_s: dict[str, float]) -> dict:
-    """How far each service lagged the simulated clock (the oldest input it acted on), which
-    fell behind (over BEHIND_S, sustained), by how much and from when (a start that every
-    process makes at once, or all along), and the pings skipped for a newer one."""
+    """How far each service lagged the simulated clock (the oldest input it acted on, the
+    latest tick), which fell behind (over BEHIND_S, sustained), by how much and from when (a
+    start that every process makes at once, or all along), the pings skipped for a newer
+    one, and the ticks a service passed over for falling far behind."""
     ages = {n: st.max_input_age_s for n, st in sorted(statuses.items()) if st.max_input_age_s >= 0}
     return {"max_input_age_s": ages,
+            "max_tick_late_s": {n: st.max_tick_late_s for n, st in sorted(statuses.items()) if st.max_tick_late_s >= 0},
+            "skipped_ticks": {n: st.ticks_skipped for n, st in sorted(statuses.items()) if st.ticks_skipped},
             "fell_behind": {n: round(a, 3) for n, a in sorted(behind_s.items())},
             "fell_behind_from_s": {n: round(t, 1) for n, t in sorted(behind_from_s.items())},
             # pings the pipeline skipped for a newer one (latest-only): what falling behind costs
@@ -685,9 +697,15 @@ def summary_text(result: dict) -> str:
         worst = max(result["fell_behind"], key=result["fell_behind"].get)
         since = result.get("fell_behind_from_s", {})
         first = f", first at t = {min(since.values()):.1f} s" if since else ""
-        lines.append(f"  FELL BEHIND            {', '.join(result['fell_behind'])}: {worst} acted on inputs up to "
-                     f"{result['fell_behind'][worst]:.2f} s old (simulated){first}; the machine did not keep up "
+        # (the inputs' age when they were that old at some time; else the ticks' lateness)
+        late = result.get("max_input_age_s", {}).get(worst, -1.0) < result["fell_behind"][worst] - 1e-3
+        how = "ticked up to {:.2f} s late" if late else "acted on inputs up to {:.2f} s old"
+        lines.append(f"  FELL BEHIND            {', '.join(result['fell_behind'])}: {worst} "
+                     f"{how.format(result['fell_behind'][worst])} (simulated){first}; the machine did not keep up "
                      f"with the speed")
+    if result.get("skipped_ticks"):
+        lines.append("  SKIPPED TICKS          " + ", ".join(f"{n} {k}" for n, k in result["skipped_ticks"].items())
+                     + " (passed over for falling more than five periods behind: the sonar's are pings not made)")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
     if result.get("cpu_cores"):
         lines.append(f"  cores                  {sum(result['cpu_cores'].values()):.2f} for the services: "
