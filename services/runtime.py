@@ -609,6 +609,23 @@ def is_zenoh_error(exc: BaseException) -> bool:
     return type(exc).__name__ == "ZError"
 
 
+def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 64 << 20) -> bool:
+    """Ask glibc to keep the memory a process frees, up to `trim_threshold`, and to serve
+    arrays below `mmap_threshold` from its heap. By default it gives the top of its heap back
+    to the kernel once twice the largest array freed lies free there: the sonar, which makes
+    and frees about a megabyte of 240 kB arrays a ping, took 11 000 page faults a second at
+    --speed 5 (a fresh, zeroed page for every 4 kB it wrote), and 5 with this. False where
+    the C library has no mallopt (not glibc)."""
+    import ctypes
+
+    M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # malloc.h
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(M_MMAP_THRESHOLD, mmap_threshold)) and bool(mallopt(M_TRIM_THRESHOLD, trim_threshold))
+
+
 def main_for(service_cls: type[Service], config_path: str | None, overrides: dict | None = None) -> int:
     try:
         cfg = load_service_config(service_cls, config_path, overrides)
@@ -619,6 +636,7 @@ def main_for(service_cls: type[Service], config_path: str | None, overrides: dic
                         format="%(asctime)s %(levelname)s %(message)s", stream=sys.stderr)
     stop = StopFlag()
     stop.install_signal_handlers()
+    keep_freed_memory()
     try:
         return run(service_cls, cfg, stop)
     except ConfigError as exc:
