@@ -189,11 +189,14 @@ class Monitor(Service):
 
     def _send_plots(self) -> None:
         rr = self.rr
-        clock = "timestamp" if self.params.wall_clock_stamps else "duration"
+        clock, unit = ("timestamp", "datetime64[ns]") if self.params.wall_clock_stamps else ("duration", "timedelta64[ns]")
         for entity, (times, values) in self.plots.items():
             if times:
-                self.rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, **{clock: times})],
-                                      columns=rr.Scalars.columns(scalars=values))
+                # nanoseconds, rounded as set_time rounds them, in one array: rerun converts a
+                # list value by value in Python (430 us for 60 values, against 90)
+                ns = np.round(np.asarray(times) * 1e9).astype(np.int64).astype(unit)
+                self.rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, **{clock: ns})],
+                                      columns=rr.Scalars.columns(scalars=np.asarray(values)))
         self.plots = {}
         self.plots_waiting = 0
         self.plots_sent_at = time.monotonic()
