@@ -12,7 +12,8 @@ def test_keep_up_counts_the_runs_that_kept_up_at_the_speed_asked_for(monkeypatch
         return {"outcome": "arrived", "error": "", "fell_behind": behind,
                 "max_input_age_s": {"segmentation": 0.1 * speed, "planner": 0.2, "guidance": 0.3},
                 "slowed_for_lag_commands": 0, "min_inoffensive_distance_m": 1.9, "recording_dropped_messages": 0,
-                "recording_unwritten_messages": 0, "cpu_cores": {"sonar": 0.3, "monitor": 0.4}}
+                "recording_unwritten_messages": 0, "cpu_cores": {"sonar": 0.3, "monitor": 0.4},
+                "max_tick_late_s": {"sonar": 0.6}, "skipped_ticks": {"sonar": 5} if speed == 8.0 else {}}
 
     monkeypatch.setattr(sim, "run", fake_run)
     r = bench.bench_keep_up(runs=4, speed_x=8.0)
@@ -21,4 +22,7 @@ def test_keep_up_counts_the_runs_that_kept_up_at_the_speed_asked_for(monkeypatch
     assert r["target"].startswith("keeps up at --speed 8 ")
     assert r["ratio_oldest_input_speed_8_over_5"] == 1.6  # 0.8 s against 0.5 s
     bench._print("keep-up", r)
-    assert "kept up at --speed 8: 2 of 4" in capsys.readouterr().out
+    assert r["speed_8"][0]["skipped_ticks"] == {"sonar": 5} and r["speed_5"][0]["max_tick_late_s"] == {"sonar": 0.6}
+    out = capsys.readouterr().out
+    assert "kept up at --speed 8: 2 of 4" in out
+    assert out.count("ticks skipped: sonar 5") == 4 and out.count("ticks skipped: none") == 1

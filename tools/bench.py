@@ -393,6 +393,7 @@ def bench_keep_up(runs: int = 3, speed_x: float = KEEP_UP_SPEED) -> dict:
                 shutil.rmtree(d, ignore_errors=True)
             rows.append({"outcome": r.get("outcome", r["error"]), "fell_behind": r.get("fell_behind", {}),
                          "max_input_age_s": r.get("max_input_age_s", {}),
+                         "max_tick_late_s": r.get("max_tick_late_s", {}), "skipped_ticks": r.get("skipped_ticks", {}),
                          "slowed_for_lag_commands": r.get("slowed_for_lag_commands", 0),
                          "min_inoffensive_distance_m": r.get("min_inoffensive_distance_m"),
                          "recording_lost_messages": r.get("recording_dropped_messages", 0)
@@ -591,10 +592,11 @@ def _print(name: str, r: dict) -> None:
 
             for row in v:
                 behind = ", ".join(f"{n} {a:.2f} s" for n, a in row["fell_behind"].items()) or "none"
+                skipped = ", ".join(f"{n} {c}" for n, c in row["skipped_ticks"].items()) or "none"
                 print(f"  {k:12s} {row['outcome']:9s} behind: {behind:38s} "
                       f"lag slowdowns {row['slowed_for_lag_commands']:2d}  recording lost "
                       f"{row['recording_lost_messages']:5d}  cores {sum(row['cpu_cores'].values()):.2f} "
-                      f"({busiest(row['cpu_cores'], 3)})")
+                      f"({busiest(row['cpu_cores'], 3)})  ticks skipped: {skipped}")
     for k, v in r.items():
         if k.startswith("kept_up_at_speed_"):
             print(f"  kept up at --speed {k.rsplit('_', 1)[1]}: {v}")
