@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
+from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
 from sonarnav.services.monitor import service as monitor_mod
 from sonarnav.services.registry import service_class
@@ -27,6 +28,13 @@ def plotted(path, entity: str) -> list[tuple[object, float]]:
             batch = chunk.to_record_batch().to_pydict()
             rows += [(t, v[0]) for t, v in zip(batch["sim_time"], batch["Scalars:scalars"])]
     return sorted(rows, key=lambda row: row[0])
+
+
+def test_the_monitor_hears_what_it_logs_and_nothing_else():
+    Monitor = service_class("monitor")
+    logged = {k for k in K.TOPICS if hasattr(Monitor, "_log_" + k.replace("/", "_"))}
+    assert set(Monitor.subscribes) == logged and len(Monitor.subscribes) == len(logged)
+    assert "sensors/ahrs/heading" not in Monitor.subscribes and "sim/truth" in Monitor.subscribes
 
 
 @pytest.mark.parametrize("wall_clock_stamps", [False, True], ids=["simulated", "wall-clock"])

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ...schemas import keys as K
 from ...schemas import messages as m
 from ..estimator.core import local_to_latlon
 from ..evaluation import WallClearance, inoffensive_distance
@@ -120,7 +119,11 @@ def ellipse_outline(center, axes, orientation_rad) -> np.ndarray:
 class Monitor(Service):
     name = "monitor"
     Params = MonitorParams
-    subscribes = tuple(s for s in K.TOPICS if s not in ("sim/clock", "sim/control"))
+    # what it logs (a `_log_` handler each), and no more: a message it has no use for costs
+    # its receive all the same (the heading alone, some 240 a wall second at --speed 10)
+    subscribes = ("sensors/sonar/ping", "sensors/gps/fix", "sensors/ais/report", "telemetry/sonar/fan",
+                  "perception/obstacles", "perception/tracks", "nav/pose", "planning/path", "control/guidance",
+                  "control/thrust", "mission/current", "mission/ack", "sim/truth")
     publishes = ("telemetry/sonar/fan",)
     keep_all = True  # every frame is recorded, not just the latest
     # A backlog of some seconds at a high --speed (a tenth of the messages are pings of 60 kB:
