@@ -705,7 +705,8 @@ def summary_text(result: dict) -> str:
                      f"with the speed")
     if result.get("skipped_ticks"):
         lines.append("  SKIPPED TICKS          " + ", ".join(f"{n} {k}" for n, k in result["skipped_ticks"].items())
-                     + " (passed over for falling more than five periods behind: the sonar's are pings not made)")
+                     + " (passed over for falling more than five periods behind: the sonar's are pings not made, the "
+                     "plant's steps not taken, its simulated clock slower than --speed for as long)")
     lines.append(f"  time                   {result['sim_time_s']:.1f} s simulated in {result['wall_time_s']:.1f} s")
     if result.get("cpu_cores"):
         lines.append(f"  cores                  {sum(result['cpu_cores'].values()):.2f} for the services: "
