@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...schemas import keys as K
 from ...schemas import messages as m
 from ..estimator.core import local_to_latlon
 from ..evaluation import WallClearance, inoffensive_distance
@@ -116,14 +117,14 @@ def ellipse_outline(center, axes, orientation_rad) -> np.ndarray:
     return _UNIT_CIRCLE @ np.array([[a * ux, a * uy], [b * uy, -b * ux]]) + (center[0], center[1])
 
 
+def _logger_name(key: str) -> str:
+    """The monitor's method that logs a key's messages: `_log_` and the key, `/` as `_`."""
+    return "_log_" + key.replace("/", "_")
+
+
 class Monitor(Service):
     name = "monitor"
     Params = MonitorParams
-    # what it logs (a `_log_` handler each), and no more: a message it has no use for costs
-    # its receive all the same (the heading alone, some 240 a wall second at --speed 10)
-    subscribes = ("sensors/sonar/ping", "sensors/gps/fix", "sensors/ais/report", "telemetry/sonar/fan",
-                  "perception/obstacles", "perception/tracks", "nav/pose", "planning/path", "control/guidance",
-                  "control/thrust", "mission/current", "mission/ack", "sim/truth")
     publishes = ("telemetry/sonar/fan",)
     keep_all = True  # every frame is recorded, not just the latest
     # A backlog of some seconds at a high --speed (a tenth of the messages are pings of 60 kB:
@@ -219,7 +220,7 @@ class Monitor(Service):
         return np.column_stack([xy, np.zeros(len(xy))])
 
     def on_message(self, suffix, msg, now):
-        handler = getattr(self, "_log_" + suffix.replace("/", "_"), None)
+        handler = getattr(self, _logger_name(suffix), None)
         if handler is None:
             return
         try:
@@ -416,3 +417,8 @@ class Monitor(Service):
 
     def detail(self):
         return {"logged": self.logged}
+
+
+# It hears what it logs, and no more: a message it has no use for costs its receive all the
+# same (the heading alone, some 240 a wall second at --speed 10).
+Monitor.subscribes = tuple(k for k in K.TOPICS if hasattr(Monitor, _logger_name(k)))
