@@ -31,6 +31,7 @@ import numpy as np
 from .. import walls as walls_mod
 from ..geometry import world_to_vehicle
 from ..walls import WallSpec
+from . import beams as beams_mod
 
 MODELS = ("clean", "realistic")
 
@@ -311,19 +312,6 @@ class Shoal:
         return [(f.x_m, f.y_m, p.fish_radius_m, f.level) for f in self.members]
 
 
-def _speckle(params: SonarParams, shape, rng) -> np.ndarray:
-    """The amplitude of an L-look intensity of mean 1, sqrt(Gamma(L, 1/L)), drawn by its
-    quantile table (a uniform draw and a lookup: a fifth of the cost of numpy's gamma)."""
-    if params.speckle_looks <= 0:
-        return np.ones(shape, np.float32)
-    table = speckle_quantiles(float(params.speckle_looks))
-    u = rng.random(shape, dtype=np.float32)
-    u *= np.float32(len(table))
-    index = u.astype(np.int32)
-    np.minimum(index, len(table) - 1, out=index)  # (u >= 0: no lower bound to hold)
-    return table.take(index)
-
-
 @functools.lru_cache(maxsize=8)
 def speckle_quantiles(looks: float, levels: int = 1 << 16) -> np.ndarray:
     """sqrt(x / L) at the mid-quantiles (k + 1/2) / levels of x ~ Gamma(L, 1). For whole L the
@@ -359,7 +347,7 @@ def _render_clean(params: SonarParams, local, rng, walls=()) -> np.ndarray:
     if params.noise_floor > 0:
         image += rng.rayleigh(params.noise_floor, cx.shape).astype(np.float32)
     if echo.any():
-        # not `_speckle`: this float64 draw keeps the paper scenarios' random stream, so their
+        # not the realistic model's quantile draw: this float64 draw keeps the paper scenarios' random stream, so their
         # runs stay identical to the figures reported for them
         n = int(echo.sum())
         looks = params.speckle_looks
@@ -413,10 +401,10 @@ def _envelope(u: np.ndarray) -> np.ndarray:
     return np.where((u >= 0) & (u <= 1), np.minimum(1.0, 1.5 * np.sin(np.pi * np.clip(u, 0, 1))), 0.0)
 
 
-def _add_pulse(echo: np.ndarray, r: np.ndarray, start: np.ndarray, amp: np.ndarray, length_m: float) -> None:
-    """echo[i] += amp[i] * envelope((r - start[i]) / length), computed on the few bins a pulse
-    covers (it is zero elsewhere)."""
-    n_bins = echo.shape[1]
+def _pulse_samples(r: np.ndarray, start: np.ndarray, amp: np.ndarray, length_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(bins, echoes), one row per ray: amp[i] * envelope((r - start[i]) / length) on the few
+    bins a pulse covers (it is zero elsewhere; bins past the last are the last, at 0)."""
+    n_bins = len(r)
     step = float(r[1] - r[0]) if len(r) > 1 else length_m
     width = int(math.ceil(length_m / step)) + 2
     first = np.clip(np.searchsorted(r, start[:, 0]) - 1, 0, n_bins)[:, None]
@@ -424,7 +412,13 @@ def _add_pulse(echo: np.ndarray, r: np.ndarray, start: np.ndarray, amp: np.ndarr
     inside = cols < n_bins
     cols = np.minimum(cols, n_bins - 1)
     values = amp * _envelope((r[cols] - start) / length_m) * inside
-    np.add.at(echo, (np.arange(len(echo))[:, None], cols), values.astype(np.float32))
+    return cols, values.astype(np.float32)
+
+
+def _add_pulse(echo: np.ndarray, r: np.ndarray, start: np.ndarray, amp: np.ndarray, length_m: float) -> None:
+    """echo[i] += amp[i] * envelope((r - start[i]) / length)."""
+    cols, values = _pulse_samples(r, start, amp, length_m)
+    np.add.at(echo, (np.arange(len(echo))[:, None], cols), values)
 
 
 def _fish_echoes(params: SonarParams, fish, obstacle_hit: np.ndarray, pattern: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -472,52 +466,47 @@ def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndar
     # Only the rays that meet an obstacle differ from the open scene (seabed everywhere,
     # nothing shadowed), so the beams are formed from those rays alone: the open scene's
     # beams are the seabed profile itself (each pattern sums to 1).
-    lit = np.ones((params.n_beams, params.n_bins), np.float32)  # how much of a cell's footprint is unshadowed
-    seabed = np.broadcast_to(params.seabed_profile[None, :], lit.shape)
-    if texture is not None:
-        seabed = seabed * texture
-    beams = seabed.copy()
+    texture = texture if texture is not None else NO_ARRAY
     if len(hit_rays):
         t = hit[hit_rays][:, None].astype(np.float32)
         amp = (params.echo_level * np.sqrt(cos_inc[hit_rays]) * params.absorption(hit[hit_rays]))[:, None]
         # the echo starts at the front face and lasts one pulse
-        echo = np.zeros((len(hit_rays), params.n_bins), np.float32)
-        _add_pulse(echo, r, t, amp, params.pulse_length_m)
+        cols, values = _pulse_samples(r, t, amp, params.pulse_length_m)
         if params.ghost_level > 0:
             bins = np.clip(np.searchsorted(r, hit[hit_rays]), 0, params.n_bins - 1)
             tg = t + params.ghost_delay_m[bins][:, None]
-            _add_pulse(echo, r, tg, params.ghost_level * amp, params.pulse_length_m)
-        if params.streak_level > 0:
-            behind = np.maximum(r[None, :] - t - params.pulse_length_m, 0.0)
-            echo += (params.streak_level * amp * np.exp(-behind / params.streak_length_m)
-                     * (r[None, :] >= t + params.pulse_length_m)).astype(np.float32)
-        sub = pattern[:, hit_rays]
-        beams += sub @ echo
-        if params.shadows:
-            shade = sub @ (r[None, :] >= t + params.pulse_length_m).astype(np.float32)
-            lit -= shade
-            beams -= shade * seabed  # no seabed behind an obstacle
+            ghost_cols, ghost_values = _pulse_samples(r, tg, params.ghost_level * amp, params.pulse_length_m)
+            cols, values = np.hstack([cols, ghost_cols]), np.hstack([values, ghost_values])
+        # the shadow starts a pulse behind the front face, at the first bin that far
+        shadow_start = np.searchsorted(r, (t + params.pulse_length_m)[:, 0]) if params.shadows \
+            else np.full(len(hit_rays), -1)
+    else:
+        cols, values, shadow_start = np.zeros((0, 1), np.int64), np.zeros((0, 1), np.float32), np.zeros(0, np.int64)
+    beams, lit = beams_mod.form_beams(pattern, hit_rays, cols, values, shadow_start, params.seabed_profile, texture)
+    if len(hit_rays) and params.streak_level > 0:
+        behind = np.maximum(r[None, :] - t - params.pulse_length_m, 0.0)
+        streaks = (params.streak_level * amp * np.exp(-behind / params.streak_length_m)
+                   * (r[None, :] >= t + params.pulse_length_m)).astype(np.float32)
+        beams += pattern[:, hit_rays] @ streaks
     if fish:
         beams += _fish_echoes(params, fish, hit, pattern, r)
     if params.surface_level > 0:
         beams += params.surface_profile[None, :] * _surface_patches(params, rng)
     if params.ringing_level > 0:
         beams += params.ringing_profile[None, :] * np.float32(max(0.0, rng.normal(1.0, 0.2)))
-    # (in place from here: the same operations in the same order, without a 240 kB array each)
-    image = beams
-    image *= _speckle(params, beams.shape, rng)
+    # speckle, the amplitude of an L-look intensity of mean 1, sqrt(Gamma(L, 1/L)), drawn by its
+    # quantile table (a uniform draw and a lookup: a fifth of the cost of numpy's gamma)
+    speckle_u = rng.random(beams.shape, dtype=np.float32) if params.speckle_looks > 0 else NO_ARRAY
+    table = speckle_quantiles(float(params.speckle_looks)) if params.speckle_looks > 0 else NO_TABLE
     # reverberation (shadowed with the seabed) and TVG-raised receiver noise add as powers
+    log_u = NO_ARRAY
     if params.noise_floor > 0 or params.receiver_noise > 0:
-        noise_var = np.clip(lit, 0.0, 1.0, out=lit)
-        noise_var *= np.float32(params.noise_floor)
-        np.square(noise_var, out=noise_var)
-        noise_var += params.receiver_noise_var
-        u = rng.random(image.shape, dtype=np.float32)
+        log_u = rng.random(beams.shape, dtype=np.float32)
         # ln(1 - u): 1 - u is exact in float32 (u is a multiple of 2**-24), and numpy's
         # float32 log is vectorised where its log1p is not (0.1 against 0.6 ms a ping)
-        np.subtract(np.float32(1.0), u, out=u)
-        np.log(u, out=u)
-        noise_var *= -2.0
-        noise_var *= u
-        image += np.sqrt(noise_var, out=noise_var)  # Rayleigh of that variance
-    return np.clip(image, 0, 255, out=image).astype(np.uint8)
+        np.subtract(np.float32(1.0), log_u, out=log_u)
+        np.log(log_u, out=log_u)
+    return beams_mod.finish(beams, speckle_u, table, lit, params.noise_floor, params.receiver_noise_var[0], log_u)
+
+
+NO_ARRAY, NO_TABLE = np.zeros((0, 0), np.float32), np.zeros(0, np.float32)  # for the kernels: an effect that is off

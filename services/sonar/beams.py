@@ -1,0 +1,77 @@
+"""The realistic model's two loops over every cell of a ping, compiled with numba: forming the
+beams from the rays that meet an obstacle, and speckle, noise and quantisation.
+
+Both were numpy: the beams as two matrix products (beams x rays by rays x bins) whose right
+factors are nearly all zeros (an echo covers a few bins of a ray, a shadow is a step), the
+finish as a dozen passes over the ping. Here each cell is visited once: 0.9 against 1.6 ms a
+ping with ten piles in view. The finish does the same float32 operations in the same order, so
+its pixels are the same; the beams are the same sums in another order (last bits differ).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def form_beams(pattern, rays, cols, values, shadow_start, seabed_profile, texture):
+    """(beams, lit): each beam's echo, the seabed's (`seabed_profile` by bin, times `texture`
+    (beams x bins) where it is not empty) less what the obstacles shadow, and how much of each
+    cell's footprint is unshadowed.
+
+    The echo of ray `rays[j]` is `values[j, k]` at bin `cols[j, k]` (repeats add), weighted by
+    `pattern[beam, rays[j]]`; its shadow starts at bin `shadow_start[j]` (past the last bin:
+    none; -1 for every ray: no shadows at all)."""
+    n_beams, n_bins = pattern.shape[0], seabed_profile.shape[0]
+    textured = texture.shape[0] > 0
+    beams = np.empty((n_beams, n_bins), np.float32)
+    lit = np.empty((n_beams, n_bins), np.float32)
+    echo = np.empty(n_bins, np.float32)
+    steps = np.empty(n_bins + 1, np.float32)
+    zero, one = np.float32(0.0), np.float32(1.0)
+    for b in range(n_beams):
+        echo[:] = zero
+        steps[:] = zero
+        for j in range(rays.shape[0]):
+            w = pattern[b, rays[j]]
+            for k in range(cols.shape[1]):
+                echo[cols[j, k]] += w * values[j, k]
+            if shadow_start[j] >= 0:
+                steps[min(shadow_start[j], n_bins)] += w
+        shade = zero
+        for i in range(n_bins):
+            seabed = seabed_profile[i] * texture[b, i] if textured else seabed_profile[i]
+            shade += steps[i]
+            beams[b, i] = (seabed + echo[i]) - shade * seabed
+            lit[b, i] = one - shade
+    return beams, lit
+
+
+@njit(cache=True)
+def finish(image, speckle_u, table, lit, noise_floor, receiver_var, log_u):
+    """The ping as uint8: `image` times the speckle (drawn by its quantile `table` at the
+    uniform draws `speckle_u`; none when that is empty), plus the Rayleigh noise of the
+    variance (lit cells' reverberation, `noise_floor` clipped to [0, 1] of the footprint,
+    squared, plus `receiver_var` by bin) at `log_u` = ln(1 - u) (none when empty), clipped to
+    0-255: numpy's operations on float32, in numpy's order."""
+    n_beams, n_bins = image.shape
+    speckled, noisy = speckle_u.shape[0] > 0, log_u.shape[0] > 0
+    levels = np.float32(table.shape[0])
+    last = table.shape[0] - 1
+    floor, minus_two = np.float32(noise_floor), np.float32(-2.0)
+    zero, one, top = np.float32(0.0), np.float32(1.0), np.float32(255.0)
+    out = np.empty((n_beams, n_bins), np.uint8)
+    for b in range(n_beams):
+        for i in range(n_bins):
+            v = image[b, i]
+            if speckled:
+                v *= table[min(np.int32(speckle_u[b, i] * levels), last)]
+            if noisy:
+                f = min(max(lit[b, i], zero), one) * floor
+                var = f * f + receiver_var[i]
+                var *= minus_two
+                var *= log_u[b, i]
+                v += np.sqrt(var)
+            out[b, i] = np.uint8(min(max(v, zero), top))
+    return out
