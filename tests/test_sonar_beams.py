@@ -75,3 +75,13 @@ def test_finish_is_numpys_to_the_bit(speckle, noise):
     got = beams.finish(image, u, table, lit, 12.0, p.receiver_noise_var[0], log_u)
     want = numpy_finish(image, u, table, lit, 12.0, p.receiver_noise_var[0], log_u)
     assert got.dtype == np.uint8 and np.array_equal(got, want)
+
+
+def test_a_real_heads_sonar_service_loads_no_compiler():
+    """numba (some 70 MB) is for simulated pings: the service an 83B or Oculus head feeds goes without."""
+    import subprocess
+    import sys
+
+    code = "import sys, sonarnav.services.sonar.service; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    assert out.stdout.strip() == "False"

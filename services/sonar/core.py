@@ -31,7 +31,6 @@ import numpy as np
 from .. import walls as walls_mod
 from ..geometry import world_to_vehicle
 from ..walls import WallSpec
-from . import beams as beams_mod
 
 MODELS = ("clean", "realistic")
 
@@ -459,6 +458,9 @@ def _interpolation(n: int, k: int) -> np.ndarray:
 
 def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndarray | None = None,
                       walls=()) -> np.ndarray:
+    # numba's compiler (some 70 MB) is loaded where pings are simulated, not by a real head's adapter
+    from . import beams as beams_mod
+
     r = params.bin_ranges_m.astype(np.float32)
     hit, cos_inc = first_hits(params.ray_angles_rad, local, walls=walls)
     hit_rays = np.nonzero(np.isfinite(hit) & (hit < params.max_range_m))[0]
