@@ -1,10 +1,12 @@
-"""The realistic model's two loops over every cell of a ping, compiled with numba: forming the
-beams from the rays that meet an obstacle, and speckle, noise and quantisation.
+"""The realistic model's loops over its rays and the cells of a ping, compiled with numba: each
+ray's nearest disc, forming the beams from the rays that meet an obstacle, and speckle, noise
+and quantisation.
 
 Both were numpy: the beams as two matrix products (beams x rays by rays x bins) whose right
 factors are nearly all zeros (an echo covers a few bins of a ray, a shadow is a step), the
 finish as a dozen passes over the ping. Here each cell is visited once: 0.9 against 1.6 ms a
-ping with ten piles in view. The finish does the same float32 operations in the same order, so
+ping with ten piles in view. The nearest discs are numpy's float64 arithmetic, and so its
+bits; the finish does the same float32 operations in the same order, so
 its pixels are the same; the beams are the same sums in another order (last bits differ).
 """
 
@@ -12,6 +14,31 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+
+@njit(cache=True)
+def nearest_discs(ux, uy, ox, oy, radius, c, hit, cos_inc, which):
+    """Each ray (unit vector ux, uy) against every disc (centre ox, oy, `radius`, and c = r^2 -
+    |centre|^2): where a disc nearer than `hit` meets it, `hit` gets the range, `cos_inc` the
+    cosine of the incidence and `which` (if not empty) the disc's index; the first of equal
+    ranges keeps the ray, and a sonar inside a disc meets it at 0."""
+    for i in range(ux.shape[0]):
+        best, k_best = np.inf, 0
+        for k in range(ox.shape[0]):
+            proj = ux[i] * ox[k] + uy[i] * oy[k]
+            disc = c[k] + proj * proj
+            t = proj - np.sqrt(disc) if disc >= 0 else np.inf
+            if not t >= 0:
+                t = 0.0 if disc >= 0 and proj >= 0 else np.inf
+            if t < best:
+                best, k_best = t, k
+        if best < hit[i]:
+            nx = (best * ux[i] - ox[k_best]) / radius[k_best]
+            ny = (best * uy[i] - oy[k_best]) / radius[k_best]
+            cos_inc[i] = abs(nx * ux[i] + ny * uy[i])
+            hit[i] = best
+            if which.shape[0] > 0:
+                which[i] = k_best
 
 
 @njit(cache=True)

@@ -371,27 +371,11 @@ def first_hits(ray_angles_rad: np.ndarray, local, which: np.ndarray | None = Non
             which[nearer] = k
     if not len(local):
         return hit, cos_inc
-    # every disc on every ray at once (a row each), then the nearest: argmin takes the first of
-    # equal ranges, as a disc must be strictly nearer to take a ray from one before it
-    ox, oy, radius = (np.array(column, dtype=float)[:, None] for column in list(zip(*local))[:3])
-    # (the scalar part in Python, as it was computed disc by disc)
-    c = np.array([r * r - (x * x + y * y) for x, y, r, *_ in local], dtype=float)[:, None]
-    proj = ux * ox + uy * oy
-    disc = c + proj * proj
-    ok = disc >= 0
-    t = np.where(ok, proj - np.sqrt(np.where(ok, disc, 0.0)), np.inf)
-    t = np.where(t >= 0, t, np.where(ok & (proj >= 0), 0.0, np.inf))  # a sonar inside an obstacle
-    k = np.argmin(t, axis=0)
-    t = np.take_along_axis(t, k[None, :], axis=0)[0]
-    nearer = t < hit
-    if nearer.any():
-        ox, oy, radius = ox[k, 0], oy[k, 0], radius[k, 0]
-        nx = (t * ux - ox) / radius
-        ny = (t * uy - oy) / radius
-        cos_inc = np.where(nearer, np.abs(nx * ux + ny * uy), cos_inc)
-        hit = np.where(nearer, t, hit)
-        if which is not None:
-            which[nearer] = k[nearer]
+    from . import beams as beams_mod  # (numba: see _render_realistic)
+
+    ox, oy, radius = (np.array(column, dtype=float) for column in list(zip(*local))[:3])
+    c = np.array([r * r - (x * x + y * y) for x, y, r, *_ in local], dtype=float)  # (as it was computed disc by disc)
+    beams_mod.nearest_discs(ux, uy, ox, oy, radius, c, hit, cos_inc, which if which is not None else NO_WHICH)
     return hit, cos_inc
 
 
@@ -512,3 +496,4 @@ def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndar
 
 
 NO_ARRAY, NO_TABLE = np.zeros((0, 0), np.float32), np.zeros(0, np.float32)  # for the kernels: an effect that is off
+NO_WHICH = np.zeros(0, np.int64)
