@@ -2,12 +2,13 @@
 ray's nearest disc, forming the beams from the rays that meet an obstacle, and speckle, noise
 and quantisation.
 
-Both were numpy: the beams as two matrix products (beams x rays by rays x bins) whose right
-factors are nearly all zeros (an echo covers a few bins of a ray, a shadow is a step), the
-finish as a dozen passes over the ping. Here each cell is visited once: 0.9 against 1.6 ms a
-ping with ten piles in view. The nearest discs are numpy's float64 arithmetic, and so its
-bits; the finish does the same float32 operations in the same order, so
-its pixels are the same; the beams are the same sums in another order (last bits differ).
+All three were numpy: the nearest discs every disc against every ray at once, the beams two
+matrix products (beams x rays by rays x bins) whose right factors are nearly all zeros (an echo
+covers a few bins of a ray, a shadow is a step), the finish a dozen passes over the ping. Here
+each cell is visited once: a ping with ten piles in view renders in 1.24-1.30 ms against
+1.95-2.03 ms. The nearest discs are numpy's float64 arithmetic and the finish its float32
+operations in its order, so their bits are the same; the beams are the same sums in another
+order, so their last bits differ.
 """
 
 from __future__ import annotations

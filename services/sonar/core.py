@@ -346,13 +346,17 @@ def _render_clean(params: SonarParams, local, rng, walls=()) -> np.ndarray:
     if params.noise_floor > 0:
         image += rng.rayleigh(params.noise_floor, cx.shape).astype(np.float32)
     if echo.any():
-        # not the realistic model's quantile draw: this float64 draw keeps the paper scenarios' random stream, so their
-        # runs stay identical to the figures reported for them
+        # not the realistic model's quantile draw: this float64 draw keeps the paper scenarios'
+        # random stream, so their runs stay identical to the figures reported for them
         n = int(echo.sum())
         looks = params.speckle_looks
         speckle = np.sqrt(rng.gamma(looks, 1.0 / looks, n)) if looks > 0 else np.ones(n)
         image[echo] += params.echo_level * speckle.astype(np.float32)
     return np.clip(image, 0, 255).astype(np.uint8)
+
+
+# for the compiled loops (services/sonar/beams.py): an effect that is off, no disc indices wanted
+NO_ARRAY, NO_TABLE, NO_WHICH = np.zeros((0, 0), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64)
 
 
 def first_hits(ray_angles_rad: np.ndarray, local, which: np.ndarray | None = None,
@@ -493,7 +497,3 @@ def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndar
         np.subtract(np.float32(1.0), log_u, out=log_u)
         np.log(log_u, out=log_u)
     return beams_mod.finish(beams, speckle_u, table, lit, params.noise_floor, params.receiver_noise_var[0], log_u)
-
-
-NO_ARRAY, NO_TABLE = np.zeros((0, 0), np.float32), np.zeros(0, np.float32)  # for the kernels: an effect that is off
-NO_WHICH = np.zeros(0, np.int64)
