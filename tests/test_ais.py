@@ -155,7 +155,7 @@ def test_the_world_sends_each_vessels_reports_at_its_interval_with_its_gnss_nois
 
 
 def crossing_run(ais: bool):
-    from sonarnav.tools import inproc, scenario
+    from sonarnav.tools.running import inproc, scenario
 
     text = scenario.builtin_text("colregs-crossing-ais")
     if not ais:

@@ -1,6 +1,7 @@
 """The benchmark tool's bookkeeping (the benchmarks themselves run in `sonarnav bench`)."""
 
-from sonarnav.tools import bench, sim
+from sonarnav.tools.evaluation import bench
+from sonarnav.tools.running import sim
 
 
 def test_keep_up_counts_the_runs_that_kept_up_at_the_speed_asked_for(monkeypatch, capsys):

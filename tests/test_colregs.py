@@ -10,7 +10,7 @@ import pytest
 from sonarnav.schemas import messages as m
 from sonarnav.services.fan import FanGeometry
 from sonarnav.services.planner import colregs, core
-from sonarnav.tools import inproc, scenario
+from sonarnav.tools.running import inproc, scenario
 
 NORTH = 0.0
 OWN_V = (0.0, 0.8)  # the vehicle making 0.8 m/s north, at the origin
@@ -217,7 +217,7 @@ def test_each_speed_is_against_the_median_of_the_others_as_one_by_one():
                         "0.05 m/s sigmas, not moving) and ran down the boat waiting beside the goal it passed over"),
 ])
 def test_monte_carlo_runs_that_once_failed(run, cls, what):
-    from sonarnav.tools import montecarlo
+    from sonarnav.tools.studies import montecarlo
 
     r = inproc.run(montecarlo.draw(run, cls, 1)).result
     assert r["reached_goal"] and not r["collided"], what

@@ -5,7 +5,7 @@ import pytest
 from sonarnav.services import runtime
 from sonarnav.services.config import ConfigError, from_dict, load_toml
 from sonarnav.services.registry import SERVICES, service_class
-from sonarnav.tools import scenario
+from sonarnav.tools.running import scenario
 
 
 @pytest.mark.parametrize("name", sorted(SERVICES))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sonarnav.tools import deploy
+from sonarnav.tools.field import deploy
 
 DEPLOY = Path(__file__).resolve().parents[1] / "deploy"
 

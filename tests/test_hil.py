@@ -6,7 +6,7 @@ import pytest
 from sonarnav.services.config import ConfigError, load_toml, to_dict
 from sonarnav.services.registry import service_class
 from sonarnav.services.runtime import config_class
-from sonarnav.tools.deploy import deploy_dir
+from sonarnav.tools.field.deploy import deploy_dir
 from sonarnav.tools.field import hil
 
 # where a simulation's configuration may differ from the boat's: the device's place, the

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from sonarnav.tools import inproc, scenario
+from sonarnav.tools.running import inproc, scenario
 
 
 @pytest.fixture(scope="module")
@@ -189,7 +189,7 @@ def test_a_channel_its_zones_close_is_passed_through_once_the_vehicle_has_held_b
     0.8 m (`[planner] narrow_passages = false`: the goal is declared unreachable and the
     vehicle holds 15 m short)."""
     from sonarnav.services.planner.core import APPROACH_BLOCKED, APPROACH_UNREACHABLE, NARROW_PASSAGE
-    from sonarnav.tools import montecarlo
+    from sonarnav.tools.studies import montecarlo
 
     sc = montecarlo.draw(113, "channel", 1)
     assert sc.planner.narrow_passages  # the default
@@ -211,7 +211,7 @@ def test_a_ring_whose_gap_closed_with_its_goal_out_of_view_is_reported_unreachab
     and the vehicle went round the ring to the time limit. What stands still, seen facing the
     goal, now walls it off: the goal is reported unreachable, and nothing is touched."""
     from sonarnav.services.planner.core import NARROW_PASSAGE
-    from sonarnav.tools import montecarlo
+    from sonarnav.tools.studies import montecarlo
 
     sc = montecarlo.draw(439, "unreachable", 1)
     assert sc.planner.narrow_passages  # the default
@@ -226,7 +226,7 @@ def test_an_arrival_undone_is_no_arrival_until_the_vehicle_arrives_again():
     """Guidance leaves a goal on a vessel's track to get out of its way: the run does not end
     on the first arrival (3 s after it, with the vessel bearing down), but on the one that holds."""
     from sonarnav.schemas import messages as m
-    from sonarnav.tools import sim
+    from sonarnav.tools.running import sim
 
     ev = sim.Evaluation()
     for t, state in ((10.0, "arrived"), (11.0, "tracking"), (12.0, "tracking"), (20.0, "arrived"), (21.0, "arrived")):

@@ -2,7 +2,7 @@
 
 from sonarnav.schemas import messages as m
 from sonarnav.services.runtime import InputAges, TickSchedule
-from sonarnav.tools import sim
+from sonarnav.tools.running import sim
 
 # the least of a run's result that its summary reads: an uneventful arrival
 ARRIVED = {"scenario": "s", "outcome": "arrived", "reached_goal": True, "final_position_m": [0, 0],

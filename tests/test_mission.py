@@ -42,7 +42,7 @@ def test_the_shore_is_told_once_when_the_goal_turns_unreachable_and_when_it_is_r
 
     from samples import samples
     from sonarnav.services.mission.service import MissionManager, MissionParams
-    from sonarnav.tools.inproc import Hub
+    from sonarnav.tools.running.inproc import Hub
 
     hub = Hub()
     acks = []

@@ -7,7 +7,8 @@ import sys
 
 import pytest
 
-from sonarnav.tools import montecarlo, scenario
+from sonarnav.tools.studies import montecarlo
+from sonarnav.tools.running import scenario
 
 
 @pytest.mark.parametrize("cls", montecarlo.CLASSES)

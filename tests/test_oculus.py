@@ -15,7 +15,7 @@ from sonarnav.services.sonar import oculus
 from sonarnav.services.sonar.core import SonarParams
 from sonarnav.services.sonar.oculus_link import OculusLink
 from sonarnav.services.sonar.service import Sonar, SonarServiceParams
-from sonarnav.tools.sim import free_port
+from sonarnav.tools.running.sim import free_port
 
 BEARINGS = np.radians(np.linspace(-65.0, 65.0, 256))  # an M750d's 130 degrees
 

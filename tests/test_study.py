@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from sonarnav.tools import study
+from sonarnav.tools.studies import study
 
 
 def test_shortest_around_disc():

@@ -15,7 +15,7 @@ from sonarnav.services.fan import FanGeometry
 from sonarnav.services.segmentation.core import SegmentationParams, Segmenter
 from sonarnav.services.sonar.core import SonarParams, render_ping
 from sonarnav.services.walls import WallSet, WallSpec
-from sonarnav.tools import inproc, scenario
+from sonarnav.tools.running import inproc, scenario
 from sonarnav.services.config import ConfigError
 
 ACROSS = WallSpec(((-6.0, 12.0), (6.0, 12.0)), thickness_m=1.0)  # a wall across the view, its face at 11.5 m

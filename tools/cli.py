@@ -402,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _command(args: argparse.Namespace) -> int:
     if args.command == "sim":
-        from . import sim
+        from .running import sim
         from ..services.config import ConfigError
 
         from ..services.registry import SIM_SERVICES as SERVICES
@@ -452,7 +452,7 @@ def _command(args: argparse.Namespace) -> int:
         listen = args.listen or ([] if args.config else ["tcp/127.0.0.1:7447"])  # a config file names its own
         return router_main(listen, args.connect, args.config, args.radio_interface)
     if args.command == "scenario":
-        from . import scenario
+        from .running import scenario
         from ..services.config import ConfigError
 
         if args.action == "list":
@@ -475,7 +475,7 @@ def _command(args: argparse.Namespace) -> int:
         return 0
     if args.command == "study":
         if args.study == "montecarlo":
-            from . import montecarlo
+            from .studies import montecarlo
 
             classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
             try:
@@ -493,12 +493,12 @@ def _command(args: argparse.Namespace) -> int:
                                    say=lambda text: print(text, file=sys.stderr))
             print(f"wrote {Path(args.out) / 'study.md'}, study.json, report.md, examples/")
             return 0
-        from . import study
+        from .studies import study
 
         study.run_study(args.study, args.out, workers=args.workers, quick=args.quick)
         return 0
     if args.command == "deploy":
-        from . import deploy
+        from .field import deploy
 
         if args.action == "init":
             inst = deploy.init(args.dir, boat_address=args.boat_address)
@@ -515,7 +515,7 @@ def _command(args: argparse.Namespace) -> int:
         print(f"{args.dir}: {'OK' if not errors else f'{len(errors)} error(s)'}")
         return 0 if not errors else 1
     if args.command in ("record", "replay"):
-        from . import recorder
+        from .field import recorder
         from ..services import runtime
         from ..services.runtime import StopFlag
         from ..services.sonar.deltat import DeltaTError
@@ -583,7 +583,7 @@ def _command(args: argparse.Namespace) -> int:
         print(f"wrote {Path(args.out) / 'report.md'}, result.json, examples/")
         return 0
     if args.command == "export":
-        from . import scenario
+        from .running import scenario
         from .evaluation import frames, labelled
         from ..services.config import ConfigError
 
@@ -601,7 +601,7 @@ def _command(args: argparse.Namespace) -> int:
               f"--sector-deg {lay['sector_deg']:g} --range-m {lay['range_m']:g}")
         return 0
     if args.command == "eval":
-        from . import scenario
+        from .running import scenario
         from .evaluation import segeval
         from ..services.config import ConfigError
         from ..services.segmentation.core import SegmentationParams
@@ -641,7 +641,7 @@ def _command(args: argparse.Namespace) -> int:
 
         return simulate.run(args)
     if args.command == "bench":
-        from . import bench
+        from .evaluation import bench
 
         return bench.main(args)
     return 2

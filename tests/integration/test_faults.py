@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from conftest import child_env, unclean_stops
-from sonarnav.tools.sim import summary_text
+from sonarnav.tools.running.sim import summary_text
 
 pytestmark = pytest.mark.integration
 

@@ -6,7 +6,7 @@ import re
 import pytest
 
 from conftest import unclean_stops
-from sonarnav.tools import scenario, sim
+from sonarnav.tools.running import scenario, sim
 
 pytestmark = pytest.mark.integration
 
@@ -99,7 +99,7 @@ def test_a_channel_its_zones_close_is_passed_through_over_zenoh(tmp_path):
     run, 1748b2c) it got through on full zones (plans: 53 to the goal, 6 clearing a pile's
     track that seemed to move, 1 start_blocked), so which way it passes is not asserted."""
     from sonarnav.services.config import to_dict, to_toml
-    from sonarnav.tools import montecarlo
+    from sonarnav.tools.studies import montecarlo
 
     sc = montecarlo.draw(113, "channel", 1)
     assert sc.planner.narrow_passages  # the default

@@ -18,7 +18,7 @@ from conftest import child_env
 from sonarnav.services.plant.instruments import ais_sentences
 from sonarnav.services.sonar import deltat
 from sonarnav.services.sonar.core import SonarParams, render_ping
-from sonarnav.tools.deploy import deploy_dir
+from sonarnav.tools.field.deploy import deploy_dir
 
 pytestmark = pytest.mark.integration
 

@@ -8,7 +8,7 @@ from collections import Counter
 import pytest
 
 from conftest import unclean_stops
-from sonarnav.tools import sim
+from sonarnav.tools.running import sim
 
 pytestmark = pytest.mark.integration
 

@@ -11,7 +11,7 @@ from sonarnav.schemas import encode
 from sonarnav.schemas import messages as m
 from sonarnav.schemas import keys as K
 from sonarnav.services.sonar.core import SonarParams, render_ping
-from sonarnav.tools.bench import rss_kb
+from sonarnav.tools.evaluation.bench import rss_kb
 
 pytestmark = pytest.mark.integration
 
@@ -66,7 +66,7 @@ def test_the_chain_at_25_hz_holds_its_memory():
     process: every ping answered, and past the first seconds (imports, tables, the first
     plans) no service's resident memory grows. The 10-minute version is `sonarnav bench
     --only memory`."""
-    from sonarnav.tools.bench import bench_latency
+    from sonarnav.tools.evaluation.bench import bench_latency
 
     r = bench_latency(500, 25.0, target_p95_ms=20.0, settle_s=5.0)
     assert r["unanswered_pings"] <= 5, r

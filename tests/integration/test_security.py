@@ -18,7 +18,7 @@ from sonarnav.schemas import messages as m
 from sonarnav.services import runtime
 from sonarnav.services.config import to_dict, to_toml
 from sonarnav.services.registry import service_class
-from sonarnav.tools import deploy
+from sonarnav.tools.field import deploy
 
 pytestmark = pytest.mark.integration
 

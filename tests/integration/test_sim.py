@@ -95,7 +95,7 @@ def test_recording_holds_every_view(paper_static):
 def test_agrees_with_the_in_process_runner(paper_static):
     """The deterministic single-process runner stands in for the multi-process run in the
     studies; on paper-static they agree within the stated tolerance (README)."""
-    from sonarnav.tools import inproc
+    from sonarnav.tools.running import inproc
 
     out, r, _ = paper_static
     run = inproc.run("paper-static")
@@ -157,7 +157,7 @@ def test_realistic_sonar_scenario_over_zenoh(tmp_path):
     must keep clear by a metre, and the Zenoh run must not take a quarter longer."""
     from rerun.chunk import RrdReader
 
-    from sonarnav.tools import inproc
+    from sonarnav.tools.running import inproc
 
     out = tmp_path / "harbour"
     proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "sim", "harbour-shallow", "--out", str(out),

@@ -36,8 +36,8 @@ from ...services.segmentation.frames import ellipse_in_image
 from ...services import walls as walls_mod
 from ...services.sonar.core import first_hits
 from . import frames as frames_mod
-from .. import inproc
-from .. import scenario as scenario_mod
+from ..running import inproc
+from ..running import scenario as scenario_mod
 
 OBSTACLE_CLASS = 1
 WALL_CLASS = 2

@@ -21,7 +21,7 @@ from ...services.actuator.core import NEUTRAL
 from ...services.config import ConfigError, load_toml
 from ...services.registry import SERVICES, service_class
 from ...services.runtime import config_class
-from ..deploy import Deployment
+from .deploy import Deployment
 
 INSTRUMENTED = ("gps", "heading", "ais", "actuator", "sonar")  # the services that open an instrument
 BUMP = 20  # steps above neutral: a low command (about 1563 us with the default pulse widths)

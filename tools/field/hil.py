@@ -18,7 +18,7 @@ from ...services.config import ConfigError, load_toml
 from ...services.plant.instruments import InstrumentSimParams
 from ...services.registry import service_class
 from ...services.runtime import ZenohConfig, config_class
-from ..deploy import deploy_dir
+from .deploy import deploy_dir
 
 KINDS = {
     "nmea": "GPS as NMEA on a serial port (a pseudo-terminal), heading as NMEA over UDP",

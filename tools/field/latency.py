@@ -32,8 +32,8 @@ def bench_instruments(n: int = 100, rate_hz: float = 10.0) -> dict:
     from ...services.config import from_dict, to_dict
     from ...services.registry import service_class
     from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
-    from ..bench import stats, wait_for_services
-    from ..sim import Launcher, free_port
+    from ..evaluation.bench import stats, wait_for_services
+    from ..running.sim import Launcher, free_port
 
     vehicle = "bench"
     out = Path(tempfile.mkdtemp(prefix="sonarnav-bench-instruments-"))

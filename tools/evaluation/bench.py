@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..services.fan import FanGeometry
-from ..services.planner import astar as A
-from ..services.planner import core
-from .field.latency import bench_instruments
+from ...services.fan import FanGeometry
+from ...services.planner import astar as A
+from ...services.planner import core
+from ..field.latency import bench_instruments
 
 GEOM = FanGeometry()
 PAPER_ZONE = core.Zone((0.0, 10.0), (3.5, 3.5))
@@ -72,8 +72,8 @@ def bench_planner(repeat: int) -> dict:
     the tracker's update with ten tracks, and the whole plan (zones, reachability, A*,
     smoothing, waypoints, clearance), re-planning every ping. The reference is the A* search
     alone on the paper's one obstacle, in the same run."""
-    from ..schemas import messages as m
-    from ..services.planner.service import Planner, PlannerServiceParams
+    from ...schemas import messages as m
+    from ...services.planner.service import Planner, PlannerServiceParams
 
     class Discard:
         def publish(self, suffix, msg):
@@ -144,8 +144,8 @@ def bench_codec(repeat: int) -> dict:
     the field-by-field Python codec it replaced, in the same run. Each sample is the mean of a
     batch of 50 round trips, so the timer's resolution does not count; the two codecs' batches
     alternate, so that a moment when the machine is slower falls on both."""
-    from ..schemas import codec
-    from ..schemas import messages as m
+    from ...schemas import codec
+    from ...schemas import messages as m
 
     ping = m.SonarPing(stamp_s=12.5, ping_number=125, intensities=np.random.default_rng(0).integers(
         0, 256, (120, 500), dtype=np.uint8), beam_angles_rad=np.linspace(-1.0385, 1.0385, 120).astype("<f4"),
@@ -208,12 +208,12 @@ def bench_sonar(repeat: int) -> dict:
     """Rendering one simulated ping: the realistic model in shallow water against the
     paper's clean model, four obstacles (harbour-shallow's); and the realistic model's CPU
     time with the pings 10 ms apart, as the sonar service renders them at --speed 10."""
-    from ..services.sonar.core import Shoal, SonarParams, render_ping
+    from ...services.sonar.core import Shoal, SonarParams, render_ping
 
     obstacles = [(0.5, 6.0, 0.5), (-3.0, 11.0, 0.8), (2.5, 14.0, 0.3), (-0.5, 19.0, 0.6)]
     rng = np.random.default_rng(0)
     out = {}
-    from . import scenario
+    from ..running import scenario
 
     cluttered = scenario.load("harbour-clutter").sonar  # textured seabed, streaks, ringing, surface, fish
     fish = Shoal(cluttered, np.random.default_rng(1)).step(0.0, np.zeros(2), 0.0)
@@ -242,8 +242,8 @@ def bench_segmentation(repeat: int) -> dict:
     adaptive threshold): on the ping's beams x bins with only what is found carried into the
     fan, against the whole-fan pipeline it replaced (scan conversion, median and threshold on
     433 000 pixels), in the same run; and the paper's clean image with its fixed threshold."""
-    from ..services.segmentation.core import SegmentationParams, Segmenter
-    from ..services.sonar.core import SonarParams, render_ping
+    from ...services.segmentation.core import SegmentationParams, Segmenter
+    from ...services.sonar.core import SonarParams, render_ping
 
     rng = np.random.default_rng(0)
     obstacles = [(0.0, 10.0, 0.5), (-4.0, 18.0, 0.5), (5.0, 24.0, 1.0)]
@@ -288,7 +288,7 @@ def _speed_run(name: str, every_ping: bool, one_cv_thread: bool = True) -> dict:
 
     import cv2
 
-    from . import inproc, scenario
+    from ..running import inproc, scenario
 
     if one_cv_thread:
         cv2.setNumThreads(1)
@@ -379,7 +379,7 @@ def bench_keep_up(runs: int = 3, speed_x: float = KEEP_UP_SPEED) -> dict:
     run keeps up is a matter of chance near the machine's limit: more runs give its rate."""
     import shutil
 
-    from . import sim
+    from ..running import sim
 
     out = {}
     fast_key = f"speed_{speed_x:g}"
@@ -416,7 +416,7 @@ def bench_keep_up(runs: int = 3, speed_x: float = KEEP_UP_SPEED) -> dict:
 
 def wait_for_services(session, vehicle: str, names, launcher, timeout_s: float = 120.0) -> None:
     """Until every one of `names` holds its liveliness token (a benchmark's processes are up)."""
-    from ..schemas import keys as K
+    from ...schemas import keys as K
 
     deadline = time.monotonic() + timeout_s
     while True:
@@ -448,13 +448,13 @@ def bench_latency(n_pings: int, rate_hz: float = 10.0, target_p95_ms: float = 50
     resident memory is sampled through the run: after `settle_s` and at the end."""
     import zenoh
 
-    from ..schemas import decode, encode
-    from ..schemas import keys as K
-    from ..schemas import messages as m
-    from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
-    from ..services.registry import service_class
-    from ..services.sonar.core import SonarParams, render_ping
-    from .sim import Launcher, free_port
+    from ...schemas import decode, encode
+    from ...schemas import keys as K
+    from ...schemas import messages as m
+    from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
+    from ...services.registry import service_class
+    from ...services.sonar.core import SonarParams, render_ping
+    from ..running.sim import Launcher, free_port
 
     vehicle = "bench"
     out = Path(tempfile.mkdtemp(prefix="sonarnav-bench-"))
@@ -588,7 +588,7 @@ def _print(name: str, r: dict) -> None:
             print(f"  {k:40s} median {v['median_us']:9.2f} µs   p95 {v['p95_us']:9.2f} µs   (n={v['n']})")
     for k, v in r.items():
         if isinstance(v, list) and v and "fell_behind" in v[0]:
-            from .sim import busiest
+            from ..running.sim import busiest
 
             for row in v:
                 behind = ", ".join(f"{n} {a:.2f} s" for n, a in row["fell_behind"].items()) or "none"

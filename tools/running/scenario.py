@@ -11,17 +11,17 @@ from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
-from ..schemas import messages as m
-from ..services.actuator.core import ActuatorParams
-from ..services.config import ConfigError, parse_toml
-from ..services.estimator.core import EstimatorParams
-from ..services.guidance.core import GuidanceParams
-from ..services.mission.core import MissionPlan
-from ..services.plant.core import ObstacleSpec, SensorParams, VehicleParams
-from ..services.planner.service import PlannerServiceParams
-from ..services.segmentation.core import SegmentationParams
-from ..services.sonar.core import SonarParams
-from ..services.walls import WallSet, WallSpec
+from ...schemas import messages as m
+from ...services.actuator.core import ActuatorParams
+from ...services.config import ConfigError, parse_toml
+from ...services.estimator.core import EstimatorParams
+from ...services.guidance.core import GuidanceParams
+from ...services.mission.core import MissionPlan
+from ...services.plant.core import ObstacleSpec, SensorParams, VehicleParams
+from ...services.planner.service import PlannerServiceParams
+from ...services.segmentation.core import SegmentationParams
+from ...services.sonar.core import SonarParams
+from ...services.walls import WallSet, WallSpec
 
 
 @dataclass(frozen=True)
@@ -80,12 +80,12 @@ class Scenario:
 
 
 def builtin_names() -> list[str]:
-    root = resources.files("sonarnav.tools.scenarios")
+    root = resources.files("sonarnav.tools.running.scenarios")
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
 def builtin_text(name: str) -> str:
-    return (resources.files("sonarnav.tools.scenarios") / f"{name}.toml").read_text()
+    return (resources.files("sonarnav.tools.running.scenarios") / f"{name}.toml").read_text()
 
 
 def parse(text: str, origin: str) -> Scenario:

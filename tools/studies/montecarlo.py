@@ -27,12 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..services.config import to_dict, to_toml
-from ..services.plant.core import ObstacleSpec
-from ..services.walls import WallSpec
-from . import inproc
-from . import scenario as scenario_mod
-from .scenario import Scenario
+from ...services.config import to_dict, to_toml
+from ...services.plant.core import ObstacleSpec
+from ...services.walls import WallSpec
+from ..running import inproc
+from ..running import scenario as scenario_mod
+from ..running.scenario import Scenario
 from .study import pending_cancelled_on_stop
 
 CLASSES = ("scattered", "channel", "quay_wall", "berth", "head_on", "crossing", "overtaking", "unreachable")

@@ -1,7 +1,7 @@
 """A deterministic single-process run of the same services: one simulated clock, an
 in-memory bus that still encodes and decodes every message, no Zenoh and no pacing.
 
-For batch studies and regression tests; the multi-process run over Zenoh (tools/sim.py)
+For batch studies and regression tests; the multi-process run over Zenoh (tools/running/sim.py)
 stays the reference. Messages are delivered in publication order at the time step they
 were published in, so a run is reproducible to the bit for a given scenario and seed.
 """
@@ -13,10 +13,10 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..schemas import decode, encode
-from ..schemas import keys as K
-from ..services.registry import service_class
-from ..services.runtime import Bus, Service
+from ...schemas import decode, encode
+from ...schemas import keys as K
+from ...services.registry import service_class
+from ...services.runtime import Bus, Service
 from . import scenario as scenario_mod
 from .sim import SETTLE_S, Evaluation, _summarise, service_configs
 

@@ -21,16 +21,16 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..schemas import DecodeError, decode, encode
-from ..schemas import keys as K
-from ..schemas import messages as m
-from ..services.config import ConfigError, to_dict, to_toml
-from ..services.plant.faults import Fault
-from ..services.evaluation import EncounterLog, WallClearance, inoffensive_distance
-from ..services.registry import service_class
-from ..services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
+from ...schemas import DecodeError, decode, encode
+from ...schemas import keys as K
+from ...schemas import messages as m
+from ...services.config import ConfigError, to_dict, to_toml
+from ...services.plant.faults import Fault
+from ...services.evaluation import EncounterLog, WallClearance, inoffensive_distance
+from ...services.registry import service_class
+from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod
-from .field import hil
+from ..field import hil
 
 MISSION_SERVICES = ("segmentation", "planner", "guidance", "estimator")
 STOP_TIMEOUT_S = 2.0
@@ -62,11 +62,11 @@ def free_port(kind: str = "tcp") -> int:
 def service_configs(sc: scenario_mod.Scenario, vehicle: str, endpoint: str, speed: float, out: Path,
                     recording_id: str, viewer_url: str = "") -> dict[str, Any]:
     """The configuration of every service for a scenario, as `sonarnav service` reads it."""
-    from ..services.actuator.service import ActuatorServiceParams
-    from ..services.monitor.service import MonitorParams
-    from ..services.plant.service import PlantParams
-    from ..services.segmentation.service import SegmentationServiceParams
-    from ..services.sonar.service import SonarServiceParams
+    from ...services.actuator.service import ActuatorServiceParams
+    from ...services.monitor.service import MonitorParams
+    from ...services.plant.service import PlantParams
+    from ...services.segmentation.service import SegmentationServiceParams
+    from ...services.sonar.service import SonarServiceParams
 
     params = {
         "plant": PlantParams(speed=speed, start_m=sc.mission.start_m, start_heading_deg=sc.start_heading_deg,

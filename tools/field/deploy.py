@@ -22,7 +22,7 @@ TEMPLATE_ROOT = "/etc/sonarnav/"
 
 def deploy_dir() -> Path:
     """The deploy/ folder of a checkout (next to the package's sources)."""
-    return Path(__file__).resolve().parents[1] / "deploy"
+    return Path(__file__).resolve().parents[2] / "deploy"
 
 
 def template(name: str) -> str:
@@ -104,10 +104,10 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
     each service, systemd/ units and target, and the router's configuration."""
     import zenoh
 
-    from ..schemas import keys as K
-    from ..services.config import ConfigError, load_toml
-    from ..services.registry import SERVICES, service_class
-    from ..services.runtime import config_class
+    from ...schemas import keys as K
+    from ...services.config import ConfigError, load_toml
+    from ...services.registry import SERVICES, service_class
+    from ...services.runtime import config_class
 
     d = Path(directory)
     errors: list[str] = []

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import msgpack
 
-from ..schemas import DecodeError, decode, encode
-from ..schemas import keys as K
-from ..schemas import messages as m
-from ..services.runtime import StopFlag, ZenohConfig, zenoh_config
-from ..services.sonar import deltat
+from ...schemas import DecodeError, decode, encode
+from ...schemas import keys as K
+from ...schemas import messages as m
+from ...services.runtime import StopFlag, ZenohConfig, zenoh_config
+from ...services.sonar import deltat
 
 FORMATS = ("83b", "msgpack")
 MAGIC = b"sonarnav-pings-v1\n"
