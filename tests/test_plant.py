@@ -1,5 +1,8 @@
 """The simulated vehicle: thrust to speed, turning, and the lift drift of §6.5."""
 
+import math
+
+import numpy as np
 import pytest
 
 from buses import RecordingBus
@@ -66,3 +69,24 @@ def test_the_clock_and_the_truth_go_every_step_up_to_250_a_wall_second(speed, ev
     assert len(clocks) == 40 // every
     assert clocks == truths == pytest.approx([0.02 * every * (i + 1) for i in range(40 // every)])
     assert 40 // every / (40 * plant.period_s) <= 250.0 + 1e-6  # clocks per wall second, at the speed
+
+
+@pytest.mark.parametrize("heading_hz, gps_hz", [(25.0, 5.0), (20.0, 5.0), (50.0, 1.0), (15.0, 3.0)])
+def test_the_sensors_report_at_their_rates(heading_hz, gps_hz):
+    """A rate the 0.02 s step does not divide is kept on average (20 Hz: every 2 or 3 steps),
+    one the step divides on its exact steps (the default 25 Hz heading: every other step)."""
+    from sonarnav.services.plant.service import Plant, PlantParams
+
+    bus = RecordingBus()
+    plant = Plant(PlantParams(autostart=True, heading_rate_hz=heading_hz, gps_rate_hz=gps_hz), bus)
+    steps = 500  # 10 s
+    for _ in range(steps):
+        plant.iterate(0.0)
+    for suffix, hz in (("sensors/ahrs/heading", heading_hz), ("sensors/gps/fix", gps_hz)):
+        stamps = np.array([msg.stamp_s for s, msg in bus.sent if s == suffix])
+        assert len(stamps) == round(10.0 * hz)
+        gaps = np.round(np.diff(stamps) / 0.02).astype(int)
+        period_steps = 1.0 / (hz * 0.02)
+        assert set(gaps) <= {math.floor(period_steps), math.ceil(period_steps)}
+        if period_steps == int(period_steps):
+            assert stamps == pytest.approx(0.02 * period_steps * np.arange(1, len(stamps) + 1))

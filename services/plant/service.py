@@ -33,7 +33,7 @@ class PlantParams:
     dt_s: float = 0.02  # integration step
     start_m: tuple[float, float] = (0.0, 0.0)
     start_heading_deg: float = 0.0
-    heading_rate_hz: float = 20.0
+    heading_rate_hz: float = 25.0  # the AHRS: every other step of 0.02 s
     gps_rate_hz: float = 5.0
     seed: int = 1
     autostart: bool = False  # start the clock at once instead of waiting for sim/control "start"
@@ -53,6 +53,13 @@ class PlantParams:
         for name in ("heading_rate_hz", "gps_rate_hz"):
             if not (0 < getattr(self, name) <= 1 / self.dt_s):
                 raise ValueError(f"{name} must be in (0, {1 / self.dt_s:g}] (one per step at most)")
+
+
+def due(step: int, per_step: float) -> bool:
+    """Whether a report of `per_step` reports a step (at most 1) falls due on this step (from 1):
+    the whole number of them due by its end went up. The margin keeps a rate the step divides
+    (5 Hz on steps of 0.02 s) on its exact steps despite the product's rounding."""
+    return math.floor(step * per_step + 1e-9) > math.floor((step - 1) * per_step + 1e-9)
 
 
 class Plant(Service):
@@ -79,8 +86,11 @@ class Plant(Service):
                             for w in params.walls]
         self.started = params.autostart
         self.steps = 0
-        self._heading_every = max(1, round(1 / (params.heading_rate_hz * params.dt_s)))
-        self._gps_every = max(1, round(1 / (params.gps_rate_hz * params.dt_s)))
+        # each sensor's share of a step: it reports on the steps where its count of reports
+        # due goes up, so a rate the step does not divide is kept on average (20 Hz on steps of
+        # 0.02 s: every 2 or 3 steps, not every 2, which was 25 Hz)
+        self._heading_per_step = params.heading_rate_hz * params.dt_s
+        self._gps_per_step = params.gps_rate_hz * params.dt_s
         self._clock_every = max(1, math.ceil(params.speed / params.dt_s / CLOCK_AT_MOST_HZ - 1e-9))
         self._idle_ticks = 0
         ip = params.instruments
@@ -121,9 +131,9 @@ class Plant(Service):
                            for x, y, r, vx, vy in w.obstacles_now()],
                 thrust_left=w.thrust[0], thrust_right=w.thrust[1], walls=self.truth_walls))
         ip = self.params.instruments
-        if ip.bus_heading and self.steps % self._heading_every == 0:
+        if ip.bus_heading and due(self.steps, self._heading_per_step):
             self.bus.publish("sensors/ahrs/heading", m.Heading(stamp_s=t, heading_rad=w.ahrs_heading()))
-        if ip.bus_gps and self.steps % self._gps_every == 0:
+        if ip.bus_gps and due(self.steps, self._gps_per_step):
             lat, lon = w.gps_fix()
             self.bus.publish("sensors/gps/fix", m.GpsFix(stamp_s=t, latitude_deg=lat, longitude_deg=lon,
                                                           sigma_m=w.sensors.reported_gps_sigma_m))
