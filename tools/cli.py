@@ -378,7 +378,7 @@ def _parser() -> argparse.ArgumentParser:
                                       "study-workers", "latency", "latency-25hz", "keep-up", "memory",
                                       "instruments"],
                    action="append",
-                   help="run only these benchmarks")
+                   help="run only this benchmark; repeat it for more (--only sonar --only segmentation)")
     return p
 
 
