@@ -56,9 +56,9 @@ class PlantParams:
 
 
 def due(step: int, per_step: float) -> bool:
-    """Whether a report of `per_step` reports a step (at most 1) falls due on this step (from 1):
-    the whole number of them due by its end went up. The margin keeps a rate the step divides
-    (5 Hz on steps of 0.02 s) on its exact steps despite the product's rounding."""
+    """Whether a sensor that reports `per_step` times a step (at most once) reports on this step
+    (counted from 1): the whole number of its reports due by the step's end went up. The margin
+    keeps a rate the step divides (5 Hz on steps of 0.02 s) on its exact steps despite rounding."""
     return math.floor(step * per_step + 1e-9) > math.floor((step - 1) * per_step + 1e-9)
 
 
