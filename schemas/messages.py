@@ -146,6 +146,8 @@ class Obstacle:
     mean_intensity: float = spec(0.0, lo=0.0, hi=255.0)
     extended: bool = spec(False, doc="a piece of an extended echo (a wall, a quay): its motion along the echo "
                                      "cannot be seen, so it is never taken for a moving vessel")
+    at_edge: bool = spec(False, doc="reaches the sector's side edge: the rest of it may be out of view, so "
+                                    "where its centre lies across the beam is not measured")
 
     def __post_init__(self):
         for name in ("center_m", "semi_axes_m", "protection_semi_axes_m"):

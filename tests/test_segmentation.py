@@ -306,3 +306,21 @@ def test_an_extended_echo_keeps_its_extent_as_pieces(domain):
     assert all(d.semi_axes_m[0] <= 1.0 for d in pieces)  # each piece about the size asked
     xs = sorted(d.center_m[0] for d in pieces)
     assert xs[0] < -3.5 and xs[-1] > 3.0  # the face's whole extent
+
+
+@pytest.mark.parametrize("sonar, params", [(SONAR, PAPER), (REALISTIC, SegmentationParams())],
+                         ids=["paper", "realistic"])
+@DOMAINS
+def test_an_obstacle_cut_by_the_sectors_edge_is_marked_at_edge(sonar, params, domain):
+    """A 0.5 m pile that reaches the 60-degree edge (its bearing and range, degrees and metres)
+    is marked: the rest of it may be out of view. The realistic sonar's pile on the edge
+    beam 3 m off comes out 2 degrees inside it (the median and the opening), and is marked."""
+    def marks(bearing_deg, range_m):
+        b = math.radians(bearing_deg)
+        dets, _, _ = segment([(range_m * math.sin(b), range_m * math.cos(b), 0.5)], params=params, seed=3,
+                             sonar=sonar, domain=domain)
+        assert len(dets) == 1, (bearing_deg, range_m, dets)
+        return dets[0].at_edge
+
+    assert not any(marks(b, r) for b, r in [(0, 8), (45, 3), (-50, 6), (53, 10)])
+    assert all(marks(b, r) for b, r in [(56, 6), (-60, 3), (-58.5, 12)])

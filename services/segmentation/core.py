@@ -103,6 +103,7 @@ class Detection:
     area_px: int
     mean_intensity: float
     extended: bool = False  # a piece of an extended echo (a wall, a quay): see Obstacle.extended
+    at_edge: bool = False  # reaches the sector's side edge: see Obstacle.at_edge
 
 
 class Segmenter:
@@ -281,17 +282,29 @@ class Segmenter:
         `extended_piece_m`, as circles over pieces of it that size, so that it keeps its extent
         and its zones follow it (one ellipse round a quay's face would close the water off it)."""
         piece = self.params.extended_piece_m
-        if piece <= 0:
-            return [self._detection(pts, area, mean_intensity, protection_radius_m)]
         xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
-        if float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) <= 2 * piece:
-            return [self._detection(pts, area, mean_intensity, protection_radius_m, xy=xy)]
+        if piece <= 0 or float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) <= 2 * piece:
+            return [replace(self._detection(pts, area, mean_intensity, protection_radius_m, xy=xy),
+                            at_edge=self.at_edge(xy))]
         cells = np.floor(xy / piece).astype(np.int64)
         _, group = np.unique(cells, axis=0, return_inverse=True)
-        pieces = [pts[group.ravel() == g] for g in range(int(group.max()) + 1)]
-        return [replace(self._detection(part, len(part), mean_intensity, protection_radius_m, shape="circle",
-                                        circle_fit="enclosing"), extended=True)
-                for part in pieces if len(part) >= max(3, self.params.min_area_px // 4)]
+        pieces = [group.ravel() == g for g in range(int(group.max()) + 1)]
+        return [replace(self._detection(pts[part], len(pts[part]), mean_intensity, protection_radius_m, shape="circle",
+                                        circle_fit="enclosing"), extended=True, at_edge=self.at_edge(xy[part]))
+                for part in pieces if part.sum() >= max(3, self.params.min_area_px // 4)]
+
+    def at_edge(self, xy: np.ndarray) -> bool:
+        """Whether a blob (its pixels in metres, vehicle frame) reaches the sector's side edge:
+        the rest of the obstacle may be beyond it, unseen, and the blob's centre slides across
+        the beam as the obstacle leaves the sector (a channel's pile, half out of view beside
+        the boat, seemed to move at 0.1 m/s and coasted onto it). Within the outermost beam
+        and the filters' reach: the median and the opening wear a blob's edge down by their
+        half-widths, and a pile on the edge beam, 3 m off, came out 2 degrees inside it."""
+        p = self.params
+        reach_m = (p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1) * self.geometry.resolution_m
+        rng = np.maximum(np.hypot(xy[:, 0], xy[:, 1]), reach_m)
+        inside = self.geometry.half_angle_rad - math.radians(p.beam_width_deg) - reach_m / rng
+        return bool((np.abs(np.arctan2(xy[:, 0], xy[:, 1])) >= inside).any())
 
     def _detection(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
                    shape: str | None = None, circle_fit: str | None = None,

@@ -49,7 +49,8 @@ class Segmentation(Service):
             process_time_ms=self.last_ms,
             obstacles=[m.Obstacle(shape=d.shape, center_m=d.center_m, semi_axes_m=d.semi_axes_m,
                                   orientation_rad=d.orientation_rad, protection_semi_axes_m=d.protection_semi_axes_m,
-                                  area_px=d.area_px, mean_intensity=d.mean_intensity, extended=d.extended)
+                                  area_px=d.area_px, mean_intensity=d.mean_intensity, extended=d.extended,
+                                  at_edge=d.at_edge)
                        for d in detections]))
 
     def detail(self):
