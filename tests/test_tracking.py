@@ -270,3 +270,41 @@ def test_a_detection_touching_a_walls_piece_is_a_piece_of_that_wall():
     assert wall.extended and end.extended and not vessel.extended
     assert end.is_moving(0.05) and not tr.moving(end, 0.05)  # it seems to move, and is not taken for moving
     assert tr.moving(vessel, 0.05)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_pile_cut_by_the_sectors_edge_is_not_taken_for_moving(seed):
+    """Monte Carlo run 113's channel over Zenoh: a pile beside the boat, going out of the
+    sector's side, was seen less and less of, its centre slid across the beam at 0.1 m/s,
+    and its track, taken for moving, coasted out of view onto the boat. Its detections cut
+    by the edge, of a track taken for static, measure its range only: the track learns no
+    such velocity (without the edge's covariance, or for a track taken for a vessel, whose
+    detections are taken whole, it does)."""
+    import math
+
+    from sonarnav.services.tracking.core import sonar_covariance
+
+    def track_of(edge: bool, static):
+        rng = np.random.default_rng(seed)
+        tracker = Tracker()
+        bearing, range_m = math.radians(50), 2.4
+        pile = range_m * np.array([math.sin(bearing), math.cos(bearing)])
+        across = np.array([math.cos(bearing), -math.sin(bearing)])
+        moving = False
+        for k in range(60):
+            t = 0.1 * k
+            cut = t > 1.0  # seen whole for a second, then cut by the edge: the centre slides
+            z = pile + 0.1 * max(0.0, t - 1.0) * across + rng.normal(0, 0.03, 2)
+            cov = sonar_covariance(bearing, range_m, 0.15, math.radians(1))
+            at_edge = sonar_covariance(bearing, range_m, 0.15, math.radians(1), at_edge=True) if edge and cut else None
+            (track,) = tracker.update([Measurement(tuple(z), (0.4, 0.4), (2.9, 2.9), covariance=cov,
+                                                   edge_covariance=at_edge)], t, lambda xy: True, static=static)
+            moving |= tracker.moving(track, 0.05)
+        return track, moving
+
+    track, moving = track_of(edge=True, static=lambda t: True)
+    assert not moving and np.hypot(*track.velocity) < 0.03 and np.hypot(*(track.position - [1.84, 1.54])) < 0.2
+    assert (track.P < 1e6).all()  # within what perception/tracks carries
+    assert track_of(edge=False, static=lambda t: True)[1]
+    assert track_of(edge=True, static=lambda t: False)[1]
+    assert track_of(edge=True, static=None)[1]

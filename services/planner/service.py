@@ -374,16 +374,20 @@ class Planner(Service):
     def _track(self, msg: m.Obstacles, pose: core.Pose) -> list:
         """Carries the ping's obstacles to the world, updates the tracks, publishes them;
         returns the track of each obstacle."""
-        sigma = self.params.tracking.measurement_noise_m
-        meas = [Measurement(tuple(vehicle_to_world(np.asarray(o.center_m), pose.position, pose.heading_rad)),
-                            tuple(o.semi_axes_m), tuple(o.protection_semi_axes_m), o.orientation_rad + pose.heading_rad,
-                            sonar_covariance(pose.heading_rad + math.atan2(o.center_m[0], o.center_m[1]),
-                                             math.hypot(*o.center_m), sigma, math.radians(self.params.beam_width_deg)),
-                            o.extended)
-                for o in msg.obstacles]
+        sigma, beam = self.params.tracking.measurement_noise_m, math.radians(self.params.beam_width_deg)
+        meas = []
+        for o in msg.obstacles:
+            bearing, range_m = pose.heading_rad + math.atan2(o.center_m[0], o.center_m[1]), math.hypot(*o.center_m)
+            meas.append(Measurement(
+                tuple(vehicle_to_world(np.asarray(o.center_m), pose.position, pose.heading_rad)), tuple(o.semi_axes_m),
+                tuple(o.protection_semi_axes_m), o.orientation_rad + pose.heading_rad,
+                sonar_covariance(bearing, range_m, sigma, beam), o.extended,
+                sonar_covariance(bearing, range_m, sigma, beam, at_edge=True) if o.at_edge else None))
+        # a pile half out of the sector beside the boat is not learnt to move from its sliding
+        # centre; what the planner takes for a vessel is tracked on what is seen of it
         assigned = self.tracker.update(
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)),
-            self._placed)
+            self._placed, static=lambda t: not t.mmsi and not self._moving(t))
         own_v = self.poses.velocity()
         confirmed = [t for t in self.tracker.tracks if t.hits >= self.params.tracking.confirm_hits]
         # moving against the rest of the scene, not with the pose estimate's drift; a vessel

@@ -18,6 +18,7 @@ import numpy as np
 
 CHI2_2DOF_999 = 13.82  # the gate: a detection this unlikely under a track's prediction is not its
 WALL_TOUCH_M = 0.1  # obstacles this near each other are one (a detection's fit is good to about this)
+UNMEASURED_M = 100.0  # the standard deviation of what a detection does not measure
 SONAR_FRESH_S = 2.0  # a track the sonar saw this recently is where the sonar put it, within its noise
 
 
@@ -57,6 +58,9 @@ class Measurement:
     orientation_w_rad: float = 0.0
     covariance: np.ndarray | None = None  # 2x2 world frame; None: measurement_noise_m both ways
     extended: bool = False  # a piece of an extended echo (a wall)
+    # cut by the sector's side edge: its covariance then, for a track taken for static (its
+    # range only, `sonar_covariance(..., at_edge=True)`); None: not at the edge
+    edge_covariance: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -75,10 +79,14 @@ class Report:
 
 
 def sonar_covariance(bearing_w_rad: float, range_m: float, range_sigma_m: float,
-                     beam_width_rad: float) -> np.ndarray:
+                     beam_width_rad: float, at_edge: bool = False) -> np.ndarray:
     """A sonar detection's uncertainty: `range_sigma_m` along the beam, the beam's width
-    across it (the bearing is known to a beam), in the world frame."""
-    across = max(range_sigma_m, range_m * beam_width_rad)
+    across it (the bearing is known to a beam), in the world frame. `at_edge`: the detection
+    reaches the sector's side edge, and the rest of the obstacle may be beyond it: across the
+    beam where its centre lies is not measured, only its range is (a radian's worth of
+    bearing still let a static pile's track, cut by the edge for 5 s, learn 0.05 m/s from the
+    sliding centre)."""
+    across = UNMEASURED_M if at_edge else max(range_sigma_m, range_m * beam_width_rad)
     u = np.array([math.sin(bearing_w_rad), math.cos(bearing_w_rad)])  # along the beam
     v = np.array([u[1], -u[0]])
     return range_sigma_m ** 2 * np.outer(u, u) + across ** 2 * np.outer(v, v)
@@ -203,7 +211,8 @@ class Tracker:
         return list(zip(cost[ti, mi].tolist(), ti.tolist(), mi.tolist()))
 
     def update(self, measurements: list[Measurement], now: float, in_view: Callable[[np.ndarray], bool],
-               where: Callable[[Track], np.ndarray] | None = None) -> list[Track | None]:
+               where: Callable[[Track], np.ndarray] | None = None,
+               static: Callable[[Track], bool] | None = None) -> list[Track | None]:
         """One ping's detections. Returns, for each measurement, the track it now belongs to
         (a new one when nothing matched). `in_view(world_xy)` says whether the sonar could
         have seen a point this ping: tracks there that got nothing count a miss. `where(track)`:
@@ -211,7 +220,10 @@ class Tracker:
         carried it); a track is missed where it is avoided, not elsewhere (a wall's end,
         avoided where last seen, was dropped when its coasting estimate, carried off along
         the wall by the false velocity of a sliding piece, came into view with nothing there,
-        and the boat turned into the end it could no longer see)."""
+        and the boat turned into the end it could no longer see). `static(track)`: whether a
+        track is taken for standing still, so that a detection of it cut by the sector's
+        edge updates its range only (a vessel's is taken whole: it is passing there, and
+        its track is kept on what is seen of it); None: no track is."""
         p = self.params
         self.pings += 1
         r2 = p.measurement_noise_m ** 2
@@ -228,6 +240,10 @@ class Tracker:
             used_tracks.add(ti)
             used_measurements.add(mi)
             matches.append((ti, mi))
+        if static is not None:  # a static track's detection cut by the edge: its range only
+            for ti, mi in matches:
+                if measurements[mi].edge_covariance is not None and static(self.tracks[ti]):
+                    R[mi] = measurements[mi].edge_covariance
         if matches:
             # the Kalman update of every match at once. H picks the position, so H P H', P H'
             # and K H are slices of P and K, and each product is the one BLAS call per match
