@@ -324,3 +324,23 @@ def test_an_obstacle_cut_by_the_sectors_edge_is_marked_at_edge(sonar, params, do
 
     assert not any(marks(b, r) for b, r in [(0, 8), (45, 3), (-50, 6), (53, 10)])
     assert all(marks(b, r) for b, r in [(56, 6), (-60, 3), (-58.5, 12)])
+
+
+def test_the_edge_tests_shortcut_is_the_pixel_by_pixel_test():
+    """`at_edge` answers most blobs from their box's corners; on 3000 random blobs anywhere
+    in the fan (and beyond its edges) it says what the test of every pixel says."""
+    seg = Segmenter(GEOM, SegmentationParams())
+    p = seg.params
+    reach = (p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1) * GEOM.resolution_m
+    rng = np.random.default_rng(5)
+    answers = []
+    for _ in range(3000):
+        b, r = rng.uniform(-1.05, 1.05), rng.uniform(0.5, 30.0)
+        xy = np.array([r * math.sin(b), r * math.cos(b)]) + rng.normal(0, rng.uniform(0.05, 1.0),
+                                                                       (int(rng.integers(5, 200)), 2))
+        ranges = np.maximum(np.hypot(xy[:, 0], xy[:, 1]), reach)
+        every_pixel = bool((np.abs(np.arctan2(xy[:, 0], xy[:, 1]))
+                            >= GEOM.half_angle_rad - math.radians(p.beam_width_deg) - reach / ranges).any())
+        assert seg.at_edge(xy) == every_pixel
+        answers.append(every_pixel)
+    assert 0.1 < np.mean(answers) < 0.5  # both answers are tried

@@ -302,9 +302,16 @@ class Segmenter:
         half-widths, and a pile on the edge beam, 3 m off, came out 2 degrees inside it."""
         p = self.params
         reach_m = (p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1) * self.geometry.resolution_m
-        rng = np.maximum(np.hypot(xy[:, 0], xy[:, 1]), reach_m)
-        inside = self.geometry.half_angle_rad - math.radians(p.beam_width_deg) - reach_m / rng
-        return bool((np.abs(np.arctan2(xy[:, 0], xy[:, 1])) >= inside).any())
+        edge = self.geometry.half_angle_rad - math.radians(p.beam_width_deg)
+        # most blobs are far from the edges: their box's corners, the widest bearings in it,
+        # and its nearest row, no nearer than any of its pixels, say so
+        x, y = xy[:, 0], xy[:, 1]  # (of 1000 pixels, these four reductions take 10 us; min(axis=0) 75)
+        x0, x1, y0, y1 = float(x.min()), float(x.max()), float(y.min()), float(y.max())
+        widest = max(abs(math.atan2(a, b)) for a in (x0, x1) for b in (y0, y1))
+        if widest < edge - reach_m / max(y0, reach_m):
+            return False
+        rng = np.maximum(np.hypot(x, y), reach_m)
+        return bool((np.abs(np.arctan2(x, y)) >= edge - reach_m / rng).any())
 
     def _detection(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
                    shape: str | None = None, circle_fit: str | None = None,
