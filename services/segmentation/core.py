@@ -289,7 +289,7 @@ class Segmenter:
         cells = np.floor(xy / piece).astype(np.int64)
         _, group = np.unique(cells, axis=0, return_inverse=True)
         pieces = [group.ravel() == g for g in range(int(group.max()) + 1)]
-        return [replace(self._detection(pts[part], len(pts[part]), mean_intensity, protection_radius_m, shape="circle",
+        return [replace(self._detection(pts[part], int(part.sum()), mean_intensity, protection_radius_m, shape="circle",
                                         circle_fit="enclosing"), extended=True, at_edge=self.at_edge(xy[part]))
                 for part in pieces if part.sum() >= max(3, self.params.min_area_px // 4)]
 
