@@ -245,11 +245,17 @@ def _dtype_str(dtype: np.dtype) -> str:
     return name
 
 
+# An array on the wire, as msgspec writes it: the map {dtype, shape, data} in that order. A
+# struct rather than a dict because it is made in a third of the time; gc=False: it lives
+# for one encode and holds nothing that could hold it.
+_ArrayOut = msgspec.defstruct("_ArrayOut", [("dtype", object), ("shape", object), ("data", object)], gc=False)
+
+
 def _enc_hook(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         arr = value if value.flags.c_contiguous and value.ndim else np.ascontiguousarray(value)
-        return {"dtype": _DTYPE_STR.get(arr.dtype) or _dtype_str(arr.dtype), "shape": arr.shape,
-                "data": arr.data}  # (a tuple is a list on the wire)
+        return _ArrayOut(_DTYPE_STR.get(arr.dtype) or _dtype_str(arr.dtype), arr.shape,
+                         arr.data)  # (a tuple is a list on the wire)
     if isinstance(value, np.generic):
         return value.item()
     raise NotImplementedError(f"the codec cannot encode a {type(value).__name__}")
@@ -261,9 +267,11 @@ _ENCODERS: dict[type, Any] = {}  # message class -> its encoder
 
 def _encoder_of(cls: type) -> Any:
     """The encoder of a message class, written out as Python: the map of its fields in their
-    order, as the reference encoder writes it, with "type" and "v" last. Its own arrays go
-    into the map here rather than through _enc_hook (a call back from msgspec into Python
-    costs as much as the map); arrays in nested parts still go to the hook."""
+    order, as the reference encoder writes it, with "type" and "v" last. The map is a struct
+    of the class's own (msgspec writes a struct as the map of its fields, in order; it is made
+    in a quarter of a dict's time and written faster). Its own arrays go into the map here
+    rather than through _enc_hook (a call back from msgspec into Python costs as much as the
+    map); arrays in nested parts still go to the hook."""
     hints = _hints(cls)
     code, values = ["def encode(msg):", "    d = msg.__dict__"], []
     for i, f in enumerate(dataclasses.fields(cls)):
@@ -274,15 +282,16 @@ def _encoder_of(cls: type) -> Any:
                      f"    if value_{i}.__class__ is ndarray:",
                      f"        data = value_{i}.data",
                      "        if data.c_contiguous and data.ndim:",
-                     f"            value_{i} = {{'dtype': dtype_strs.get(value_{i}.dtype) or dtype_str(value_{i}.dtype), "
-                     "'shape': data.shape, 'data': data}"]
-            values.append(f"{f.name!r}: value_{i}")
+                     f"            value_{i} = array_out(dtype_strs.get(value_{i}.dtype) or dtype_str(value_{i}.dtype), "
+                     "data.shape, data)"]
+            values.append(f"value_{i}")
         else:
-            values.append(f"{f.name!r}: d[{f.name!r}]")
-    values += [f"'type': {cls.__name__!r}", f"'v': {cls.SCHEMA_VERSION!r}"]
-    code.append(f"    return encode_map({{{', '.join(values)}}})")
+            values.append(f"d[{f.name!r}]")
+    code.append(f"    return encode_map(out({', '.join(values)}))")
+    out = msgspec.defstruct(f"Out{cls.__name__}", [(f.name, object) for f in dataclasses.fields(cls)] + [
+        ("type", object, cls.__name__), ("v", object, cls.SCHEMA_VERSION)], gc=False)  # (gc: as _ArrayOut)
     namespace = {"ndarray": np.ndarray, "dtype_strs": _DTYPE_STR, "dtype_str": _dtype_str,
-                 "encode_map": _ENCODER.encode}
+                 "array_out": _ArrayOut, "out": out, "encode_map": _ENCODER.encode}
     exec(compile("\n".join(code) + "\n", f"<codec: encode {cls.__name__}>", "exec"), namespace)
     _ENCODERS[cls] = namespace["encode"]
     return namespace["encode"]
@@ -296,11 +305,11 @@ class _Refused(Exception):
     """The compiled decoder will not take a payload; the reference decoder says why."""
 
 
-# gc=False: a wire struct holds numbers, strings, lists, views and other wire structs, never
+# gc=False: a wire struct holds numbers, strings, lists, tuples, views and other wire structs, never
 # itself, so the collector need not track it (a few per cent of a decode)
 class _WireArray(msgspec.Struct, forbid_unknown_fields=True, gc=False):
     dtype: str
-    shape: list[typing.Annotated[int, msgspec.Meta(ge=0)]]
+    shape: tuple[typing.Annotated[int, msgspec.Meta(ge=0)], ...]  # (numpy takes a tuple faster than a list)
     data: memoryview  # a view into the payload: the array is not copied out of it
 
 
