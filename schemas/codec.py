@@ -274,24 +274,37 @@ def _encoder_of(cls: type) -> Any:
     map); arrays in nested parts still go to the hook."""
     hints = _hints(cls)
     code, values = ["def encode(msg):", "    d = msg.__dict__"], []
+    namespace = {"ndarray": np.ndarray, "dtype_strs": _DTYPE_STR, "dtype_str": _dtype_str, "array_out": _ArrayOut}
     for i, f in enumerate(dataclasses.fields(cls)):
         if np.ndarray in (hints[f.name], *typing.get_args(hints[f.name])):
             # (the array's buffer says whether it is contiguous, and its shape, in less time
             # than the array's flags)
-            code += [f"    value_{i} = d[{f.name!r}]",
-                     f"    if value_{i}.__class__ is ndarray:",
-                     f"        data = value_{i}.data",
-                     "        if data.c_contiguous and data.ndim:",
-                     f"            value_{i} = array_out(dtype_strs.get(value_{i}.dtype) or dtype_str(value_{i}.dtype), "
-                     "data.shape, data)"]
+            make = [f"if value_{i}.__class__ is ndarray:",
+                    f"    data = value_{i}.data",
+                    "    if data.c_contiguous and data.ndim:",
+                    f"        value_{i} = array_out(dtype_strs.get(value_{i}.dtype) or dtype_str(value_{i}.dtype), "
+                    "data.shape, data)"]
+            if f.metadata.get("spec", Spec()).repeats:
+                # The same array as last time (a sonar's beam angles, every ping), its shape and
+                # dtype unchanged: the wire map made then, whose view shows the array's values
+                # now. (One tuple, set at once, as the decoder's.)
+                namespace[f"sent_{i}"] = (object(), None, None, None)  # (no array is that one)
+                code.insert(1, f"    global sent_{i}")
+                code += [f"    value_{i} = d[{f.name!r}]", f"    last = sent_{i}",
+                         f"    if value_{i} is last[0] and value_{i}.dtype is last[1] and value_{i}.shape == last[2]:",
+                         f"        value_{i} = last[3]", "    else:", f"        array = value_{i}"]
+                code += [f"        {line}" for line in make]
+                code += [f"        if value_{i}.__class__ is array_out:",
+                         f"            sent_{i} = array, array.dtype, array.shape, value_{i}"]
+            else:
+                code += [f"    value_{i} = d[{f.name!r}]"] + [f"    {line}" for line in make]
             values.append(f"value_{i}")
         else:
             values.append(f"d[{f.name!r}]")
     code.append(f"    return encode_map(out({', '.join(values)}))")
-    out = msgspec.defstruct(f"Out{cls.__name__}", [(f.name, object) for f in dataclasses.fields(cls)] + [
+    namespace["out"] = msgspec.defstruct(f"Out{cls.__name__}", [(f.name, object) for f in dataclasses.fields(cls)] + [
         ("type", object, cls.__name__), ("v", object, cls.SCHEMA_VERSION)], gc=False)  # (gc: as _ArrayOut)
-    namespace = {"ndarray": np.ndarray, "dtype_strs": _DTYPE_STR, "dtype_str": _dtype_str,
-                 "array_out": _ArrayOut, "out": out, "encode_map": _ENCODER.encode}
+    namespace["encode_map"] = _ENCODER.encode
     exec(compile("\n".join(code) + "\n", f"<codec: encode {cls.__name__}>", "exec"), namespace)
     _ENCODERS[cls] = namespace["encode"]
     return namespace["encode"]

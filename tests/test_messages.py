@@ -249,3 +249,35 @@ def test_repeated_beam_angles_decode_to_one_read_only_array():
     with pytest.raises(ValueError):
         first.beam_angles_rad.flags.writeable = True  # over bytes: nothing can change it
     assert first.beam_angles_rad.tobytes() == d["beam_angles_rad"]["data"]
+
+
+def test_an_array_that_repeats_is_encoded_as_it_is_now():
+    """The encoder keeps the wire map of the last beam angles it sent; the same array again,
+    changed in place, in its values, its shape or its dtype, is still written as it is."""
+    from sonarnav.schemas import codec
+    ping = samples()["SonarPing"]
+    angles = np.array(ping.beam_angles_rad)  # writeable, as a sonar driver's may be
+    n = len(angles)
+
+    def with_angles(a, intensities=ping.intensities):
+        msg = m.SonarPing(**{**ping.__dict__, "intensities": intensities})
+        msg.__dict__["beam_angles_rad"] = a  # (past SonarPing's checks: this is about the bytes)
+        return msg
+
+    def sent(msg):
+        wire = encode(msg)
+        assert wire == codec.encode_reference(msg)
+        return msgpack.unpackb(wire)["beam_angles_rad"]
+
+    first = sent(with_angles(angles))
+    assert sent(with_angles(angles)) == first
+    angles[0] -= 0.01  # in place
+    assert np.frombuffer(sent(with_angles(angles))["data"], "<f4")[0] == angles[0]
+    angles.shape = (n // 2, 2)
+    assert sent(with_angles(angles))["shape"] == [n // 2, 2]
+    angles.shape = (n,)
+    angles.dtype = "<i4"
+    assert sent(with_angles(angles))["dtype"] == "<i4"
+    angles.dtype = "<f4"
+    assert sent(with_angles(angles)) == dict(first, data=angles.tobytes())
+    assert sent(with_angles(angles[::-1])) == dict(first, data=angles[::-1].tobytes())  # not contiguous: the hook
