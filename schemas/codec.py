@@ -279,25 +279,27 @@ def _encoder_of(cls: type) -> Any:
         if np.ndarray in (hints[f.name], *typing.get_args(hints[f.name])):
             # (the array's buffer says whether it is contiguous, and its shape, in less time
             # than the array's flags)
+            repeats = f.metadata.get("spec", Spec()).repeats
             make = [f"if value_{i}.__class__ is ndarray:",
                     f"    data = value_{i}.data",
                     "    if data.c_contiguous and data.ndim:",
-                    f"        value_{i} = array_out(dtype_strs.get(value_{i}.dtype) or dtype_str(value_{i}.dtype), "
-                    "data.shape, data)"]
-            if f.metadata.get("spec", Spec()).repeats:
+                    f"        wire = array_out(dtype_strs.get(value_{i}.dtype) or dtype_str(value_{i}.dtype), "
+                    "data.shape, data)",
+                    *([f"        sent_{i} = value_{i}, value_{i}.dtype, value_{i}.shape, wire"] if repeats else []),
+                    f"        value_{i} = wire"]
+            code.append(f"    value_{i} = d[{f.name!r}]")
+            if repeats:
                 # The same array as last time (a sonar's beam angles, every ping), its shape and
                 # dtype unchanged: the wire map made then, whose view shows the array's values
                 # now. (One tuple, set at once, as the decoder's.)
                 namespace[f"sent_{i}"] = (object(), None, None, None)  # (no array is that one)
                 code.insert(1, f"    global sent_{i}")
-                code += [f"    value_{i} = d[{f.name!r}]", f"    last = sent_{i}",
+                code += [f"    last = sent_{i}",
                          f"    if value_{i} is last[0] and value_{i}.dtype is last[1] and value_{i}.shape == last[2]:",
-                         f"        value_{i} = last[3]", "    else:", f"        array = value_{i}"]
+                         f"        value_{i} = last[3]", "    else:"]
                 code += [f"        {line}" for line in make]
-                code += [f"        if value_{i}.__class__ is array_out:",
-                         f"            sent_{i} = array, array.dtype, array.shape, value_{i}"]
             else:
-                code += [f"    value_{i} = d[{f.name!r}]"] + [f"    {line}" for line in make]
+                code += [f"    {line}" for line in make]
             values.append(f"value_{i}")
         else:
             values.append(f"d[{f.name!r}]")

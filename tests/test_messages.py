@@ -259,8 +259,8 @@ def test_an_array_that_repeats_is_encoded_as_it_is_now():
     angles = np.array(ping.beam_angles_rad)  # writeable, as a sonar driver's may be
     n = len(angles)
 
-    def with_angles(a, intensities=ping.intensities):
-        msg = m.SonarPing(**{**ping.__dict__, "intensities": intensities})
+    def with_angles(a):
+        msg = m.SonarPing(**ping.__dict__)
         msg.__dict__["beam_angles_rad"] = a  # (past SonarPing's checks: this is about the bytes)
         return msg
 
