@@ -287,11 +287,16 @@ class Segmenter:
             return [replace(self._detection(pts, area, mean_intensity, protection_radius_m, xy=xy),
                             at_edge=self.at_edge(xy))]
         cells = np.floor(xy / piece).astype(np.int64)
-        _, group = np.unique(cells, axis=0, return_inverse=True)
-        pieces = [group.ravel() == g for g in range(int(group.max()) + 1)]
-        return [replace(self._detection(pts[part], int(part.sum()), mean_intensity, protection_radius_m, shape="circle",
-                                        circle_fit="enclosing"), extended=True, at_edge=self.at_edge(xy[part]))
-                for part in pieces if part.sum() >= max(3, self.params.min_area_px // 4)]
+        group = np.unique(cells, axis=0, return_inverse=True)[1].ravel()
+        least = max(3, self.params.min_area_px // 4)
+        found = []
+        for g, n in enumerate(np.bincount(group)):  # (each piece's pixel count, counted once)
+            if n >= least:
+                part = group == g
+                found.append(replace(self._detection(pts[part], int(n), mean_intensity, protection_radius_m,
+                                                     shape="circle", circle_fit="enclosing"),
+                                     extended=True, at_edge=self.at_edge(xy[part])))
+        return found
 
     def at_edge(self, xy: np.ndarray) -> bool:
         """Whether a blob (its pixels in metres, vehicle frame) reaches the sector's side edge:
