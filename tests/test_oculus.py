@@ -63,7 +63,7 @@ def test_every_header_is_checked():
     cases = {
         "not an Oculus message": corrupt(good, 0, "<H", 0x1234),
         "not a SimplePingResult": corrupt(good, 6, "<H", 0x15),
-        "only 1 and 2 exist": corrupt(good, 8, "<H", 3),
+        "only 0, 1, 2 are known": corrupt(good, 8, "<H", 3),
         "payloadSize": good[:-10],
         "dataSize 2 (24-bit": corrupt(good, meta + 4 + 4 + 8 * 8, "<B", 2),
         "imageSize": corrupt(good, n_ranges_at, "<H", 399),

@@ -125,7 +125,7 @@ def _header_of(data: bytes, msg_id: int, name: str, sizes: dict[int, int]) -> tu
         raise OculusError(f"msgId 0x{h.msg_id:02x}, not a {name} (0x{msg_id:02x})")
     size = sizes.get(h.version)
     if size is None:
-        raise OculusError(f"{name} version {h.version}: only {' and '.join(map(str, sizes))} exist")
+        raise OculusError(f"{name} version {h.version}: only {', '.join(map(str, sizes))} are known")
     return h, size
 
 
@@ -194,14 +194,18 @@ def encode_ping_result(r: PingResult) -> bytes:
 
 
 def decode_ping_result(data: bytes) -> PingResult:
-    """A SimplePingResult (1 or 2), with every size, offset and value checked."""
-    h, fixed = _header_of(data, MSG_SIMPLE_PING_RESULT, "SimplePingResult", {1: RESULT1_SIZE, 2: RESULT2_SIZE})
+    """A SimplePingResult (1 or 2), with every size, offset and value checked. Real heads send
+    msgVersion 0 for the version-1 layout (liboculus reads 0 as 1), and fill fields the Viewer
+    ignores as they like (an echoed ping rate outside the enumeration, meaningless temperature
+    and pressure): those are carried as sent, not judged."""
+    h, fixed = _header_of(data, MSG_SIMPLE_PING_RESULT, "SimplePingResult",
+                          {0: RESULT1_SIZE, 1: RESULT1_SIZE, 2: RESULT2_SIZE})
     if len(data) < fixed:
         raise OculusError(f"SimplePingResult{h.version} of {len(data)} bytes: its fixed part alone is {fixed}")
     if h.payload_size != len(data) - HEADER.size:
         raise OculusError(f"payloadSize {h.payload_size}, but the message has {len(data) - HEADER.size} bytes "
                           "after its header")
-    fire = _fire_from(data, h.version)
+    fire = _fire_from(data, h.version or 1)
     start = FIRE2_SIZE if h.version == 2 else FIRE1_SIZE
     if h.version == 2:
         (ping_id, status, freq, temp, press, heading, pitch, roll, c, t0, data_size, res, n_ranges, n_beams,

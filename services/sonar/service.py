@@ -3,8 +3,8 @@
 Sources: "sim" renders them from the simulated world's truth (the only adapter that reads
 it) and can also send each as an 83B datagram, as DeltaT.exe does, or be an Oculus head on
 TCP; "udp" receives 83B datagrams from DeltaT.exe (or the simulator); "oculus" is a client of a
-Blueprint Subsea Oculus M-series head (or the simulated one); "file" replays a recorded .83B
-file at the pace it was recorded. Every source publishes the same SonarPing. A datagram or
+Blueprint Subsea Oculus M-series head (or the simulated one); "file" replays a recorded file
+(83B, ARIS, or a captured Oculus stream: files.py) at the pace it was recorded. Every source publishes the same SonarPing. A datagram or
 message that is not a valid ping is rejected with the reason logged and counted; the service
 carries on.
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import socket
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from ..config import ConfigError
 from ..links import host_port
 from .. import walls
 from ..runtime import Service
-from . import deltat, oculus
+from . import deltat, files, oculus
 from .core import Shoal, SonarParams, render_ping
 from .oculus_link import OculusClient, OculusHead, OculusLink
 
@@ -34,14 +34,14 @@ EPOCH = dt.datetime(2000, 1, 1)  # 83B time of simulated stamp 0
 
 @dataclass(frozen=True)
 class SonarServiceParams:
-    source: str = "sim"  # "sim", "udp" (83B datagrams) or "file" (a recorded .83B file)
+    source: str = "sim"  # "sim", "udp" (83B datagrams), "oculus" or "file" (a recorded file)
     rate_hz: float = 10.0  # sim: pings per second
     seed: int = 2  # sim: the noise's random generator
     sonar: SonarParams = SonarParams()  # sim: the simulated instrument
     emit_83b: str = ""  # sim: also send every ping as an 83B datagram to HOST:PORT
     publish: bool = True  # sim: publish the pings (false when a "udp" sonar publishes what it sends)
     listen: str = "0.0.0.0:4040"  # udp: where DeltaT.exe sends its 83B datagrams
-    path: str = ""  # file: the .83B file
+    path: str = ""  # file: the recording (83B, .aris, or a captured Oculus stream)
     loop: bool = False  # file: start again at its end
     oculus: OculusLink = OculusLink()  # oculus: the head and what to ask of it; sim: `serve` to be one
 
@@ -62,10 +62,10 @@ class SonarServiceParams:
             raise ValueError("oculus.serve (the simulated head) needs source 'sim'")
         if self.source == "file":
             if not self.path:
-                raise ValueError("source 'file' needs path, the .83B file to replay")
+                raise ValueError("source 'file' needs path, the recording to replay")
             try:
-                next(deltat.read_file(self.path), None)  # the first record, before any session opens
-            except (OSError, deltat.DeltaTError) as exc:
+                next(files.read_pings(self.path), None)  # the first ping, before any session opens
+            except files.SonarFileError as exc:
                 raise ValueError(f"cannot replay {self.path}: {exc}") from None
 
 
@@ -100,9 +100,9 @@ class Sonar(Service):
         self.ping_number = 0
         self.rejected_83b = 0
         self.emitter = self.receiver = None
-        self.records: list[deltat.Record] = []
+        self.records: list[tuple[float, m.SonarPing]] = []
         self.next_record = 0
-        self.replay_origin: tuple[float, dt.datetime] | None = None
+        self.replay_origin: tuple[float, float] | None = None  # (now, the recorded time) at the start
         if params.emit_83b:
             self.emit_to = host_port(params.emit_83b, "emit_83b")
             self.emitter = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -114,8 +114,8 @@ class Sonar(Service):
             log.info("sonar: receiving 83B on udp %s", params.listen)
         if params.source == "file":
             try:
-                self.records = list(deltat.read_file(params.path))
-            except (OSError, deltat.DeltaTError) as exc:
+                self.records = list(files.read_pings(params.path))
+            except files.SonarFileError as exc:
                 raise ConfigError(f"sonar: cannot replay {params.path}: {exc}") from None
             log.info("sonar: replaying %d pings from %s", len(self.records), params.path)
 
@@ -193,13 +193,14 @@ class Sonar(Service):
                 return
             self.next_record, self.replay_origin = 0, None
         if self.replay_origin is None:
-            self.replay_origin = (now, self.records[self.next_record].time)
+            self.replay_origin = (now, self.records[self.next_record][0])
         t0, first = self.replay_origin
         while self.next_record < len(self.records):
-            r = self.records[self.next_record]
-            if (r.time - first).total_seconds() > now - t0:
+            when, ping = self.records[self.next_record]
+            if when - first > now - t0:
                 return  # at the pace it was recorded
-            self._publish_record(r, now)
+            self.ping_number += 1  # pings published
+            self.bus.publish("sensors/sonar/ping", replace(ping, stamp_s=max(0.0, now)))
             self.next_record += 1
 
     def _publish_record(self, r: deltat.Record, now):

@@ -82,7 +82,7 @@ def test_a_bad_file_is_a_configuration_error(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "service", "sonar", "--config", str(cfg)],
                           capture_output=True, text=True, timeout=60, env=child_env(tmp_path))
     assert proc.returncode == 2, proc.stderr
-    assert "cannot replay" in proc.stderr and "magic" in proc.stderr
+    assert "cannot replay" in proc.stderr and "not a sonar recording" in proc.stderr
 
 
 def test_whole_scenario_from_83b_datagrams(tmp_path):

@@ -1,11 +1,12 @@
 """`sonarnav record` / `sonarnav replay`: sonar pings from the bus to a file, and from a file
 back onto the bus at the pace they were recorded, for field data.
 
-Two formats: "83b", the DeltaT's own records (what DeltaT.exe writes; other DeltaT tools
-read it), and "msgpack", sonarnav's: a magic line then, per ping, the wall time it was
-received and the SonarPing exactly as it was on the wire. Replay takes either (it knows
-them apart by their first bytes) and stamps each ping with the time it is replayed, since
-what it feeds is a live system.
+Two formats are written: "83b", the DeltaT's own records (what DeltaT.exe writes; other
+DeltaT tools read it), and "msgpack", sonarnav's: a magic line then, per ping, the wall time
+it was received and the SonarPing exactly as it was on the wire. Replay takes these and what
+other heads record (an ARIS .aris file, a captured Oculus TCP stream: services/sonar/files.py),
+knowing them apart by their first bytes, and stamps each ping with the time it is replayed,
+since what it feeds is a live system.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from ...schemas import DecodeError, decode, encode
 from ...schemas import keys as K
 from ...schemas import messages as m
 from ...services.runtime import StopFlag, ZenohConfig, zenoh_config
-from ...services.sonar import deltat
+from ...services.sonar import deltat, files
 
 FORMATS = ("83b", "msgpack")
 MAGIC = b"sonarnav-pings-v1\n"
@@ -91,14 +92,10 @@ def read_pings(path: str | Path) -> Iterator[tuple[float, m.SonarPing]]:
                 except (TypeError, ValueError, DecodeError) as exc:
                     raise RecordingError(f"{path}: a bad entry: {exc}") from None
             return
-    if head[:3] != deltat.MAGIC:
-        raise RecordingError(f"{path}: neither an 83B file nor a sonarnav recording (starts {head[:8]!r})")
-    epoch = None
-    for r in deltat.read_file(path):
-        epoch = epoch or r.time
-        yield (r.time - epoch).total_seconds(), m.SonarPing(
-            stamp_s=0.0, ping_number=r.ping_number, intensities=r.intensities, beam_angles_rad=r.beam_angles_rad,
-            range_resolution_m=r.range_resolution_m, sound_speed_m_s=r.sound_speed_m_s, frequency_hz=r.frequency_hz)
+    try:
+        yield from files.read_pings(path)
+    except files.SonarFileError as exc:
+        raise RecordingError(f"{exc}; nor a sonarnav recording") from None
 
 
 def replay(path: str | Path, vehicle: str, connect: tuple[str, ...], speed: float = 1.0,
