@@ -244,14 +244,16 @@ def test_on_the_papers_images_both_domains_find_the_same_obstacles():
 
 def test_on_realistic_pings_the_polar_domain_finds_what_the_fan_finds():
     """The polar pipeline is the fan's, run where there is something; on realistic shallow-water
-    pings its detections are the fan's ones, give or take a marginal echo."""
+    pings its detections are the fan's ones, give or take a marginal echo (the shadow test, which
+    only the polar domain has, off)."""
     sonar = SonarParams(water_depth_m=1.5)
     rng = np.random.default_rng(3)
     same = total = 0
     for seed in range(20):
         obstacles = [(rng.uniform(-6, 6), rng.uniform(4, 24), 0.5) for _ in range(3)]
-        polar, _, _ = segment(obstacles, params=SegmentationParams(), sonar=sonar, seed=seed)
-        fan, _, _ = segment(obstacles, params=SegmentationParams(), sonar=sonar, seed=seed, domain="fan")
+        echoes_only = SegmentationParams(shadow_ratio_max=0.0)
+        polar, _, _ = segment(obstacles, params=echoes_only, sonar=sonar, seed=seed)
+        fan, _, _ = segment(obstacles, params=echoes_only, sonar=sonar, seed=seed, domain="fan")
         for d in fan:
             total += 1
             same += any(math.hypot(d.center_m[0] - e.center_m[0], d.center_m[1] - e.center_m[1]) < 0.05 for e in polar)
@@ -266,7 +268,7 @@ def test_small_blobs_are_judged_by_their_contrast_against_their_surroundings(dom
     sonar = SonarParams(water_depth_m=2.5, seabed_texture=0.6)
     rng = np.random.default_rng(4)
     pile = (2.0, 12.0, 0.5)
-    adaptive = SegmentationParams(domain=domain)
+    adaptive = SegmentationParams(domain=domain, shadow_ratio_max=0.0)  # the contrast test alone
     judged = dataclasses.replace(adaptive, contrast_min=3.0)
     kept_piles, far_before, far_after = 0, 0, 0
     for k in range(10):
@@ -293,8 +295,8 @@ def test_an_extended_echo_keeps_its_extent_as_pieces(domain):
     wall = [(-4 + 0.3 * k, 12.0 + 0.1 * k, 0.3) for k in range(28)]
     ping = render_ping(sonar, np.zeros(2), 0.0, wall, np.random.default_rng(1))
 
-    def uncovered(piece):
-        seg = Segmenter(GEOM, SegmentationParams(domain=domain, extended_piece_m=piece))
+    def uncovered(piece, merge_gap_m=0.0):
+        seg = Segmenter(GEOM, SegmentationParams(domain=domain, extended_piece_m=piece, merge_gap_m=merge_gap_m))
         found = seg.segment_ping(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m, 2.5)[0]
         return found, [p for p in wall if not any(math.dist(p[:2], d.center_m) <= d.protection_semi_axes_m[1]
                                                    for d in found)]
@@ -306,6 +308,28 @@ def test_an_extended_echo_keeps_its_extent_as_pieces(domain):
     assert all(d.semi_axes_m[0] <= 1.0 for d in pieces)  # each piece about the size asked
     xs = sorted(d.center_m[0] for d in pieces)
     assert xs[0] < -3.5 and xs[-1] > 3.0  # the face's whole extent
+    merged, left_out = uncovered(0.0, merge_gap_m=0.3)
+    assert len(merged) == 1 and not left_out  # its pieces merged: one circle enclosing them all
+
+
+def test_alone_the_shadow_test_keeps_the_textured_seabed_out_and_the_pile_in():
+    """A pile on a textured seabed: a bright patch of seabed has more seabed behind it, the pile
+    its shadow."""
+    sonar = SonarParams(water_depth_m=2.5, seabed_texture=0.6)
+    rng = np.random.default_rng(4)
+    pile = (2.0, 12.0, 0.5)
+    counts = {}
+    for k in range(10):
+        ping = render_ping(sonar, np.array([0.0, 0.3 * k]), 0.0, [(pile[0], pile[1] + 0.3 * k, pile[2])], rng)
+        for ratio in (0.0, 0.5):
+            seg = Segmenter(GEOM, SegmentationParams(shadow_ratio_max=ratio))
+            found = seg.segment_ping(ping, sonar.beam_angles_rad, 0.0, sonar.range_resolution_m, 3.5)[0]
+            on_pile = sum(math.dist(d.center_m, (pile[0], pile[1])) < 1.0 for d in found)
+            far = sum(math.hypot(*d.center_m) > 24 for d in found)
+            kept, seabed = counts.get(ratio, (0, 0))
+            counts[ratio] = (kept + (on_pile == 1), seabed + far)
+    assert counts[0.5][0] == 10 and counts[0.0][0] == 10
+    assert counts[0.0][1] >= 30 and counts[0.5][1] <= counts[0.0][1] / 4, counts
 
 
 @pytest.mark.parametrize("sonar, params", [(SONAR, PAPER), (REALISTIC, SegmentationParams())],

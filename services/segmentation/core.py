@@ -8,6 +8,9 @@ its targets: the seabed, seen where the tilted beam meets it, fills whole range 
 the adaptive threshold does not report it, because it is as bright as its surroundings.
 Sizes are corrected for the beam's width (an echo is smeared across by the beam's footprint
 at its range) and the protection zone is grown by that footprint, the bearing's uncertainty.
+Where the seabed itself is seen, in the polar domain, an echo must have its acoustic shadow
+behind it to be an obstacle, and a shadow with no echo found marks one (seabed.py); pieces of
+one echo are merged into one obstacle.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import cv2
 import numpy as np
 
 from ..fan import FanGeometry, ScanConverter
+from .seabed import ShadowTest, merge_groups
 
 
 THRESHOLDS = ("fixed", "adaptive")
@@ -42,7 +46,9 @@ def components(binary: np.ndarray, labels: np.ndarray | None = None):
 
 @dataclass(frozen=True)
 class SegmentationParams:
-    threshold_mode: str = "adaptive"  # "fixed": the paper's; "adaptive": above the local background
+    # "fixed": the paper's; "adaptive": a margin above the local background (on a sonar's
+    # log-compressed intensities, a factor: a cell-averaging CFAR)
+    threshold_mode: str = "adaptive"
     threshold: int = 100  # the fixed threshold on the filtered fan image (0-255)
     adaptive_block_px: int = 61  # odd; the neighbourhood whose mean is the local background (3.7 m)
     adaptive_margin: int = 60  # how far above the local background an echo must stand
@@ -69,6 +75,20 @@ class SegmentationParams:
     # pieces of it this size, keeping its extent; 0: one circle or ellipse per blob (the
     # paper's, which its scenarios keep): one circle round a 10 m pontoon face left most of it bare
     extended_piece_m: float = 1.0
+    # what stands up from the seabed (seabed.py): where seabed is seen behind a candidate, the
+    # `shadow_length_m` behind it on its beams must be at most `shadow_ratio_max` of the seabed's
+    # level there (its acoustic shadow); a bright patch of seabed has none. 0 disables the test.
+    # Polar domain only: it follows the beams.
+    shadow_ratio_max: float = 0.5
+    shadow_length_m: float = 1.5
+    shadow_reach_m: float = 1.0  # how far behind an echo its shadow may start (the object's own depth)
+    seabed_min: float = 30.0  # the seabed's level (0-255) below which none is seen: dark water
+    # what casts a shadow this long, starting on lit seabed, stands there even when its echo is lost
+    # in the seabed's: the `caster_front_m` in front of the shadow is an obstacle. 0: echoes only
+    caster_shadow_m: float = 1.5
+    caster_front_m: float = 0.3
+    # blobs closer than this are one obstacle (speckle breaks an echo into pieces); 0: never merged
+    merge_gap_m: float = 0.3
 
     def __post_init__(self):
         if self.domain not in DOMAINS:
@@ -89,6 +109,10 @@ class SegmentationParams:
             raise ValueError(f"beam_width_deg must not be negative, not {self.beam_width_deg}")
         if self.extended_piece_m < 0:
             raise ValueError(f"extended_piece_m must not be negative, not {self.extended_piece_m}")
+        if self.shadow_ratio_max < 0 or self.merge_gap_m < 0 or self.seabed_min < 0:
+            raise ValueError("shadow_ratio_max, merge_gap_m and seabed_min must not be negative")
+        if self.shadow_length_m <= 0 or self.shadow_reach_m < 0:
+            raise ValueError("shadow_length_m must be positive and shadow_reach_m not negative")
         if self.contrast_min < 0 or self.contrast_area_px < 0 or self.contrast_ring_m <= 0:
             raise ValueError("contrast_min and contrast_area_px must not be negative, contrast_ring_m must be positive")
 
@@ -142,7 +166,7 @@ class Segmenter:
         if p.open_kernel_px > 1:
             binary = cv2.morphologyEx(binary, cv2.MORPH_OPEN, self._open_kernel)
         n, labels, stats, _ = components(binary)
-        detections = []
+        blobs = []
         for i in range(1, n):
             area = int(stats[i, cv2.CC_STAT_AREA])
             if area < p.min_area_px:
@@ -156,9 +180,8 @@ class Segmenter:
             blob = (labels[y0:y0 + h, x0:x0 + w] == i)
             ys, xs = np.nonzero(blob)
             pts = np.column_stack([xs + x0, ys + y0]).astype(np.float32)
-            mean_intensity = float(filtered[y0:y0 + h, x0:x0 + w][blob].mean())
-            detections.extend(self._detections(pts, area, mean_intensity, protection_radius_m))
-        return detections, binary
+            blobs.append((pts, area, float(filtered[y0:y0 + h, x0:x0 + w][blob].mean())))
+        return self._merged_detections(blobs, protection_radius_m), binary
 
     def _segment_polar(self, intensities, beam_angles_rad, start_range_m, range_resolution_m,
                        protection_radius_m) -> tuple[list[Detection], np.ndarray]:
@@ -191,6 +214,13 @@ class Segmenter:
             strong = (excess > p.adaptive_margin - seed) & (filtered > p.adaptive_floor - seed) \
                 & (smoothed > local + (p.adaptive_margin - slack)) & (smoothed > p.adaptive_floor - slack)
             weak = (excess > p.adaptive_margin - slack) & (filtered > p.adaptive_floor - slack)
+        shadows = None
+        if p.shadow_ratio_max > 0:
+            # where seabed is seen, only what has its shadow behind it (seabed.py)
+            shadows = ShadowTest(smoothed, range_resolution_m, p.shadow_length_m, p.shadow_reach_m,
+                                 p.median_kernel_px // 2 + 1, p.shadow_ratio_max, p.seabed_min)
+            weak &= shadows.stands_up
+            strong &= shadows.stands_up
         binary = weak.astype(np.uint8) * 255
         # the labels are written into a buffer one longer, whose last entry stays 0: fan pixels
         # off the ping point there (a copy of the labels with a 0 appended cost 35 µs a ping)
@@ -199,7 +229,9 @@ class Segmenter:
             self._labels_or_none = np.zeros(size + 1, np.int32)
         labels_or_none = self._labels_or_none
         n, labels, stats, centroids = components(binary, labels_or_none[:size].reshape(binary.shape))
-        if n <= 1:
+        casters = shadows.casters(p.caster_shadow_m, p.caster_front_m) if shadows is not None and p.caster_shadow_m \
+            else []
+        if n <= 1 and not casters:
             return [], binary
         if not np.shares_memory(labels, labels_or_none):  # (OpenCV wrote them elsewhere)
             labels_or_none = np.append(labels.ravel(), 0)
@@ -215,7 +247,7 @@ class Segmenter:
         ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
         if p.contrast_min > 0:
             pad = max(pad, ring)  # the contrast test looks that far round a blob
-        detections = []
+        blobs, blob_shadows = [], []
         for i, (r0, r1, c0, c1) in zip(candidates, tables.fan_boxes(stats[candidates], pad)):
             # Into the fan: the ping scan-converted on the component's pixels (and a margin), and
             # there the fan pipeline itself: median, threshold (against the local mean found in
@@ -245,6 +277,11 @@ class Segmenter:
                 blob = cv2.morphologyEx(blob, cv2.MORPH_OPEN, self._open_kernel)
             if cv2.countNonZero(blob) < p.min_area_px:
                 continue
+            shadow = 0
+            if shadows is not None:
+                b0, j0 = int(stats[i, cv2.CC_STAT_TOP]), int(stats[i, cv2.CC_STAT_LEFT])
+                shadow = shadows.shadow_of(labels, int(i), (b0, b0 + int(stats[i, cv2.CC_STAT_HEIGHT]), j0,
+                                                            j0 + int(stats[i, cv2.CC_STAT_WIDTH])))
             # the fan may see apart what the ping's samples joined: each of its blobs is one
             n_fan, fan_labels, fan_stats, _ = components(blob)
             for j in range(1, n_fan):
@@ -258,9 +295,48 @@ class Segmenter:
                         continue
                 ys, xs = np.nonzero(fan_labels == j)
                 pts = np.column_stack([xs + c0, ys + r0]).astype(np.float32)
-                mean_intensity = float(values[ys, xs].mean())
-                detections.extend(self._detections(pts, len(xs), mean_intensity, protection_radius_m))
-        return detections, binary
+                blobs.append((pts, len(xs), float(values[ys, xs].mean())))
+                blob_shadows.append(shadow)
+        echoed = set(blob_shadows)
+        for box, own, shadow in casters:
+            if shadow in echoed:
+                continue  # its echo is found: the shadow is that obstacle's
+            pts = self._caster_pixels(tables, box, own, intensities.shape)
+            if len(pts) >= 3:
+                blobs.append((pts, len(pts), 0.0))  # (no echo of its own to measure)
+                blob_shadows.append(shadow)
+        return self._merged_detections(blobs, protection_radius_m, blob_shadows), binary
+
+    def _caster_pixels(self, tables: "PolarTables", box, own, shape) -> np.ndarray:
+        """The fan pixels (x = col, y = row) whose nearest samples are a caster's."""
+        b0, b1, j0, j1 = box
+        n_beams, n_bins = shape
+        mine = np.zeros(n_beams * n_bins + 1, bool)
+        flat = np.zeros((n_beams, n_bins), bool)
+        flat[b0:b1, j0:j1] = own
+        mine[:-1] = flat.ravel()
+        stats = np.array([[j0, b0, j1 - j0, b1 - b0, int(own.sum())]])
+        r0, r1, c0, c1 = tables.fan_boxes(stats, 1)[0]
+        ys, xs = np.nonzero(mine[tables.sample_of_pixel[r0:r1, c0:c1]])
+        return np.column_stack([xs + c0, ys + r0]).astype(np.float32)
+
+    def _merged_detections(self, blobs: list, protection_radius_m: float,
+                           shadows: list[int] | None = None) -> list[Detection]:
+        """One obstacle per group of blobs (pts, area, mean intensity) within `merge_gap_m` of
+        each other or sharing a shadow (`shadows`, one per blob, 0 for none)."""
+        gap_px = self.params.merge_gap_m / self.geometry.resolution_m
+        detections = []
+        for group in merge_groups([b[0] for b in blobs], gap_px, shadows):
+            if len(group) == 1:
+                pts, area, mean_intensity = blobs[group[0]]
+                detections.extend(self._detections(pts, area, mean_intensity, protection_radius_m))
+                continue
+            # pieces: their enclosing circle (the front's circle assumes one round echo)
+            pts = np.vstack([blobs[k][0] for k in group])
+            area = sum(blobs[k][1] for k in group)
+            mean_intensity = sum(blobs[k][1] * blobs[k][2] for k in group) / area
+            detections.extend(self._detections(pts, area, mean_intensity, protection_radius_m, "enclosing"))
+        return detections
 
     def prepare(self, beam_angles_rad, start_range_m, range_resolution_m, shape) -> None:
         """Compute the tables of a ping geometry ahead of its first ping (scan conversion too)."""
@@ -276,15 +352,16 @@ class Segmenter:
             self._polar_key = key
         return self._polar
 
-    def _detections(self, pts: np.ndarray, area: int, mean_intensity: float,
-                    protection_radius_m: float) -> list[Detection]:
+    def _detections(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
+                    circle_fit: str | None = None) -> list[Detection]:
         """The blob's circle or ellipse; an extended echo (a wall, a quay) longer than twice
         `extended_piece_m`, as circles over pieces of it that size, so that it keeps its extent
         and its zones follow it (one ellipse round a quay's face would close the water off it)."""
         piece = self.params.extended_piece_m
         xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
         if piece <= 0 or float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) <= 2 * piece:
-            return [replace(self._detection(pts, area, mean_intensity, protection_radius_m, xy=xy),
+            return [replace(self._detection(pts, area, mean_intensity, protection_radius_m, circle_fit=circle_fit,
+                                            xy=xy),
                             at_edge=self.at_edge(xy))]
         cells = np.floor(xy / piece).astype(np.int64)
         group = np.unique(cells, axis=0, return_inverse=True)[1].ravel()

@@ -1,0 +1,200 @@
+"""What stands up from the seabed, told from the seabed itself.
+
+A forward-looking sonar tilted down sees the seabed as a textured band over most of its fan:
+bright patches and dark pits as bright as any obstacle's echo, so no threshold on brightness
+alone keeps them out. What tells an object from the seabed is its acoustic shadow: the seabed
+behind an object that stands up from it is hidden, so along each of its beams the echo is
+followed by a stretch darker than the seabed at those ranges. A bright patch of seabed is
+followed by more seabed. This is the highlight-and-shadow test of sonar target recognition.
+
+Where no seabed is seen (water over a deep bottom, the paper's clean images), there is no
+shadow to look for, and an echo standing out of dark water is an obstacle as before.
+
+Pure: arrays in, verdicts out.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+SEABED_PERCENTILE = 75  # the seabed's level at a range: most beams see seabed, an object's shadow covers a few
+SEABED_BEAM_STEP = 4  # the level is taken on every 4th beam (the texture is wider than a beam)
+SHADOW_EXTENT_SLACK = 0.2
+LIT_MIN = 0.7  # lit seabed in front of a shadow: most of the seabed's samples are over this share of its level
+LIT_BEFORE_M = 1.0  # and lit for this far: longer than the gaps speckle opens in a shadow
+
+
+class SeabedReference:
+    """The seabed's level at each range of one ping: the SEABED_PERCENTILE-th percentile across
+    beams of the ping's (filtered) samples, smoothed along range; with its running sum, so that
+    the mean level over any stretch of range is two look-ups."""
+
+    def __init__(self, filtered: np.ndarray, range_resolution_m: float, smooth_m: float = 0.3):
+        beams = filtered[::SEABED_BEAM_STEP] if filtered.shape[0] >= 4 * SEABED_BEAM_STEP else filtered
+        level = np.percentile(beams, SEABED_PERCENTILE, axis=0).astype(np.float32)
+        k = max(1, int(round(smooth_m / range_resolution_m))) | 1
+        self.level = cv2.blur(level[None, :], (k, 1), borderType=cv2.BORDER_REPLICATE)[0]
+        self._sum = np.concatenate([[0.0], np.cumsum(self.level, dtype=np.float64)])
+
+    def mean(self, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+        """The mean level over bins [start, stop) (arrays, stop > start)."""
+        return (self._sum[stop] - self._sum[start]) / (stop - start)
+
+
+class ShadowTest:
+    """The highlight-and-shadow test on one ping (beams x bins, filtered).
+
+    `stands_up`: for each sample, whether it may be part of an object: somewhere within
+    `reach_m` behind it on its beam (after `guard_bins`: an object's own body lies between its
+    front and its shadow), a stretch of `shadow_length_m` is at most `ratio_max` of the seabed's
+    level over those ranges (its shadow); or that cannot be told: no seabed is seen anywhere in
+    reach (the level under `seabed_min`). Near the ping's end the stretches are what is left of
+    it: an echo there is judged on fewer samples, and one with none behind it (the last
+    `guard_bins`) stands up only over dark water.
+
+    `shadow_of`: which shadow lies behind a component: the pieces of one object that speckle
+    broke apart share it, and are one obstacle."""
+
+    def __init__(self, filtered: np.ndarray, range_resolution_m: float, shadow_length_m: float, reach_m: float,
+                 guard_bins: int, ratio_max: float, seabed_min: float):
+        n_beams, n_bins = filtered.shape
+        seabed = SeabedReference(filtered, range_resolution_m)
+        window = max(1, int(round(shadow_length_m / range_resolution_m)))
+        self.reach = reach = max(0, int(round(reach_m / range_resolution_m)))
+        self.lead = lead = 1 + guard_bins
+        # each stretch starting at bin k: its mean against the seabed's, where it can be judged
+        start = np.arange(n_bins)
+        stop = np.minimum(start + window, n_bins)
+        level = seabed.mean(start, stop)
+        judged = level >= seabed_min
+        sums = np.zeros((n_beams, n_bins + 1), np.float64)
+        np.cumsum(filtered, axis=1, dtype=np.float64, out=sums[:, 1:])
+        ratio = ((sums[:, stop] - sums[:, start]) / ((stop - start) * np.maximum(level, 1e-6))).astype(np.float32)
+        ratio[:, ~judged] = np.inf
+        # a shadow's extent, to tell which pieces share one: looser than the test, since speckle
+        # lightens parts of a shadow that are still one
+        self.shadow = (ratio <= ratio_max + SHADOW_EXTENT_SLACK).astype(np.uint8)
+        self._strict = ratio <= ratio_max
+        self._level, self._filtered, self._ratio_max = seabed.level, filtered, ratio_max
+        self._seabed_min, self._res = seabed_min, range_resolution_m
+        # the darkest stretch starting from `lead` to `lead + reach` bins behind each sample (an
+        # erosion anchored at its first cell takes the minimum over the cells after it)
+        darkest = cv2.erode(ratio, np.ones((1, reach + 1), np.uint8), anchor=(0, 0), borderType=cv2.BORDER_CONSTANT,
+                            borderValue=np.inf)
+        behind = np.full((n_beams, n_bins), np.inf, np.float32)
+        behind[:, :n_bins - lead] = darkest[:, lead:]
+        # nothing in reach can be judged: dark water behind, or the ping's end with dark water at it
+        counts = np.concatenate([[0], np.cumsum(judged)])
+        first, last = np.minimum(start + lead, n_bins), np.minimum(start + lead + reach + 1, n_bins)
+        unjudged = (counts[last] == counts[first]) & ((first < n_bins) | ~judged)
+        self.stands_up = (behind <= ratio_max) | unjudged[None, :]
+        self._shadow_labels: np.ndarray | None = None
+
+    def casters(self, min_length_m: float, front_m: float, min_beams: int = 2) -> list[tuple]:
+        """What casts a shadow though its echo is lost in the seabed's (a weak echo over a bright
+        seabed): each shadow at least `min_length_m` long that starts on lit seabed, and the
+        `front_m` in front of it on its beams, where the object stands. Returns (box, own, shadow):
+        the box b0:b1, j0:j1 of those samples in the ping, which of them are the caster's, and the
+        shadow's label (as `shadow_of` gives it)."""
+        n_bins = self._strict.shape[1]
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(self._strict.astype(np.uint8), connectivity=8)
+        if n <= 1:
+            return []
+        if self._shadow_labels is None:
+            self._shadow_labels = cv2.connectedComponents(self.shadow, connectivity=8, ltype=cv2.CV_32S)[1]
+        front = max(1, int(round(front_m / self._res)))
+        least = int(round(min_length_m / self._res))
+        found = []
+        for i in range(1, n):
+            b0, j0 = int(stats[i, cv2.CC_STAT_TOP]), int(stats[i, cv2.CC_STAT_LEFT])
+            b1, j1 = b0 + int(stats[i, cv2.CC_STAT_HEIGHT]), j0 + int(stats[i, cv2.CC_STAT_WIDTH])
+            if b1 - b0 < min_beams or j1 - j0 < least:
+                continue
+            own = labels[b0:b1, j0:j1] == i
+            has = own.any(axis=1)
+            near = j0 + np.argmax(own, axis=1)  # each beam's first shadow sample
+            lit = has & (near - front >= 0)
+            if lit.sum() < min_beams:
+                continue
+            beams = np.arange(b0, b1)[lit]
+            starts = near[lit] - front
+            # the shadow starts on lit seabed, not on the water before the seabed is seen
+            if float(self._level[starts].mean()) < self._seabed_min:
+                continue
+            # lit seabed for LIT_BEFORE_M in front: not a dark patch, nor a piece of a longer shadow
+            first = np.maximum(near[lit] - int(round(LIT_BEFORE_M / self._res)), 0)
+            sums = np.concatenate([np.zeros((len(beams), 1)), np.cumsum(self._filtered[beams], axis=1)], axis=1)
+            rows = np.arange(len(beams))
+            before = float(((sums[rows, near[lit]] - sums[rows, first]) / np.maximum(near[lit] - first, 1)).mean())
+            level_sums = np.concatenate([[0.0], np.cumsum(self._level)])
+            level = float(((level_sums[near[lit]] - level_sums[first]) / np.maximum(near[lit] - first, 1)).mean())
+            if before < LIT_MIN * level:
+                continue
+            box = (int(beams.min()), int(beams.max()) + 1, int(starts.min()), int(near[lit].max()))
+            mask = np.zeros((box[1] - box[0], box[3] - box[2]), bool)
+            for b, k in zip(beams, starts):
+                mask[b - box[0], k - box[2]:k - box[2] + front] = True
+            shadow = int(np.bincount(self._shadow_labels[beams, np.minimum(near[lit], n_bins - 1)]).argmax())
+            found.append((box, mask, shadow))
+        return found
+
+    def shadow_of(self, labels: np.ndarray, label: int, box: tuple[int, int, int, int]) -> int:
+        """The shadow most of a component's beams meet within reach behind it (a label of the
+        ping's shadows), 0 for none. `box`: the component's beams b0:b1 and bins j0:j1."""
+        if self._shadow_labels is None:
+            self._shadow_labels = cv2.connectedComponents(self.shadow, connectivity=8, ltype=cv2.CV_32S)[1]
+        b0, b1, j0, j1 = box
+        n_bins = self.shadow.shape[1]
+        own = labels[b0:b1, j0:j1] == label
+        has = own.any(axis=1)
+        far = j0 + (own.shape[1] - 1 - np.argmax(own[:, ::-1], axis=1))[has]
+        beams = np.arange(b0, b1)[has]
+        reach = np.arange(self.lead, self.lead + self.reach + 1)
+        bins = np.minimum(far[:, None] + reach[None, :], n_bins - 1)
+        met = self._shadow_labels[beams[:, None], bins]
+        first = met[np.arange(len(beams)), np.argmax(met > 0, axis=1)]  # each beam's first shadow, or 0
+        first = first[first > 0]
+        return int(np.bincount(first).argmax()) if len(first) else 0
+
+
+def merge_groups(blobs: list[np.ndarray], gap_px: float, shadows: list[int] | None = None) -> list[list[int]]:
+    """Groups of blobs (each its pixels as N x 2 points) that lie within `gap_px` of each other
+    or share a shadow (`shadows`: one per blob, 0 for none), transitively: the pieces of one
+    echo that speckle broke apart. The gap is measured between the vertices of the blobs'
+    convex hulls, which are never nearer than the blobs themselves."""
+    n = len(blobs)
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    if n > 1 and gap_px > 0:
+        hulls = [cv2.convexHull(b.astype(np.float32)).reshape(-1, 2) for b in blobs]
+        lo = np.array([h.min(axis=0) for h in hulls]) - gap_px
+        hi = np.array([h.max(axis=0) for h in hulls]) + gap_px
+        for i in range(n):
+            near = np.nonzero(np.all(lo[i + 1:] <= hi[i], axis=1) & np.all(hi[i + 1:] >= lo[i], axis=1))[0] + i + 1
+            for j in near:
+                if root(i) == root(j):
+                    continue
+                d = hulls[i][:, None, :] - hulls[j][None, :, :]
+                if math.sqrt(float((d * d).sum(axis=-1).min())) <= gap_px + 1.0:
+                    parent[root(j)] = root(i)
+    if shadows is not None:
+        first: dict[int, int] = {}
+        for i, shadow in enumerate(shadows):
+            if shadow:
+                if shadow in first:
+                    parent[root(i)] = root(first[shadow])
+                else:
+                    first[shadow] = i
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return list(groups.values())
