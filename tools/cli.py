@@ -80,6 +80,9 @@ def add_frame_options(parser: argparse.ArgumentParser) -> None:
                     help="the frames are polar, their rows the beams (port first) or the range samples (near first)")
     parser.add_argument("--beam-angles", metavar="FILE",
                     help="polar: the beams' bearings in degrees, one per line, port negative (default: even)")
+    parser.add_argument("--range-resolution-m", type=float,
+                    help="polar: the range sample's size; each frame's range is then its samples times this (a "
+                    "recording whose range setting changed has frames of several heights)")
 
 
 def add_segmentation_options(parser: argparse.ArgumentParser) -> None:
@@ -126,7 +129,8 @@ def frame_layout(args):
                               apex_px=tuple(args.apex) if args.apex else None, resolution_m=args.resolution_m,
                               auto=args.auto, polar=getattr(args, "polar", None),
                               beam_angles_deg=frames.read_beam_angles(args.beam_angles)
-                              if getattr(args, "beam_angles", None) else None)
+                              if getattr(args, "beam_angles", None) else None,
+                              range_resolution_m=getattr(args, "range_resolution_m", None))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -160,6 +164,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--sonar-oculus", action="store_true",
                    help="the simulated sonar head is a Blueprint Subsea Oculus M-series on TCP (its status broadcast "
                    "on UDP) and the sonar service its client, as on a boat carrying one")
+    s.add_argument("--sonar-file", metavar="FILE",
+                   help="the boat's sonar plays this recording (an 83B file, an ARIS .aris file or a captured Oculus "
+                   "stream), over and over, while the world is simulated: a drill of the chain on real pings")
     s.add_argument("--sonar-83b", action="store_true",
                    help="the simulated sonar head sends 83B datagrams over UDP (as DeltaT.exe does) and the sonar "
                    "service publishes what it receives")
@@ -221,6 +228,10 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--classes", default="",
                     help="montecarlo: comma-separated classes to draw from (default all: scattered, channel, "
                          "quay_wall, berth, head_on, crossing, overtaking, unreachable)")
+    st.add_argument("--scenario", metavar="NAME",
+                    help="montecarlo: the scenario whose sonar, segmentation and planner every run takes (default "
+                         "harbour-shallow; harbour-seabed: a sonar tilted at a textured seabed); clutter: the scenario "
+                         "run (default harbour-clutter)")
     st.add_argument("--no-ais", action="store_true",
                     help="montecarlo: the vessels carry no AIS transponder (by default they report themselves, "
                          "class A); the sonar alone must find them")
@@ -257,13 +268,16 @@ def _parser() -> argparse.ArgumentParser:
                     help="the router (default tcp/127.0.0.1:7447)")
     rp.add_argument("--speed", type=float, default=1.0, help="times the recorded pace (default 1)")
 
-    sg = sub.add_parser("segment", help="segment a folder of recorded frames (PNG) from any sonar",
-                        description="Runs sonarnav's segmentation on another sonar's frames, as published FLS data "
-                        "sets are distributed: grey-level PNG Cartesian fans (the apex on or below the image) or "
-                        "polar frames (--polar). Give the fan's geometry, or --auto to find it from the images. "
-                        "Writes detections.csv (metres in the sonar's frame, and the frame's own pixels) and, with "
-                        "--overlays, the frames with their detections drawn.")
-    sg.add_argument("folder")
+    sg = sub.add_parser("segment", help="segment a sonar recording, or a folder of recorded frames (PNG), from any "
+                        "sonar",
+                        description="Runs sonarnav's segmentation on a sonar recording (an 83B file, an ARIS .aris "
+                        "file, a captured Oculus TCP stream or sonarnav's own recording: the geometry is read from the "
+                        "file) or on another sonar's frames, as published FLS data sets are distributed: grey-level "
+                        "PNG Cartesian fans (the apex on or below the image) or polar frames (--polar). For frames, "
+                        "give the fan's geometry, or --auto to find it from the images; frames of different sizes "
+                        "each get their own. Writes detections.csv (metres in the sonar's frame, and the frame's own "
+                        "pixels) and, with --overlays, the frames with their detections drawn.")
+    sg.add_argument("folder", metavar="FILE_OR_FOLDER")
     add_frame_options(sg)
     sg.add_argument("--out", required=True)
     add_segmentation_options(sg)
@@ -287,14 +301,17 @@ def _parser() -> argparse.ArgumentParser:
                     help="segment each ping on its beams x bins (polar) or on the whole fan image (fan, the "
                     "paper's way); default: the scenario's, else polar")
     ef = ev_sub.add_parser("frames", help="score against labelled frames (PNG masks, one value per class, 0 the "
-                           "background)",
-                           description="Segments every frame of FOLDER and scores it against the mask of the same "
-                           "name in MASKS: object-level recall per class (an object is found when a detection's "
-                           "centre falls on it, or within --tolerance-m), false alarms per frame, precision, and "
-                           "the pixel IoU of the detected shapes. Writes result.json, report.md and examples/ (the "
-                           "worst frames drawn). MASKS/classes.txt, if there, names the classes: VALUE NAME per line.")
+                           "background; or YOLO boxes)",
+                           description="Segments every frame of FOLDER and scores it against its label in MASKS: a "
+                           "mask of the same name, or a YOLO box file of the same stem (class cx cy w h, normalised; "
+                           "class c scored as value c + 1). Object-level recall per class and within 10 m (an object "
+                           "is found when a detection's centre falls on it, or within --tolerance-m), false alarms "
+                           "per frame, detections per found object, precision, and the pixel IoU of the detected "
+                           "shapes. Writes result.json, report.md and examples/ (the worst frames drawn). "
+                           "MASKS/classes.txt, if there, names the classes: VALUE NAME per line.")
     ef.add_argument("folder")
-    ef.add_argument("--masks", required=True, help="the folder of label masks, named as the frames")
+    ef.add_argument("--masks", required=True, metavar="LABELS",
+                    help="the folder of label masks (PNG, named as the frames) or YOLO labels (.txt, the same stems)")
     ef.add_argument("--out", required=True, help="output directory")
     add_frame_options(ef)
     ef.add_argument("--tolerance-m", type=float, default=0.2,
@@ -312,6 +329,20 @@ def _parser() -> argparse.ArgumentParser:
     ef.add_argument("--frame-period-s", type=float, default=0.1,
                     help="with --persistence and no --poses: the time between frames (default 0.1 s)")
 
+    ec = ev_sub.add_parser("calibration", help="the simulator's seabed beside a real head's labelled frames",
+                           description="Measures, on a real head's labelled polar frames and on a scenario's simulated "
+                           "pings alike, what matters for detection: the seabed's intensity over its level at each "
+                           "range (quantiles, coefficient of variation), its texture's correlation length along range "
+                           "and across the beams, the share of it over the detector's threshold, an object's echo and "
+                           "its shadow against the seabed; and says which are within their bounds. Writes report.md, "
+                           "result.json, frames.png and statistics.png.")
+    ec.add_argument("folder", help="the real frames (polar PNG)")
+    ec.add_argument("--masks", required=True, metavar="LABELS", help="their labels (PNG masks or YOLO .txt)")
+    ec.add_argument("--scenario", default="harbour-seabed", help="the simulated scenario (default harbour-seabed)")
+    ec.add_argument("--pings", type=int, default=60, help="simulated pings measured (default 60)")
+    ec.add_argument("--out", required=True, help="output directory")
+    add_frame_options(ec)
+
     ex = sub.add_parser("export", help="write the simulator's pings as a labelled set of frames",
                         description="export frames: runs a scenario in one process and writes every N-th ping as "
                         "a fan image (frames/) with its label mask drawn from the truth (masks/, class 1 obstacle), "
@@ -323,6 +354,9 @@ def _parser() -> argparse.ArgumentParser:
     exf.add_argument("--every", type=int, default=5, help="every N-th ping (default 5)")
     exf.add_argument("--max-frames", type=int, help="stop writing after this many frames")
     exf.add_argument("--time-limit-s", type=float, help="simulated seconds (default: the scenario's limit)")
+    exf.add_argument("--polar", action="store_true",
+                     help="write the pings as the sonar made them (beams x samples, a row a beam) with their masks, "
+                     "as the segmentation service sees them, instead of fan images")
 
     ins = sub.add_parser("instruments", help="the boat's instruments: check them on the dock, or simulate them",
                          description="check: open every instrument a deployment configures (GPS, heading, thrusters, "
@@ -428,7 +462,7 @@ def _command(args: argparse.Namespace) -> int:
             result = sim.run(args.scenario, args.out, speed=args.speed, vehicle=args.vehicle, quiet=args.quiet,
                              viewer_url=args.viewer, faults=faults, link=tuple(args.link),
                              sonar_83b=args.sonar_83b, sonar_oculus=args.sonar_oculus, instruments=instruments,
-                             instrument_faults=tuple(args.instrument_fault))
+                             instrument_faults=tuple(args.instrument_fault), sonar_file=args.sonar_file or "")
         except ConfigError as exc:
             print(f"sonarnav sim: {exc}", file=sys.stderr)
             return 2
@@ -474,23 +508,29 @@ def _command(args: argparse.Namespace) -> int:
         print(f"{args.path}: valid scenario {sc.name!r}")
         return 0
     if args.command == "study":
+        from ..services.config import ConfigError
+
         if args.study == "montecarlo":
             from .studies import montecarlo
 
             classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
             try:
                 montecarlo.run_study(args.out, args.runs or 100, seed=args.seed, classes=classes, workers=args.workers,
-                                     ais=not args.no_ais)
-            except ValueError as exc:
+                                     ais=not args.no_ais, base=args.scenario or montecarlo.BASE)
+            except (ValueError, ConfigError) as exc:
                 print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
                 return 2
             return 0
         if args.study == "clutter":
             from .evaluation import labelled
 
-            labelled.clutter_study(args.out, max_frames=40 if args.quick else 300,
-                                   runs=args.runs or (1 if args.quick else 3),
-                                   say=lambda text: print(text, file=sys.stderr))
+            try:
+                labelled.clutter_study(args.out, scenario=args.scenario or "harbour-clutter",
+                                       max_frames=40 if args.quick else 300, runs=args.runs or (1 if args.quick else 3),
+                                       say=lambda text: print(text, file=sys.stderr))
+            except ConfigError as exc:
+                print(f"sonarnav study clutter: {exc}", file=sys.stderr)
+                return 2
             print(f"wrote {Path(args.out) / 'study.md'}, study.json, report.md, examples/")
             return 0
         from .studies import study
@@ -555,6 +595,20 @@ def _command(args: argparse.Namespace) -> int:
         print(r["zone"])
         print(f"{r['frames']} frames, {r['detections']} detections: wrote {r['csv']}")
         return 0
+    if args.command == "eval" and args.stage == "calibration":
+        from .evaluation import calibration, frames
+        from ..services.config import ConfigError
+
+        try:
+            r = calibration.calibrate(args.folder, args.masks, frame_layout(args), args.scenario, args.out,
+                                      sim_pings=args.pings, command="sonarnav eval calibration " + " ".join(
+                                          a for a in sys.argv[3:]) if len(sys.argv) > 3 else "",
+                                      say=lambda text: print(text, file=sys.stderr))
+        except (ValueError, OSError, ConfigError) as exc:
+            print(f"sonarnav eval calibration: {exc}", file=sys.stderr)
+            return 2
+        print(f"{r['within']} of {r['compared']} statistics within their bounds: wrote {Path(args.out) / 'report.md'}")
+        return 0
     if args.command == "eval" and args.stage == "frames":
         from .evaluation import frames, labelled
 
@@ -577,9 +631,10 @@ def _command(args: argparse.Namespace) -> int:
         except (ValueError, OSError) as exc:
             print(f"sonarnav eval frames: {exc}", file=sys.stderr)
             return 2
-        print(f"{r['frames']} frames, {r['objects']} objects: recall {labelled._fmt(r['recall'])}, "
-              f"{r['false_alarms_per_frame']:.3f} false alarms per frame, precision {labelled._fmt(r['precision'])}, "
-              f"pixel IoU {labelled._fmt(r['pixel_iou'])}")
+        print(f"{r['frames']} frames, {r['objects']} objects: recall {labelled._fmt(r['recall'])} (within 10 m "
+              f"{labelled._fmt(r['recall_within_10_m'])}), {r['false_alarms_per_frame']:.3f} false alarms per frame, "
+              f"{labelled._fmt(r['detections_per_found_object'], '.2f')} detections per found object, precision "
+              f"{labelled._fmt(r['precision'])}, pixel IoU {labelled._fmt(r['pixel_iou'])}")
         print(f"wrote {Path(args.out) / 'report.md'}, result.json, examples/")
         return 0
     if args.command == "export":
@@ -590,7 +645,8 @@ def _command(args: argparse.Namespace) -> int:
         try:
             sc = scenario.load(args.scenario)
             r = labelled.export_frames(sc, args.out, every=args.every, max_frames=args.max_frames,
-                                       time_limit_s=args.time_limit_s, say=lambda text: print(text, file=sys.stderr))
+                                       time_limit_s=args.time_limit_s, polar=args.polar,
+                                       say=lambda text: print(text, file=sys.stderr))
         except (ConfigError, ValueError, OSError) as exc:
             print(f"sonarnav export frames: {exc}", file=sys.stderr)
             return 2
@@ -598,7 +654,7 @@ def _command(args: argparse.Namespace) -> int:
         print(f"{r['frames']} frames of {r['pings']} pings, {r['objects']} labelled objects ({r['outcome']}): "
               f"wrote {args.out}/frames, masks, geometry.json")
         print(f"score them: sonarnav eval frames {args.out}/frames --masks {args.out}/masks --out EVAL "
-              f"--sector-deg {lay['sector_deg']:g} --range-m {lay['range_m']:g}")
+              f"--sector-deg {lay['sector_deg']:g} --range-m {lay['range_m']:g}" + (" --polar beams" if args.polar else ""))
         return 0
     if args.command == "eval":
         from .running import scenario

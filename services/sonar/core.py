@@ -59,6 +59,9 @@ class SonarParams:
     absorption_db_per_m: float = 0.06  # one-way, sea water at 260 kHz; TVG does not make it up
     receiver_noise: float = 10.0  # Rayleigh scale of receiver noise at full range (TVG grows it as r^2)
     shadows: bool = True  # no reverberation or seabed behind an obstacle
+    # what multipath, side lobes and volume reverberation still put into a shadow, as a share of
+    # the seabed's echo there (real shadows are rarely black); 0: none
+    shadow_fill: float = 0.0
     ghost_level: float = 0.3  # the surface-seabed multipath ghost, relative to its echo; 0: none
     ray_step_deg: float = 0.25  # angular step of the rays the beams are formed from
     # clutter that real water makes and the paper's scenes do not (each 0: none, as before)
@@ -89,6 +92,8 @@ class SonarParams:
                      "streak_level", "ringing_level", "surface_level", "fish_rate_hz", "fish_level"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
+        if not 0 <= self.shadow_fill <= 1:
+            raise ValueError(f"shadow_fill must be in [0, 1], not {self.shadow_fill}")
         if self.water_depth_m and self.water_depth_m <= self.transducer_depth_m:
             raise ValueError(f"water_depth_m ({self.water_depth_m}) must exceed transducer_depth_m "
                              f"({self.transducer_depth_m}), or be 0 for deep water")
@@ -473,6 +478,9 @@ def _render_realistic(params: SonarParams, local, rng, fish=(), texture: np.ndar
     else:
         cols, values, shadow_start = np.zeros((0, 1), np.int64), np.zeros((0, 1), np.float32), np.zeros(0, np.int64)
     beams, lit = beams_mod.form_beams(pattern, hit_rays, cols, values, shadow_start, params.seabed_profile, texture)
+    if params.shadow_fill > 0 and len(hit_rays):
+        seabed = params.seabed_profile[None, :] * texture if texture.shape[0] else params.seabed_profile[None, :]
+        beams += np.float32(params.shadow_fill) * (np.float32(1.0) - lit) * seabed
     if len(hit_rays) and params.streak_level > 0:
         behind = np.maximum(r[None, :] - t - params.pulse_length_m, 0.0)
         streaks = (params.streak_level * amp * np.exp(-behind / params.streak_length_m)

@@ -46,6 +46,7 @@ class FrameLayout:
     auto: bool = False  # find the fan in the images
     polar: str | None = None  # None: Cartesian fans; "beams" or "ranges": what a polar frame's rows hold
     beam_angles_deg: tuple[float, ...] | None = None
+    range_resolution_m: float | None = None  # polar: each frame's range from its own samples
 
 
 def read_beam_angles(path: str | Path) -> tuple[float, ...]:
@@ -77,18 +78,25 @@ def read_frame(path: Path, layout: FrameLayout) -> np.ndarray:
     return image.T.copy() if layout.polar == "ranges" else image  # polar: beams x samples from here on
 
 
-def geometry_for(frames: list[Path], layout: FrameLayout) -> CartesianFan | PolarFrame:
-    first = read_frame(frames[0], layout)
+def geometry_for(frames: list[Path], layout: FrameLayout, first: np.ndarray | None = None) -> CartesianFan | PolarFrame:
+    """The geometry of frames of one size; `first`: the first of them, read already."""
+    first = read_frame(frames[0], layout) if first is None else first
     try:
         if layout.polar:
             if layout.sector_deg is None and layout.beam_angles_deg is None:
                 raise FramesError("polar frames need --sector-deg or --beam-angles")
-            if layout.max_range_m is None:
-                raise FramesError("polar frames need --range-m")
+            if layout.range_resolution_m is not None:
+                if layout.range_resolution_m <= 0:
+                    raise FramesError(f"the range resolution must be positive, not {layout.range_resolution_m:g}")
+                max_range_m = layout.min_range_m + first.shape[1] * layout.range_resolution_m
+            elif layout.max_range_m is None:
+                raise FramesError("polar frames need --range-m or --range-resolution-m")
+            else:
+                max_range_m = layout.max_range_m
             sector = layout.sector_deg
             if sector is None:
                 sector = layout.beam_angles_deg[-1] - layout.beam_angles_deg[0]
-            return PolarFrame.evenly(first.shape, sector, layout.max_range_m, layout.min_range_m,
+            return PolarFrame.evenly(first.shape, sector, max_range_m, layout.min_range_m,
                                      layout.beam_angles_deg, layout.resolution_m)
         if layout.auto:
             if layout.max_range_m is None and layout.resolution_m is None:
@@ -101,6 +109,48 @@ def geometry_for(frames: list[Path], layout: FrameLayout) -> CartesianFan | Pola
                                    layout.apex_px, layout.resolution_m)
     except FrameGeometryError as exc:
         raise FramesError(str(exc)) from None
+
+
+class FrameSegmenter:
+    """Each frame of a folder segmented with the geometry of its own size: a recording's range
+    setting may change, and the frames after it are taller or shorter. Polar frames are segmented
+    on their own beams x samples (the polar domain, where seabed is told from what stands up from
+    it), Cartesian fans on their fan. One geometry per size, found from the frames of that size."""
+
+    def __init__(self, frames: list[Path], layout: FrameLayout, params: SegmentationParams):
+        self.frames, self.layout, self.params = frames, layout, params
+        self._by_shape: dict[tuple, tuple] = {}
+        self._shapes: dict[Path, tuple] | None = None
+
+    def geometry(self, path: Path, image: np.ndarray):
+        shape = image.shape[:2]
+        if shape not in self._by_shape:
+            if self.layout.auto:
+                if self._shapes is None:  # (only --auto looks at other frames of the size)
+                    self._shapes = {p: read_frame(p, self.layout).shape[:2] for p in self.frames}
+                same = [p for p in self.frames if self._shapes[p] == shape]
+                geometry = geometry_for(same, self.layout)
+            else:
+                geometry = geometry_for([path], self.layout, image)
+            self._by_shape[shape] = (geometry, Segmenter(geometry.fan, self.params))
+        return self._by_shape[shape]
+
+    def sizes(self) -> list:
+        return [g for g, _ in self._by_shape.values()]
+
+    def __call__(self, path: Path, image: np.ndarray, protection_radius_m: float | None, zones: "ZoneChoice"):
+        """(geometry, detections, the zone's words) of one frame."""
+        geometry, segmenter = self.geometry(path, image)
+        radius, text = zones.for_frames(geometry) if protection_radius_m is None else (protection_radius_m, "")
+        try:
+            if isinstance(geometry, PolarFrame):
+                detections, _ = segmenter.segment_ping(image, geometry.beam_angles_rad.astype(np.float32),
+                                                       geometry.min_range_m, geometry.range_resolution_m, radius)
+            else:
+                detections, _ = segmenter.segment(geometry.to_fan(image), radius)
+        except FrameGeometryError as exc:
+            raise FramesError(f"{path}: {exc}") from None
+        return geometry, detections, text
 
 
 @dataclass(frozen=True)
@@ -123,28 +173,30 @@ class ZoneChoice:
 def segment_folder(folder: str | Path, layout: FrameLayout, out: str | Path, params: SegmentationParams,
                    zones: ZoneChoice = ZoneChoice(), overlays: bool = False,
                    say: Callable[[str], None] = print) -> dict:
+    """A folder of frames, or a sonar recording (83B, ARIS, an Oculus stream, sonarnav's own),
+    each frame or ping with its own geometry."""
+    if Path(folder).is_file():
+        return segment_recording(folder, out, params, zones, overlays, say)
     frames = list_frames(folder)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if overlays:
         (out / "overlays").mkdir(exist_ok=True)
-    geometry = geometry_for(frames, layout)
-    segmenter = Segmenter(geometry.fan, params)
-    say(f"  {len(frames)} frames of {geometry.shape[1]}x{geometry.shape[0]} px: {geometry.describe()}")
-    protection_radius_m, zone_text = zones.for_frames(geometry)
-    say(f"  {zone_text}")
+    segment = FrameSegmenter(frames, layout, params)
     transposed = layout.polar == "ranges"  # the frame's own pixels are (sample, beam)
     rows_written = 0
+    seen = set()
+    zone_texts = []
     with open(out / "detections.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(CSV_FIELDS)
         for i, path in enumerate(frames):
             image = read_frame(path, layout)
-            try:
-                fan = geometry.to_fan(image)
-            except FrameGeometryError as exc:
-                raise FramesError(f"{path}: {exc}") from None
-            detections, _ = segmenter.segment(fan, protection_radius_m)
+            geometry, detections, zone_text = segment(path, image, None, zones)
+            if image.shape not in seen:
+                seen.add(image.shape)
+                say(f"  frames of {image.shape[1]}x{image.shape[0]} px: {geometry.describe()}; {zone_text}")
+                zone_texts.append(zone_text)
             for d in detections:
                 w.writerow(detection_row(path.name, d, geometry, transposed))
                 rows_written += 1
@@ -153,7 +205,53 @@ def segment_folder(folder: str | Path, layout: FrameLayout, out: str | Path, par
             if (i + 1) % 100 == 0:
                 say(f"  {i + 1}/{len(frames)} frames, {rows_written} detections")
     return {"frames": len(frames), "detections": rows_written, "csv": str(out / "detections.csv"),
-            "geometry": geometry.describe(), "zone": zone_text}
+            "geometry": "; ".join(g.describe() for g in segment.sizes()), "zone": "; ".join(zone_texts)}
+
+
+def segment_recording(path: str | Path, out: str | Path, params: SegmentationParams, zones: ZoneChoice = ZoneChoice(),
+                      overlays: bool = False, say: Callable[[str], None] = print) -> dict:
+    """A sonar recording's pings, each with the geometry it carries (beams' bearings, start
+    range, range resolution), as the segmentation service sees them; overlays are the pings as
+    beams x samples (rows the beams, port first)."""
+    from ..field.recorder import RecordingError, read_pings
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if overlays:
+        (out / "overlays").mkdir(exist_ok=True)
+    by_geometry: dict[tuple, tuple] = {}
+    rows_written = pings = 0
+    zone_texts = []
+    try:
+        with open(out / "detections.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(CSV_FIELDS)
+            for _, ping in read_pings(path):
+                image = ping.intensities
+                key = (image.shape, ping.beam_angles_rad.tobytes(), ping.start_range_m, ping.range_resolution_m)
+                if key not in by_geometry:
+                    geometry = PolarFrame(image.shape, ping.beam_angles_rad.astype(np.float64), ping.max_range_m,
+                                          ping.start_range_m, ping.range_resolution_m)
+                    radius, text = zones.for_frames(geometry)
+                    by_geometry[key] = (geometry, Segmenter(geometry.fan, params), radius)
+                    say(f"  pings of {image.shape[0]} beams x {image.shape[1]} samples: {geometry.describe()}; {text}")
+                    zone_texts.append(text)
+                geometry, segmenter, radius = by_geometry[key]
+                detections, _ = segmenter.segment_ping(image, ping.beam_angles_rad, ping.start_range_m,
+                                                       ping.range_resolution_m, radius)
+                name = f"ping_{pings:06d}"
+                for d in detections:
+                    w.writerow(detection_row(name, d, geometry))
+                    rows_written += 1
+                if overlays:
+                    cv2.imwrite(str(out / "overlays" / f"{name}.png"), draw(image, geometry, detections))
+                pings += 1
+                if pings % 100 == 0:
+                    say(f"  {pings} pings, {rows_written} detections")
+    except RecordingError as exc:
+        raise FramesError(str(exc)) from None
+    return {"frames": pings, "detections": rows_written, "csv": str(out / "detections.csv"),
+            "geometry": "; ".join(g.describe() for g, _, _ in by_geometry.values()), "zone": "; ".join(zone_texts)}
 
 
 def detection_row(name: str, d, geometry, transposed: bool = False) -> list:

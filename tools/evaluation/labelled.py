@@ -127,10 +127,13 @@ def visible(obstacles_vehicle, sector_rad: float, max_range_m: float, rays: int 
 
 
 def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, max_frames: int | None = None,
-                  time_limit_s: float | None = None, say: Callable[[str], None] = print) -> dict:
+                  time_limit_s: float | None = None, polar: bool = False, say: Callable[[str], None] = print) -> dict:
     """Runs the scenario in-process and writes every `every`-th ping as out/frames/NNNNNN.png,
     its mask as out/masks/NNNNNN.png, out/geometry.json (the fan, as `segment` and `eval
-    frames` take it) and out/poses.csv (each frame's true pose, for persistence in the world)."""
+    frames` take it) and out/poses.csv (each frame's true pose, for persistence in the world).
+    `polar`: the pings as the sonar made them, beams x samples (each row a beam, port first), and
+    their masks sampled from the fan's at each sample's centre: what the segmentation service
+    sees, and where it tells the seabed from what stands up from it."""
     if every < 1:
         raise frames_mod.FramesError(f"--every must be at least 1, not {every}")
     out = Path(out)
@@ -140,6 +143,7 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
     geometry = FanGeometry(max_range_m=sonar.max_range_m, half_angle_rad=sonar.sector_rad / 2)
     convert = ScanConverter(geometry)
     state = {"truth": None, "pings": 0, "written": 0, "objects": 0}
+    sample_pixel = None  # polar: each sample's fan pixel (row, col)
     poses = [("frame", "stamp_s", "x_m", "y_m", "heading_rad")]  # the true pose of each frame
 
     def on_truth(msg):
@@ -162,7 +166,20 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
         mask = obstacle_mask(geometry, local)
         mask = np.where(mask > 0, mask, walls)
         name = f"{msg.ping_number:06d}.png"
-        cv2.imwrite(str(out / "frames" / name), fan)
+        if polar:
+            nonlocal sample_pixel
+            if sample_pixel is None:
+                n_beams, n_bins = msg.intensities.shape
+                ranges = (np.arange(n_bins) + 0.5) * msg.range_resolution_m
+                angles = np.asarray(msg.beam_angles_rad, float)[:, None]
+                xy = np.stack([ranges[None, :] * np.sin(angles), ranges[None, :] * np.cos(angles)], axis=-1)
+                rc = np.rint(geometry.vehicle_to_pixel(xy)).astype(int)
+                sample_pixel = (np.clip(rc[..., 0], 0, geometry.rows - 1), np.clip(rc[..., 1], 0, geometry.cols - 1))
+            mask = mask[sample_pixel]
+            # an object smaller than a sample may fall between samples' centres: the labeller sees none
+            cv2.imwrite(str(out / "frames" / name), msg.intensities)
+        else:
+            cv2.imwrite(str(out / "frames" / name), fan)
         cv2.imwrite(str(out / "masks" / name), mask)
         poses.append((name, f"{msg.stamp_s:.3f}", f"{t.x_m:.4f}", f"{t.y_m:.4f}", f"{t.heading_rad:.6f}"))
         state["written"] += 1
@@ -178,6 +195,8 @@ def export_frames(sc: scenario_mod.Scenario, out: str | Path, every: int = 5, ma
     layout = {"sector_deg": round(math.degrees(sonar.sector_rad), 6), "range_m": sonar.max_range_m,
               "resolution_m": geometry.resolution_m,
               "classes": {str(k): v for k, v in CLASS_NAMES.items() if k == OBSTACLE_CLASS or sc.walls}}
+    if polar:
+        layout.update(polar="beams", beam_angles_deg=[round(float(a), 6) for a in np.degrees(sonar.beam_angles_rad)])
     (out / "geometry.json").write_text(json.dumps(layout, indent=1) + "\n")
     (out / "poses.csv").write_text("".join(",".join(row) + "\n" for row in poses))
     (out / "masks" / "classes.txt").write_text("".join(f"{k} {v}\n" for k, v in layout["classes"].items()))
@@ -349,64 +368,105 @@ def read_poses(path: str | Path) -> dict[str, tuple[float, float, float, float]]
     return poses
 
 
+def yolo_mask(path: Path, shape: tuple[int, int]) -> np.ndarray:
+    """A YOLO label file (`class cx cy w h` per line, normalised to the image) as a mask of the
+    image's `shape`: each box filled with its class + 1 (0 stays the background), clipped to the
+    image (boxes may run past its edge)."""
+    h, w = shape
+    mask = np.zeros(shape, np.uint8)
+    for n, line in enumerate(path.read_text().splitlines(), 1):
+        parts = line.split("#")[0].split()
+        if not parts:
+            continue
+        try:
+            cls, cx, cy, bw, bh = int(parts[0]), *(float(v) for v in parts[1:5])
+            if len(parts) != 5 or not 0 <= cls < 255 or min(bw, bh) < 0:
+                raise ValueError
+        except ValueError:
+            raise frames_mod.FramesError(f"{path}:{n}: not a YOLO box (class cx cy w h, normalised): "
+                                         f"{line.strip()!r}") from None
+        r0, r1 = int(math.floor((cy - bh / 2) * h)), int(math.ceil((cy + bh / 2) * h))
+        c0, c1 = int(math.floor((cx - bw / 2) * w)), int(math.ceil((cx + bw / 2) * w))
+        mask[max(0, r0):max(0, min(h, r1)), max(0, c0):max(0, min(w, c1))] = cls + 1
+    return mask
+
+
+def _label_of(masks: Path, frame: Path) -> tuple[Path, str] | None:
+    """The frame's label: a PNG mask of its name, or a YOLO box file of its stem."""
+    for candidate, kind in ((masks / frame.name, "mask"), (masks / f"{frame.stem}.txt", "yolo")):
+        if candidate.exists():
+            return candidate, kind
+    return None
+
+
 def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, params: SegmentationParams,
                 tolerance_m: float = 0.2, within_m: float | None = None,
                 zones: frames_mod.ZoneChoice = frames_mod.ZoneChoice(), persistence: Persistence | None = None,
                 poses: dict | None = None, say: Callable[[str], None] = print) -> dict:
+    """Scores the segmentation on labelled frames: PNG masks (one value per class) or YOLO box
+    files (`class cx cy w h`, the common format of published FLS sets; class c scored as c + 1),
+    in `masks`, named as the frames. Frames of different sizes each have their geometry."""
     frames = frames_mod.list_frames(folder)
     masks = Path(masks)
     if not masks.is_dir():
-        raise frames_mod.FramesError(f"{masks}: not a folder of masks")
-    missing = [p.name for p in frames if not (masks / p.name).exists()]
+        raise frames_mod.FramesError(f"{masks}: not a folder of masks or YOLO labels")
+    labels = {p: _label_of(masks, p) for p in frames}
+    missing = [p.name for p, label in labels.items() if label is None]
     if missing:
-        raise frames_mod.FramesError(f"{len(missing)} frame(s) have no mask of the same name in {masks}, "
-                                     f"e.g. {missing[0]}")
-    geometry = frames_mod.geometry_for(frames, layout)
+        raise frames_mod.FramesError(f"{len(missing)} frame(s) have no mask of the same name nor a YOLO .txt of the "
+                                     f"same stem in {masks}, e.g. {missing[0]}")
     transposed = layout.polar == "ranges"  # frame and mask are (sample, beam): turned as segment turns them
-    segmenter = Segmenter(geometry.fan, params)
-    say(f"  {len(frames)} frames: {geometry.describe()}")
-    protection_radius_m, zone_text = zones.for_frames(geometry)
-    say(f"  {zone_text}")
-    tolerance_px = tolerance_m / geometry.resolution_m
+    segment = frames_mod.FrameSegmenter(frames, layout, params)
     if poses is not None:
         unposed = [p.name for p in frames if p.name not in poses]
         if unposed:
             raise frames_mod.FramesError(f"{len(unposed)} frame(s) have no pose, e.g. {unposed[0]}")
-    persist = PersistenceFilter(persistence, geometry.fan) if persistence else None
-    edge = None
+    persist = None
+    edges: dict[tuple, np.ndarray] = {}
     by_class: dict[int, ClassTally] = {}
     scores: list[FrameScore] = []
+    zone_texts = []
     inter = union = 0
     out = Path(out)
     (out / "examples").mkdir(parents=True, exist_ok=True)
     examples = []
     for i, path in enumerate(frames):
         image = frames_mod.read_frame(path, layout)
-        mask = cv2.imread(str(masks / path.name), cv2.IMREAD_GRAYSCALE)
-        if mask is None:
-            raise frames_mod.FramesError(f"{masks / path.name}: not a readable image")
+        label, kind = labels[path]
+        if kind == "yolo":
+            mask = yolo_mask(label, cv2.imread(str(path), cv2.IMREAD_GRAYSCALE).shape)
+        else:
+            mask = cv2.imread(str(label), cv2.IMREAD_GRAYSCALE)
+            if mask is None:
+                raise frames_mod.FramesError(f"{label}: not a readable image")
         if transposed:
             mask = mask.T.copy()
         if mask.shape != image.shape:
             raise frames_mod.FramesError(f"{path.name}: the mask is {mask.shape[1]}x{mask.shape[0]} px, the frame "
                                          f"{image.shape[1]}x{image.shape[0]}")
-        detections, _ = segmenter.segment(geometry.to_fan(image), protection_radius_m)
-        if persist is not None:
+        geometry, detections, zone_text = segment(path, image, None, zones)
+        if image.shape not in edges:
+            edges[image.shape] = fan_edge(geometry, image.shape)
+            say(f"  frames of {image.shape[1]}x{image.shape[0]} px: {geometry.describe()}; {zone_text}")
+            zone_texts.append(zone_text)
+        if persistence is not None:
+            if persist is None or persist.fan != geometry.fan:  # (a new geometry starts the tracks anew)
+                persist = PersistenceFilter(persistence, geometry.fan)
             pose = poses[path.name] if poses else None
             detections = persist(detections, pose[0] if pose else i * persistence.frame_period_s,
                                  pose[1:] if pose else None)
-        if edge is None:
-            edge = fan_edge(geometry, image.shape)
-        score, i_px, u_px = score_frame(path.name, detections, mask, geometry, tolerance_px, by_class, within_m, edge)
+        tolerance_px = tolerance_m / geometry.resolution_m
+        score, i_px, u_px = score_frame(path.name, detections, mask, geometry, tolerance_px, by_class, within_m,
+                                        edges[image.shape])
         inter, union = inter + i_px, union + u_px
         scores.append(score)
         badness = len(score.missed) + len(score.false_alarms)
         if badness:
-            examples.append((badness, i, path, image, score, detections))
+            examples.append((badness, i, path, image, score, detections, geometry))
             examples = sorted(examples, key=lambda e: (-e[0], e[1]))[:EXAMPLES]
         if (i + 1) % 100 == 0:
             say(f"  {i + 1}/{len(frames)} frames")
-    for _, _, path, image, score, detections in examples:
+    for _, _, path, image, score, detections, geometry in examples:
         drawn = draw_score(image, geometry, score, detections)
         cv2.imwrite(str(out / "examples" / f"{path.stem}.jpg"), drawn.transpose(1, 0, 2).copy() if transposed else drawn,
                     [cv2.IMWRITE_JPEG_QUALITY, 90])  # pictures to look at, a tenth of a PNG's size
@@ -417,8 +477,10 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
     whole_found = sum(t.whole_found for t in by_class.values())
     n_det = sum(s.detections for s in scores)
     n_fa = sum(len(s.false_alarms) for s in scores)
+    on_objects = n_det - n_fa
     result = {
-        "frames": len(frames), "geometry": geometry.describe(), "zone": zone_text, "tolerance_m": tolerance_m,
+        "frames": len(frames), "geometry": "; ".join(g.describe() for g in segment.sizes()),
+        "zone": "; ".join(dict.fromkeys(zone_texts)), "tolerance_m": tolerance_m,
         "within_m": within_m, "contrast_min": params.contrast_min,
         "persistence": None if persistence is None else
         f"{persistence.hits} of {persistence.of} frames ({'world' if poses else 'sonar'} frame), at once within "
@@ -427,7 +489,9 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
         "whole_objects": whole, "whole_found": whole_found, "whole_recall": whole_found / whole if whole else None,
         "recall_by_range": {f"{lo:g}-{hi:g} m": (band[1] / band[0] if band[0] else None)
                             for lo, hi, band in _bands(by_class)},
+        "recall_within_10_m": _recall_within(by_class, 10.0),
         "detections": n_det, "false_alarms": n_fa, "false_alarms_per_frame": n_fa / len(frames),
+        "detections_per_found_object": on_objects / found if found else None,
         "precision": (n_det - n_fa) / n_det if n_det else None, "pixel_iou": inter / union if union else None,
         "pixel_intersection_px": inter, "pixel_union_px": union,
         "by_class": {names.get(v, str(v)): {"value": v, "objects": t.objects, "found": t.found,
@@ -439,6 +503,13 @@ def eval_frames(folder: str | Path, masks: str | Path, layout, out: str | Path, 
     (out / "result.json").write_text(json.dumps(result, indent=1) + "\n")
     (out / "report.md").write_text(report(result))
     return result
+
+
+def _recall_within(by_class: dict[int, ClassTally], range_m: float) -> float | None:
+    """Recall of the objects within `range_m` (a band edge): those the boat must not miss."""
+    counts = [sum(t.by_band.get(hi, [0, 0])[k] for t in by_class.values() for hi in RANGE_BANDS_M if hi <= range_m)
+              for k in (0, 1)]
+    return counts[1] / counts[0] if counts[0] else None
 
 
 def _bands(by_class: dict[int, ClassTally]):
@@ -478,11 +549,12 @@ def report(r: dict) -> str:
              f"or within {r['tolerance_m']:g} m of it"
              + (f"; objects and detections beyond {r['within_m']:g} m are not scored." if r["within_m"] else ".")
              + f" Contrast test: {r['contrast_min']:g} (0: off). Persistence: {r['persistence'] or 'off'}.", "",
-             "| objects | found | recall | recall, objects wholly in view | detections | false alarms per frame | "
-             "precision | pixel IoU |",
-             "|---|---|---|---|---|---|---|---|",
-             f"| {r['objects']} | {r['found']} | {_fmt(r['recall'])} | {_fmt(r['whole_recall'])} "
-             f"({r['whole_objects']}) | {r['detections']} | {r['false_alarms_per_frame']:.3f} | "
+             "| objects | found | recall | recall within 10 m | recall, objects wholly in view | detections | "
+             "false alarms per frame | detections per found object | precision | pixel IoU |",
+             "|---|---|---|---|---|---|---|---|---|---|",
+             f"| {r['objects']} | {r['found']} | {_fmt(r['recall'])} | {_fmt(r['recall_within_10_m'])} | "
+             f"{_fmt(r['whole_recall'])} ({r['whole_objects']}) | {r['detections']} | "
+             f"{r['false_alarms_per_frame']:.3f} | {_fmt(r['detections_per_found_object'], '.2f')} | "
              f"{_fmt(r['precision'])} | {_fmt(r['pixel_iou'])} |", "",
              "An object not wholly in view touches the fan's sides or arcs: the sector or the window cuts it.", "",
              "Recall by range: " + ", ".join(f"{band} {_fmt(v)}" for band, v in r["recall_by_range"].items()) + ".",
@@ -529,12 +601,12 @@ def clutter_study(out: str | Path, scenario: str = "harbour-clutter", every: int
         for run, seed in enumerate(seeds):
             sc = dataclasses.replace(base, seed=seed)
             where = Path(tmp) / f"set-{seed}"
-            exported = export_frames(sc, where, every=every, max_frames=max_frames, say=say)
+            exported = export_frames(sc, where, every=every, max_frames=max_frames, polar=True, say=say)
             exported_frames += exported["frames"]
             exported_objects += exported["objects"]
             say(f"  seed {seed}: exported {exported['frames']} frames, {exported['objects']} labelled objects")
-            layout = frames_mod.FrameLayout(sector_deg=exported["layout"]["sector_deg"],
-                                            max_range_m=exported["layout"]["range_m"])
+            layout = frames_mod.FrameLayout(max_range_m=exported["layout"]["range_m"], polar="beams",
+                                            beam_angles_deg=tuple(exported["layout"]["beam_angles_deg"]))
             poses = read_poses(where / "poses.csv")
             for name, contrast_min, persist in CLUTTER_VARIANTS:
                 for scope in (within_m, None):

@@ -322,14 +322,15 @@ def _say(quiet: bool, text: str) -> None:
 def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "asv1", quiet: bool = False,
         startup_timeout_s: float = 120.0, viewer_url: str = "", faults: list[tuple[str, float]] = (),
         link: tuple[str, ...] = (), sonar_83b: bool = False, instruments: tuple[str, ...] = (),
-        instrument_faults: tuple[str, ...] = (), sonar_oculus: bool = False) -> dict:
+        instrument_faults: tuple[str, ...] = (), sonar_oculus: bool = False, sonar_file: str = "") -> dict:
     """Run a scenario; `faults` are (service, simulated time) pairs: that service gets a
     SIGKILL then (a fault drill: the launcher restarts it as systemd would). `link`: more
     endpoints for the router to listen on, for a shore station to connect to. `sonar_83b`:
     the simulated head ("sonar-head") sends its pings as 83B datagrams over UDP, as
     DeltaT.exe does, and the sonar service publishes what it receives. `sonar_oculus`: the
     head is an Oculus M-series on TCP (its status broadcast on UDP), the sonar service its
-    client. `instruments`
+    client. `sonar_file`: the sonar service plays a recording (83B, ARIS, an Oculus stream) as
+    the boat's sonar, over and over, while the world and the boat are simulated. `instruments`
     (tools/field/hil.py): the GPS, heading and thrusters speak their real protocols, and
     their adapters run with deploy/boat's configuration files; `instrument_faults` make them
     misbehave ("KIND@T0-T1", simulated seconds; services/plant/faults.py)."""
@@ -359,6 +360,14 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                                         runtime=replace(head.runtime, instance="sonar-head"))
         client = replace(head.params.oculus, address="auto", status_listen=f"127.0.0.1:{udp}", tcp_port=tcp)
         configs["sonar"] = replace(head, params=replace(head.params, source="oculus", oculus=client))
+    if sonar_file:
+        if sonar_83b or sonar_oculus:
+            raise ConfigError("--sonar-file and --sonar-83b or --sonar-oculus: one sonar at a time")
+        head, path = configs["sonar"], str(Path(sonar_file).resolve())
+        try:
+            configs["sonar"] = replace(head, params=replace(head.params, source="file", path=path, loop=True))
+        except ValueError as exc:
+            raise ConfigError(f"--sonar-file: {exc}") from None
     if instrument_faults and not instruments:
         raise ConfigError("--instrument-fault needs --instruments (the instruments that misbehave)")
     for text in instrument_faults:
