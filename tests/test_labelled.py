@@ -178,8 +178,8 @@ def test_the_clutter_study_scores_each_filter_on_the_same_frames(tmp_path):
         assert both["false_alarms_per_frame"] <= min(contrast["false_alarms_per_frame"],
                                                       persist["false_alarms_per_frame"])
         assert both["recall"] <= min(contrast["recall"], persist["recall"]) <= neither["recall"]
-    # the frames are the pings as the sonar made them, segmented as the boat does: the shadow test
-    # keeps the seabed's texture out, where a threshold alone took several patches a frame
-    assert rows[("neither", None)]["false_alarms_per_frame"] < 1.0
+    # the frames are the pings as the sonar made them; harbour-clutter's seabed (where the beam
+    # meets it, 25-30 m) gives patches a threshold takes, the scenario's shadow test being off
+    assert rows[("neither", None)]["false_alarms_per_frame"] > 3
     assert "| both | within 25 m |" in (tmp_path / "study.md").read_text()
     assert (tmp_path / "report.md").exists()

@@ -151,4 +151,4 @@ def test_replay_refuses_a_file_that_is_not_pings(tmp_path):
                            "--connect", f"tcp/127.0.0.1:{free_port()}"], capture_output=True, text=True,
                           timeout=60, env=child_env(tmp_path))
     assert proc.returncode == 2, proc.stderr
-    assert "neither an 83B file nor a sonarnav recording" in proc.stderr
+    assert "not a sonar recording sonarnav reads" in proc.stderr and "nor a sonarnav recording" in proc.stderr
