@@ -260,8 +260,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="the router (default tcp/127.0.0.1:7447)")
     rec.add_argument("--duration", type=float, help="stop after this many seconds")
     rp = sub.add_parser("replay", help="publish a recorded ping file at the pace it was recorded",
-                        description="Reads an 83B file (DeltaT.exe's) or a `sonarnav record` file and publishes its "
-                        "pings on sonarnav/VEHICLE/sensors/sonar/ping, stamped with the time they go out.")
+                        description="Reads an 83B file (DeltaT.exe's), an ARIS .aris file, a captured Oculus TCP stream "
+                        "or a `sonarnav record` file, each with the geometry it carries, and publishes its pings on "
+                        "sonarnav/VEHICLE/sensors/sonar/ping at their recorded pace (an Oculus stream of version-1 "
+                        "pings, which carry no time in seconds, at 10 a second), stamped with the time they go out.")
     rp.add_argument("file")
     rp.add_argument("--vehicle", default="asv1")
     rp.add_argument("--connect", action="append", metavar="ENDPOINT",
