@@ -85,7 +85,8 @@ class ShadowTest:
         # lightens parts of a shadow that are still one
         self.shadow = (ratio <= ratio_max + SHADOW_EXTENT_SLACK).astype(np.uint8)
         self._strict = ratio <= ratio_max
-        self._level, self._filtered, self._ratio_max = seabed.level, filtered, ratio_max
+        self._level, self._sums, self._ratio_max = seabed.level, sums, ratio_max
+        self._level_sums = np.concatenate([[0.0], np.cumsum(seabed.level)])
         self._seabed_min, self._res = seabed_min, range_resolution_m
         # the darkest stretch starting from `lead` to `lead + reach` bins behind each sample (an
         # erosion anchored at its first cell takes the minimum over the cells after it)
@@ -135,11 +136,9 @@ class ShadowTest:
                 continue
             # lit seabed for LIT_BEFORE_M in front: not a dark patch, nor a piece of a longer shadow
             first = np.maximum(near[lit] - int(round(LIT_BEFORE_M / self._res)), 0)
-            sums = np.concatenate([np.zeros((len(beams), 1)), np.cumsum(self._filtered[beams], axis=1)], axis=1)
-            rows = np.arange(len(beams))
-            before = float(((sums[rows, near[lit]] - sums[rows, first]) / np.maximum(near[lit] - first, 1)).mean())
-            level_sums = np.concatenate([[0.0], np.cumsum(self._level)])
-            level = float(((level_sums[near[lit]] - level_sums[first]) / np.maximum(near[lit] - first, 1)).mean())
+            span = np.maximum(near[lit] - first, 1)
+            before = float(((self._sums[beams, near[lit]] - self._sums[beams, first]) / span).mean())
+            level = float(((self._level_sums[near[lit]] - self._level_sums[first]) / span).mean())
             if before < LIT_MIN * level:
                 continue
             box = (int(beams.min()), int(beams.max()) + 1, int(starts.min()), int(near[lit].max()))
