@@ -7,7 +7,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "services"
 CORES = sorted(ROOT.glob("*/core.py")) + [ROOT / "planner" / "astar.py", ROOT / "sonar" / "beams.py", ROOT / "estimator" / "nmea.py", ROOT / "estimator" / "kalman.py", ROOT / "geometry.py", ROOT / "fan.py",
-                                           ROOT / "evaluation.py"]
+                                           ROOT / "evaluation.py", ROOT / "monitor" / "rotation.py",
+                                           ROOT / "monitor" / "chart.py"]
 FORBIDDEN = {"zenoh", "rerun", "time", "datetime", "socket", "os", "threading", "subprocess", "asyncio"}
 
 

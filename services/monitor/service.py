@@ -1,12 +1,15 @@
 """monitor: subscribes to the bus and logs every frame to Rerun — the sonar fan with the
-segmented obstacles, protection zones and A* path; the world map; time series of heading,
-psi_r, HeadRef, thrust and the inoffensive distance (eq. 12, from the simulator's truth).
-Writes an .rrd file, streams to a Rerun viewer, or both. Timelines use message stamps."""
+segmented obstacles, protection zones, A* path, range rings and the planner's state; the
+world view and the chart (the harbour, the boat, its path, tracks and AIS vessels); time
+series of heading, references, thrust, clearance and processing times; the planner's and
+guidance's states. Writes an .rrd file cut into parts and bounded in total, streams to a
+Rerun viewer, or both. Timelines use message stamps. The layout and colours are in layout.py."""
 
 from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,20 +18,17 @@ import numpy as np
 
 from ...schemas import keys as K
 from ...schemas import messages as m
-from ..estimator.core import local_to_latlon
+from ..estimator.core import EARTH_RADIUS_M
 from ..evaluation import WallClearance, inoffensive_distance
 from ..fan import FanGeometry, ScanConverter
 from ..runtime import Service
+from . import layout
+from .chart import read_chart
+from .layout import (ACTIVE_WP, ESTIMATE, GOAL, GRID, LAND, OBSTACLE, PATH, PREVIOUS_WP, PROTECTION, START,
+                     STATE_TEXT, TIMELINE, VEHICLE, VESSEL)
+from .rotation import Part, next_part, parts_of, should_rotate, to_drop
 
 log = logging.getLogger("sonarnav")
-
-TIMELINE = "sim_time"
-
-
-def rgba(r: int, g: int, b: int) -> int:
-    """A colour packed as 0xRRGGBBAA, which Rerun takes as it is (a tuple it converts on each
-    call: 70 µs)."""
-    return (r << 24) | (g << 16) | (b << 8) | 0xFF
 
 
 def rgba_each(colours: list[int]) -> np.ndarray:
@@ -36,16 +36,6 @@ def rgba_each(colours: list[int]) -> np.ndarray:
     return np.array(colours, dtype=np.uint32)
 
 
-CURRENT_WP = rgba(255, 220, 0)
-PREVIOUS_WP = rgba(255, 0, 255)
-OBSTACLE = rgba(230, 40, 40)
-PROTECTION = rgba(120, 230, 120)
-VEHICLE = rgba(40, 120, 255)
-ESTIMATE = rgba(0, 200, 200)
-AIS = rgba(255, 140, 0)  # other vessels, where their AIS reports put them
-GOAL = rgba(0, 255, 0)
-START = rgba(200, 200, 200)
-ACTIVE_WP = rgba(255, 128, 0)
 # The plots' values are sent a line at a time (Rerun's send_columns), at most this long (wall
 # time) after they came or once this many wait: logged one by one, at 80 µs each, they were a
 # third of the monitor's work at a high --speed. A live viewer's plots lag by as much.
@@ -68,41 +58,27 @@ class MonitorParams:
     fan_telemetry_hz: float = 0.0
     # on the shore: show the boat's JPEG fan images (telemetry/sonar/fan), not raw pings
     remote: bool = False
+    # the harbour on the chart without the internet: a GeoJSON file of quays, pontoons, marks
+    chart_path: str = ""
+    plot_window_s: float = 0.0  # the plots show the whole run (0) or this many seconds to the cursor
+    # the recording in parts: a new file past this size or age (0: no limit) ...
+    part_max_mb: float = 500.0
+    part_max_s: float = 3600.0
+    # ... and the oldest parts deleted past this total size or age (0: no limit): a day of files
+    keep_mb: float = 0.0
+    keep_s: float = 86400.0
 
     def __post_init__(self):
         if not (self.recording_path or self.viewer_url):
             raise ValueError("set recording_path, viewer_url or both")
         if not (1 <= self.jpeg_quality <= 100):
             raise ValueError("jpeg_quality must be in 1..100")
-
-
-def free_path(path: str) -> str:
-    """`path`, or path-1, path-2 ... if it exists: a restarted monitor keeps what came before."""
-    p = Path(path)
-    n = 0
-    while p.exists():
-        n += 1
-        p = Path(path).with_name(f"{Path(path).stem}-{n}{Path(path).suffix}")
-    return str(p)
-
-
-def blueprint():
-    """The default layout: the sonar view, the world map, and the time series."""
-    import rerun.blueprint as rrb
-
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(rrb.Spatial2DView(origin="sonar/fan", name="sonar view"),
-                         rrb.Tabs(rrb.Spatial3DView(origin="world", name="world (X east, Y north)"),
-                                  rrb.MapView(origin="map", name="chart (GPS track, goal, tracked obstacles)"))),
-            rrb.Vertical(rrb.TimeSeriesView(origin="plots/heading", name="heading ψ_b, ψ_r (deg)"),
-                         rrb.TimeSeriesView(origin="plots/guidance", name="HeadRef, SurgeRef"),
-                         rrb.TimeSeriesView(origin="plots/thrust", name="thrust commands"),
-                         rrb.TimeSeriesView(origin="plots", contents=["plots/inoffensive_distance_m"],
-                                            name="inoffensive distance (m)"),
-                         rrb.TimeSeriesView(origin="plots/planner", name="planner")),
-            column_shares=[3, 2]),
-        collapse_panels=False)
+        for name in ("plot_window_s", "part_max_mb", "part_max_s", "keep_mb", "keep_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be 0 (no limit) or more")
+        if self.keep_mb and self.part_max_mb and self.keep_mb < self.part_max_mb:
+            raise ValueError(f"keep_mb ({self.keep_mb:g}) must hold at least one part (part_max_mb, "
+                             f"{self.part_max_mb:g})")
 
 
 _UNIT_CIRCLE = np.column_stack([np.cos(np.linspace(0, 2 * math.pi, 48)), np.sin(np.linspace(0, 2 * math.pi, 48))])
@@ -115,6 +91,19 @@ def ellipse_outline(center, axes, orientation_rad) -> np.ndarray:
     # major axis along (sin o, cos o), minor along (cos o, -sin o)
     ux, uy = math.sin(orientation_rad), math.cos(orientation_rad)
     return _UNIT_CIRCLE @ np.array([[a * ux, a * uy], [b * uy, -b * ux]]) + (center[0], center[1])
+
+
+def wrap_deg(deg: float) -> float:
+    """An angle in -180..180 degrees, as the heading panel's axis shows it."""
+    return (deg + 180.0) % 360.0 - 180.0
+
+
+def planner_state(path: m.Path) -> str:
+    """What the planner is doing, in words, from its Path: the reason, or a path to the goal."""
+    if not path.path_found:
+        what = path.reason.replace("_", " ") if path.reason else "no path"
+        return f"{what}: following the previous waypoints"
+    return path.reason.replace("_", " ") if path.reason else "path to the goal"
 
 
 def _logger_name(key: str) -> str:
@@ -145,23 +134,33 @@ class Monitor(Service):
 
         self.rr = rr
         self.rec = rr.RecordingStream(params.application_id, recording_id=params.recording_id or None)
-        sinks = []
-        if params.recording_path:
-            self.recording_path = free_path(params.recording_path)
-            sinks.append(rr.FileSink(self.recording_path))
-        if params.viewer_url:
-            sinks.append(rr.GrpcSink(params.viewer_url))
-        self.rec.set_sinks(*sinks)
-        self.rec.send_blueprint(blueprint())
+        self.viewer_sink = rr.GrpcSink(params.viewer_url) if params.viewer_url else None
+        self.recording_path = ""
+        self.part_opened_s = time.time()
+        self.parts_dropped: list[str] = []
+        self.mb_dropped = 0.0
+        self.last_rotation_check = time.monotonic()
+        # what is logged once (static): logged again at the head of each new part
+        self.statics: dict[str, tuple] = {}
+        self.mission: m.Mission | None = None
         self.geometry = FanGeometry()
         self.scan = ScanConverter(self.geometry)
-        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._open_part()
+        self.chart_error = ""
+        if params.chart_path:
+            try:
+                self._log_chart(read_chart(params.chart_path))
+            except ValueError as exc:  # the monitor records all the same, without the chart
+                self.chart_error = str(exc)
+                log.error("monitor: %s; the chart shows no harbour", exc)
         self.truth_every = 1.0 / params.truth_rate_hz
         self.last_truth = -math.inf
         self.wall_clearance = WallClearance()
         self.walls_logged = False
         self.obstacles_logged: list | None = None  # what was last logged, to log it again only when it changes
         self.waypoint_logged: tuple | None = None
+        self.planner_state: str | None = None
+        self.guidance_state: str | None = None
         self.trail_truth: list[tuple[float, float]] = []
         self.trail_estimate: list[tuple[float, float]] = []
         self.last_trail = -math.inf
@@ -174,6 +173,94 @@ class Monitor(Service):
         self.plots: dict[str, tuple[list[float], list[float]]] = {}  # entity -> (times, values) not yet sent
         self.plots_waiting = 0
         self.plots_sent_at = time.monotonic()
+
+    # -- the recording, in parts ----------------------------------------------------------------
+    def _layout(self):
+        mission = self.mission
+        if mission is None:
+            return layout.blueprint(plot_window_s=self.params.plot_window_s)
+        return layout.blueprint(mission.start_m, mission.goal_m, self.params.plot_window_s)
+
+    def _open_part(self) -> None:
+        """Writes from now on to a new file (and the viewer, if any), headed by the layout and
+        everything logged once, so each part opens on its own."""
+        rr = self.rr
+        sinks = []
+        if self.params.recording_path:
+            self.recording_path = next_part(self.params.recording_path)
+            sinks.append(rr.FileSink(self.recording_path))
+        if self.viewer_sink is not None:
+            sinks.append(self.viewer_sink)
+        self.rec.set_sinks(*sinks)
+        self.part_opened_s = time.time()
+        self.rec.send_blueprint(self._layout())
+        if not self.statics:
+            self._log_fixtures()
+        else:
+            for entity, archetypes in self.statics.items():
+                self.rec.log(entity, *archetypes, static=True)
+        self.obstacles_logged = None  # what is logged on change only is logged again
+        self.waypoint_logged = None
+        self.planner_state = self.guidance_state = None
+
+    def _static(self, entity: str, *archetypes) -> None:
+        self.statics[entity] = archetypes
+        self.rec.log(entity, *archetypes, static=True)
+
+    def _log_fixtures(self) -> None:
+        """What every recording holds from its start: the axes, the legend, the plots' names
+        and colours, the sonar view's rings and bearing marks."""
+        rr = self.rr
+        self._static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+        self._static("legend", rr.TextDocument(layout.LEGEND, media_type="text/markdown"))
+        for s in layout.SERIES.values():
+            self._static(s.entity, rr.SeriesLines(colors=[s.color], widths=[s.width], names=[s.name]))
+        rings, ring_labels = layout.range_rings(self.geometry)
+        marks, mark_labels = layout.bearing_marks(self.geometry)
+        self._static("sonar/fan/grid/rings", rr.LineStrips2D([self._px(r) for r in rings], colors=GRID, radii=0.6,
+                                                             draw_order=5.0))
+        self._static("sonar/fan/grid/bearings", rr.LineStrips2D([self._px(b) for b in marks], colors=GRID, radii=0.6,
+                                                                draw_order=5.0))
+        ring_at = self._px(np.array([(0.4, float(label.split()[0]) - 0.3) for label in ring_labels]))
+        mark_at = self._px(np.array([b[1] * 0.97 for b in marks]))
+        self._static("sonar/fan/grid/labels", rr.Points2D(np.vstack([ring_at, mark_at]), radii=0.5, colors=GRID,
+                                                          labels=ring_labels + mark_labels, show_labels=True,
+                                                          draw_order=6.0))
+
+    def _rotate_if_due(self) -> None:
+        """At most once a second: a full part is closed and a new one opened; parts past the
+        total are deleted, and named in the status."""
+        p = self.params
+        if not self.recording_path or time.monotonic() - self.last_rotation_check < 1.0:
+            return
+        self.last_rotation_check = time.monotonic()
+        now = time.time()
+        try:
+            size = os.path.getsize(self.recording_path)
+        except OSError:
+            size = 0  # not written yet
+        if not should_rotate(size, self.part_opened_s, now, p.part_max_mb, p.part_max_s):
+            return
+        self._send_plots()
+        self.rec.flush(timeout_sec=1.0)
+        self._open_part()
+        parts = []
+        for path in parts_of(p.recording_path):
+            try:
+                st = os.stat(path)
+            except OSError:
+                continue
+            parts.append(Part(path, st.st_size, st.st_mtime))
+        for part in to_drop(parts, self.recording_path, now, p.keep_mb, p.keep_s):
+            try:
+                os.remove(part.path)
+            except OSError as exc:
+                log.warning("monitor: could not delete the old recording %s: %s", part.path, exc)
+                continue
+            self.parts_dropped.append(part.path)
+            self.mb_dropped += part.size_bytes / 1e6
+            log.info("monitor: deleted the old recording %s (%.0f MB) to stay within the kept total",
+                     part.path, part.size_bytes / 1e6)
 
     # -- helpers -----------------------------------------------------------------------------
     def _time(self, stamp_s: float) -> None:
@@ -206,6 +293,7 @@ class Monitor(Service):
         self.plots_sent_at = time.monotonic()
 
     def poll(self, now):
+        self._rotate_if_due()
         if self.plots_waiting and (self.plots_waiting >= PLOTS_AT_MOST
                                    or time.monotonic() - self.plots_sent_at >= PLOTS_EVERY_S):
             self._send_plots()
@@ -262,48 +350,57 @@ class Monitor(Service):
         obstacles = [self._px(ellipse_outline(o.center_m, o.semi_axes_m, o.orientation_rad)) for o in msg.obstacles]
         zones = [self._px(ellipse_outline(o.center_m, o.protection_semi_axes_m, o.orientation_rad))
                  for o in msg.obstacles]
-        self.rec.log("sonar/fan/obstacles", rr.LineStrips2D(obstacles, colors=OBSTACLE, radii=1.5))
+        self.rec.log("sonar/fan/obstacles", rr.LineStrips2D(obstacles, colors=OBSTACLE, radii=1.5, draw_order=10.0))
         self.rec.log("sonar/fan/protection", rr.LineStrips2D(zones, colors=PROTECTION, radii=1.5))
         self._plot("plots/segmentation/obstacles", len(msg.obstacles))
         self._plot("plots/segmentation/time_ms", msg.process_time_ms)
 
     def _log_perception_tracks(self, msg: m.Tracks):
-        """Each track where the tracker has it, with its id, and an arrow to where its
-        velocity takes it in 10 s (moving tracks in the obstacle colour)."""
+        """Each track where the tracker has it, ringed by its protection zone, with an arrow to
+        where its velocity takes it in 10 s; vessels (moving tracks) in their own colour and
+        named, piles unnamed (their labels would pile up into an unreadable cluster)."""
         rr = self.rr
         self._time(msg.stamp_s)
-        pos = [(t.x_m, t.y_m) for t in msg.tracks]
+        tracks = msg.tracks
+        pos = [(t.x_m, t.y_m) for t in tracks]
+        colors = rgba_each([VESSEL if t.moving else OBSTACLE for t in tracks])
+        labels = [f"#{t.id} vessel{' ' + t.encounter if t.encounter else ''}" if t.moving else "" for t in tracks]
+        zones = [ellipse_outline((t.x_m, t.y_m), t.protection_semi_axes_m, 0.0) for t in tracks]
         self.rec.log("world/tracks", rr.Arrows3D(
             origins=self._w(pos) if pos else np.zeros((0, 3)),
-            vectors=self._w([(10 * t.vx_m_s, 10 * t.vy_m_s) for t in msg.tracks]) if pos else np.zeros((0, 3)),
-            labels=[f"#{t.id}{' moving' if t.moving else ''}{' ' + t.encounter if t.encounter else ''}"
-                    for t in msg.tracks],
-            colors=rgba_each([OBSTACLE if t.moving else ESTIMATE for t in msg.tracks])))
-        self._plot("plots/tracks/moving", sum(t.moving for t in msg.tracks))
+            vectors=self._w([(10 * t.vx_m_s, 10 * t.vy_m_s) for t in tracks]) if pos else np.zeros((0, 3)),
+            labels=labels, show_labels=any(labels), colors=colors))
+        self.rec.log("world/tracks/zones", rr.LineStrips3D([self._w(z) for z in zones], colors=PROTECTION, radii=0.03))
+        self._plot("plots/tracks/moving", sum(t.moving for t in tracks))
         if self.mission is not None:
-            self.rec.log("map/obstacles", rr.GeoPoints(
-                lat_lon=self._geo(pos) if pos else np.zeros((0, 2)),
-                radii=[max(t.protection_semi_axes_m) for t in msg.tracks],
-                colors=rgba_each([OBSTACLE if t.moving else PROTECTION for t in msg.tracks])))
+            self.rec.log("map/tracks", rr.GeoPoints(lat_lon=self._geo(pos) if pos else np.zeros((0, 2)),
+                                                    radii=rr.Radius.ui_points(4.0), colors=colors))
+            self.rec.log("map/tracks/zones", rr.GeoLineStrings(lat_lon=[self._geo(z) for z in zones], colors=PROTECTION,
+                                                               radii=rr.Radius.ui_points(1.5)))
 
     def _log_planning_path(self, msg: m.Path):
         rr = self.rr
         self._time(msg.stamp_s)
         if msg.path_found:
-            self.rec.log("sonar/fan/path", rr.LineStrips2D([msg.sonar_path_px[:, ::-1] + 0.5], colors=CURRENT_WP,
-                                                           radii=1.5))
-            self.rec.log("world/waypoints/current", rr.Points3D(self._w(msg.waypoints_world_m), colors=CURRENT_WP,
-                                                                radii=0.15))
+            self.rec.log("sonar/fan/path", rr.LineStrips2D([msg.sonar_path_px[:, ::-1] + 0.5], colors=PATH, radii=1.5))
+            self.rec.log("world/waypoints/current", rr.Points3D(self._w(msg.waypoints_world_m), colors=PATH, radii=0.15))
             self.rec.log("world/waypoints/previous", rr.Clear(recursive=False))
         else:
             self.rec.log("sonar/fan/path", rr.Clear(recursive=False))
             self.rec.log("world/waypoints/previous", rr.Points3D(self._w(msg.waypoints_world_m), colors=PREVIOUS_WP,
                                                                  radii=0.2))
         goal = np.array(msg.goal_view_px, dtype=float)[::-1] + 0.5
-        self.rec.log("sonar/fan/goal", rr.Points2D([goal], colors=GOAL, radii=4))
-        self._plot("plots/planner/path_found", 1.0 if msg.path_found else 0.0)
+        self.rec.log("sonar/fan/goal", rr.Points2D([goal], colors=GOAL, radii=4, labels=["goal"], show_labels=True))
+        state = planner_state(msg)
+        self.rec.log("sonar/fan/state", rr.Points2D([(12.0, 24.0)], radii=0.5, colors=STATE_TEXT,
+                                                    labels=[f"planner: {state}"], show_labels=True, draw_order=20.0))
+        if state != self.planner_state:
+            self.planner_state = state
+            self.rec.log("states/planner", rr.StateChange(state=state))
         self._plot("plots/planner/time_ms", msg.plan_time_ms)
         self._plot("plots/planner/path_length_m", msg.path_length_m)
+        if msg.clearance_m >= 0:
+            self._plot("plots/planner/clearance_m", msg.clearance_m)
 
     def _log_mission_ack(self, msg: m.MissionAck):
         self._time(msg.stamp_s)
@@ -314,22 +411,37 @@ class Monitor(Service):
     # -- the world -----------------------------------------------------------------------------
     def _log_mission_current(self, msg: m.Mission):
         rr = self.rr
-        self.rec.log("world/goal", rr.Points3D(self._w(msg.goal_m), colors=GOAL, radii=msg.waypoint_radius_m,
-                                              labels=["goal"]), static=True)
-        self.rec.log("world/start", rr.Points3D(self._w(msg.start_m), colors=START, radii=0.2,
-                                               labels=["start"]), static=True)
+        first = self.mission is None or (msg.start_m, msg.goal_m) != (self.mission.start_m, self.mission.goal_m)
         self.mission = msg
-        self.rec.log("map/goal", rr.GeoPoints(lat_lon=self._geo(msg.goal_m), radii=msg.waypoint_radius_m,
-                                              colors=GOAL), static=True)
-        self.rec.log("map/start", rr.GeoPoints(lat_lon=self._geo(msg.start_m), radii=rr.Radius.ui_points(5.0),
-                                               colors=START), static=True)
+        self._static("world/goal", rr.Points3D(self._w(msg.goal_m), colors=GOAL, radii=msg.waypoint_radius_m,
+                                               labels=["goal"]))
+        self._static("world/start", rr.Points3D(self._w(msg.start_m), colors=START, radii=0.2, labels=["start"]))
+        self._static("map/goal", rr.GeoPoints(lat_lon=self._geo(msg.goal_m), radii=msg.waypoint_radius_m, colors=GOAL))
+        self._static("map/start", rr.GeoPoints(lat_lon=self._geo(msg.start_m), radii=rr.Radius.ui_points(5.0),
+                                               colors=START))
+        if first:  # the world view's camera over this run
+            self.rec.send_blueprint(self._layout())
 
     # -- the chart (Rerun's map view: WGS 84 latitude, longitude) ------------------------------
     def _geo(self, xy) -> np.ndarray:
         """World-frame points (m about the mission's origin) as (lat, lon)."""
         o = self.mission
-        return np.array([local_to_latlon(x, y, o.origin_lat_deg, o.origin_lon_deg)
-                         for x, y in np.asarray(xy, dtype=float).reshape(-1, 2)])
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        # local_to_latlon on every point at once (a track's zone is 48 points, ten tracks a ping)
+        lat = o.origin_lat_deg + np.degrees(xy[:, 1] / EARTH_RADIUS_M)
+        lon = o.origin_lon_deg + np.degrees(xy[:, 0] / (EARTH_RADIUS_M * math.cos(math.radians(o.origin_lat_deg))))
+        return np.column_stack([lat, lon])
+
+    def _log_chart(self, chart) -> None:
+        """The operator's chart of the harbour, drawn once."""
+        rr = self.rr
+        if chart.lines:
+            self._static("map/chart/lines", rr.GeoLineStrings(lat_lon=chart.lines, colors=LAND,
+                                                              radii=rr.Radius.ui_points(2.5)))
+        if chart.points:
+            self._static("map/chart/marks", rr.GeoPoints(lat_lon=chart.points, colors=LAND,
+                                                         radii=rr.Radius.ui_points(4.0)),
+                         rr.AnyValues(name=chart.point_labels))
 
     def _log_sensors_gps_fix(self, msg: m.GpsFix):
         rr = self.rr
@@ -348,7 +460,7 @@ class Monitor(Service):
         self._time(msg.stamp_s)
         # on the chart, where the vessel says it is, with its identity and speed
         self.rec.log(f"map/ais/{msg.mmsi}", rr.GeoPoints(lat_lon=[(msg.latitude_deg, msg.longitude_deg)],
-                                                        radii=rr.Radius.ui_points(5.0), colors=AIS),
+                                                        radii=rr.Radius.ui_points(5.0), colors=VESSEL),
                      rr.AnyValues(speed_m_s=msg.speed_m_s, course_deg=math.degrees(msg.course_rad) % 360.0,
                                   length_m=msg.length_m, ais_class=msg.ais_class))
 
@@ -367,13 +479,18 @@ class Monitor(Service):
             self.rec.log("world/obstacles", rr.LineStrips3D(circles, colors=OBSTACLE, radii=0.03))
         if msg.walls and not self.walls_logged:  # walls stand still: drawn once, as thick as they are
             self.walls_logged = True
-            lines = [self._w(np.vstack([w.points_m, w.points_m[:1]]) if w.closed else w.points_m) for w in msg.walls]
-            self.rec.log("world/walls", rr.LineStrips3D(lines, colors=OBSTACLE,
-                                                        radii=[w.thickness_m / 2 for w in msg.walls]), static=True)
+            outlines = [np.vstack([w.points_m, w.points_m[:1]]) if w.closed else w.points_m for w in msg.walls]
+            self._static("world/walls", rr.LineStrips3D([self._w(o) for o in outlines], colors=LAND,
+                                                        radii=[w.thickness_m / 2 for w in msg.walls]))
+            if self.mission is not None:  # the harbour on the chart, offline
+                self._static("map/walls", rr.GeoLineStrings(lat_lon=[self._geo(o) for o in outlines], colors=LAND,
+                                                            radii=rr.Radius.ui_points(2.5)))
+            else:
+                self.walls_logged = False  # drawn on the chart once the mission gives it an origin
         if msg.obstacles or msg.walls:
             ids = [inoffensive_distance(pos, msg.vehicle_radius_m, (o.x_m, o.y_m), o.radius_m) for o in msg.obstacles]
             self._plot("plots/inoffensive_distance_m", min(ids + [self.wall_clearance(msg)]))
-        self._plot("plots/heading/truth_deg", math.degrees(msg.heading_rad))
+        self._plot("plots/heading/truth_deg", wrap_deg(math.degrees(msg.heading_rad)))
         self._plot("plots/speed_m_s", msg.surge_m_s)
         self.trail_truth.append(pos)
         if msg.stamp_s - self.last_trail >= self.params.trajectory_every_s:
@@ -396,10 +513,13 @@ class Monitor(Service):
     def _log_control_guidance(self, msg: m.GuidanceCommand):
         rr = self.rr
         self._time(msg.stamp_s)
-        self._plot("plots/heading/psi_b_deg", math.degrees(msg.heading_rad))
-        self._plot("plots/heading/psi_r_deg", math.degrees(msg.psi_r_rad))
+        self._plot("plots/heading/psi_b_deg", wrap_deg(math.degrees(msg.heading_rad)))
+        self._plot("plots/heading/psi_r_deg", wrap_deg(math.degrees(msg.psi_r_rad)))
         self._plot("plots/guidance/head_ref", msg.head_ref)
         self._plot("plots/guidance/surge_ref", msg.surge_ref)
+        if msg.state != self.guidance_state:
+            self.guidance_state = msg.state
+            self.rec.log("states/guidance", rr.StateChange(state=msg.state.replace("_", " ")))
         if msg.active_waypoint >= 0 and msg.waypoint_m != self.waypoint_logged:  # (it stays in view till the next)
             self.waypoint_logged = msg.waypoint_m
             self.rec.log("world/waypoints/active", rr.Points3D(self._w(msg.waypoint_m), colors=ACTIVE_WP,
@@ -416,7 +536,12 @@ class Monitor(Service):
         self.rec.disconnect()
 
     def detail(self):
-        return {"logged": self.logged}
+        """Counters (the status carries numbers; the log names the files and the chart's fault)."""
+        detail = {"logged": self.logged, "recording_parts_dropped": len(self.parts_dropped),
+                  "recording_mb_dropped": self.mb_dropped}
+        if self.params.chart_path:
+            detail["chart_ok"] = 0.0 if self.chart_error else 1.0
+        return detail
 
 
 # It hears what it logs, and no more: a message it has no use for costs its receive all the
