@@ -47,12 +47,25 @@ def test_rerun_analytics_must_be_off_on_the_boat(tmp_path):
     assert any("analytics" in e for e in errors), errors
 
 
-def test_the_shipped_analytics_file_is_one_rerun_reads_as_off(tmp_path):
+@pytest.mark.parametrize("host", ["boat", "shore"])
+def test_the_shipped_analytics_file_is_one_rerun_reads_as_off(tmp_path, host):
     exe = Path(sys.executable).with_name("rerun")
     out = subprocess.run([str(exe), "analytics", "config"], capture_output=True, text=True, timeout=60,
-                         env={"XDG_CONFIG_HOME": str(DEPLOY / "boat" / "xdg"), "HOME": str(tmp_path),
+                         env={"XDG_CONFIG_HOME": str(DEPLOY / host / "xdg"), "HOME": str(tmp_path),
                               "PATH": "/usr/bin:/bin"})
     assert out.returncode == 0 and '"analytics_enabled": false' in out.stdout, out.stdout + out.stderr
+
+
+def test_rerun_analytics_must_be_off_for_the_shore_viewer(tmp_path):
+    d = tmp_path / "shore"
+    shutil.copytree(DEPLOY / "shore", d)
+    unit = d / "systemd" / "sonarnav-viewer.service"
+    unit.write_text(unit.read_text().replace("Environment=XDG_CONFIG_HOME=/etc/sonarnav/xdg\n", ""))
+    errors, _ = deploy.check(d)
+    assert any("analytics" in e and "sonarnav-viewer.service" in e for e in errors), errors
+    unit.unlink()
+    errors, _ = deploy.check(d)
+    assert any("sonarnav-viewer.service" in e for e in errors), errors
 
 
 def test_a_deployment_on_a_base_takes_the_missing_files_from_it(tmp_path):
@@ -123,7 +136,7 @@ def test_units_verify(host, tmp_path):
     exe = Path(sys.executable).with_name("sonarnav")
     units = []
     for src in (DEPLOY / host / "systemd").iterdir():
-        text = src.read_text().replace("/opt/sonarnav/.venv/bin/sonarnav", str(exe))
+        text = src.read_text().replace("/opt/sonarnav/.venv/bin/", f"{exe.parent}/")
         text = text.replace("User=sonarnav", "User=root").replace("Group=sonarnav", "Group=root")
         (tmp_path / src.name).write_text(text)
         units.append(src.name)

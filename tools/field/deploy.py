@@ -195,16 +195,26 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
                               f"(SupplementaryGroups=dialout)")
     for name, devices in sorted(serial.items()):
         notes.append(f"{name}: opens {', '.join(devices)} (check on the dock: sonarnav instruments check {d})")
-    if dep.host == "boat" and "monitor" in dep.services:
+    viewer_unit = "sonarnav-viewer.service" in (target.read_text() if target is not None else "")
+    if "monitor" in dep.services or viewer_unit:
         analytics = find("xdg/rerun/analytics.json")
-        unit = find("systemd/sonarnav@.service")
         try:
             off = json.loads(analytics.read_text()).get("analytics_enabled") is False
         except (OSError, ValueError):
             off = False
-        if not off or "XDG_CONFIG_HOME=/etc/sonarnav/xdg" not in (unit.read_text() if unit.exists() else ""):
-            errors.append("xdg/rerun/analytics.json must turn Rerun's usage analytics off and sonarnav@.service "
-                          "point XDG_CONFIG_HOME at /etc/sonarnav/xdg: the boat has no internet and must not try")
+        units = ["sonarnav@.service"] + (["sonarnav-viewer.service"] if viewer_unit else [])
+        for name in units:
+            unit = find(f"systemd/{name}")
+            if not off or "XDG_CONFIG_HOME=/etc/sonarnav/xdg" not in (unit.read_text() if unit.exists() else ""):
+                errors.append(f"xdg/rerun/analytics.json must turn Rerun's usage analytics off and {name} point "
+                              f"XDG_CONFIG_HOME at /etc/sonarnav/xdg: the {dep.host} has no internet and must not try")
+    if viewer_unit:
+        unit = find("systemd/sonarnav-viewer.service")
+        text = unit.read_text() if unit.exists() else ""
+        if "--serve-web" not in text:
+            errors.append("systemd/sonarnav-viewer.service: missing, or not serving the web viewer (rerun --serve-web)")
+        elif "TimeoutStopSec=" not in text or "User=" not in text:
+            errors.append("systemd/sonarnav-viewer.service: needs TimeoutStopSec= and an unprivileged User=")
     # the router, and its access control
     try:
         conf = zenoh.Config.from_file(str(find(dep.router)))
