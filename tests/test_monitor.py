@@ -154,14 +154,18 @@ def a_run(monitor, n: int = 5) -> None:
             active_waypoint=1, waypoint_m=(0.0, 1.3)), 0.0)
 
 
+def recorded(tmp_path):
+    """A monitor that has recorded a_run, and its recording's entities."""
+    monitor = service_class("monitor")(monitor_mod.MonitorParams(recording_path=str(tmp_path / "rec.rrd")), NoBus())
+    a_run(monitor)
+    monitor.shutdown(0.0)
+    return monitor, entities(monitor.recording_path)
+
+
 def test_the_chart_holds_the_harbour_the_tracks_and_their_zones(tmp_path):
     """Offline the chart has no map tiles: the scenario's walls are drawn on it (in the land
     colour), and each track is a point in its meaning's colour ringed by its protection zone."""
-    params = monitor_mod.MonitorParams(recording_path=str(tmp_path / "rec.rrd"))
-    monitor = service_class("monitor")(params, NoBus())
-    a_run(monitor)
-    monitor.shutdown(0.0)
-    e = entities(monitor.recording_path)
+    monitor, e = recorded(tmp_path)
     walls = column(e["/map/walls"], "GeoLineStrings:line_strings")
     assert len(walls) == 1 and len(walls[0][0]) == 2
     (lat0, lon0), (lat1, lon1) = walls[0][0]
@@ -219,11 +223,7 @@ def test_read_chart_says_what_is_wrong(tmp_path, text, error):
 
 
 def test_the_sonar_view_has_rings_bearings_and_the_planners_state(tmp_path):
-    params = monitor_mod.MonitorParams(recording_path=str(tmp_path / "rec.rrd"))
-    monitor = service_class("monitor")(params, NoBus())
-    a_run(monitor)
-    monitor.shutdown(0.0)
-    e = entities(monitor.recording_path)
+    monitor, e = recorded(tmp_path)
     rings = column(e["/sonar/fan/grid/rings"], "LineStrips2D:strips")[0]
     bearings = column(e["/sonar/fan/grid/bearings"], "LineStrips2D:strips")[0]
     assert len(rings) == 6 and len(bearings) == 5  # every 5 m to 30 m; -60, -30, 0, 30, 60 degrees
@@ -245,11 +245,7 @@ def test_the_sonar_view_has_rings_bearings_and_the_planners_state(tmp_path):
 def test_every_plot_line_is_named_with_its_panel_s_unit(tmp_path):
     from sonarnav.services.monitor import layout
 
-    params = monitor_mod.MonitorParams(recording_path=str(tmp_path / "rec.rrd"))
-    monitor = service_class("monitor")(params, NoBus())
-    a_run(monitor)
-    monitor.shutdown(0.0)
-    e = entities(monitor.recording_path)
+    monitor, e = recorded(tmp_path)
     plotted_entities = {name for name in e if name.startswith("/plots/") and name != "/plots/gps/hdop"}
     assert plotted_entities <= {"/" + s for s in layout.SERIES}, plotted_entities - {"/" + s for s in layout.SERIES}
     for s in layout.SERIES.values():

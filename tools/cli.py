@@ -395,6 +395,19 @@ def _parser() -> argparse.ArgumentParser:
                       help="a fault from T0 to T1 seconds after start (repeatable), e.g. unplug@5-8")
     isim.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: never)")
 
+    vw = sub.add_parser("viewer", help="open recordings in a browser (Rerun's web viewer), or take screenshots of "
+                        "each panel", description="Serves Rerun's web viewer and the recordings' folder over HTTP "
+                        "on --bind, and prints the address to open in a browser on the shore network (a live run "
+                        "is watched through the shore's sonarnav-viewer unit instead: docs/deployment.md). With "
+                        "--screenshots, takes one PNG a panel in headless Chromium and exits.")
+    vw.add_argument("recordings", nargs="+", metavar="RECORDING", help=".rrd files (sonarnav sim's recording.rrd)")
+    vw.add_argument("--bind", default="127.0.0.1", help="the address to serve on (default 127.0.0.1; the shore's "
+                    "own address to be reached from a laptop)")
+    vw.add_argument("--port", type=_at_least(int, 1, 65535), default=9090,
+                    help="the web viewer's port (default 9090); the recordings are served on the next one")
+    vw.add_argument("--screenshots", metavar="DIR", help="write layout.png and one PNG a panel of the first "
+                    "recording to DIR (needs Chromium), then exit")
+
     b = sub.add_parser("bench", help="benchmarks: message codec, A*, the planner's ping, no-path answers, sonar "
                        "rendering, segmentation, in-process speed, pipeline latency (10 and 25 Hz), keeping up "
                        "at --speed 10, memory, instrument adapters",
@@ -698,6 +711,10 @@ def _command(args: argparse.Namespace) -> int:
         from .field import simulate
 
         return simulate.run(args)
+    if args.command == "viewer":
+        from .running import viewer
+
+        return viewer.main(args.recordings, bind=args.bind, port=args.port, screenshots_dir=args.screenshots)
     if args.command == "bench":
         from .evaluation import bench
 
