@@ -407,6 +407,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="the web viewer's port (default 9090); the recordings are served on the next one")
     vw.add_argument("--screenshots", metavar="DIR", help="write layout.png and one PNG a panel of the first "
                     "recording to DIR (needs Chromium), then exit")
+    vw.add_argument("--timeout", type=_at_least(float, 1.0), default=600.0, metavar="S",
+                    help="how long a screenshot may wait for the recording to load (default 600 s: Chromium "
+                         "draws without a GPU, some two minutes for a 60 MB recording on two cores)")
 
     b = sub.add_parser("bench", help="benchmarks: message codec, A*, the planner's ping, no-path answers, sonar "
                        "rendering, segmentation, in-process speed, pipeline latency (10 and 25 Hz), keeping up "
@@ -714,7 +717,8 @@ def _command(args: argparse.Namespace) -> int:
     if args.command == "viewer":
         from .running import viewer
 
-        return viewer.main(args.recordings, bind=args.bind, port=args.port, screenshots_dir=args.screenshots)
+        return viewer.main(args.recordings, bind=args.bind, port=args.port, screenshots_dir=args.screenshots,
+                           timeout_s=args.timeout)
     if args.command == "bench":
         from .evaluation import bench
 

@@ -5,6 +5,7 @@ recording is served as a file by `sonarnav viewer`; each stops on SIGTERM within
 import os
 import re
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -12,6 +13,7 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -165,7 +167,7 @@ def test_a_finished_recording_is_served_as_a_file_and_nothing_else(tmp_path):
         while "http://" not in line and time.monotonic() < deadline and proc.poll() is None:
             line = proc.stdout.readline()
         url = line.strip()
-        assert url.startswith(f"http://127.0.0.1:{port}/?url=http"), (line, proc.stderr.read() if proc.poll() else "")
+        assert url.startswith(f"http://127.0.0.1:{port}/?persist=0&url=http"), (line, proc.stderr.read() if proc.poll() else "")
         assert page_answers(f"http://127.0.0.1:{port}/") == 200
         file_url = urllib.parse.unquote(url.split("url=", 1)[1])
         with urllib.request.urlopen(file_url, timeout=5) as r:
@@ -209,3 +211,86 @@ def test_no_recording_is_a_clear_error(tmp_path):
     proc = subprocess.run([str(BIN / "sonarnav"), "viewer", str(tmp_path / "missing.rrd")], capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2 and "no such recording" in proc.stderr
+
+
+SHORE_IP, LAPTOP_IP = "10.78.0.1", "10.78.0.2"
+
+
+def sh(*args, check=True):
+    return subprocess.run(args, capture_output=True, text=True, check=check)
+
+
+@pytest.fixture
+def shore_network():
+    """The shore station and a watch officer's laptop, two network namespaces on one link."""
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        pytest.skip("network namespaces need root and iproute2 (ip)")
+    tag = uuid.uuid4().hex[:6]
+    shore, laptop = f"vws{tag}", f"vwl{tag}"
+    probe = sh("ip", "netns", "add", shore, check=False)
+    if probe.returncode != 0:
+        pytest.skip(f"this machine forbids network namespaces: {probe.stderr.strip()}")
+    try:
+        sh("ip", "netns", "add", laptop)
+        sh("ip", "link", "add", f"ws{tag}", "type", "veth", "peer", "name", f"wl{tag}")
+        for ns, dev, ip in ((shore, f"ws{tag}", SHORE_IP), (laptop, f"wl{tag}", LAPTOP_IP)):
+            sh("ip", "link", "set", dev, "netns", ns)
+            sh("ip", "-n", ns, "addr", "add", f"{ip}/24", "dev", dev)
+            sh("ip", "-n", ns, "link", "set", dev, "up")
+            sh("ip", "-n", ns, "link", "set", "lo", "up")
+        yield shore, laptop
+    finally:
+        sh("ip", "netns", "del", shore, check=False)
+        sh("ip", "netns", "del", laptop, check=False)
+
+
+IN_NAMESPACE = """
+import sys, time, urllib.request
+sys.path.insert(0, {here!r})
+import test_viewer as t
+from sonarnav.services.monitor import layout, service as monitor_mod
+from sonarnav.tools.running import viewer
+what, url = sys.argv[1], sys.argv[2]
+if what == "monitor":
+    t.a_recording(monitor_mod.Monitor(monitor_mod.MonitorParams(recording_path="", viewer_url=url), t.NoBus()))
+elif what == "page":
+    print(t.wait_for(url))
+else:  # the port the browser reads the run from
+    import socket
+    host, port = url.rsplit(":", 1)
+    with socket.create_connection((host, int(port)), timeout=10):
+        print("open")
+"""
+
+
+def test_a_laptop_on_the_shore_network_watches_the_run(shore_network, tmp_path):
+    """The unit bound to the shore's address (viewer.env): from another machine of that
+    network, the page answers and the port the page reads the run from is open, while the
+    shore's monitor streams to that address. (Chromium itself is driven on loopback above:
+    inside a network namespace it stalls on the viewer's 43 MB WebAssembly download, which curl
+    fetches from the same namespace in 0.2 s.)"""
+    shore, laptop = shore_network
+    unit = DEPLOY / "shore" / "systemd" / "sonarnav-viewer.service"
+    argv = unit_command(unit, 9876, 9090)  # the unit's own ports: the namespace has no others
+    argv[argv.index("--bind") + 1] = SHORE_IP  # SONARNAV_VIEWER_ADDRESS from /etc/sonarnav/viewer.env
+    env = {**os.environ, "XDG_CONFIG_HOME": str(DEPLOY / "shore" / "xdg"), "HOME": str(tmp_path)}
+    script = tmp_path / "in_namespace.py"
+    script.write_text(IN_NAMESPACE.format(here=str(Path(__file__).parent)))
+
+    def run_in(ns, what, url, timeout):
+        return subprocess.run(["ip", "netns", "exec", ns, sys.executable, str(script), what, url], env=env,
+                              capture_output=True, text=True, timeout=timeout)
+
+    proc = subprocess.Popen(["ip", "netns", "exec", shore, *argv], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        page = run_in(laptop, "page", f"http://{SHORE_IP}:9090/", 60)
+        assert page.stdout.strip() == "200", page.stdout + page.stderr
+        streamed = run_in(shore, "monitor", f"rerun+http://{SHORE_IP}:9876/proxy", 120)
+        assert streamed.returncode == 0, streamed.stderr
+        grpc = run_in(laptop, "grpc", f"{SHORE_IP}:9876", 60)
+        assert grpc.stdout.strip() == "open", grpc.stderr
+        assert page_answers("http://127.0.0.1:9090/") == 0  # bound to the shore's address only
+    finally:
+        took = stop(proc)
+    assert took < 2.0

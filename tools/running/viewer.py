@@ -61,7 +61,9 @@ class Served:
         return f"http://{self.bind}:{self.files.server_address[1]}/{urllib.parse.quote(name)}"
 
     def url(self, *names: str, when: str = "") -> str:
-        query = "&".join("url=" + urllib.parse.quote(self.file_url(n), safe="") for n in names)
+        # persist=0: the viewer keeps no state in the browser across visits (a new recording opens
+        # with its own layout)
+        query = "&".join(["persist=0"] + ["url=" + urllib.parse.quote(self.file_url(n), safe="") for n in names])
         return f"http://{self.bind}:{self.web_port}/?{query}" + (f"#when={when}" if when else "")
 
     def answers(self) -> bool:
@@ -194,21 +196,25 @@ def screenshots(recording: str | Path, out: str | Path, start_m=(0.0, 0.0), goal
 
 
 def shoot(browser, url: str, colours, size, timeout_s: float) -> bytes:
-    """A screenshot of `url` once it shows one of `colours` and has settled (two screenshots
-    alike), or the last one at `timeout_s`."""
-    page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+    """A screenshot of `url` once it shows one of `colours` and has settled (alike for three
+    screenshots 4 s apart: a recording loads in spurts), or the last one at `timeout_s`."""
+    # a context of its own: the viewer keeps its state in the page's storage, which the next
+    # page would otherwise open with
+    context = browser.new_context(viewport={"width": size[0], "height": size[1]})
+    page = context.new_page()
     try:
         page.goto(url)
         deadline = time.monotonic() + timeout_s
-        previous = b""
+        alike, previous = 0, b""
         while True:
-            time.sleep(2.0)
+            time.sleep(4.0)
             png = page.screenshot(timeout=timeout_s * 1000)
-            if (png == previous and loaded(png, colours)) or time.monotonic() > deadline:
+            alike = alike + 1 if png == previous else 0
+            if (alike >= 2 and loaded(png, colours)) or time.monotonic() > deadline:
                 return png
             previous = png
     finally:
-        page.close()
+        context.close()
 
 
 def free_port(bind: str = "127.0.0.1") -> int:
@@ -232,7 +238,8 @@ def run_of(recording: str | Path) -> tuple[tuple[float, float], tuple[float, flo
     return found.get("/world/start", (0.0, 0.0)), found.get("/world/goal", (0.0, 20.0))
 
 
-def main(recordings: list[str], bind: str = "127.0.0.1", port: int = 9090, screenshots_dir: str | None = None) -> int:
+def main(recordings: list[str], bind: str = "127.0.0.1", port: int = 9090, screenshots_dir: str | None = None,
+         timeout_s: float = 600.0) -> int:
     """`sonarnav viewer`: serve until stopped (Ctrl-C, SIGTERM), or take the screenshots."""
     paths = [Path(r).resolve() for r in recordings]
     missing = [str(p) for p in paths if not p.is_file()]
@@ -243,7 +250,7 @@ def main(recordings: list[str], bind: str = "127.0.0.1", port: int = 9090, scree
         start, goal = run_of(paths[0])
         print(f"sonarnav viewer: screenshots of {paths[0]} in headless Chromium")
         try:
-            screenshots(paths[0], screenshots_dir, start, goal)
+            screenshots(paths[0], screenshots_dir, start, goal, timeout_s=timeout_s)
         except RuntimeError as exc:
             print(f"sonarnav viewer: {exc}", file=sys.stderr)
             return 1
