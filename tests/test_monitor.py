@@ -175,6 +175,9 @@ def test_the_chart_holds_the_harbour_the_tracks_and_their_zones(tmp_path):
     assert colours[-1] == [monitor_mod.OBSTACLE, monitor_mod.VESSEL]
     zones = column(e["/map/tracks/zones"], "GeoLineStrings:line_strings")[-1]
     assert len(zones) == 2 and len(zones[0]) == 48
+    path = column(e["/map/path"], "GeoLineStrings:line_strings")
+    assert len(path) == 5 and len(path[0][0]) == 3  # the plan's pose, then its two waypoints
+    assert column(e["/map/path"], "GeoLineStrings:colors")[-1] == [monitor_mod.PREVIOUS_WP]  # no path: kept ones
     labels = column(e["/world/tracks"], "Arrows3D:labels")[-1]
     assert labels == ["", "#2 vessel crossing_stand_on"]  # piles unnamed: their labels would pile up
 

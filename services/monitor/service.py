@@ -389,6 +389,10 @@ class Monitor(Service):
             self.rec.log("sonar/fan/path", rr.Clear(recursive=False))
             self.rec.log("world/waypoints/previous", rr.Points3D(self._w(msg.waypoints_world_m), colors=PREVIOUS_WP,
                                                                  radii=0.2))
+        if self.mission is not None and len(msg.waypoints_world_m):  # the path on the chart, from the plan's pose
+            line = np.vstack([[msg.pose_x_m, msg.pose_y_m], msg.waypoints_world_m])
+            self.rec.log("map/path", rr.GeoLineStrings(lat_lon=[self._geo(line)], colors=PATH if msg.path_found
+                                                       else PREVIOUS_WP, radii=rr.Radius.ui_points(2.0)))
         goal = np.array(msg.goal_view_px, dtype=float)[::-1] + 0.5
         self.rec.log("sonar/fan/goal", rr.Points2D([goal], colors=GOAL, radii=4, labels=["goal"], show_labels=True))
         state = planner_state(msg)
