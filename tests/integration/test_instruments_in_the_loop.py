@@ -40,7 +40,7 @@ def test_paper_static_reaches_its_goal_through_the_real_protocols(kinds, tmp_pat
         for chunk in RrdReader(tmp_path / "run" / "recording.rrd").store().stream():
             rows[str(chunk.entity_path)] += chunk.num_rows
         # the shore's chart: the GPS track, the goal and the tracked obstacles as positions on the earth
-        for entity in ("/map/vehicle/gps", "/map/vehicle/gps_track", "/map/goal", "/map/obstacles"):
+        for entity in ("/map/vehicle/gps", "/map/vehicle/gps_track", "/map/goal", "/map/tracks", "/map/path"):
             assert rows[entity] > 0, entity
 
 

@@ -32,6 +32,13 @@ EXPECTED_ENTITIES = {
     "/plots/thrust/right": "Scalars:scalars",
     "/plots/inoffensive_distance_m": "Scalars:scalars",
     "/world/tracks": "Arrows3D:vectors",
+    "/sonar/fan/grid/rings": "LineStrips2D:strips",
+    "/sonar/fan/state": "Points2D:labels",
+    "/states/planner": "StateChange:state",
+    "/states/guidance": "StateChange:state",
+    "/plots/segmentation/time_ms": "Scalars:scalars",
+    "/plots/planner/time_ms": "Scalars:scalars",
+    "/legend": "TextDocument:text",
 }
 
 
@@ -193,8 +200,11 @@ def test_harbour_quay_over_zenoh(tmp_path):
         rows = list(csv.DictReader(f))
     assert max(float(row["x_m"]) for row in rows) > 9.0 + 0.15 + 0.5  # round the pontoon's end
     assert min(float(row["min_id_m"]) for row in rows if float(row["t_s"]) > 20.0) > 1.0
-    walls = [c for c in RrdReader(out / "recording.rrd").store().stream() if c.entity_path == "/world/walls"]
+    chunks = list(RrdReader(out / "recording.rrd").store().stream())
+    walls = [c for c in chunks if c.entity_path == "/world/walls"]
     assert walls and any("LineStrips3D:strips" in n for c in walls for n in c.to_record_batch().schema.names)
+    chart = [c for c in chunks if c.entity_path == "/map/walls"]  # the harbour on the shore's chart, offline
+    assert chart and any("GeoLineStrings:line_strings" in n for c in chart for n in c.to_record_batch().schema.names)
     assert not unclean_stops(out, r), unclean_stops(out, r)
 
 
