@@ -9,6 +9,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.error
 import urllib.parse
@@ -190,10 +191,15 @@ def test_screenshots_of_each_panel_in_headless_chromium(tmp_path):
     params = monitor_mod.MonitorParams(recording_path=str(tmp_path / "recording.rrd"))
     a_recording(monitor_mod.Monitor(params, NoBus()))
     out = tmp_path / "shots"
-    scratch = tmp_path / "tmp"
-    scratch.mkdir()
-    proc = subprocess.run([str(BIN / "sonarnav"), "viewer", str(tmp_path / "recording.rrd"), "--screenshots", str(out)],
-                          capture_output=True, text=True, timeout=900, env={**os.environ, "TMPDIR": str(scratch)})
+    # a temporary folder of its own (short: Chromium's socket path in it must be under 108 bytes)
+    scratch = Path(tempfile.mkdtemp(prefix="snv-"))
+    try:
+        proc = subprocess.run([str(BIN / "sonarnav"), "viewer", str(tmp_path / "recording.rrd"), "--screenshots",
+                               str(out)], capture_output=True, text=True, timeout=900,
+                              env={**os.environ, "TMPDIR": str(scratch)})
+        left = [p.name for p in scratch.iterdir()]
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(f"{n}.png" for n in ("layout", "sonar-view", "world", "chart", "plots", "states"))
@@ -204,7 +210,7 @@ def test_screenshots_of_each_panel_in_headless_chromium(tmp_path):
         assert img.shape[:2] == (900, 1600), name
     assert viewer.loaded((out / "chart.png").read_bytes(), [rgb(layout.LAND)])
     assert viewer.loaded((out / "sonar-view.png").read_bytes(), [rgb(layout.PROTECTION)])
-    assert not list(scratch.iterdir())  # the copies it made for the browser are gone
+    assert not [n for n in left if n.startswith("sonarnav-viewer-")]  # the copies it made for the browser are gone
 
 
 def test_no_recording_is_a_clear_error(tmp_path):

@@ -249,9 +249,11 @@ def main(recordings: list[str], bind: str = "127.0.0.1", port: int = 9090, scree
     if screenshots_dir:
         start, goal = run_of(paths[0])
         print(f"sonarnav viewer: screenshots of {paths[0]} in headless Chromium")
+        from playwright.sync_api import Error as BrowserError
+
         try:
             screenshots(paths[0], screenshots_dir, start, goal, timeout_s=timeout_s)
-        except RuntimeError as exc:
+        except (RuntimeError, BrowserError) as exc:
             print(f"sonarnav viewer: {exc}", file=sys.stderr)
             return 1
         return 0
