@@ -169,6 +169,7 @@ class Monitor(Service):
         self.last_fan_telemetry = -math.inf
         self.gps_track: list[tuple[float, float]] = []  # (lat, lon) of every fix, for the chart
         self.last_gps_track = -math.inf
+        self.last_map_tracks = -math.inf
         self.stamp_s = 0.0  # the time of what is being logged
         self.plots: dict[str, tuple[list[float], list[float]]] = {}  # entity -> (times, values) not yet sent
         self.plots_waiting = 0
@@ -372,7 +373,10 @@ class Monitor(Service):
             labels=labels, show_labels=any(labels), colors=colors))
         self.rec.log("world/tracks/zones", rr.LineStrips3D([self._w(z) for z in zones], colors=PROTECTION, radii=0.03))
         self._plot("plots/tracks/moving", sum(t.moving for t in tracks))
-        if self.mission is not None:
+        # the chart is the slow overview: its tracks once a trajectory period (a ping's four
+        # logs of tracks and zones were a fifth of the monitor's work at --speed 10)
+        if self.mission is not None and msg.stamp_s - self.last_map_tracks >= self.params.trajectory_every_s:
+            self.last_map_tracks = msg.stamp_s
             self.rec.log("map/tracks", rr.GeoPoints(lat_lon=self._geo(pos) if pos else np.zeros((0, 2)),
                                                     radii=rr.Radius.ui_points(4.0), colors=colors))
             self.rec.log("map/tracks/zones", rr.GeoLineStrings(lat_lon=[self._geo(z) for z in zones], colors=PROTECTION,
