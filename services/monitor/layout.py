@@ -67,9 +67,10 @@ class Series:
 
 # One quantity per panel: the panel's title carries the unit its lines share.
 PANELS: dict[str, tuple[str, tuple[Series, ...]]] = {
+    # the truth is drawn last (the entities in name order), thin over a wide estimate: both show
     "heading": ("heading (deg, clockwise from north)", (
-        Series("plots/heading/truth_deg", "ψ truth", rgba(150, 150, 150), 4.0),
-        Series("plots/heading/psi_b_deg", "ψ_b estimate", VEHICLE),
+        Series("plots/heading/truth_deg", "ψ truth", rgba(90, 90, 90), 1.0),
+        Series("plots/heading/psi_b_deg", "ψ_b estimate", VEHICLE, 3.5),
         Series("plots/heading/psi_r_deg", "ψ_r waypoint bearing", PATH))),
     "guidance": ("guidance references (-100..100)", (
         Series("plots/guidance/head_ref", "HeadRef (+ to starboard)", VESSEL),
