@@ -92,6 +92,13 @@ def a_recording(monitor) -> None:
     monitor.shutdown(0.0)
 
 
+def shore_env(tmp_path: Path) -> dict:
+    """The environment the shore's units give: Rerun's settings from a copy of deploy/shore/xdg
+    (whatever writes its settings there writes them in the copy, not in the repository)."""
+    shutil.copytree(DEPLOY / "shore" / "xdg", tmp_path / "xdg")
+    return {**os.environ, "XDG_CONFIG_HOME": str(tmp_path / "xdg"), "HOME": str(tmp_path)}
+
+
 def unit_command(unit: Path, grpc_port: int, web_port: int) -> list[str]:
     """The unit's ExecStart, as systemd would run it here: its environment's defaults
     expanded, this checkout's executables, and free ports."""
@@ -110,7 +117,7 @@ def test_the_shore_viewer_unit_serves_the_live_run_and_stops_on_sigterm(tmp_path
     grpc_port, web_port = viewer.free_port(), viewer.free_port()
     argv = unit_command(unit, grpc_port, web_port)
     assert argv[0] == str(BIN / "rerun") and "--serve-web" in argv and argv[argv.index("--bind") + 1] == "127.0.0.1"
-    env = {**os.environ, "XDG_CONFIG_HOME": str(DEPLOY / "shore" / "xdg"), "HOME": str(tmp_path)}
+    env = shore_env(tmp_path)
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         assert wait_for(f"http://127.0.0.1:{web_port}/") == 200, proc.stderr.read() if proc.poll() is not None else ""
@@ -279,7 +286,7 @@ def test_a_laptop_on_the_shore_network_watches_the_run(shore_network, tmp_path):
     unit = DEPLOY / "shore" / "systemd" / "sonarnav-viewer.service"
     argv = unit_command(unit, 9876, 9090)  # the unit's own ports: the namespace has no others
     argv[argv.index("--bind") + 1] = SHORE_IP  # SONARNAV_VIEWER_ADDRESS from /etc/sonarnav/viewer.env
-    env = {**os.environ, "XDG_CONFIG_HOME": str(DEPLOY / "shore" / "xdg"), "HOME": str(tmp_path)}
+    env = shore_env(tmp_path)
     script = tmp_path / "in_namespace.py"
     script.write_text(IN_NAMESPACE.format(here=str(Path(__file__).parent)))
 
