@@ -60,3 +60,18 @@ def test_an_unknown_class_is_refused_with_the_list(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "study", "montecarlo", "--runs", "2",
                         "--classes", "fog", "--out", str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "unknown class fog" in r.stderr and "head_on" in r.stderr
+
+
+def test_draw_only_writes_the_study_s_scenario_files_and_runs_none(tmp_path):
+    """A published study's runs are drawn again from its seed, byte for byte, without running."""
+    args = ["--runs", "3", "--seed", "7", "--classes", "berth,crossing"]
+    for out, extra in ((tmp_path / "drawn", ["--draw-only"]), (tmp_path / "study", ["--workers", "2"])):
+        r = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "study", "montecarlo", *args, *extra,
+                            "--out", str(out)], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+    drawn = sorted(p.name for p in (tmp_path / "drawn" / "scenarios").iterdir())
+    assert drawn == ["montecarlo-0000-berth.toml", "montecarlo-0001-crossing.toml", "montecarlo-0002-berth.toml"]
+    for name in drawn:
+        assert (tmp_path / "drawn" / "scenarios" / name).read_bytes() == \
+            (tmp_path / "study" / "scenarios" / name).read_bytes()
+    assert sorted(p.name for p in (tmp_path / "drawn").iterdir()) == ["scenarios"]  # nothing run, nothing reported

@@ -232,6 +232,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="montecarlo: the scenario whose sonar, segmentation and planner every run takes (default "
                          "harbour-shallow; harbour-seabed: a sonar tilted at a textured seabed); clutter: the scenario "
                          "run (default harbour-clutter)")
+    st.add_argument("--draw-only", action="store_true",
+                    help="montecarlo: write the runs' scenario files (OUT/scenarios/) and run none: a published "
+                         "study's runs, drawn again from its --runs, --seed, --classes and --scenario")
     st.add_argument("--no-ais", action="store_true",
                     help="montecarlo: the vessels carry no AIS transponder (by default they report themselves, "
                          "class A); the sonar alone must find them")
@@ -534,7 +537,8 @@ def _command(args: argparse.Namespace) -> int:
             classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
             try:
                 montecarlo.run_study(args.out, args.runs or 100, seed=args.seed, classes=classes, workers=args.workers,
-                                     ais=not args.no_ais, base=args.scenario or montecarlo.BASE)
+                                     ais=not args.no_ais, base=args.scenario or montecarlo.BASE,
+                                     draw_only=args.draw_only)
             except (ValueError, ConfigError) as exc:
                 print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
                 return 2

@@ -265,7 +265,10 @@ def plots(rows: list[dict], out: Path) -> list[str]:
 
 
 def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] = CLASSES,
-              workers: int | None = None, ais: bool = True, base: str = BASE) -> dict:
+              workers: int | None = None, ais: bool = True, base: str = BASE, draw_only: bool = False) -> dict:
+    """The study: `runs` scenarios drawn from `seed` (the same seed, the same scenarios),
+    each written to OUT/scenarios/ and run. `draw_only`: the files only, none run (a run of
+    a published study, to replay with `sonarnav sim FILE`)."""
     unknown = [c for c in classes if c not in CLASSES]
     if unknown or runs < 1:
         raise ValueError(f"{'unknown class ' + ', '.join(unknown) if unknown else '--runs must be at least 1'}; "
@@ -279,6 +282,10 @@ def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] =
         (out / "scenarios" / f"{sc.name}.toml").write_text(
             f"# sonarnav study montecarlo --seed {seed}: run {i}, class {cls}\n" + to_toml(to_dict(sc)))
         todo.append((i, cls, sc))
+    if draw_only:
+        print(f"sonarnav study montecarlo: wrote the {runs} scenario files of seed {seed} to {out}/scenarios",
+              file=sys.stderr)
+        return {"rows": [], "summary": {}}
     workers = workers or min(runs, os.cpu_count() or 1)
     print(f"sonarnav study montecarlo: {runs} runs of {', '.join(classes)} on {workers} worker"
           f"{'s' if workers > 1 else ''}; scenarios in {out}/scenarios", file=sys.stderr, flush=True)
