@@ -6,17 +6,17 @@ boat carries on to its goal without waiting for the shore, and the shore's recor
 resumes when the link returns."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
 import time
-import uuid
 from pathlib import Path
 
+import netns
 import pytest
 
 from conftest import child_env
+from netns import sh
 from sonarnav.services import runtime
 from sonarnav.services.config import to_dict, to_toml
 from sonarnav.services.registry import service_class
@@ -25,44 +25,22 @@ pytestmark = pytest.mark.integration
 BOAT_IP, SHORE_IP = "10.77.0.1", "10.77.0.2"
 
 
-def sh(*args, check=True):
-    return subprocess.run(args, capture_output=True, text=True, check=check)
-
-
 @pytest.fixture
 def namespaces():
-    if os.geteuid() != 0 or shutil.which("ip") is None:
-        pytest.skip("network namespaces need root and iproute2 (ip)")
-    tag = uuid.uuid4().hex[:6]
-    boat, shore = f"snb{tag}", f"sns{tag}"
-    probe = sh("ip", "netns", "add", boat, check=False)
-    if probe.returncode != 0:
-        pytest.skip(f"this machine forbids network namespaces: {probe.stderr.strip()}")
-    try:
-        sh("ip", "netns", "add", shore)
-        sh("ip", "link", "add", f"vb{tag}", "type", "veth", "peer", "name", f"vs{tag}")
-        sh("ip", "link", "set", f"vb{tag}", "netns", boat)
-        sh("ip", "link", "set", f"vs{tag}", "netns", shore)
-        for ns, dev, ip in ((boat, f"vb{tag}", BOAT_IP), (shore, f"vs{tag}", SHORE_IP)):
-            sh("ip", "-n", ns, "addr", "add", f"{ip}/24", "dev", dev)
-            sh("ip", "-n", ns, "link", "set", dev, "up")
-            sh("ip", "-n", ns, "link", "set", "lo", "up")
-            # the radio: 5 Mbit/s (tc netem is not in this kernel; tbf is)
+    with netns.linked("sn", BOAT_IP, SHORE_IP) as (boat, shore, dev_boat, dev_shore):
+        # the radio: 5 Mbit/s (tc netem is not in this kernel; tbf is)
+        for ns, dev in ((boat, dev_boat), (shore, dev_shore)):
             sh("ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", dev, "root", "tbf", "rate", "5mbit",
                "burst", "32kbit", "latency", "200ms")
         lossy = shutil.which("nft") is not None
         if lossy:  # 5 % of packets lost each way: meta random is uniform over 32 bits
-            dev = f"vb{tag}"
             sh("ip", "netns", "exec", boat, "nft", "add", "table", "inet", "radio")
             for chain, hook, side in (("in", "input", "iifname"), ("out", "output", "oifname")):
                 sh("ip", "netns", "exec", boat, "nft", "add", "chain", "inet", "radio", chain,
                    f"{{ type filter hook {hook} priority 0; }}")
-                sh("ip", "netns", "exec", boat, "nft", "add", "rule", "inet", "radio", chain, side, dev, "meta",
+                sh("ip", "netns", "exec", boat, "nft", "add", "rule", "inet", "radio", chain, side, dev_boat, "meta",
                    "random", "<", str(int(0.05 * 2 ** 32)), "drop")
-        yield boat, shore, f"vb{tag}", lossy
-    finally:
-        sh("ip", "netns", "del", boat, check=False)
-        sh("ip", "netns", "del", shore, check=False)
+        yield boat, shore, dev_boat, lossy
 
 
 def test_link_cut_mid_run(namespaces, tmp_path):

@@ -14,9 +14,9 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
-import uuid
 from pathlib import Path
 
+import netns
 import numpy as np
 import pytest
 
@@ -229,37 +229,16 @@ def test_no_recording_is_a_clear_error(tmp_path):
 SHORE_IP, LAPTOP_IP = "10.78.0.1", "10.78.0.2"
 
 
-def sh(*args, check=True):
-    return subprocess.run(args, capture_output=True, text=True, check=check)
-
-
 @pytest.fixture
 def shore_network():
     """The shore station and a watch officer's laptop, two network namespaces on one link."""
-    if os.geteuid() != 0 or shutil.which("ip") is None:
-        pytest.skip("network namespaces need root and iproute2 (ip)")
-    tag = uuid.uuid4().hex[:6]
-    shore, laptop = f"vws{tag}", f"vwl{tag}"
-    probe = sh("ip", "netns", "add", shore, check=False)
-    if probe.returncode != 0:
-        pytest.skip(f"this machine forbids network namespaces: {probe.stderr.strip()}")
-    try:
-        sh("ip", "netns", "add", laptop)
-        sh("ip", "link", "add", f"ws{tag}", "type", "veth", "peer", "name", f"wl{tag}")
-        for ns, dev, ip in ((shore, f"ws{tag}", SHORE_IP), (laptop, f"wl{tag}", LAPTOP_IP)):
-            sh("ip", "link", "set", dev, "netns", ns)
-            sh("ip", "-n", ns, "addr", "add", f"{ip}/24", "dev", dev)
-            sh("ip", "-n", ns, "link", "set", dev, "up")
-            sh("ip", "-n", ns, "link", "set", "lo", "up")
+    with netns.linked("vw", SHORE_IP, LAPTOP_IP) as (shore, laptop, _, _):
         yield shore, laptop
-    finally:
-        sh("ip", "netns", "del", shore, check=False)
-        sh("ip", "netns", "del", laptop, check=False)
 
 
 IN_NAMESPACE = """
 import sys, time, urllib.request
-sys.path.insert(0, {here!r})
+sys.path[:0] = [{here!r}, {tests!r}]
 import test_viewer as t
 from sonarnav.services.monitor import layout, service as monitor_mod
 from sonarnav.tools.running import viewer
@@ -288,7 +267,7 @@ def test_a_laptop_on_the_shore_network_watches_the_run(shore_network, tmp_path):
     argv[argv.index("--bind") + 1] = SHORE_IP  # SONARNAV_VIEWER_ADDRESS from /etc/sonarnav/viewer.env
     env = shore_env(tmp_path)
     script = tmp_path / "in_namespace.py"
-    script.write_text(IN_NAMESPACE.format(here=str(Path(__file__).parent)))
+    script.write_text(IN_NAMESPACE.format(here=str(Path(__file__).parent), tests=str(Path(__file__).parents[1])))
 
     def run_in(ns, what, url, timeout):
         return subprocess.run(["ip", "netns", "exec", ns, sys.executable, str(script), what, url], env=env,
