@@ -57,16 +57,33 @@ def wait_for(url: str, timeout_s: float = 30.0) -> int:
     return status
 
 
-def stop(proc: subprocess.Popen) -> float:
-    """SIGTERM, as systemd stops a unit: the seconds it took to exit."""
+def alive(marker: str) -> list[int]:
+    """The processes whose command line holds `marker`."""
+    found = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and marker in (d / "cmdline").read_bytes().replace(b"\0", b" ").decode():
+                found.append(int(d.name))
+        except OSError:
+            pass
+    return found
+
+
+def stop(proc: subprocess.Popen, marker: str, group: bool = False) -> float:
+    """SIGTERM to the process, or to its whole group as systemd stops a unit (every process of
+    its cgroup): the seconds until none of them (their command lines holding `marker`) is left."""
     t0 = time.monotonic()
-    proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-    return time.monotonic() - t0
+    if group:
+        os.killpg(proc.pid, signal.SIGTERM)
+    else:
+        proc.send_signal(signal.SIGTERM)
+    while alive(marker) and time.monotonic() - t0 < 5:
+        time.sleep(0.05)
+    took = time.monotonic() - t0
+    for pid in alive(marker):  # (then the test fails on the time; nothing is left behind)
+        os.kill(pid, signal.SIGKILL)
+    proc.wait(timeout=5)
+    return took
 
 
 def a_recording(monitor) -> None:
@@ -118,7 +135,8 @@ def test_the_shore_viewer_unit_serves_the_live_run_and_stops_on_sigterm(tmp_path
     argv = unit_command(unit, grpc_port, web_port)
     assert argv[0] == str(BIN / "rerun") and "--serve-web" in argv and argv[argv.index("--bind") + 1] == "127.0.0.1"
     env = shore_env(tmp_path)
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
         assert wait_for(f"http://127.0.0.1:{web_port}/") == 200, proc.stderr.read() if proc.poll() is not None else ""
         with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/", timeout=5) as r:
@@ -131,7 +149,7 @@ def test_the_shore_viewer_unit_serves_the_live_run_and_stops_on_sigterm(tmp_path
                          + urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc_port}/proxy", safe=""))
             assert viewer.loaded(png, [rgb(layout.LAND), rgb(layout.PROTECTION)]), "the page never showed the run"
     finally:
-        took = stop(proc)
+        took = stop(proc, f"--web-viewer-port {web_port}", group=True)
     assert took < 2.0 and proc.returncode is not None
 
 
@@ -186,7 +204,7 @@ def test_a_finished_recording_is_served_as_a_file_and_nothing_else(tmp_path):
         assert page_answers(f"{files}/config/mission.toml") == 404
         assert page_answers(f"{files}/") == 404
     finally:
-        took = stop(proc)
+        took = stop(proc, f"--web-viewer-port {port}")  # sonarnav viewer, and the web viewer it started
     assert took < 2.0
     assert proc.returncode == 130  # stopped, as every sonarnav command is, by SIGTERM
 
@@ -274,7 +292,7 @@ def test_a_laptop_on_the_shore_network_watches_the_run(shore_network, tmp_path):
                               capture_output=True, text=True, timeout=timeout)
 
     proc = subprocess.Popen(["ip", "netns", "exec", shore, *argv], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         page = run_in(laptop, "page", f"http://{SHORE_IP}:9090/", 60)
         assert page.stdout.strip() == "200", page.stdout + page.stderr
@@ -284,5 +302,5 @@ def test_a_laptop_on_the_shore_network_watches_the_run(shore_network, tmp_path):
         assert grpc.stdout.strip() == "open", grpc.stderr
         assert page_answers("http://127.0.0.1:9090/") == 0  # bound to the shore's address only
     finally:
-        took = stop(proc)
+        took = stop(proc, f"--bind {SHORE_IP}", group=True)
     assert took < 2.0

@@ -85,13 +85,21 @@ class Served:
                 self.process.wait()
 
 
+def rerun_binary() -> str:
+    """Rerun's own executable. (The `rerun` script of the venv runs it as a child and, killed,
+    leaves it running: systemd stops the whole unit, a Popen would stop the script only.)"""
+    import rerun_cli
+
+    return str(Path(rerun_cli.__file__).with_name("rerun"))
+
+
 def serve(folder: str | Path, bind: str = "127.0.0.1", web_port: int = 9090, files_port: int = 0) -> Served:
     """Rerun's web viewer on `web_port` (its own process, stopped by close()) and `folder`
     over HTTP on `files_port` (0: any free)."""
     files = http.server.ThreadingHTTPServer((bind, files_port), functools.partial(_Files, directory=str(folder)))
     threading.Thread(target=files.serve_forever, name="recordings", daemon=True).start()
     # (its gRPC server, which a live monitor would stream to, is not used: any free port)
-    process = subprocess.Popen([str(Path(sys.executable).with_name("rerun")), "--serve-web", "--bind", bind,
+    process = subprocess.Popen([rerun_binary(), "--serve-web", "--bind", bind,
                                 "--port", str(free_port(bind)), "--web-viewer-port", str(web_port)],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     served = Served(bind, web_port, files, process)
