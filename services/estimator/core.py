@@ -93,10 +93,15 @@ def latlon_to_local(lat_deg: float, lon_deg: float, origin_lat_deg: float, origi
     return x, y
 
 
-def local_to_latlon(x_m: float, y_m: float, origin_lat_deg: float, origin_lon_deg: float) -> tuple[float, float]:
+DEG_PER_RAD = 180.0 / math.pi  # what math.degrees multiplies by
+
+
+def local_to_latlon(x_m, y_m, origin_lat_deg: float, origin_lon_deg: float):
+    """(lat, lon) of a point, or of numpy arrays of points at once (plain arithmetic: the
+    monitor's chart turns 48 points a track's zone)."""
     lat0 = math.radians(origin_lat_deg)
-    lat = origin_lat_deg + math.degrees(y_m / EARTH_RADIUS_M)
-    lon = origin_lon_deg + math.degrees(x_m / (EARTH_RADIUS_M * math.cos(lat0)))
+    lat = origin_lat_deg + y_m / EARTH_RADIUS_M * DEG_PER_RAD
+    lon = origin_lon_deg + x_m / (EARTH_RADIUS_M * math.cos(lat0)) * DEG_PER_RAD
     return lat, lon
 
 

@@ -21,6 +21,11 @@ def rgba(r: int, g: int, b: int, a: int = 0xFF) -> int:
     return (r << 24) | (g << 16) | (b << 8) | a
 
 
+def rgb_of(colour: int) -> tuple[int, int, int]:
+    """(r, g, b) of a packed colour, as a screenshot holds it."""
+    return (colour >> 24) & 255, (colour >> 16) & 255, (colour >> 8) & 255
+
+
 # One colour, one meaning, in the sonar view, the world view and the chart.
 OBSTACLE = rgba(230, 40, 40)  # an obstacle: seen, tracked, or (in simulation) the truth
 PROTECTION = rgba(120, 230, 120)  # the protection zone the planner keeps out of

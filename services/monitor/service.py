@@ -18,7 +18,7 @@ import numpy as np
 
 from ...schemas import keys as K
 from ...schemas import messages as m
-from ..estimator.core import EARTH_RADIUS_M
+from ..estimator.core import local_to_latlon
 from ..evaluation import WallClearance, inoffensive_distance
 from ..fan import FanGeometry, ScanConverter
 from ..runtime import Service
@@ -156,7 +156,7 @@ class Monitor(Service):
         self.truth_every = 1.0 / params.truth_rate_hz
         self.last_truth = -math.inf
         self.wall_clearance = WallClearance()
-        self.walls_logged = False
+        self.wall_outlines: list[np.ndarray] = []
         self.obstacles_logged: list | None = None  # what was last logged, to log it again only when it changes
         self.waypoint_logged: tuple | None = None
         self.planner_state: str | None = None
@@ -435,10 +435,7 @@ class Monitor(Service):
         """World-frame points (m about the mission's origin) as (lat, lon)."""
         o = self.mission
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        # local_to_latlon on every point at once (a track's zone is 48 points, ten tracks a ping)
-        lat = o.origin_lat_deg + np.degrees(xy[:, 1] / EARTH_RADIUS_M)
-        lon = o.origin_lon_deg + np.degrees(xy[:, 0] / (EARTH_RADIUS_M * math.cos(math.radians(o.origin_lat_deg))))
-        return np.column_stack([lat, lon])
+        return np.column_stack(local_to_latlon(xy[:, 0], xy[:, 1], o.origin_lat_deg, o.origin_lon_deg))
 
     def _log_chart(self, chart) -> None:
         """The operator's chart of the harbour, drawn once."""
@@ -485,16 +482,16 @@ class Monitor(Service):
             self.obstacles_logged = obstacles
             circles = [self._w(ellipse_outline((x, y), (r, r), 0.0)) for x, y, r in obstacles]
             self.rec.log("world/obstacles", rr.LineStrips3D(circles, colors=OBSTACLE, radii=0.03))
-        if msg.walls and not self.walls_logged:  # walls stand still: drawn once, as thick as they are
-            self.walls_logged = True
-            outlines = [np.vstack([w.points_m, w.points_m[:1]]) if w.closed else w.points_m for w in msg.walls]
-            self._static("world/walls", rr.LineStrips3D([self._w(o) for o in outlines], colors=LAND,
+        # walls stand still: drawn once, as thick as they are; on the chart (the harbour, offline)
+        # once the mission gives it an origin
+        if msg.walls and "world/walls" not in self.statics:
+            self.wall_outlines = [np.vstack([w.points_m, w.points_m[:1]]) if w.closed else w.points_m
+                                  for w in msg.walls]
+            self._static("world/walls", rr.LineStrips3D([self._w(o) for o in self.wall_outlines], colors=LAND,
                                                         radii=[w.thickness_m / 2 for w in msg.walls]))
-            if self.mission is not None:  # the harbour on the chart, offline
-                self._static("map/walls", rr.GeoLineStrings(lat_lon=[self._geo(o) for o in outlines], colors=LAND,
-                                                            radii=rr.Radius.ui_points(2.5)))
-            else:
-                self.walls_logged = False  # drawn on the chart once the mission gives it an origin
+        if self.wall_outlines and self.mission is not None and "map/walls" not in self.statics:
+            self._static("map/walls", rr.GeoLineStrings(lat_lon=[self._geo(o) for o in self.wall_outlines],
+                                                        colors=LAND, radii=rr.Radius.ui_points(2.5)))
         if msg.obstacles or msg.walls:
             ids = [inoffensive_distance(pos, msg.vehicle_radius_m, (o.x_m, o.y_m), o.radius_m) for o in msg.obstacles]
             self._plot("plots/inoffensive_distance_m", min(ids + [self.wall_clearance(msg)]))

@@ -26,6 +26,7 @@ from sonarnav.services.monitor import service as monitor_mod
 from sonarnav.tools.running import viewer
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
+QUAY, ZONE = layout.rgb_of(layout.LAND), layout.rgb_of(layout.PROTECTION)  # as a screenshot holds them
 BIN = Path(sys.executable).parent
 
 try:
@@ -147,14 +148,10 @@ def test_the_shore_viewer_unit_serves_the_live_run_and_stops_on_sigterm(tmp_path
         if NO_BROWSER is None:
             png = browse(f"http://127.0.0.1:{web_port}/?url="
                          + urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc_port}/proxy", safe=""))
-            assert viewer.loaded(png, [rgb(layout.LAND), rgb(layout.PROTECTION)]), "the page never showed the run"
+            assert viewer.loaded(png, [QUAY, ZONE]), "the page never showed the run"
     finally:
         took = stop(proc, f"--web-viewer-port {web_port}", group=True)
     assert took < 2.0 and proc.returncode is not None
-
-
-def rgb(colour: int) -> tuple[int, int, int]:
-    return (colour >> 24) & 255, (colour >> 16) & 255, (colour >> 8) & 255
 
 
 def browse(url: str, timeout_s: float = 90.0) -> bytes:
@@ -170,7 +167,7 @@ def browse(url: str, timeout_s: float = 90.0) -> bytes:
             while True:
                 time.sleep(2.0)
                 png = page.screenshot(timeout=timeout_s * 1000)
-                if viewer.loaded(png, [rgb(layout.LAND)]) and viewer.loaded(png, [rgb(layout.PROTECTION)]):
+                if viewer.loaded(png, [QUAY]) and viewer.loaded(png, [ZONE]):
                     return png
                 if time.monotonic() > deadline:
                     return png
@@ -233,8 +230,8 @@ def test_screenshots_of_each_panel_in_headless_chromium(tmp_path):
     for name in names:
         img = cv2.imread(str(out / name))
         assert img.shape[:2] == (900, 1600), name
-    assert viewer.loaded((out / "chart.png").read_bytes(), [rgb(layout.LAND)])
-    assert viewer.loaded((out / "sonar-view.png").read_bytes(), [rgb(layout.PROTECTION)])
+    assert viewer.loaded((out / "chart.png").read_bytes(), [QUAY])
+    assert viewer.loaded((out / "sonar-view.png").read_bytes(), [ZONE])
     assert not [n for n in left if n.startswith("sonarnav-viewer-")]  # the copies it made for the browser are gone
 
 

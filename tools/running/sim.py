@@ -53,9 +53,9 @@ class SimError(RuntimeError):
     pass
 
 
-def free_port(kind: str = "tcp") -> int:
+def free_port(kind: str = "tcp", host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM if kind == "udp" else socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
+        s.bind((host, 0))
         return s.getsockname()[1]
 
 

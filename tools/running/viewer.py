@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import http.server
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -24,6 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .sim import free_port
 
 CHROMIUM_FLAGS = ("--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
                   "--disable-background-networking", "--disable-component-update")
@@ -60,11 +61,11 @@ class Served:
     def file_url(self, name: str) -> str:
         return f"http://{self.bind}:{self.files.server_address[1]}/{urllib.parse.quote(name)}"
 
-    def url(self, *names: str, when: str = "") -> str:
+    def url(self, *names: str) -> str:
         # persist=0: the viewer keeps no state in the browser across visits (a new recording opens
         # with its own layout)
         query = "&".join(["persist=0"] + ["url=" + urllib.parse.quote(self.file_url(n), safe="") for n in names])
-        return f"http://{self.bind}:{self.web_port}/?{query}" + (f"#when={when}" if when else "")
+        return f"http://{self.bind}:{self.web_port}/?{query}"
 
     def answers(self) -> bool:
         try:
@@ -100,7 +101,7 @@ def serve(folder: str | Path, bind: str = "127.0.0.1", web_port: int = 9090, fil
     threading.Thread(target=files.serve_forever, name="recordings", daemon=True).start()
     # (its gRPC server, which a live monitor would stream to, is not used: any free port)
     process = subprocess.Popen([rerun_binary(), "--serve-web", "--bind", bind,
-                                "--port", str(free_port(bind)), "--web-viewer-port", str(web_port)],
+                                "--port", str(free_port(host=bind)), "--web-viewer-port", str(web_port)],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     served = Served(bind, web_port, files, process)
     deadline = time.monotonic() + 20.0
@@ -143,7 +144,7 @@ def loaded(png: bytes, colours: list[tuple[int, int, int]], at_least: int = 30) 
     return not colours or any(int((np.abs(img - c).max(axis=-1) <= 12).sum()) >= at_least for c in colours)
 
 
-def screenshots(recording: str | Path, out: str | Path, start_m=(0.0, 0.0), goal_m=(0.0, 20.0), when: str = "",
+def screenshots(recording: str | Path, out: str | Path, start_m=(0.0, 0.0), goal_m=(0.0, 20.0),
                 size=(1600, 900), timeout_s: float = 120.0, progress=print) -> list[Path]:
     """One PNG a panel (and the whole layout) of `recording`, as Chromium shows it in Rerun's
     web viewer. Raises RuntimeError when Chromium is missing or a page never shows the
@@ -176,7 +177,7 @@ def screenshots(recording: str | Path, out: str | Path, start_m=(0.0, 0.0), goal
         drawn = [layout.VEHICLE, layout.LAND, layout.PROTECTION, layout.OBSTACLE, layout.PATH]
         signs = {"layout": drawn, "sonar-view": [layout.PROTECTION, layout.OBSTACLE, layout.PATH, layout.GOAL],
                  "world": drawn, "chart": drawn, "plots": [s.color for s in layout.SERIES.values()], "states": []}
-        hex_rgb = {k: [((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255) for c in v] for k, v in signs.items()}
+        hex_rgb = {k: [layout.rgb_of(c) for c in v] for k, v in signs.items()}
         served = serve(work, web_port=free_port())
         written = []
         try:
@@ -184,8 +185,8 @@ def screenshots(recording: str | Path, out: str | Path, start_m=(0.0, 0.0), goal
                 browser = p.chromium.launch(executable_path=exe, args=list(CHROMIUM_FLAGS))
                 try:
                     for name in names:
-                        url = (served.url("recording.rrd", when=when) if name == "layout"
-                               else served.url("data.rrd", f"{name}.rbl", when=when))
+                        url = (served.url("recording.rrd") if name == "layout"
+                               else served.url("data.rrd", f"{name}.rbl"))
                         png = shoot(browser, url, hex_rgb[name], size, timeout_s)
                         path = out / f"{name}.png"
                         path.write_bytes(png)
@@ -223,12 +224,6 @@ def shoot(browser, url: str, colours, size, timeout_s: float) -> bytes:
             previous = png
     finally:
         context.close()
-
-
-def free_port(bind: str = "127.0.0.1") -> int:
-    with socket.socket() as s:
-        s.bind((bind, 0))
-        return s.getsockname()[1]
 
 
 def run_of(recording: str | Path) -> tuple[tuple[float, float], tuple[float, float]]:
