@@ -224,7 +224,7 @@ class PoseEstimate:
 
 
 # Path.reason: why a plan is what it is; "" for a path to the goal. The planner makes them
-# (services/planner/core.py); guidance drives by them.
+# (services/planner/search.py, way.py, decide.py); guidance drives by them.
 # No path:
 START_BLOCKED = "start_blocked"  # the vehicle is inside a protection zone (paper Fig. 4c)
 GOAL_BLOCKED = "goal_blocked"  # the goal (or its projection onto the view) is inside a zone

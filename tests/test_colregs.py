@@ -9,7 +9,11 @@ import pytest
 
 from sonarnav.schemas import messages as m
 from sonarnav.services.fan import FanGeometry
-from sonarnav.services.planner import colregs, core
+from sonarnav.services.planner import colregs
+from sonarnav.services.planner.search import PlannerState, leads_deeper, path_points_m, plan
+from sonarnav.services.planner.sides import passing_side
+from sonarnav.services.planner.way import abeam_step, plan_clear_of
+from sonarnav.services.planner.zones import Pose, Zone, inside_zone, swept_zones, swept_zones_clear_of
 from sonarnav.tools.running import inproc, scenario
 
 NORTH = 0.0
@@ -62,14 +66,14 @@ GEOM = FanGeometry()
 
 def _plan_side(zone_center, velocity_v, encounter, goal=(0.0, 25.0)):
     """A plan past a vessel's swept zone with the encounter's barrier: which side it passes."""
-    zone = core.Zone(zone_center, (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
-    zones = core.swept_zones_clear_of(zone, np.asarray(velocity_v), 10.0)
+    zone = Zone(zone_center, (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    zones = swept_zones_clear_of(zone, np.asarray(velocity_v), 10.0)
     barrier = colregs.rule_barrier(zone_center, velocity_v, encounter)
     barriers = [barrier] if barrier else []
-    p = core.plan(GEOM, core.PlannerState(), zones, core.Pose(0.0, 0.0, 0.0), np.array(goal), 1.3,
+    p = plan(GEOM, PlannerState(), zones, Pose(0.0, 0.0, 0.0), np.array(goal), 1.3,
                   barriers=barriers)
     assert p.found
-    return core.passing_side(core.path_points_m(GEOM, p), np.array(zone_center), 4.0), p
+    return passing_side(path_points_m(GEOM, p), np.array(zone_center), 4.0), p
 
 
 def test_head_on_is_passed_port_to_port_where_the_shortest_way_is_starboard_to_starboard():
@@ -86,10 +90,10 @@ def test_giving_way_passes_astern_never_across_the_bow():
     such way, and the planner then plans without the rule.)"""
     e = colregs.Encounter(colregs.GIVE_WAY, 0.5, 12.0, colregs.PORT)
     free, p = _plan_side((10.0, 14.0), (-0.8, 0.0), colregs.Encounter("", 0.5, 12.0, 0))
-    path = core.path_points_m(GEOM, p)
+    path = path_points_m(GEOM, p)
     assert path[np.argmin(np.abs(path[:, 1] - 14.0))][0] < 2.0  # the shortest way: across its bow
     _, p = _plan_side((10.0, 14.0), (-0.8, 0.0), e)
-    path = core.path_points_m(GEOM, p)
+    path = path_points_m(GEOM, p)
     crossing = path[np.argmin(np.abs(path[:, 1] - 14.0))]  # where the path crosses its track
     assert crossing[0] > 10.0  # east of where the vessel is now: astern of it
 
@@ -149,36 +153,35 @@ def test_a_crossing_vessel_is_given_way_before_the_plan_goes_round_its_bow(seed)
 def _in_the_way():
     """A vessel's zone 3 m off our port bow, moving across our bow at 0.3 m/s: where its
     zone will be within 10 s covers the vehicle, where it is now does not."""
-    zone = core.Zone((-2.0, 2.2), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    zone = Zone((-2.0, 2.2), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
     v = np.array([0.3, 0.0])
-    assert any(core.inside_zone(np.zeros(2), z) for z in core.swept_zones(zone, v, 10.0))
-    return zone, v, core.swept_zones_clear_of(zone, v, 10.0), core.swept_zones(zone, v, 30.0)
+    assert any(inside_zone(np.zeros(2), z) for z in swept_zones(zone, v, 10.0))
+    return zone, v, swept_zones_clear_of(zone, v, 10.0), swept_zones(zone, v, 30.0)
 
 
 def test_in_a_vessels_way_the_plan_goes_to_the_nearest_place_clear_of_its_sweep():
     zone, v, cut, full = _in_the_way()
-    assert any(core.inside_zone(np.zeros(2), z) for z in full) and not any(core.inside_zone(np.zeros(2), z) for z in cut)
-    state = core.PlannerState()
-    p = core.plan_clear_of(GEOM, state, cut, full, core.Pose(0.0, 0.0, 0.0), 1.3)
-    assert p is not None and p.found and p.reason == core.CLEARING_WAY
+    assert any(inside_zone(np.zeros(2), z) for z in full) and not any(inside_zone(np.zeros(2), z) for z in cut)
+    state = PlannerState()
+    p = plan_clear_of(GEOM, state, cut, full, Pose(0.0, 0.0, 0.0), 1.3)
+    assert p is not None and p.found and p.reason == m.CLEARING_WAY
     end = GEOM.pixel_to_vehicle(np.array([p.path_px[-1]]))[0]
-    assert not any(core.inside_zone(end, z) for z in full)
+    assert not any(inside_zone(end, z) for z in full)
     assert end[1] > 4.5 and abs(end[0]) < 2.0  # off its track by the nearest way: across, not along it
-    assert state.plans == 1 and len(state.previous_waypoints) == len(p.waypoints_world_m)
+    assert p.state.plans == 1 and len(p.state.previous_waypoints) == len(p.waypoints_world_m)
     # the rules' side: out on the vessel's port side of its course (ahead of it, here)
-    p = core.plan_clear_of(GEOM, core.PlannerState(), cut, full, core.Pose(0.0, 0.0, 0.0), 1.3,
+    p = plan_clear_of(GEOM, PlannerState(), cut, full, Pose(0.0, 0.0, 0.0), 1.3,
                            sides=[(np.array(zone.center_m), v)])
     end = GEOM.pixel_to_vehicle(np.array([p.path_px[-1]]))[0]
     assert end[1] > zone.center_m[1]
 
 
-def test_no_way_out_in_view_is_none_and_leaves_the_state_alone():
+def test_no_way_out_in_view_is_none_and_leaves_no_plan():
     zone, v, cut, full = _in_the_way()
-    state = core.PlannerState()
+    state = PlannerState()
     # on the vessel's starboard side of its course is behind us, out of the sonar's view
-    assert core.plan_clear_of(GEOM, state, cut, full, core.Pose(0.0, 0.0, 0.0), 1.3,
+    assert plan_clear_of(GEOM, state, cut, full, Pose(0.0, 0.0, 0.0), 1.3,
                               sides=[(np.array(zone.center_m), -v)]) is None
-    assert state.plans == 0
 
 
 def test_piles_that_drift_together_with_the_pose_estimate_are_not_vessels():
@@ -235,15 +238,15 @@ def test_monte_carlo_berth_at_a_pile_that_once_failed():
 def test_waypoints_that_lead_deeper_into_the_zone_the_vehicle_is_in_are_not_kept():
     """Inside a pile's zone (1.05 m from it, the zone 2.5 m): waypoints straight past it keep
     the distance; waypoints carried to the world with an estimate 0.7 m off lead at it."""
-    pile = core.Zone((-1.05, 0.45), (2.5, 2.5), core_semi_axes_m=(0.9, 0.9))
-    pose = core.Pose(0.0, 0.0, 0.0)
-    assert not core.leads_deeper(np.array([[0.3, 1.3], [0.5, 2.6], [0.6, 3.9]]), [pile], pose)
-    assert core.leads_deeper(np.array([[-0.6, 1.3], [-0.7, 2.6]]), [pile], pose)
-    assert not core.leads_deeper(np.array([[-0.6, 1.3]]), [], pose)
+    pile = Zone((-1.05, 0.45), (2.5, 2.5), core_semi_axes_m=(0.9, 0.9))
+    pose = Pose(0.0, 0.0, 0.0)
+    assert not leads_deeper(np.array([[0.3, 1.3], [0.5, 2.6], [0.6, 3.9]]), [pile], pose)
+    assert leads_deeper(np.array([[-0.6, 1.3], [-0.7, 2.6]]), [pile], pose)
+    assert not leads_deeper(np.array([[-0.6, 1.3]]), [], pose)
     # and the plan leaves at once, rather than follow them for five plans
-    state = core.PlannerState(previous_waypoints=np.array([[-0.6, 1.3], [-0.7, 2.6]]), previous_plan_id=1)
-    p = core.plan(GEOM, state, [pile], pose, np.array([0.0, 20.0]), 1.3, leave_zones=True)
-    assert p.found and p.reason == core.LEAVING_ZONE
+    state = PlannerState(previous_waypoints=np.array([[-0.6, 1.3], [-0.7, 2.6]]), previous_plan_id=1)
+    p = plan(GEOM, state, [pile], pose, np.array([0.0, 20.0]), 1.3, leave_zones=True)
+    assert p.found and p.reason == m.LEAVING_ZONE
 
 
 def test_an_overtaken_vessel_stays_overtaken_abeam_until_clear():
@@ -265,31 +268,31 @@ def test_an_overtaken_vessels_bow_is_barred_for_its_way_ahead():
     (a, b) = colregs.rule_barrier((0.0, 5.0), (0.0, 0.3), e, bow_m=12.0)
     assert a == (0.0, 5.0) and b == pytest.approx((0.0, 17.0))
     # a goal on its track within that is waited for beside it; beyond it, planned to across its bow
-    zone = core.Zone((0.0, 5.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
-    zones = core.swept_zones_clear_of(zone, np.array([0.0, 0.3]), 10.0)
-    near = core.plan(GEOM, core.PlannerState(), zones, core.Pose(0.0, 0.0, 0.0), np.array([0.0, 14.0]), 1.3,
+    zone = Zone((0.0, 5.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    zones = swept_zones_clear_of(zone, np.array([0.0, 0.3]), 10.0)
+    near = plan(GEOM, PlannerState(), zones, Pose(0.0, 0.0, 0.0), np.array([0.0, 14.0]), 1.3,
                      approach=True, barriers=[(a, b)])
-    far = core.plan(GEOM, core.PlannerState(), zones, core.Pose(0.0, 0.0, 0.0), np.array([0.0, 24.0]), 1.3,
+    far = plan(GEOM, PlannerState(), zones, Pose(0.0, 0.0, 0.0), np.array([0.0, 24.0]), 1.3,
                     approach=True, barriers=[(a, b)])
-    assert near.found and near.reason == core.APPROACH_BLOCKED
+    assert near.found and near.reason == m.APPROACH_BLOCKED
     assert far.found and far.reason == ""
-    crossing = core.path_points_m(GEOM, far)
+    crossing = path_points_m(GEOM, far)
     assert abs(crossing[np.argmin(np.abs(crossing[:, 0]))][1] - 5.0) > 12.0 or crossing[-1][1] > 17.0
 
 
 def test_out_of_a_vessels_way_stays_on_the_side_of_its_course_the_vehicle_is_on():
     """A vessel coming up from astern-port on a course 2.3 m to port of us: the nearest way
     out of its sweep is across its course ahead of it; the way taken stays to starboard."""
-    zone = core.Zone((-2.3, -3.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    zone = Zone((-2.3, -3.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
     v = np.array([0.0, 0.35])
-    cut, full = core.swept_zones_clear_of(zone, v, 10.0), core.swept_zones(zone, v, 30.0)
-    assert any(core.inside_zone(np.zeros(2), z) for z in full)
+    cut, full = swept_zones_clear_of(zone, v, 10.0), swept_zones(zone, v, 30.0)
+    assert any(inside_zone(np.zeros(2), z) for z in full)
     port_of = lambda p: v[0] * (p[1] - zone.center_m[1]) - v[1] * (p[0] - zone.center_m[0])  # noqa: E731
     assert port_of(np.zeros(2)) < 0  # we are on its starboard side
-    p = core.plan_clear_of(GEOM, core.PlannerState(), cut, full, core.Pose(0.0, 0.0, 0.0), 1.3,
+    p = plan_clear_of(GEOM, PlannerState(), cut, full, Pose(0.0, 0.0, 0.0), 1.3,
                            stay_sides=[(np.array(zone.center_m), v)])
     assert p is not None and p.found
-    assert all(port_of(q) < 0 for q in core.path_points_m(GEOM, p))
+    assert all(port_of(q) < 0 for q in path_points_m(GEOM, p))
 
 
 def test_out_of_the_way_of_a_vessel_coming_up_astern_is_a_step_abeam_outside_the_view():
@@ -297,23 +300,23 @@ def test_out_of_the_way_of_a_vessel_coming_up_astern_is_a_step_abeam_outside_the
     course is abeam to port, outside the sonar's ±60°; the nearest clear cell in view lies
     ahead of its bow. The step is square to its course, to clear of its sweep, and no
     further; a pile abeam there leaves the search in view."""
-    zone = core.Zone((0.8, -2.5), (2.5, 2.5), core_semi_axes_m=(1.2, 1.2))
+    zone = Zone((0.8, -2.5), (2.5, 2.5), core_semi_axes_m=(1.2, 1.2))
     v = np.array([0.0, 0.13])
-    cut, full = core.swept_zones_clear_of(zone, v, 10.0), core.swept_zones(zone, v, 30.0)
-    assert any(core.inside_zone(np.zeros(2), z) for z in full)
-    state = core.PlannerState()
-    p = core.plan_clear_of(GEOM, state, cut, full, core.Pose(0.0, 0.0, 0.0), 1.3, stay_sides=[(zone.center_m, v)])
-    assert p is not None and p.found and p.reason == core.CLEARING_WAY and state.plans == 1
+    cut, full = swept_zones_clear_of(zone, v, 10.0), swept_zones(zone, v, 30.0)
+    assert any(inside_zone(np.zeros(2), z) for z in full)
+    state = PlannerState()
+    p = plan_clear_of(GEOM, state, cut, full, Pose(0.0, 0.0, 0.0), 1.3, stay_sides=[(zone.center_m, v)])
+    assert p is not None and p.found and p.reason == m.CLEARING_WAY and p.state.plans == 1
     end = p.waypoints_world_m[-1]
     assert end[0] < -1.6 and abs(end[1]) < 1e-9  # abeam to port, past the sweep's 2.5 m of the course
-    assert not any(core.inside_zone(end, z) for z in full) and end[0] > -2.0  # clear, by the margin
-    assert state.previous_waypoints is p.waypoints_world_m
-    pile = core.Zone((-2.2, 0.0), (1.5, 1.5), core_semi_axes_m=(0.5, 0.5))
-    p = core.plan_clear_of(GEOM, core.PlannerState(), cut + [pile], full, core.Pose(0.0, 0.0, 0.0), 1.3,
+    assert not any(inside_zone(end, z) for z in full) and end[0] > -2.0  # clear, by the margin
+    assert p.state.previous_waypoints is p.waypoints_world_m
+    pile = Zone((-2.2, 0.0), (1.5, 1.5), core_semi_axes_m=(0.5, 0.5))
+    p = plan_clear_of(GEOM, PlannerState(), cut + [pile], full, Pose(0.0, 0.0, 0.0), 1.3,
                            stay_sides=[(zone.center_m, v)])
     assert p is None or GEOM.pixel_to_vehicle(np.array([p.path_px[-1]]))[0][1] > 0.5  # in view, ahead
     # a vessel we draw away from (it is astern, going astern) asks for no step
-    assert core.abeam_step(cut, full, [], [(zone.center_m, -v)], GEOM.resolution_m) is None
+    assert abeam_step(cut, full, [], [(zone.center_m, -v)], GEOM.resolution_m) is None
 
 
 def test_no_step_abeam_where_the_side_of_a_far_vessels_course_is_in_doubt():
@@ -321,11 +324,11 @@ def test_no_step_abeam_where_the_side_of_a_far_vessels_course_is_in_doubt():
     its course passes 1.1 m to our port, in truth to our starboard. That far, a course known
     to 0.1 rad leaves the side in doubt: no step, the search in view chooses."""
     centre, v = np.array([-0.15, 13.65]), np.array([-0.1, -1.43])
-    zone = core.Zone(tuple(centre), (2.5, 2.5), core_semi_axes_m=(1.5, 1.5))
-    full = core.swept_zones(zone, v, 30.0)
-    assert core.abeam_step([zone], full, [(centre, v)], [], GEOM.resolution_m) is None
+    zone = Zone(tuple(centre), (2.5, 2.5), core_semi_axes_m=(1.5, 1.5))
+    full = swept_zones(zone, v, 30.0)
+    assert abeam_step([zone], full, [(centre, v)], [], GEOM.resolution_m) is None
     near, v = np.array([-1.1, 3.0]), np.array([0.0, -1.43])  # 1.1 m to port of its course, 3 m off: a step
-    step = core.abeam_step([], core.swept_zones(replace_centre(zone, near), v, 30.0), [(near, v)], [],
+    step = abeam_step([], swept_zones(replace_centre(zone, near), v, 30.0), [(near, v)], [],
                            GEOM.resolution_m)
     assert step is not None and step[-1][0] > 1.3  # away from its course, to starboard of ours
 

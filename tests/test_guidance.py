@@ -242,12 +242,12 @@ def test_a_sharp_turn_is_made_slowly_and_a_short_paths_end_is_approached_slowly(
 
 
 def test_clearing_a_vessels_way_is_not_slowed_by_the_approach_or_a_near_obstacle():
-    from sonarnav.services.planner import core as planner_core
+    from sonarnav.schemas import messages as planner_reasons  # the planner makes them
 
-    assert (core.CLEARING_WAY, core.GIVING_WAY) == (planner_core.CLEARING_WAY, planner_core.GIVING_WAY)
-    assert set(core.NOT_TO_GOAL) == {planner_core.CLEARING_WAY, planner_core.LEAVING_ZONE,
-                                     planner_core.APPROACH_BLOCKED, planner_core.APPROACH_UNREACHABLE,
-                                     planner_core.GIVING_WAY}
+    assert (core.CLEARING_WAY, core.GIVING_WAY) == (planner_reasons.CLEARING_WAY, planner_reasons.GIVING_WAY)
+    assert set(core.NOT_TO_GOAL) == {planner_reasons.CLEARING_WAY, planner_reasons.LEAVING_ZONE,
+                                     planner_reasons.APPROACH_BLOCKED, planner_reasons.APPROACH_UNREACHABLE,
+                                     planner_reasons.GIVING_WAY}
     p = core.GuidanceParams()
     kw = dict(picture_age_s=0.5, clearance_m=0.3, dist_goal_m=1.0, hit_radius_m=0.5, psi_rad=0.0,
               approach_fraction=0.1)

@@ -188,7 +188,7 @@ def test_a_channel_its_zones_close_is_passed_through_once_the_vehicle_has_held_b
     holds; then the planner plans through with the piles' zones narrowed to their cores and
     0.8 m (`[planner] narrow_passages = false`: the goal is declared unreachable and the
     vehicle holds 15 m short)."""
-    from sonarnav.services.planner.core import APPROACH_BLOCKED, APPROACH_UNREACHABLE, NARROW_PASSAGE
+    from sonarnav.schemas.messages import APPROACH_BLOCKED, APPROACH_UNREACHABLE, NARROW_PASSAGE
     from sonarnav.tools.studies import montecarlo
 
     sc = montecarlo.draw(113, "channel", 1)
@@ -210,7 +210,7 @@ def test_a_ring_whose_gap_closed_with_its_goal_out_of_view_is_reported_unreachab
     beside the ring the goal lay mostly outside the sonar's sector, so no new evidence came,
     and the vehicle went round the ring to the time limit. What stands still, seen facing the
     goal, now walls it off: the goal is reported unreachable, and nothing is touched."""
-    from sonarnav.services.planner.core import NARROW_PASSAGE
+    from sonarnav.schemas.messages import NARROW_PASSAGE
     from sonarnav.tools.studies import montecarlo
 
     sc = montecarlo.draw(439, "unreachable", 1)

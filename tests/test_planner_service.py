@@ -35,22 +35,22 @@ def test_a_far_detection_is_avoided_once_persistent_a_near_one_at_once():
     far = [obstacle(0.0, 12.0)]
     assert plan(p, bus, 0, []) == -1.0  # the first ping avoids all it sees (test_tracking); it saw nothing
     assert [plan(p, bus, k, far) for k in range(1, 4)][:2] == [-1.0, -1.0]  # a fish would be gone by now
-    assert plan(p, bus, 4, far) > 0 and p.unconfirmed == 2
+    assert plan(p, bus, 4, far) > 0 and p.counts["unconfirmed"] == 2
     p, bus = planner(3, 5)
     assert plan(p, bus, 0, far) > 0  # what the first ping sees, it avoids at once
     p, bus = planner(3, 5)
     assert plan(p, bus, 0, [obstacle(0.5, 4.0)]) > 0  # within 5 m: no time to wait
     p, bus = planner(1, 1)  # persistence off: every detection is avoided from its first ping
-    assert plan(p, bus, 0, far) > 0 and p.unconfirmed == 0
+    assert plan(p, bus, 0, far) > 0 and p.counts["unconfirmed"] == 0
 
 
 
 def test_the_compiled_code_is_loaded_before_the_first_ping():
     """In a fresh process (this one's tests may have loaded it already)."""
-    probe = ("from sonarnav.services.planner import astar, core; "
+    probe = ("from sonarnav.services.planner import astar, sides; "
              "from sonarnav.services.planner.service import Planner, PlannerServiceParams; "
              "Planner(PlannerServiceParams(), None); "
-             "print(*[k.py_func.__name__ for k in (astar._astar_8, astar._smooth, core._passing_sides) "
+             "print(*[k.py_func.__name__ for k in (astar._astar_8, astar._smooth, sides._passing_sides) "
              "if not k.signatures])")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == [], f"compiled or loaded on the first ping: {out.stdout}"

@@ -6,9 +6,14 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "services"
-CORES = sorted(ROOT.glob("*/core.py")) + [ROOT / "planner" / "astar.py", ROOT / "sonar" / "beams.py", ROOT / "estimator" / "nmea.py", ROOT / "estimator" / "kalman.py", ROOT / "geometry.py", ROOT / "fan.py",
-                                           ROOT / "evaluation.py", ROOT / "monitor" / "rotation.py",
+# the planner's core is rooms of one idea each (its decision: decide.py), all but its shell and its AIS adapter
+PLANNER = sorted(set((ROOT / "planner").glob("*.py")) - {ROOT / "planner" / n for n in ("service.py", "ais.py",
+                                                                                        "__init__.py")})
+CORES = sorted(ROOT.glob("*/core.py")) + PLANNER + [ROOT / "sonar" / "beams.py", ROOT / "estimator" / "nmea.py",
+                                                    ROOT / "estimator" / "kalman.py", ROOT / "geometry.py",
+                                                    ROOT / "fan.py", ROOT / "evaluation.py", ROOT / "monitor" / "rotation.py",
                                            ROOT / "monitor" / "chart.py"]
+CORE_OF = {"planner": "decide.py"}
 FORBIDDEN = {"zenoh", "rerun", "time", "datetime", "socket", "os", "threading", "subprocess", "asyncio"}
 
 
@@ -29,4 +34,4 @@ def test_core_imports(path):
 def test_every_service_has_a_core_or_is_a_shell_by_nature():
     for d in ROOT.iterdir():
         if d.is_dir() and (d / "service.py").exists() and d.name != "monitor":
-            assert (d / "core.py").exists(), f"{d.name} has no pure core"
+            assert (d / CORE_OF.get(d.name, "core.py")).exists(), f"{d.name} has no pure core"

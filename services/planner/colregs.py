@@ -29,7 +29,7 @@ GIVE_WAY = "crossing_give_way"  # the other vessel crosses from our starboard
 STAND_ON = "crossing_stand_on"  # from our port
 OVERTAKING = "overtaking"  # we come up on it from more than 22.5 degrees abaft its beam
 SITUATIONS = ("", HEAD_ON, GIVE_WAY, STAND_ON, OVERTAKING)
-PORT, STARBOARD = -1, 1  # the side the other vessel is to be passed on (as planner.core.passing_side)
+PORT, STARBOARD = -1, 1  # the side the other vessel is to be passed on (as planner.sides.passing_side)
 
 
 @dataclass(frozen=True)

@@ -22,11 +22,13 @@ import numpy as np
 
 from ...services.fan import FanGeometry
 from ...services.planner import astar as A
-from ...services.planner import core
+from ...schemas.messages import UNREACHABLE
+from ...services.planner.search import PlannerState, free_space, plan
+from ...services.planner.zones import Pose, Zone
 from ..field.latency import bench_instruments
 
 GEOM = FanGeometry()
-PAPER_ZONE = core.Zone((0.0, 10.0), (3.5, 3.5))
+PAPER_ZONE = Zone((0.0, 10.0), (3.5, 3.5))
 GOAL = np.array([0.0, 20.0])
 
 
@@ -48,14 +50,14 @@ def timed(fn, repeat: int) -> list[float]:
 
 def bench_astar(repeat: int) -> dict:
     A.warm_up()
-    free = core.free_space(GEOM, [PAPER_ZONE])
+    free = free_space(GEOM, [PAPER_ZONE])
     start = GEOM.origin_px
     goal = (166, 433)
     fast = A.astar(free, start, goal)
     ref = A.astar_reference(free, start, goal)
     assert math.isclose(fast.cost_px, ref.cost_px), "the compiled and reference searches disagree"
     search = stats(timed(lambda: A.astar(free, start, goal), repeat))
-    full = stats(timed(lambda: core.plan(GEOM, core.PlannerState(), [PAPER_ZONE], core.Pose(0, 0, 0), GOAL, 1.3),
+    full = stats(timed(lambda: plan(GEOM, PlannerState(), [PAPER_ZONE], Pose(0, 0, 0), GOAL, 1.3),
                        repeat))
     reference = stats(timed(lambda: A.astar_reference(free, start, goal), max(3, repeat // 10)))
     return {
@@ -105,7 +107,7 @@ def bench_planner(repeat: int) -> dict:
                            stamp)
         plan_s.append(time.perf_counter() - t0 - track_s[-1])
     tracks = len(planner.tracker.tracks)
-    free = core.free_space(GEOM, [PAPER_ZONE])
+    free = free_space(GEOM, [PAPER_ZONE])
     search = stats(timed(lambda: A.astar(free, GEOM.origin_px, (166, 433)), repeat))
     tracker, plan = stats(track_s[20:]), stats(plan_s[20:])  # past the tracks' confirmation
     return {
@@ -119,13 +121,13 @@ def bench_planner(repeat: int) -> dict:
 
 
 def bench_no_path(repeat: int) -> dict:
-    wall = [core.Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
-    free = core.free_space(GEOM, wall)
+    wall = [Zone((x, 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]
+    free = free_space(GEOM, wall)
     goal = (166, 433)
 
     def answer():
-        p = core.plan(GEOM, core.PlannerState(), wall, core.Pose(0, 0, 0), GOAL, 1.3)
-        assert not p.found and p.reason == core.UNREACHABLE
+        p = plan(GEOM, PlannerState(), wall, Pose(0, 0, 0), GOAL, 1.3)
+        assert not p.found and p.reason == UNREACHABLE
 
     fast = stats(timed(answer, repeat))
     compiled_search = stats(timed(lambda: A.astar(free, GEOM.origin_px, goal), max(3, repeat // 5)))

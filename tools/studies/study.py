@@ -123,7 +123,7 @@ def run_variant(v: Variant) -> Outcome:
 def side_flips(paths: list, truth: dict[float, list], protection_radius_m: float) -> int:
     """How often a plan passes an obstacle (where it truly was when planned) on the other
     side than the plan before it: the flip-flopping Nav2 users report (navigation2 #2381)."""
-    from ...services.planner.core import passing_side
+    from ...services.planner.sides import passing_side
 
     stamps = np.array(sorted(truth))
     last: dict[int, int] = {}
