@@ -1,0 +1,84 @@
+"""The planner's decision at a ping (services/planner/decide.py), situation by situation."""
+
+import numpy as np
+import pytest
+
+from sonarnav.schemas.messages import APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY
+from sonarnav.services.fan import FanGeometry
+from sonarnav.services.planner.decide import Goal, Mind, decide
+from sonarnav.services.planner.params import PlannerServiceParams
+from sonarnav.services.planner.scene import Picture
+from sonarnav.services.planner.zones import Pose, Zone, swept_zones
+
+GEOM = FanGeometry()
+HERE = Pose(0.0, 0.0, 0.0)
+GOAL = Goal(np.array([0.0, 20.0]), 1.3)
+WALL = [Zone((float(x), 12.0), (1.2, 1.2)) for x in np.arange(-22, 22.1, 1.5)]  # across the view, no gap
+ACROSS = ((-30.0, 6.0), (30.0, 6.0))  # a barrier of the rules across the whole view
+CROSSING = (np.array([10.0, 8.0]), np.array([-0.5, 0.0]), 2.5)  # from starboard, its zone's radius
+
+
+def once(picture, params=PlannerServiceParams(), speed=0.3, mind=None):
+    return decide(GEOM, picture, HERE, GOAL, mind or Mind(), 0.0, speed, params)[0]
+
+
+@pytest.mark.parametrize("label, picture, params, speed, reason, rules, cleared, gave", [
+    ("open water: straight to the goal",
+     Picture([], []), PlannerServiceParams(), 0.3, "", "", False, False),
+    ("a pile ahead: round it", Picture([Zone((0.0, 10.0), (2.5, 2.5))], [1], [False]),
+     PlannerServiceParams(), 0.3, "", "", False, False),
+    ("in a vessel's way: out of it first",
+     Picture(swept_zones(Zone((-8.0, 3.0), (2.5, 2.5)), np.array([0.9, 0.0]), 4.0)[:1], [9], [True],
+             way_zones=swept_zones(Zone((-8.0, 3.0), (2.5, 2.5)), np.array([0.9, 0.0]), 30.0),
+             way_stay_sides=[(np.array([-8.0, 3.0]), np.array([0.9, 0.0]))]),
+     PlannerServiceParams(), 0.3, CLEARING_WAY, "", True, False),
+    ("the rules bar every way, and stopping keeps clear: take the way off",
+     Picture([], [], barriers=[ACROSS], give_way=[CROSSING]), PlannerServiceParams(), 0.3, GIVING_WAY, "kept",
+     False, True),
+    ("the rules bar every way, stopping would not keep clear: approach as near as the rules let",
+     Picture([], [], barriers=[ACROSS], give_way=[CROSSING]), PlannerServiceParams(), 2.5, APPROACH_UNREACHABLE,
+     "kept", False, False),
+    ("no way keeps the rules and no approach: not hitting anything first, without them",
+     Picture([], [], barriers=[ACROSS]), PlannerServiceParams(approach_blocked_goal=False), 0.3, "", "yielded",
+     False, False),
+])
+def test_the_decision_in_each_situation(label, picture, params, speed, reason, rules, cleared, gave):
+    d = once(picture, params, speed)
+    assert (d.plan.found, d.reason, d.rules, d.cleared_way, d.gave_way) == (True, reason, rules, cleared, gave), label
+    assert not d.verdict_changed
+
+
+def test_the_mind_given_is_left_as_it_was_and_the_new_one_carries_on():
+    mind = Mind()
+    d, after = decide(GEOM, Picture([Zone((0.0, 10.0), (2.5, 2.5))], [4], [False]), HERE, GOAL, mind, 0.0, 0.3,
+                      PlannerServiceParams())
+    assert mind.search.plans == 0 and mind.commitments == {} and mind.reach.since_s is None
+    assert after.search.plans == 1 and after.search is d.plan.state and set(after.commitments) == {4}
+
+
+def hold_on(picture, until_s, params=PlannerServiceParams()):
+    """Decisions every 1.6 s from the same place; the decisions and the last mind."""
+    mind, out = Mind(), []
+    for t in np.arange(0.0, until_s, 1.6):
+        d, mind = decide(GEOM, picture, HERE, GOAL, mind, float(t), 0.0, params)
+        out.append((float(t), d))
+    return out, mind
+
+
+def test_a_goal_walled_off_in_view_is_declared_unreachable_after_its_time_and_held_short_of():
+    decisions, mind = hold_on(Picture(WALL, [None] * len(WALL), [False] * len(WALL)), 40.0)
+    changed = [t for t, d in decisions if d.verdict_changed]
+    assert len(changed) == 1 and 30.0 <= changed[0] < 32.0  # unreachable_after_s
+    assert mind.reach.unreachable and np.allclose(mind.hold_w, HERE.position)
+    before = [d.reason for t, d in decisions if t <= changed[0]]
+    after = [d.reason for t, d in decisions if t > changed[0]]
+    assert set(before) == {APPROACH_UNREACHABLE} and set(after) == {APPROACH_UNREACHABLE}
+    assert all(np.hypot(*d.plan.waypoints_world_m[-1]) < 0.2 for t, d in decisions if t > changed[0])  # held
+
+
+@pytest.mark.parametrize("moving, unreachable", [(False, True), (True, False)])
+def test_whether_a_goal_under_an_obstacle_is_out_of_reach_is_for_what_stands_still(moving, unreachable):
+    """An obstacle on the goal for 40 s: a pile makes it unreachable; a passing vessel does not."""
+    decisions, mind = hold_on(Picture([Zone((0.0, 20.0), (2.5, 2.5))], [3], [moving]), 40.0)
+    assert {d.reason for _, d in decisions} == {APPROACH_BLOCKED}
+    assert mind.reach.unreachable is unreachable
