@@ -252,6 +252,16 @@ NARROW_PASSAGE = "narrow_passage"
 # sector), and stopping keeps clear of it: its one waypoint is where the vehicle is.
 GIVING_WAY = "giving_way"
 
+# Path.mode: what guidance is to do with a plan's waypoints (the reason says why). The
+# planner chooses it (services/planner/decide.py, mode_of).
+TO_GOAL = "to_goal"  # track them to the goal: arriving there ends the mission
+NARROW = "narrow"  # to the goal through a passage the full zones close: slowly all the way
+ELSEWHERE = "elsewhere"  # to where they end, which is not the goal (out of a zone, short of a goal out of reach)
+CLEAR_WAY = "clear_way"  # out of a moving vessel's way: at speed whatever is near; an arrival is undone
+STOP = "stop"  # take the way off: no thrust until a plan goes on
+KEEP = "keep"  # no path: go on with the waypoints held, as they were
+MODES = (TO_GOAL, NARROW, ELSEWHERE, CLEAR_WAY, STOP, KEEP)
+
 
 @dataclass(frozen=True, eq=False, kw_only=True)
 class Path:
@@ -269,6 +279,8 @@ class Path:
                                 "zone: leaving_zone; out of a moving vessel's way: clearing_way; through a passage the zones "
                                 "close, with them narrowed: narrow_passage; the way taken off for a vessel: giving_way; "
                                 "empty otherwise (a path to the goal)")
+    mode: str = spec(TO_GOAL, choices=MODES, doc="what guidance is to do with the waypoints: to_goal, narrow, "
+                                                 "elsewhere, clear_way, stop, or keep (no path: the ones held)")
     sonar_path_px: np.ndarray = spec(dtype="<i4", shape=(None, 2), lo=0, hi=100000,
                                      doc="A* path in the sonar view, (row, col) pixels; empty when no path")
     waypoints_world_m: np.ndarray = spec(dtype="<f8", shape=(None, 2), lo=-1e7, hi=1e7, unit="m")

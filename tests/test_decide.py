@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from sonarnav.schemas import messages as m
 from sonarnav.schemas.messages import APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY
 from sonarnav.services.fan import FanGeometry
-from sonarnav.services.planner.decide import Goal, Mind, decide
+from sonarnav.services.planner.decide import Goal, Mind, decide, mode_of
 from sonarnav.services.planner.params import PlannerServiceParams
 from sonarnav.services.planner.scene import Picture
 from sonarnav.services.planner.zones import Pose, Zone, swept_zones
@@ -82,3 +83,12 @@ def test_whether_a_goal_under_an_obstacle_is_out_of_reach_is_for_what_stands_sti
     decisions, mind = hold_on(Picture([Zone((0.0, 20.0), (2.5, 2.5))], [3], [moving]), 40.0)
     assert {d.reason for _, d in decisions} == {APPROACH_BLOCKED}
     assert mind.reach.unreachable is unreachable
+
+
+@pytest.mark.parametrize("found, reason, mode", [
+    (True, "", m.TO_GOAL), (True, m.NARROW_PASSAGE, m.NARROW), (True, m.CLEARING_WAY, m.CLEAR_WAY),
+    (True, m.GIVING_WAY, m.STOP), (True, m.LEAVING_ZONE, m.ELSEWHERE), (True, m.APPROACH_BLOCKED, m.ELSEWHERE),
+    (True, m.APPROACH_UNREACHABLE, m.ELSEWHERE), (False, m.START_BLOCKED, m.KEEP), (False, m.UNREACHABLE, m.KEEP),
+    (False, m.GOAL_BLOCKED, m.KEEP)])
+def test_what_guidance_is_to_do_follows_from_why(found, reason, mode):
+    assert mode_of(found, reason) == mode

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from sonarnav.schemas import messages as m
 from sonarnav.services.guidance import core
 
 
@@ -101,7 +102,7 @@ def test_within_the_hit_radius_a_plan_ending_short_steers_for_the_goal_not_its_e
     assert out.state == "tracking" and out.waypoint_m == (0.0, 20.0) and 0 < out.surge_ref <= 8
     # a plan held off a blocked goal keeps its end, and holds there
     blocked = core.GuidanceState()
-    core.set_waypoints(blocked, np.array([[0.1, 19.4]]), plan_id=1, stamp_s=10.0, reason="approach_goal_blocked")
+    core.set_waypoints(blocked, np.array([[0.1, 19.4]]), plan_id=1, stamp_s=10.0, mode=m.ELSEWHERE)
     assert step(blocked, position=(0.3, 19.6), heading=0.0, position_sigma_m=0.2, params=p).state == "holding"
 
 
@@ -187,7 +188,7 @@ def test_a_narrow_passage_is_made_slowly_all_the_way():
     passes at 0.8 m: through a narrow passage the surge is min_surge_fraction throughout,
     and the next plan of another kind lifts it."""
     s = core.GuidanceState()
-    core.set_waypoints(s, np.array([[0.0, 10.0]]), 1, 10.0, clearance_m=3.0, reason="narrow_passage")
+    core.set_waypoints(s, np.array([[0.0, 10.0]]), 1, 10.0, clearance_m=3.0, mode=m.NARROW)
     out = step(s)
     assert out.surge_ref == round(22 * 0.35) and out.slowed_for == "clearance"
     core.set_waypoints(s, np.array([[0.0, 10.0], [0.0, 12.0]]), 2, 11.6, clearance_m=3.0)
@@ -242,12 +243,6 @@ def test_a_sharp_turn_is_made_slowly_and_a_short_paths_end_is_approached_slowly(
 
 
 def test_clearing_a_vessels_way_is_not_slowed_by_the_approach_or_a_near_obstacle():
-    from sonarnav.schemas import messages as planner_reasons  # the planner makes them
-
-    assert (core.CLEARING_WAY, core.GIVING_WAY) == (planner_reasons.CLEARING_WAY, planner_reasons.GIVING_WAY)
-    assert set(core.NOT_TO_GOAL) == {planner_reasons.CLEARING_WAY, planner_reasons.LEAVING_ZONE,
-                                     planner_reasons.APPROACH_BLOCKED, planner_reasons.APPROACH_UNREACHABLE,
-                                     planner_reasons.GIVING_WAY}
     p = core.GuidanceParams()
     kw = dict(picture_age_s=0.5, clearance_m=0.3, dist_goal_m=1.0, hit_radius_m=0.5, psi_rad=0.0,
               approach_fraction=0.1)
@@ -261,13 +256,13 @@ def test_a_plan_that_gives_way_takes_the_way_off_until_a_plan_goes_on():
     st = core.GuidanceState()
     core.set_waypoints(st, np.array([[0.0, 5.0], [0.0, 20.0]]), 1, 9.0)
     assert step(st).state == "tracking"
-    core.set_waypoints(st, np.array([[0.0, 0.0]]), 2, 9.5, reason=core.GIVING_WAY)
+    core.set_waypoints(st, np.array([[0.0, 0.0]]), 2, 9.5, mode=m.STOP)
     out = step(st)
     assert (out.state, out.surge_ref, out.head_ref) == ("giving_way", 0, 0)
     core.set_waypoints(st, np.array([[0.0, 0.0]]), 2, 9.8, found=False)  # a failed plan: still giving way
     assert step(st).state == "giving_way"
     core.set_waypoints(st, np.array([[0.0, 5.0], [0.0, 20.0]]), 3, 9.9)
-    assert step(st).state == "tracking" and not st.giving_way
+    assert step(st).state == "tracking" and st.mode == m.TO_GOAL
 
 
 def test_an_uncertain_estimate_confirms_its_arrival_at_rest():
@@ -303,7 +298,7 @@ def test_a_plan_out_of_a_vessels_way_ends_a_settling():
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 20.0]]), 1, 10.0)
     assert step(s, position=(0.0, 19.95), position_sigma_m=0.3, params=p).state == "settling"
-    core.set_waypoints(s, np.array([[0.0, 19.95], [3.0, 19.95]]), 2, 10.0, reason=core.CLEARING_WAY)
+    core.set_waypoints(s, np.array([[0.0, 19.95], [3.0, 19.95]]), 2, 10.0, mode=m.CLEAR_WAY)
     out = step(s, position=(0.0, 19.95), position_sigma_m=0.3, params=p)
     assert out.state == "tracking" and out.surge_ref > 0 and s.settling_since_s is None
 
@@ -314,7 +309,7 @@ def test_a_plan_out_of_a_vessels_way_undoes_an_arrival_and_the_goal_is_arrived_a
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 20.0]]), plan_id=1, stamp_s=10.0)
     assert step(s, position=(0.1, 19.8)).state == "arrived"
-    core.set_waypoints(s, np.array([[0.1, 19.8], [3.0, 19.8]]), plan_id=2, stamp_s=10.0, reason=core.CLEARING_WAY)
+    core.set_waypoints(s, np.array([[0.1, 19.8], [3.0, 19.8]]), plan_id=2, stamp_s=10.0, mode=m.CLEAR_WAY)
     out = step(s, position=(0.1, 19.8))
     assert out.state == "tracking" and out.surge_ref > 0 and not s.arrived
     core.set_waypoints(s, np.array([[3.0, 19.8], [0.0, 20.0]]), plan_id=3, stamp_s=10.0)  # it has passed
@@ -328,7 +323,7 @@ def test_back_on_the_way_to_the_goal_turning_away_from_it_is_no_overshoot():
     s = core.GuidanceState()
     core.set_waypoints(s, np.array([[0.0, 19.0], [0.0, 20.0]]), plan_id=1, stamp_s=10.0)
     step(s, position=(0.0, 19.0))
-    core.set_waypoints(s, np.array([[-1.5, 19.5], [-3.0, 19.5]]), plan_id=2, stamp_s=10.0, reason=core.CLEARING_WAY)
+    core.set_waypoints(s, np.array([[-1.5, 19.5], [-3.0, 19.5]]), plan_id=2, stamp_s=10.0, mode=m.CLEAR_WAY)
     step(s, position=(-1.6, 19.6))
     core.set_waypoints(s, np.array([[-1.8, 19.6], [0.0, 20.0]]), plan_id=3, stamp_s=10.0)
     assert [step(s, position=(x, 19.6)).state for x in (-1.6, -1.9, -2.2)] == ["tracking"] * 3

@@ -17,8 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...schemas.messages import (APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY, LEAVING_ZONE,
-                                 NARROW_PASSAGE)
+from ...schemas.messages import CLEAR_WAY, KEEP, NARROW, STOP, TO_GOAL
 from ..geometry import bearing, heading_deviation
 
 
@@ -118,10 +117,7 @@ class GuidanceState:
     picture_stamp_s: float = -math.inf  # stamp of the ping the latest plan was made on
     clearance_m: float = math.inf  # the latest plan's, at its pose
     goal_unreachable: bool = False  # the latest plan's verdict
-    clearing_way: bool = False  # the latest found plan is out of a moving vessel's way
-    to_goal: bool = True  # the latest found plan goes to the goal (see NOT_TO_GOAL)
-    giving_way: bool = False  # the latest found plan takes the way off for a vessel
-    narrow: bool = False  # the latest found plan goes through a passage the protection zones close
+    mode: str = TO_GOAL  # the latest found plan's (Path.mode): what to do with its waypoints
     arrived_by: str = ""
     settling_since_s: float | None = None  # thrust off at the goal, to confirm it (settle_s)
     settles: int = 0  # confirmations begun
@@ -130,9 +126,11 @@ class GuidanceState:
     wide_slips: int = 0  # passes wide of the goal turned back for (wide_slip_turns)
 
 
-# Path.reason of the found plans that do not go to the goal: out of a vessel's way or of a
-# zone, to the nearest place to a goal that is blocked or walled off, or the way taken off
-NOT_TO_GOAL = (CLEARING_WAY, LEAVING_ZONE, APPROACH_BLOCKED, APPROACH_UNREACHABLE, GIVING_WAY)
+TOWARDS_GOAL = (TO_GOAL, NARROW)  # the modes whose waypoints go to the goal
+
+
+def to_goal(state: GuidanceState) -> bool:
+    return state.mode in TOWARDS_GOAL
 
 
 def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
@@ -142,7 +140,7 @@ def head_ref(psi_rad: float, kh_per_deg: float, limit: int) -> int:
 
 def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, stamp_s: float,
                   found: bool = True, picture_stamp_s: float | None = None, clearance_m: float = math.inf,
-                  goal_unreachable: bool = False, reason: str = "") -> None:
+                  goal_unreachable: bool = False, mode: str = TO_GOAL) -> None:
     """Take the planner's latest answer. A new plan restarts at its first waypoint. A
     failed plan (the planner's previous waypoints again, paper step 12.4) keeps the
     waypoint being tracked, and never wipes the waypoints guidance holds: a planner that
@@ -153,14 +151,11 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.picture_stamp_s = stamp_s if picture_stamp_s is None else picture_stamp_s
     state.clearance_m = clearance_m
     state.goal_unreachable = goal_unreachable
-    if found:  # a failed plan re-sends the waypoints of the last found one: what they are stays
-        state.clearing_way = reason == CLEARING_WAY
-        state.giving_way = reason == GIVING_WAY
-        state.narrow = reason == NARROW_PASSAGE
+    if found and mode != KEEP:  # a failed plan re-sends the waypoints of the last found one: what they are stays
         # back on the way to the goal from elsewhere (out of a vessel's way, say): the vehicle
-        # is still turning away from it, which is no overshoot (2.5 m short, 6 runs in 62)
-        state.slip_rearm = state.slip_rearm or (reason not in NOT_TO_GOAL and not state.to_goal)
-        state.to_goal = reason not in NOT_TO_GOAL
+        # is still turning away from it, which is no overshoot
+        state.slip_rearm = state.slip_rearm or (mode in TOWARDS_GOAL and not to_goal(state))
+        state.mode = mode
     waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     same = waypoints.shape == state.waypoints.shape and np.array_equal(waypoints, state.waypoints)
     if same or (not found and (len(waypoints) == 0 or plan_id == state.plan_id)):
@@ -169,7 +164,7 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.waypoints = waypoints
     state.plan_id = plan_id
     state.active = 0
-    if found and reason == CLEARING_WAY and state.arrived:
+    if found and mode == CLEAR_WAY and state.arrived:
         # at the goal in a vessel's way: out of it, and back once it has passed (held at a goal
         # on an overtaken vessel's track, the vehicle was run down within 3 s of arriving)
         state.arrived, state.arrived_by = False, ""
@@ -215,7 +210,7 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
     # getting farther on a plan that does not go to the goal (out of a zone or a vessel's way,
     # or held off a blocked goal) is not an overshoot
     slipping = (state.closest_to_goal_m <= params.slip_radius_m and dist_goal > state.closest_to_goal_m + margin
-                and state.to_goal and state.closest_to_goal_m < state.slip_below_m)
+                and to_goal(state) and state.closest_to_goal_m < state.slip_below_m)
     # an uncertain estimate aims inside the hit radius (aim_sigmas, aim_floor)
     goal_radius = max(params.aim_floor * hit_radius_m, hit_radius_m - params.aim_sigmas * max(0.0, position_sigma_m))
     if slipping and state.closest_to_goal_m > goal_radius and state.wide_slips < params.wide_slip_turns:
@@ -223,39 +218,22 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         _rearm_slip(state, dist_goal, margin)
         slipping = False
     # the nearest yet, on the way to the goal: a plan that takes the vehicle elsewhere restarts it
-    state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if state.to_goal else dist_goal
-    if state.settling_since_s is not None and state.clearing_way:
-        state.settling_since_s = None  # out of a vessel's way first, as from an arrival
-    if state.settling_since_s is not None:
-        if now - state.settling_since_s < params.settle_s and now >= state.settling_since_s:
-            return Output(0, 0, "settling", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
-        state.settling_since_s = None  # settled: the estimate, averaged at rest, decides
-        if dist_goal <= goal_radius:
-            state.arrived, state.arrived_by = True, "hit_radius"
-        else:  # on again: turning back for the goal is no overshoot, until it has come nearer
-            _rearm_slip(state, dist_goal, margin)
-            slipping = False
-    elif (not state.arrived and dist_goal <= hit_radius_m and params.settle_s > 0 and state.settles == 0
-          and position_sigma_m >= params.settle_sigma_m and not state.clearing_way):
-        state.settling_since_s = now
-        state.settles += 1
-        return Output(0, 0, "settling", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
-    if not state.arrived and (dist_goal <= goal_radius or slipping) and not state.clearing_way:
-        state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
-        state.arrived_by = "hit_radius" if dist_goal <= goal_radius else "slip_radius"
-    if state.arrived:
-        return Output(0, 0, "arrived", heading_rad=heading_rad, distance_to_goal_m=dist_goal,
-                      arrived_by=state.arrived_by)
+    state.closest_to_goal_m = min(state.closest_to_goal_m, dist_goal) if to_goal(state) else dist_goal
+    held = _arrival(state, params, now, dist_goal, goal_radius, slipping, margin, hit_radius_m, position_sigma_m)
+    if held:
+        return Output(0, 0, held, heading_rad=heading_rad, distance_to_goal_m=dist_goal,
+                      arrived_by=state.arrived_by if held == "arrived" else "")
     if len(state.waypoints) == 0:
         return Output(0, 0, "waiting", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     if now - state.waypoints_stamp_s > params.waypoints_timeout_s:
         return Output(0, 0, "stale_waypoints", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
-    if state.giving_way:  # no thrust until a plan goes on (astern of the vessel, once it has crossed)
+    if state.mode == STOP:  # no thrust until a plan goes on (astern of the vessel, once it has crossed)
         return Output(0, 0, "giving_way", heading_rad=heading_rad, distance_to_goal_m=dist_goal)
     _advance(state, position, hit_radius_m)
+    clearing_way = state.mode == CLEAR_WAY
     wp = state.waypoints[state.active]
     last = state.active == len(state.waypoints) - 1
-    if last and (np.hypot(*(wp - goal_m)) <= hit_radius_m or (state.to_goal and dist_goal <= hit_radius_m)):
+    if last and (np.hypot(*(wp - goal_m)) <= hit_radius_m or (to_goal(state) and dist_goal <= hit_radius_m)):
         # the path ends at the goal: steer for the goal itself, inside the hit radius; and so
         # within the hit radius of it, where a plan's end is no better than the goal (a goal just
         # astern of the sonar is planned to the fan's nearest cell, 0.5 m off: the vehicle held
@@ -280,10 +258,38 @@ def update(state: GuidanceState, params: GuidanceParams, now: float, *, position
         to_go += float(np.hypot(*(legs[-1] - goal_m)))
     scale, slowed = surge_scale(params, age, state.clearance_m, to_go, hit_radius_m, psi,
                                 approach_fraction=min(1.0, params.approach_surge_ref / max(1, abs(surge_ref))),
-                                clearing_way=state.clearing_way, narrow=state.narrow)
+                                clearing_way=clearing_way, narrow=state.mode == NARROW)
     surge = int(round(surge_ref * scale))
     return Output(surge, head_ref(psi, params.kh_per_deg, params.head_ref_limit), "tracking",
                   psi, psi_r, heading_rad, state.active, (float(wp[0]), float(wp[1])), dist_goal, slowed)
+
+
+def _arrival(state: GuidanceState, params: GuidanceParams, now: float, dist_goal: float, goal_radius: float,
+             slipping: bool, margin: float, hit_radius_m: float, position_sigma_m: float) -> str:
+    """Whether the vehicle holds at the goal: "settling" (the thrust off to confirm it with an
+    uncertain estimate, settle_s), "arrived", or "" (on). Out of a vessel's way comes first,
+    before an arrival or its confirmation."""
+    clearing_way = state.mode == CLEAR_WAY
+    if state.settling_since_s is not None and clearing_way:
+        state.settling_since_s = None
+    if state.settling_since_s is not None:
+        if now - state.settling_since_s < params.settle_s and now >= state.settling_since_s:
+            return "settling"
+        state.settling_since_s = None  # settled: the estimate, averaged at rest, decides
+        if dist_goal <= goal_radius:
+            state.arrived, state.arrived_by = True, "hit_radius"
+        else:  # on again: turning back for the goal is no overshoot, until it has come nearer
+            _rearm_slip(state, dist_goal, margin)
+            slipping = False
+    elif (not state.arrived and dist_goal <= hit_radius_m and params.settle_s > 0 and state.settles == 0
+          and position_sigma_m >= params.settle_sigma_m and not clearing_way):
+        state.settling_since_s = now
+        state.settles += 1
+        return "settling"
+    if not state.arrived and (dist_goal <= goal_radius or slipping) and not clearing_way:
+        state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
+        state.arrived_by = "hit_radius" if dist_goal <= goal_radius else "slip_radius"
+    return "arrived" if state.arrived else ""
 
 
 def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float, dist_goal_m: float,

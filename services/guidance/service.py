@@ -46,7 +46,7 @@ class Guidance(Service):
                                picture_stamp_s=msg.stamp_s,
                                clearance_m=msg.clearance_m if msg.clearance_m >= 0 else math.inf,
                                goal_unreachable=msg.goal_unreachable,
-                               reason=msg.reason)
+                               mode=msg.mode)
             self.plan_ping = msg.ping_number
             self.iterate(now)  # answer a new plan at once, not at the next tick
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ...schemas import messages as m
 from ..fan import FanGeometry
 from ..geometry import bearing
 from . import colregs
@@ -29,6 +30,14 @@ from .way import plan_clear_of
 from .zones import Pose, Zone, clearance, inside_zone, narrowed, turned
 
 FACING_MARGIN_M = 1.0  # a goal out of the sector this much inside the view's range is judged facing it
+# what guidance is to do with a found plan, by its reason (a reason not here is a path to the goal)
+MODE_OF_REASON = {m.NARROW_PASSAGE: m.NARROW, m.CLEARING_WAY: m.CLEAR_WAY, m.GIVING_WAY: m.STOP,
+                  m.LEAVING_ZONE: m.ELSEWHERE, m.APPROACH_BLOCKED: m.ELSEWHERE, m.APPROACH_UNREACHABLE: m.ELSEWHERE}
+
+
+def mode_of(found: bool, reason: str) -> str:
+    """Path.mode: what guidance is to do with a plan that is `found` for `reason`."""
+    return MODE_OF_REASON.get(reason, m.TO_GOAL) if found else m.KEEP
 
 
 @dataclass(frozen=True)
@@ -53,6 +62,7 @@ class Mind:
 class Decision:
     plan: Plan
     reason: str  # Path.reason: why the plan is what it is
+    mode: str  # Path.mode: what guidance is to do with it
     clearance_m: float  # from the vehicle to the nearest zone's core, where obstacles are now (inf: none)
     side: str  # "", "kept" or "switched": see sides.plan_with_commitment
     rules: str  # "" (no rules to keep), "kept" or "yielded" (made without them)
@@ -118,20 +128,8 @@ def decide(geometry: FanGeometry, picture: Picture, pose: Pose, goal: Goal, mind
             # is out of reach (nor are the vessels, as above)
             evidence = judged(standing, narrow_standing)
         rules = "kept" if kept else "yielded"
-    verdict = judged(zones, narrow) if holding else evidence
-    judged_in_view = not goal_in_view(geometry, goal.goal_w, pose)[1]
-    distance_m = float(np.hypot(*(pose.position - goal.goal_w)))
-    if not judged_in_view and distance_m < geometry.max_range_m - FACING_MARGIN_M:
-        # a goal in range but abeam or astern: what stands still, held round the vehicle and
-        # seen facing the goal, may wall it off (beside a ring whose goal is mostly out of the
-        # sector, no evidence would ever be gathered). It cannot open a way: what was never
-        # seen looks free
-        facing = bearing(pose.position, goal.goal_w)
-        facing_verdict = judge_goal(
-            geometry, turned(standing, pose.heading_rad, facing), Pose(pose.x_m, pose.y_m, facing), goal.goal_w,
-            None if narrow_standing is None else turned(narrow_standing, pose.heading_rad, facing))
-        if facing_verdict.out_of_reach:
-            verdict, judged_in_view = facing_verdict, True
+    verdict, judged_in_view, distance_m = _seen_facing_the_goal(
+        geometry, standing, narrow_standing, pose, goal.goal_w, judged(zones, narrow) if holding else evidence)
     reach = copy.copy(reach)
     changed = reach.update(verdict, judged_in_view, stamp_s, params.unreachable_after_s, distance_m,
                            params.narrow_after_s)
@@ -146,8 +144,27 @@ def decide(geometry: FanGeometry, picture: Picture, pose: Pose, goal: Goal, mind
         reason = verdict.approach_reason  # the path goes to the hold point: it stops short of the goal
     # where obstacles are now, not where a moving one's swept zone says it will be
     gap = clearance(zones if not params.velocity_aware else [z for z, i in zip(zones, ids) if i is not None])
-    decision = Decision(result, reason, gap, side, rules, cleared_way, gave_way, changed)
+    decision = Decision(result, reason, mode_of(result.found, reason), gap, side, rules, cleared_way, gave_way, changed)
     return decision, replace(mind, search=result.state, commitments=commitments, reach=reach, hold_w=hold_w)
+
+
+def _seen_facing_the_goal(geometry: FanGeometry, standing: list[Zone], narrow_standing: list[Zone] | None,
+                          pose: Pose, goal_w: np.ndarray, verdict: GoalVerdict) -> tuple[GoalVerdict, bool, float]:
+    """The verdict on the goal for `Reachability`, whether it was judged in view, and the
+    distance to the goal. A goal in range but abeam or astern is judged on what stands still,
+    held round the vehicle and seen facing the goal, which may wall it off (beside a ring
+    whose goal is mostly out of the sector, no evidence would ever be gathered). It cannot
+    open a way: what was never seen looks free."""
+    in_view = not goal_in_view(geometry, goal_w, pose)[1]
+    distance_m = float(np.hypot(*(pose.position - goal_w)))
+    if not in_view and distance_m < geometry.max_range_m - FACING_MARGIN_M:
+        facing = bearing(pose.position, goal_w)
+        facing_verdict = judge_goal(
+            geometry, turned(standing, pose.heading_rad, facing), Pose(pose.x_m, pose.y_m, facing), goal_w,
+            None if narrow_standing is None else turned(narrow_standing, pose.heading_rad, facing))
+        if facing_verdict.out_of_reach:
+            return facing_verdict, True, distance_m
+    return verdict, in_view, distance_m
 
 
 def _stop_keeps_clear(picture: Picture, zones: list[Zone], own_speed_m_s: float, coast_s: float) -> bool:

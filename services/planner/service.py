@@ -126,7 +126,7 @@ class Planner(Service):
         result = decision.plan
         self.bus.publish("planning/path", m.Path(
             stamp_s=msg.stamp_s, ping_number=msg.ping_number, plan_id=result.plan_id, path_found=result.found,
-            reason=decision.reason, sonar_path_px=result.path_px.astype("<i4"),
+            reason=decision.reason, mode=decision.mode, sonar_path_px=result.path_px.astype("<i4"),
             waypoints_world_m=np.asarray(result.waypoints_world_m, dtype="<f8").reshape(-1, 2),
             goal_view_px=result.goal_px, pose_x_m=pose.x_m, pose_y_m=pose.y_m, pose_heading_rad=pose.heading_rad,
             path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded,
