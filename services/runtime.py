@@ -446,45 +446,67 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
     """Run a service until stopped; returns the process exit code."""
     import zenoh
 
-    stop = stop or StopFlag()
-    rt: RuntimeConfig = cfg.runtime
-    vehicle = rt.vehicle
-    mailbox = Mailbox(keep_all=service_cls.keep_all, capacity=service_cls.queue_capacity,
-                      wake_on_put=service_cls.wakes_on_message)
-    clock = SimClockSource() if rt.clock == "sim" else None
-    ages = InputAges()
-    ticks = TickSchedule()
-
-    def now() -> float | None:
-        return clock.now if clock is not None else time.time()
-
-    def make_callback(suffix: str):
-        msg_type = K.TOPICS[suffix].message
-
-        def callback(sample) -> None:
-            try:
-                msg = decode(msg_type, sample.payload.to_bytes())
-            except DecodeError as exc:
-                n = mailbox.reject(suffix, str(exc))
-                if _rate_limited(n):
-                    log.warning("%s: rejected a payload on %s (%d so far): %s", service_cls.name, suffix, n, exc)
-                return
-            mailbox.put(suffix, msg)
-
-        return callback
-
     if service_cls.nice:
         os.nice(service_cls.nice)  # lowering its own priority needs no privilege (systemd, NoNewPrivileges)
     with zenoh.open(zenoh_config(cfg.zenoh)) as session:
-        bus = ZenohBus(session, vehicle, service_cls.publishes_for(cfg.params))
-        service = service_cls(cfg.params, bus)
-        service.wake = mailbox.wake.set
-        state_dir = rt.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
+        runner = _Runner(service_cls, cfg, session, stop or StopFlag())
+        exit_code = runner.loop()
+    log.info("%s: stopped", service_cls.name)
+    return exit_code
+
+
+class _Runner:
+    """One service in one Zenoh session: its subscriptions into the mailbox, its loop, its status."""
+
+    def __init__(self, service_cls: type[Service], cfg: Any, session, stop: StopFlag):
+        import zenoh
+
+        self.cls, self.rt, self.stop = service_cls, cfg.runtime, stop
+        vehicle = self.rt.vehicle
+        self.mailbox = Mailbox(keep_all=service_cls.keep_all, capacity=service_cls.queue_capacity,
+                               wake_on_put=service_cls.wakes_on_message)
+        self.clock = SimClockSource() if self.rt.clock == "sim" else None
+        self.ages, self.ticks = InputAges(), TickSchedule()
+        self.bus = ZenohBus(session, vehicle, service_cls.publishes_for(cfg.params))
+        self.service = service = service_cls(cfg.params, self.bus)
+        service.wake = self.mailbox.wake.set
+        state_dir = self.rt.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
         service.state_dir = Path(state_dir) if state_dir else None
-        status_pub = session.declare_publisher(K.status_key(vehicle, rt.instance or service_cls.name),
-                                               congestion_control=zenoh.CongestionControl.BLOCK)
+        self.status_pub = session.declare_publisher(K.status_key(vehicle, self.rt.instance or service_cls.name),
+                                                    congestion_control=zenoh.CongestionControl.BLOCK)
+        self.subscribers = self._subscribe(session, cfg)
+        self.token = session.liveliness().declare_token(K.alive_key(vehicle, self.rt.instance or service_cls.name))
+        # What start-up made (modules, numba's and Zenoh's objects: 140 000 in the planner) lives
+        # as long as the process: frozen, Python's full collections no longer walk it (40 ms each
+        # in the planner, a pause of its loop, against 0.01 ms).
+        gc.collect()
+        gc.freeze()
+
+    def now(self) -> float | None:
+        return self.clock.now if self.clock is not None else time.time()
+
+    def _subscribe(self, session, cfg) -> list:
+        import zenoh
+
+        cls, mailbox, clock, vehicle = self.cls, self.mailbox, self.clock, self.rt.vehicle
+
+        def make_callback(suffix: str):
+            msg_type = K.TOPICS[suffix].message
+
+            def callback(sample) -> None:
+                try:
+                    msg = decode(msg_type, sample.payload.to_bytes())
+                except DecodeError as exc:
+                    n = mailbox.reject(suffix, str(exc))
+                    if _rate_limited(n):
+                        log.warning("%s: rejected a payload on %s (%d so far): %s", cls.name, suffix, n, exc)
+                    return
+                mailbox.put(suffix, msg)
+
+            return callback
+
         subscribers = [session.declare_subscriber(K.key(vehicle, s), make_callback(s))
-                       for s in service_cls.subscribes_for(cfg.params)]
+                       for s in cls.subscribes_for(cfg.params)]
         if clock is not None:
             def on_clock(sample) -> None:
                 try:
@@ -496,97 +518,105 @@ def run(service_cls: type[Service], cfg: Any, stop: StopFlag | None = None) -> i
                     mailbox.wake.set()
 
             subscribers.append(session.declare_subscriber(K.key(vehicle, "sim/clock"), on_clock))
-        if service_cls.watch_alive:
+        if cls.watch_alive:
             def on_token(sample) -> None:
                 mailbox.alive(str(sample.key_expr).rsplit("/", 1)[-1], sample.kind == zenoh.SampleKind.PUT)
 
             subscribers.append(session.liveliness().declare_subscriber(
-                K.alive_key(vehicle, service_cls.watch_alive), on_token, history=True))
-        token = session.liveliness().declare_token(K.alive_key(vehicle, rt.instance or service_cls.name))
-        # What start-up made (modules, numba's and Zenoh's objects: 140 000 in the planner) lives
-        # as long as the process: frozen, Python's full collections no longer walk it (40 ms each
-        # in the planner, a pause of its loop, against 0.01 ms).
-        gc.collect()
-        gc.freeze()
+                K.alive_key(vehicle, cls.watch_alive), on_token, history=True))
+        return subscribers
 
-        def publish_status(state: str, t: float | None) -> None:
-            detail = {k: float(v) for k, v in service.detail().items()}
-            if service_cls.keep_all:
-                detail["queued"] = float(mailbox.pending())  # the backlog (the monitor's, at a high --speed)
-            detail["cpu_s"] = time.process_time()  # the process's CPU time, every thread's, since it started
-            st = m.Status(service=service_cls.name, stamp_s=max(0.0, t or 0.0), state=state,
-                          mission_id=service.mission_id, received=dict(mailbox.received),
-                          rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),
-                          published=bus.published, last_error=mailbox.last_error[:500],
-                          detail=detail, instance=rt.instance,
-                          input_age_s=ages.take_window(), max_input_age_s=round(ages.max_s, 4),
-                          tick_late_s=ticks.take_window(), max_tick_late_s=round(ticks.max_s, 4),
-                          ticks_skipped=ticks.skipped)
-            status_pub.put(encode(st))
+    def publish_status(self, state: str, t: float | None) -> None:
+        service, mailbox = self.service, self.mailbox
+        detail = {k: float(v) for k, v in service.detail().items()}
+        if self.cls.keep_all:
+            detail["queued"] = float(mailbox.pending())  # the backlog (the monitor's, at a high --speed)
+        detail["cpu_s"] = time.process_time()  # the process's CPU time, every thread's, since it started
+        st = m.Status(service=self.cls.name, stamp_s=max(0.0, t or 0.0), state=state,
+                      mission_id=service.mission_id, received=dict(mailbox.received),
+                      rejected=dict(mailbox.rejected), overwritten=dict(mailbox.overwritten),
+                      published=self.bus.published, last_error=mailbox.last_error[:500],
+                      detail=detail, instance=self.rt.instance,
+                      input_age_s=self.ages.take_window(), max_input_age_s=round(self.ages.max_s, 4),
+                      tick_late_s=self.ticks.take_window(), max_tick_late_s=round(self.ticks.max_s, 4),
+                      ticks_skipped=self.ticks.skipped)
+        self.status_pub.put(encode(st))
 
-        log.info("%s: running (vehicle %s, clock %s)", service_cls.name, vehicle, rt.clock)
+    def loop(self) -> int:
+        """Until stopped: wait for mail or a tick, then a pass; the status every status period;
+        the watchdog from this loop, so that a hung loop stops its pings. Returns the exit code."""
+        log.info("%s: running (vehicle %s, clock %s)", self.cls.name, self.rt.vehicle, self.rt.clock)
         notifier = Notifier()
-        notifier.ready(f"{service_cls.name} running")
-        next_status = 0.0
-        next_watchdog = 0.0
+        notifier.ready(f"{self.cls.name} running")
+        next_status = next_watchdog = 0.0
         exit_code = 0
         try:
-            while not stop.event.is_set():
-                t = now()
+            while not self.stop.event.is_set():
+                t = self.now()
                 timeout = LOOP_WAIT_S
-                if clock is None and service.period_s and ticks.next_s is not None:
-                    timeout = min(timeout, max(0.0, ticks.next_s - t))
-                mailbox.wake.wait(timeout)
-                mailbox.wake.clear()
+                if self.clock is None and self.service.period_s and self.ticks.next_s is not None:
+                    timeout = min(timeout, max(0.0, self.ticks.next_s - t))
+                self.mailbox.wake.wait(timeout)
+                self.mailbox.wake.clear()
                 if notifier.watchdog_period_s and time.monotonic() >= next_watchdog:
-                    notifier.watchdog()  # from the main loop: a hung loop stops the pings
+                    notifier.watchdog()
                     next_watchdog = time.monotonic() + notifier.watchdog_period_s
-                t = now()
+                t = self.now()
                 if t is None:
                     continue  # no simulated time yet
-                for name, up in mailbox.drain_alive():
-                    service.on_alive(name, up, t)
-                for suffix, error in mailbox.drain_rejections():
-                    service.on_rejected(suffix, error, t)
-                mail = mailbox.drain()
-                budget_end = time.monotonic() + PASS_BUDGET_S
-                for i, (suffix, msg) in enumerate(mail):
-                    if stop.event.is_set() or (service_cls.keep_all and i and time.monotonic() > budget_end):
-                        # a backlog (the monitor's) must not hold up a stop, a status or the watchdog
-                        if service_cls.keep_all:
-                            mailbox.requeue(mail[i:])
-                        break
-                    service.on_message(suffix, msg, t)
-                    ages.add(suffix, msg, now() or t)  # once acted on: a service's own slowness counts
-                service.poll(t)
-                period = service.period_s
-                if period and ticks.due(t, period):
-                    service.iterate(t)
-                if clock is not None:  # (messages still wake it, and it passes at least every 0.05 s)
-                    clock.wake_at = ticks.next_s if period else math.inf
-                wall = time.monotonic()
-                if wall >= next_status:
-                    publish_status("running", t)
-                    next_status = wall + rt.status_period_s
+                self._pass(t)
+                if time.monotonic() >= next_status:
+                    self.publish_status("running", t)
+                    next_status = time.monotonic() + self.rt.status_period_s
         except Exception:
-            log.exception("%s: failed", service_cls.name)
+            log.exception("%s: failed", self.cls.name)
             exit_code = 1
         finally:
-            if service_cls.keep_all and mailbox.pending():
-                log.warning("%s: stopping with %d message(s) not processed", service_cls.name, mailbox.pending())
-            notifier.stopping()
-            try:
-                service.shutdown(now())
-                publish_status("stopping", now())
-            except Exception:
-                log.exception("%s: shutdown failed", service_cls.name)
-                exit_code = 1
-            token.undeclare()
-            for sub in subscribers:
-                sub.undeclare()
-            notifier.close()
-    log.info("%s: stopped", service_cls.name)
-    return exit_code
+            exit_code = self._shut_down(notifier) or exit_code
+        return exit_code
+
+    def _pass(self, t: float) -> None:
+        """What has come in, in order, then the service's poll and, when due, its tick."""
+        service, mailbox, keep_all = self.service, self.mailbox, self.cls.keep_all
+        for name, up in mailbox.drain_alive():
+            service.on_alive(name, up, t)
+        for suffix, error in mailbox.drain_rejections():
+            service.on_rejected(suffix, error, t)
+        mail = mailbox.drain()
+        budget_end = time.monotonic() + PASS_BUDGET_S
+        for i, (suffix, msg) in enumerate(mail):
+            if self.stop.event.is_set() or (keep_all and i and time.monotonic() > budget_end):
+                # a backlog (the monitor's) must not hold up a stop, a status or the watchdog
+                if keep_all:
+                    mailbox.requeue(mail[i:])
+                break
+            service.on_message(suffix, msg, t)
+            self.ages.add(suffix, msg, self.now() or t)  # once acted on: a service's own slowness counts
+        service.poll(t)
+        period = service.period_s
+        if period and self.ticks.due(t, period):
+            service.iterate(t)
+        if self.clock is not None:  # (messages still wake it, and it passes at least every 0.05 s)
+            self.clock.wake_at = self.ticks.next_s if period else math.inf
+
+    def _shut_down(self, notifier) -> int:
+        """The service's shutdown and a last status; its tokens and subscriptions undeclared.
+        Returns 1 if the shutdown failed."""
+        exit_code = 0
+        if self.cls.keep_all and self.mailbox.pending():
+            log.warning("%s: stopping with %d message(s) not processed", self.cls.name, self.mailbox.pending())
+        notifier.stopping()
+        try:
+            self.service.shutdown(self.now())
+            self.publish_status("stopping", self.now())
+        except Exception:
+            log.exception("%s: shutdown failed", self.cls.name)
+            exit_code = 1
+        self.token.undeclare()
+        for sub in self.subscribers:
+            sub.undeclare()
+        notifier.close()
+        return exit_code
 
 
 def load_service_config(service_cls: type[Service], path: str | None, overrides: dict | None = None) -> Any:

@@ -35,3 +35,18 @@ def test_every_service_has_a_core_or_is_a_shell_by_nature():
     for d in ROOT.iterdir():
         if d.is_dir() and (d / "service.py").exists() and d.name != "monitor":
             assert (d / CORE_OF.get(d.name, "core.py")).exists(), f"{d.name} has no pure core"
+
+
+def test_no_function_in_services_is_over_80_lines():
+    """A function longer than a screen holds more than one idea: it is split where they part."""
+    long = []
+    for path in sorted(ROOT.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 80:
+                long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}, {node.end_lineno - node.lineno + 1}")
+    assert not long, long
+
+
+def test_the_planner_shell_is_thin():
+    """Its decisions are in the cores (decide, scene): the shell decodes, calls, publishes."""
+    assert len((ROOT / "planner" / "service.py").read_text().splitlines()) < 250

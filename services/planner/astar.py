@@ -66,17 +66,9 @@ def _astar(padded, sr, sc, gr, gc, d_row, d_col, units, long_move, max_units, oc
     done = reached + 1
     n_buckets = 2 * max_units + 1
     head = np.full(n_buckets, -1, dtype=np.int32)
-    sr += PAD
-    sc += PAD
-    gr += PAD
-    gc += PAD
-    start = sr * cols + sc
-    goal = gr * cols + gc
-    g[start] = 0
-    mark[start] = reached
+    sr, sc, gr, gc = sr + PAD, sc + PAD, gr + PAD, gc + PAD
+    start, goal = _begin(sr * cols + sc, gr * cols + gc, g, mark, reached, entry_cell, entry_next)
     f = _heuristic(sr, sc, gr, gc, octile, kappa)
-    entry_cell[0] = start
-    entry_next[0] = -1
     head[f % n_buckets] = 0
     used = 1
     pending = 1
@@ -145,6 +137,36 @@ def _heuristic(r, c, gr, gc, octile, kappa):
 PAD = 2  # blocked border: the longest move is two cells
 
 
+@njit(cache=True, inline="always")
+def _begin(start, goal, g, mark, reached, entry_cell, entry_next):
+    """A search's first entry, the start, reached at no cost."""
+    g[start] = 0
+    mark[start] = reached
+    entry_cell[0] = start
+    entry_next[0] = -1
+    return start, goal
+
+
+@njit(cache=True, inline="always")
+def _move_8(i):
+    """NEIGHBOURS_8's move i, in its order, and its cost: written out, constants to the compiler."""
+    if i == 0:
+        return -1, 0, STRAIGHT_UNITS
+    if i == 1:
+        return 1, 0, STRAIGHT_UNITS
+    if i == 2:
+        return 0, -1, STRAIGHT_UNITS
+    if i == 3:
+        return 0, 1, STRAIGHT_UNITS
+    if i == 4:
+        return -1, -1, DIAGONAL_UNITS
+    if i == 5:
+        return -1, 1, DIAGONAL_UNITS
+    if i == 6:
+        return 1, -1, DIAGONAL_UNITS
+    return 1, 1, DIAGONAL_UNITS
+
+
 @njit(cache=True)
 def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_cell, entry_next):
     """`_astar` for the paper's 8 neighbours, its moves and costs written out so that the
@@ -157,17 +179,9 @@ def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_c
     done = reached + 1
     n_buckets = 2 * DIAGONAL_UNITS + 1
     head = np.full(n_buckets, -1, dtype=np.int32)
-    sr += PAD
-    sc += PAD
-    gr += PAD
-    gc += PAD
-    start = sr * cols + sc
-    goal = gr * cols + gc
-    g[start] = 0
-    mark[start] = reached
+    sr, sc, gr, gc = sr + PAD, sc + PAD, gr + PAD, gc + PAD
+    start, goal = _begin(sr * cols + sc, gr * cols + gc, g, mark, reached, entry_cell, entry_next)
     f = _heuristic(sr, sc, gr, gc, True, 0.0)
-    entry_cell[0] = start
-    entry_next[0] = -1
     b = f % n_buckets
     head[b] = 0
     used = 1
@@ -199,23 +213,8 @@ def _astar_8(padded, sr, sc, gr, gc, g, parent, mark, gen, max_expanded, entry_c
         uc = u - ur * cols
         if used + 8 > entry_cell.shape[0]:
             entry_cell, entry_next = _grown(entry_cell, entry_next, used)
-        for i in range(8):  # NEIGHBOURS_8, in its order
-            if i == 0:
-                dr, dc, w = -1, 0, STRAIGHT_UNITS
-            elif i == 1:
-                dr, dc, w = 1, 0, STRAIGHT_UNITS
-            elif i == 2:
-                dr, dc, w = 0, -1, STRAIGHT_UNITS
-            elif i == 3:
-                dr, dc, w = 0, 1, STRAIGHT_UNITS
-            elif i == 4:
-                dr, dc, w = -1, -1, DIAGONAL_UNITS
-            elif i == 5:
-                dr, dc, w = -1, 1, DIAGONAL_UNITS
-            elif i == 6:
-                dr, dc, w = 1, -1, DIAGONAL_UNITS
-            else:
-                dr, dc, w = 1, 1, DIAGONAL_UNITS
+        for i in range(8):
+            dr, dc, w = _move_8(i)
             v = u + dr * cols + dc
             if free[v] == 0:
                 continue

@@ -183,42 +183,25 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
          goal_world: np.ndarray, spacing_m: float, smooth: bool = True, approach: bool = False,
          neighbours: int = 8, barriers=(), leave_zones: bool = False, leave_after: int = 5,
          narrow_zones: list[Zone] | None = None) -> Plan:
-    """Steps 9-12, from the state the last plan left (`Plan.state` is the next). With `smooth`, the A*
-    path is shortened by line of sight before the waypoints are placed on it (beyond the
-    paper: its 45-degree steps otherwise put the first waypoints off the true course). With
+    """Steps 9-12, from the state the last plan left (`Plan.state` is the next). With `smooth`,
+    the A* path is shortened by line of sight before the waypoints are placed on it (beyond
+    the paper: its 45-degree steps put the first waypoints off the true course). With
     `approach`, a blocked or walled-off goal is approached as near as the zones allow. With
-    `leave_zones`, a vehicle inside protection zones plans its way out (`zones_to_leave`)
-    when it has no previous waypoints to follow (a start at a berth, a restart) or after
-    `leave_after` plans in a row inside them, or at once when the previous waypoints lead
-    deeper into the zone (`leads_deeper`: as at a berth, waypoints carried to the world with
-    a GPS filter's first, still moving, estimate); a brief cut-in keeps the paper's answer,
-    the previous waypoints, which were planned clear of the zone. `narrow_zones`: the zones
-    at their least (NARROW_PASSAGE), planned with when the goal is out of reach with `zones`."""
+    `leave_zones`, a vehicle inside protection zones plans its way out (`_leaving_margin`).
+    `narrow_zones`: the zones at their least (NARROW_PASSAGE), planned with when the goal is
+    out of reach with `zones`."""
     free = free_space(geometry, zones, barriers)
     start = geometry.origin_px
     leaving = False
     state = replace(state, plans=state.plans + 1, blocked_in_a_row=state.blocked_in_a_row + 1 if not free[start] else 0)
     goal = goal_pixel(geometry, goal_world, pose)
-    squeezing = False  # in a narrow passage, inside the full zones of its sides: on through it
-    if narrow_zones is not None and state.squeezing and not free[start]:
-        narrow = free_space(geometry, narrow_zones, barriers)
-        if narrow[start] and narrow[goal]:
-            _, narrow_labels = cv2.connectedComponents(narrow, connectivity=8)
-            # only while it still leads to the goal: a passage seen to close is left as a
-            # zone is (held in it at its narrowed clearance, a vehicle was carried onto the
-            # fairway's pile by its estimate's noise)
-            if narrow_labels[start] == narrow_labels[goal]:
-                free, squeezing = narrow, True
-    margin_m = None  # whether to plan the way out of the zones the vehicle is in, and how
-    if leave_zones and not free[start]:
-        # a start at a berth or after a restart, or long inside: the way out as before; kept
-        # waypoints that lead deeper in: a way out that goes no deeper than 5 cm (the plan
-        # after it may be in the same case again; at 15 cm, a run over Zenoh came 0.42 m
-        # inside a pile's zone, min ID 0.98 m, where three runs at 5 cm kept 1.40-1.90 m)
-        if len(state.previous_waypoints) == 0 or state.blocked_in_a_row > leave_after:
-            margin_m = 0.15
-        elif leads_deeper(state.previous_waypoints, zones, pose):
-            margin_m = 0.05
+    # in a narrow passage, inside the full zones of its sides: on through it
+    passage = (_passage_on(geometry, narrow_zones, barriers, start, goal)
+               if narrow_zones is not None and state.squeezing and not free[start] else None)
+    squeezing = passage is not None
+    if squeezing:
+        free = passage
+    margin_m = _leaving_margin(state, zones, pose, leave_after) if leave_zones and not free[start] else None
     full_free = free
     if margin_m is not None:
         shrunk = zones_to_leave(zones, geometry.pixel_to_vehicle(np.array([start]))[0], geometry.resolution_m,
@@ -227,8 +210,7 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
             free = free_space(geometry, shrunk, barriers)
             leaving = bool(free[start])
 
-    reason = ""
-    result = None
+    reason, result = "", None
     # While the goal is being reached, A* alone shows it still reachable, and the labelling
     # below (a third of a millisecond) is not needed; within a budget, as a goal no longer
     # reachable would have A* search the whole reachable view before it said so.
@@ -277,6 +259,29 @@ def plan(geometry: FanGeometry, state: PlannerState, zones: list[Zone], pose: Po
 
     return found_plan(geometry, state, free, result, pose, spacing_m, smooth, reason or (LEAVING_ZONE if leaving else ""),
                   goal)
+
+
+def _passage_on(geometry: FanGeometry, narrow_zones: list[Zone], barriers, start, goal) -> np.ndarray | None:
+    """The view with the zones narrowed, while it still leads from the vehicle to the goal: a
+    passage seen to close is left as a zone is (held in it at its narrowed clearance, the
+    estimate's noise can carry a vehicle onto the passage's pile)."""
+    narrow = free_space(geometry, narrow_zones, barriers)
+    if not (narrow[start] and narrow[goal]):
+        return None
+    _, labels = cv2.connectedComponents(narrow, connectivity=8)
+    return narrow if labels[start] == labels[goal] else None
+
+
+def _leaving_margin(state: PlannerState, zones: list[Zone], pose: Pose, leave_after: int) -> float | None:
+    """For a vehicle inside zones: how much deeper the way out of them (`zones_to_leave`) may
+    go, or None to keep the paper's answer, the previous waypoints, planned clear of the zone
+    (a brief cut-in). With no previous waypoints (a start at a berth, a restart), or after
+    `leave_after` plans in a row inside: 15 cm. When the previous waypoints lead deeper in
+    (`leads_deeper`: waypoints carried to the world with a GPS filter's first, still moving,
+    estimate): no deeper than 5 cm, as the plan after it may be in the same case again."""
+    if len(state.previous_waypoints) == 0 or state.blocked_in_a_row > leave_after:
+        return 0.15
+    return 0.05 if leads_deeper(state.previous_waypoints, zones, pose) else None
 
 
 def found_plan(geometry: FanGeometry, state: PlannerState, free: np.ndarray, result, pose: Pose, spacing_m: float,

@@ -191,6 +191,55 @@ class Segmenter:
         alone and segmented in its fan pixels as `segment` would, and fitted the same way."""
         p = self.params
         tables = self._tables(beam_angles_rad, start_range_m, range_resolution_m, intensities.shape)
+        strong, weak, background, shadows = self._polar_criteria(intensities, tables, range_resolution_m)
+        binary = weak.astype(np.uint8) * 255
+        # the labels are written into a buffer one longer, whose last entry stays 0: fan pixels
+        # off the ping point there (a copy of the labels with a 0 appended cost 35 µs a ping)
+        size = binary.size
+        if self._labels_or_none is None or self._labels_or_none.size != size + 1:
+            self._labels_or_none = np.zeros(size + 1, np.int32)
+        labels_or_none = self._labels_or_none
+        n, labels, stats, centroids = components(binary, labels_or_none[:size].reshape(binary.shape))
+        casters = shadows.casters(p.caster_shadow_m, p.caster_front_m) if shadows is not None and p.caster_shadow_m \
+            else []
+        if n <= 1 and not casters:
+            return [], binary
+        if not np.shares_memory(labels, labels_or_none):  # (OpenCV wrote them elsewhere)
+            labels_or_none = np.append(labels.ravel(), 0)
+        # a component's area in fan pixels (samples x their mean range x the beam spacing): the
+        # small ones are dropped here
+        # (and so are those whose seeds cover less: the fan's blob grows from them)
+        sample_area = tables.area_px_at_bin(centroids[:, 0])
+        area = stats[:, cv2.CC_STAT_AREA] * sample_area
+        seed_area = np.bincount(labels[strong], minlength=n) * sample_area
+        candidates = np.nonzero((area >= p.min_area_px) & (seed_area >= p.min_area_px))[0]
+        candidates = candidates[candidates > 0]
+        pad = p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1
+        ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
+        if p.contrast_min > 0:
+            pad = max(pad, ring)  # the contrast test looks that far round a blob
+        blobs, blob_shadows = [], []
+        for i, box in zip(candidates, tables.fan_boxes(stats[candidates], pad)):
+            for pts, n_px, mean, shadow in self._fan_blobs(int(i), box, intensities, tables, background, labels,
+                                                           labels_or_none, stats, shadows, ring):
+                blobs.append((pts, n_px, mean))
+                blob_shadows.append(shadow)
+        echoed = set(blob_shadows)
+        for box, own, shadow in casters:
+            if shadow in echoed:
+                continue  # its echo is found: the shadow is that obstacle's
+            pts = self._caster_pixels(tables, box, own, intensities.shape)
+            if len(pts) >= 3:
+                blobs.append((pts, len(pts), 0.0))  # (no echo of its own to measure)
+                blob_shadows.append(shadow)
+        return self._merged_detections(blobs, protection_radius_m, blob_shadows), binary
+
+    def _polar_criteria(self, intensities, tables: "PolarTables", range_resolution_m: float):
+        """The samples that may be part of an obstacle, on the ping's own samples: `strong`
+        (seeds) and `weak` (grown into), the fan's local background (None with a fixed
+        threshold), and the seabed's shadow test (None when off)."""
+        p = self.params
+        background = None
         # Near the sonar the fan's median reaches across beams, and an echo on two neighbouring
         # beams survives it: the candidates' filter takes each sample with its neighbours across
         # (their maximum) before the median along range, to miss none of what the fan keeps.
@@ -221,91 +270,62 @@ class Segmenter:
                                  p.median_kernel_px // 2 + 1, p.shadow_ratio_max, p.seabed_min)
             weak &= shadows.stands_up
             strong &= shadows.stands_up
-        binary = weak.astype(np.uint8) * 255
-        # the labels are written into a buffer one longer, whose last entry stays 0: fan pixels
-        # off the ping point there (a copy of the labels with a 0 appended cost 35 µs a ping)
-        size = binary.size
-        if self._labels_or_none is None or self._labels_or_none.size != size + 1:
-            self._labels_or_none = np.zeros(size + 1, np.int32)
-        labels_or_none = self._labels_or_none
-        n, labels, stats, centroids = components(binary, labels_or_none[:size].reshape(binary.shape))
-        casters = shadows.casters(p.caster_shadow_m, p.caster_front_m) if shadows is not None and p.caster_shadow_m \
-            else []
-        if n <= 1 and not casters:
-            return [], binary
-        if not np.shares_memory(labels, labels_or_none):  # (OpenCV wrote them elsewhere)
-            labels_or_none = np.append(labels.ravel(), 0)
-        # a component's area in fan pixels (samples x their mean range x the beam spacing): the
-        # small ones are dropped here
-        # (and so are those whose seeds cover less: the fan's blob grows from them)
-        sample_area = tables.area_px_at_bin(centroids[:, 0])
-        area = stats[:, cv2.CC_STAT_AREA] * sample_area
-        seed_area = np.bincount(labels[strong], minlength=n) * sample_area
-        candidates = np.nonzero((area >= p.min_area_px) & (seed_area >= p.min_area_px))[0]
-        candidates = candidates[candidates > 0]
-        pad = p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1
-        ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
-        if p.contrast_min > 0:
-            pad = max(pad, ring)  # the contrast test looks that far round a blob
-        blobs, blob_shadows = [], []
-        for i, (r0, r1, c0, c1) in zip(candidates, tables.fan_boxes(stats[candidates], pad)):
-            # Into the fan: the ping scan-converted on the component's pixels (and a margin), and
-            # there the fan pipeline itself: median, threshold (against the local mean found in
-            # the ping), opening, on the pixels whose nearest sample is the component's.
-            map_bin, map_beam = tables.map_bin[r0:r1, c0:c1], tables.map_beam[r0:r1, c0:c1]
-            samples = tables.sample_of_pixel[r0:r1, c0:c1]
-            values = cv2.remap(intensities, map_bin, map_beam, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-            if p.median_kernel_px > 1:
-                # the same median; OpenCV's float path (a sorting network) is 10x its 8-bit one
-                # on small images, whose histograms cost as much as a whole row of the fan's
-                values = cv2.medianBlur(values.astype(np.float32), p.median_kernel_px) \
-                    if p.median_kernel_px <= 5 else cv2.medianBlur(values, p.median_kernel_px)
-            if p.threshold_mode == "fixed":
-                above = values > p.threshold
-            else:
-                near = tables.background_at_pixels(background, r0, r1, c0, c1)
-                above = (values > near + p.adaptive_margin) & (values > p.adaptive_floor)
-            # the blob is some of these pixels (an opening only takes more away): most
-            # candidates, a patch of seabed, have none, and need go no further
-            if cv2.countNonZero(above.view(np.uint8)) < p.min_area_px:
+        return strong, weak, background, shadows
+
+    def _fan_blobs(self, i: int, box, intensities, tables: "PolarTables", background, labels, labels_or_none, stats,
+                   shadows, ring: int) -> list:
+        """Candidate component `i` into the fan: the ping scan-converted on its pixels (and a
+        margin `box`), and there the fan pipeline itself: median, threshold (against the local
+        mean found in the ping), opening, on the pixels whose nearest sample is the component's.
+        Its blobs, as (fan pixels, their number, their mean intensity, the shadow's id)."""
+        p = self.params
+        r0, r1, c0, c1 = box
+        map_bin, map_beam = tables.map_bin[r0:r1, c0:c1], tables.map_beam[r0:r1, c0:c1]
+        samples = tables.sample_of_pixel[r0:r1, c0:c1]
+        values = cv2.remap(intensities, map_bin, map_beam, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        if p.median_kernel_px > 1:
+            # the same median; OpenCV's float path (a sorting network) is 10x its 8-bit one
+            # on small images, whose histograms cost as much as a whole row of the fan's
+            values = cv2.medianBlur(values.astype(np.float32), p.median_kernel_px) \
+                if p.median_kernel_px <= 5 else cv2.medianBlur(values, p.median_kernel_px)
+        if p.threshold_mode == "fixed":
+            above = values > p.threshold
+        else:
+            near = tables.background_at_pixels(background, r0, r1, c0, c1)
+            above = (values > near + p.adaptive_margin) & (values > p.adaptive_floor)
+        # the blob is some of these pixels (an opening only takes more away): most
+        # candidates, a patch of seabed, have none, and need go no further
+        if cv2.countNonZero(above.view(np.uint8)) < p.min_area_px:
+            return []
+        # the component's own pixels, and one more all round (an opening must not lose its
+        # edge, which another sample may show)
+        own = cv2.dilate((labels_or_none[samples] == i).astype(np.uint8), self._one_pixel)
+        blob = (above & (own > 0)).astype(np.uint8)
+        if p.open_kernel_px > 1:
+            blob = cv2.morphologyEx(blob, cv2.MORPH_OPEN, self._open_kernel)
+        if cv2.countNonZero(blob) < p.min_area_px:
+            return []
+        shadow = 0
+        if shadows is not None:
+            b0, j0 = int(stats[i, cv2.CC_STAT_TOP]), int(stats[i, cv2.CC_STAT_LEFT])
+            shadow = shadows.shadow_of(labels, int(i), (b0, b0 + int(stats[i, cv2.CC_STAT_HEIGHT]), j0,
+                                                        j0 + int(stats[i, cv2.CC_STAT_WIDTH])))
+        # the fan may see apart what the ping's samples joined: each of its blobs is one
+        n_fan, fan_labels, fan_stats, _ = components(blob)
+        out = []
+        for j in range(1, n_fan):
+            fan_area = fan_stats[j, cv2.CC_STAT_AREA]
+            if fan_area < p.min_area_px:
                 continue
-            # the component's own pixels, and one more all round (an opening must not lose its
-            # edge, which another sample may show)
-            own = cv2.dilate((labels_or_none[samples] == i).astype(np.uint8), self._one_pixel)
-            blob = (above & (own > 0)).astype(np.uint8)
-            if p.open_kernel_px > 1:
-                blob = cv2.morphologyEx(blob, cv2.MORPH_OPEN, self._open_kernel)
-            if cv2.countNonZero(blob) < p.min_area_px:
-                continue
-            shadow = 0
-            if shadows is not None:
-                b0, j0 = int(stats[i, cv2.CC_STAT_TOP]), int(stats[i, cv2.CC_STAT_LEFT])
-                shadow = shadows.shadow_of(labels, int(i), (b0, b0 + int(stats[i, cv2.CC_STAT_HEIGHT]), j0,
-                                                            j0 + int(stats[i, cv2.CC_STAT_WIDTH])))
-            # the fan may see apart what the ping's samples joined: each of its blobs is one
-            n_fan, fan_labels, fan_stats, _ = components(blob)
-            for j in range(1, n_fan):
-                fan_area = fan_stats[j, cv2.CC_STAT_AREA]
-                if fan_area < p.min_area_px:
+            if p.contrast_min > 0 and fan_area < p.contrast_area_px:
+                x0, y0 = int(fan_stats[j, cv2.CC_STAT_LEFT]), int(fan_stats[j, cv2.CC_STAT_TOP])
+                box = (y0, y0 + int(fan_stats[j, cv2.CC_STAT_HEIGHT]), x0, x0 + int(fan_stats[j, cv2.CC_STAT_WIDTH]))
+                if contrast(values, fan_labels, j, box, ring, ring) < p.contrast_min:
                     continue
-                if p.contrast_min > 0 and fan_area < p.contrast_area_px:
-                    x0, y0 = int(fan_stats[j, cv2.CC_STAT_LEFT]), int(fan_stats[j, cv2.CC_STAT_TOP])
-                    box = (y0, y0 + int(fan_stats[j, cv2.CC_STAT_HEIGHT]), x0, x0 + int(fan_stats[j, cv2.CC_STAT_WIDTH]))
-                    if contrast(values, fan_labels, j, box, ring, ring) < p.contrast_min:
-                        continue
-                ys, xs = np.nonzero(fan_labels == j)
-                pts = np.column_stack([xs + c0, ys + r0]).astype(np.float32)
-                blobs.append((pts, len(xs), float(values[ys, xs].mean())))
-                blob_shadows.append(shadow)
-        echoed = set(blob_shadows)
-        for box, own, shadow in casters:
-            if shadow in echoed:
-                continue  # its echo is found: the shadow is that obstacle's
-            pts = self._caster_pixels(tables, box, own, intensities.shape)
-            if len(pts) >= 3:
-                blobs.append((pts, len(pts), 0.0))  # (no echo of its own to measure)
-                blob_shadows.append(shadow)
-        return self._merged_detections(blobs, protection_radius_m, blob_shadows), binary
+            ys, xs = np.nonzero(fan_labels == j)
+            pts = np.column_stack([xs + c0, ys + r0]).astype(np.float32)
+            out.append((pts, len(xs), float(values[ys, xs].mean()), shadow))
+        return out
 
     def _caster_pixels(self, tables: "PolarTables", box, own, shape) -> np.ndarray:
         """The fan pixels (x = col, y = row) whose nearest samples are a caster's."""

@@ -152,6 +152,19 @@ class Track:
         return speed > min_speed_m_s and speed > sigmas * self.speed_sigma_m_s(self.seen_velocity_P)
 
 
+def _greedy(pairs) -> list[tuple[int, int]]:
+    """(track, measurement) matches from gated (cost, track, measurement) pairs, the most
+    likely first: a greedy assignment, enough for a few obstacles."""
+    used_tracks, used_measurements, matches = set(), set(), []
+    for _, ti, mi in sorted(pairs):
+        if ti in used_tracks or mi in used_measurements:
+            continue
+        used_tracks.add(ti)
+        used_measurements.add(mi)
+        matches.append((ti, mi))
+    return matches
+
+
 @dataclass
 class Tracker:
     params: TrackerParams = field(default_factory=TrackerParams)
@@ -233,13 +246,8 @@ class Tracker:
         Xp, Pp = self._predicted(now)
         pairs = self._gated_pairs(Xp[:, :2], Pp[:, :2, :2], Z, R)
         assigned: list[Track | None] = [None] * len(measurements)
-        used_tracks, used_measurements, matches = set(), set(), []
-        for _, ti, mi in sorted(pairs):  # most likely first: a greedy assignment, enough for a few obstacles
-            if ti in used_tracks or mi in used_measurements:
-                continue
-            used_tracks.add(ti)
-            used_measurements.add(mi)
-            matches.append((ti, mi))
+        matches = _greedy(pairs)
+        used_tracks = {ti for ti, _ in matches}
         if static is not None:  # a static track's detection cut by the edge: its range only
             for ti, mi in matches:
                 if measurements[mi].edge_covariance is not None and static(self.tracks[ti]):
@@ -283,25 +291,28 @@ class Tracker:
                     continue
             kept.append(track)
         self.tracks = kept
-        v2 = p.initial_speed_sigma_m_s ** 2
         for mi, meas in enumerate(measurements):
             if assigned[mi] is None:
-                P0 = np.diag([0.0, 0.0, v2, v2])
-                P0[:2, :2] = R[mi]
-                track = Track(self.next_id, np.array([*meas.center_w, 0.0, 0.0]), P0, now,
-                              meas.semi_axes_m, meas.protection_semi_axes_m, meas.orientation_w_rad, now,
-                              np.asarray(meas.center_w, float))
-                # the first ping has nothing to persist against: what it sees is avoided at
-                # once (the piles in view at the start, beyond one_ping_within_m, went
-                # unavoided for the first 1-1.5 s of harbour-clutter's persistence)
-                track.persistent = p.persist_hits <= 1 or self.pings == 1
-                track.extended = meas.extended
-                track.sonar_seen_s = now
-                self.next_id += 1
-                self.tracks.append(track)
-                assigned[mi] = track
+                assigned[mi] = self._start(meas, R[mi], now)
         self._join_walls([t for t in assigned if t is not None])
         return assigned
+
+    def _start(self, meas: Measurement, R: np.ndarray, now: float) -> Track:
+        """A new track for a detection nothing matched, at rest, its position as measured."""
+        v2 = self.params.initial_speed_sigma_m_s ** 2
+        P0 = np.diag([0.0, 0.0, v2, v2])
+        P0[:2, :2] = R
+        track = Track(self.next_id, np.array([*meas.center_w, 0.0, 0.0]), P0, now, meas.semi_axes_m,
+                      meas.protection_semi_axes_m, meas.orientation_w_rad, now, np.asarray(meas.center_w, float))
+        # the first ping has nothing to persist against: what it sees is avoided at once (the
+        # piles in view at the start, beyond one_ping_within_m, would otherwise go unavoided
+        # for the first pings of the persistence)
+        track.persistent = self.params.persist_hits <= 1 or self.pings == 1
+        track.extended = meas.extended
+        track.sonar_seen_s = now
+        self.next_id += 1
+        self.tracks.append(track)
+        return track
 
     def _join_walls(self, seen: list[Track]) -> None:
         """A track just seen whose obstacle touches a wall's piece (where that piece was last
