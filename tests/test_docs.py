@@ -1,5 +1,7 @@
 """docs/ says what the software does: pages, reports and pictures, not the studies' inputs."""
 
+import json
+import re
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
@@ -9,3 +11,24 @@ def test_docs_hold_no_generated_scenario_files():
     """A study's scenario files are drawn again on demand (`study montecarlo --draw-only`)."""
     assert sorted(str(p.relative_to(DOCS)) for p in DOCS.rglob("*.toml")) == []
     assert not list(DOCS.rglob("runs.json"))
+
+
+DATE = re.compile(r"\b20\d\d-[01]\d-[0-3]\d\b")
+COMMIT = re.compile(r"\b(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b")
+
+
+def test_docs_say_what_the_software_does_now():
+    """Dated runs and commit hashes belong to the journal (docs/journal.md), not to the pages
+    that say what the software does."""
+    pages = [DOCS.parent / "README.md", *(p for p in DOCS.rglob("*.md") if p.name != "journal.md")]
+    dated = [f"{p.relative_to(DOCS.parent)}:{n}: {line.strip()[:80]}" for p in pages
+             for n, line in enumerate(p.read_text().splitlines(), 1) if DATE.search(line) or COMMIT.search(line)]
+    assert not dated, dated
+
+
+def test_the_speed_page_shows_the_benchmark_run_it_names():
+    """docs/speed.md's tables are those `sonarnav bench --table docs/bench.json` writes."""
+    from sonarnav.tools.evaluation import benchtable
+
+    report = json.loads((DOCS / "bench.json").read_text())
+    assert benchtable.written(DOCS / "speed.md") == benchtable.table(report)

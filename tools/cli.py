@@ -420,6 +420,10 @@ def _parser() -> argparse.ArgumentParser:
                        description="Prints medians and p95 of each benchmark, with a reference measured in the same "
                        "run, and their ratio.")
     b.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    b.add_argument("--table", metavar="FILE", help="run nothing: print the figures of FILE (written by --json) as "
+                                                     "Markdown tables")
+    b.add_argument("--into", metavar="DOC", help="with --table: write the tables into DOC between its markers "
+                                                   "(docs/speed.md)")
     b.add_argument("--repeat", type=COUNT, default=50, help="repetitions of the planner benchmarks (default 50)")
     b.add_argument("--pings", type=COUNT, default=200, help="pings sent in the latency benchmark (default 200)")
     b.add_argument("--minutes", type=_at_least(float, 0.0, above=True), default=10.0,

@@ -615,9 +615,23 @@ def _print(name: str, r: dict) -> None:
 
 
 def main(args) -> int:
+    if args.table:
+        from . import benchtable
+
+        try:
+            report = json.loads(Path(args.table).read_text())
+            if args.into:
+                benchtable.write_into(Path(args.into), report)
+                print(f"wrote the tables of {args.table} into {args.into}")
+            else:
+                print(benchtable.table(report), end="")
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"sonarnav bench --table: {exc}", file=sys.stderr)
+            return 2
+        return 0
     only = set(args.only or ["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed", "study-workers",
                              "latency", "latency-25hz", "keep-up", "instruments"])  # memory: on request
-    report = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
+    report = {"machine": {"cores": os.cpu_count(), "python": sys.version.split()[0], "platform": platform.platform(),
                           "processor": platform.processor() or platform.machine()}}
     print("sonarnav bench", "(" + ", ".join(sorted(only)) + ")")
     benchmarks = (("codec", lambda: bench_codec(args.repeat)), ("astar", lambda: bench_astar(args.repeat)),
