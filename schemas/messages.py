@@ -168,6 +168,11 @@ class Obstacles:
     obstacles: list[Obstacle] = spec(factory=list)
     threshold: int = spec(0, lo=0, hi=255)
     process_time_ms: float = spec(0.0, unit="ms", lo=0.0)
+    # the view the obstacles were found in, as the head that sent the ping sees it
+    # (services/fan.py view_of_ping): the planner plans in the same view
+    view_max_range_m: float = spec(30.0, unit="m", lo=0.1, hi=1000.0, doc="the view's range")
+    view_half_angle_rad: float = spec(math.radians(60.0), unit="rad", lo=0.01, hi=PI / 2,
+                                      doc="half the view's sector")
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

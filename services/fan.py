@@ -92,6 +92,20 @@ class FanGeometry:
         return bin_.astype(np.float32), beam.astype(np.float32)
 
 
+def view_of_ping(beam_angles_rad: np.ndarray, start_range_m: float, range_resolution_m: float, n_bins: int,
+                 resolution_m: float = FanGeometry.resolution_m, max_range_m: float = math.inf) -> FanGeometry:
+    """The view a ping's head sees: out to its last bin (to the millimetre), but no farther
+    than `max_range_m`, across its outer beams' edges (half a beam spacing beyond their
+    centres, to a tenth of a degree), at `resolution_m` a pixel. The simulated head and the
+    DeltaT (120 beams over 120 degrees, 500 bins of 6 cm) see `FanGeometry()`; a 130-degree
+    Oculus sees wider."""
+    angles = np.asarray(beam_angles_rad, float)
+    spacing = (angles[-1] - angles[0]) / (len(angles) - 1) if len(angles) > 1 else 0.0
+    half = max(abs(angles[0]), abs(angles[-1])) + abs(spacing) / 2
+    return FanGeometry(max_range_m=round(min(start_range_m + n_bins * range_resolution_m, max_range_m), 3),
+                       half_angle_rad=math.radians(round(math.degrees(half), 1)), resolution_m=resolution_m)
+
+
 class ScanConverter:
     """Polar ping (beams × bins) to the Cartesian fan image, with cached remap tables."""
 

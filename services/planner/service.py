@@ -101,6 +101,7 @@ class Planner(Service):
         mission = self.mission
         if mission is None:
             return
+        self._take_view(FanGeometry(msg.view_max_range_m, msg.view_half_angle_rad, self.geometry.resolution_m))
         pose = self.poses.at(msg.stamp_s, self.params.max_pose_gap_s)
         if pose is None:
             self.counts["skipped_no_pose"] += 1
@@ -132,6 +133,14 @@ class Planner(Service):
             path_length_m=result.path_length_m, plan_time_ms=self.last_ms, expanded=result.expanded,
             clearance_m=min(1e6, decision.clearance_m) if math.isfinite(decision.clearance_m) else -1.0,
             goal_unreachable=self.mind.reach.unreachable))
+
+    def _take_view(self, view: FanGeometry) -> None:
+        """Plans are made in the view the obstacles were found in: the head's."""
+        if view == self.geometry:
+            return
+        log.info("planner: the head's view is %.1f m, %.1f degrees either side", view.max_range_m,
+                 math.degrees(view.half_angle_rad))
+        self.geometry = self.memory.geometry = view
 
     def _count(self, picture: scene.Picture, decision: decide.Decision) -> None:
         self.counts["unconfirmed"] += picture.unconfirmed

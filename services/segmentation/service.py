@@ -2,19 +2,31 @@
 
 from __future__ import annotations
 
+import logging
+import math
 import time
 from dataclasses import dataclass
 
 from ...schemas import messages as m
-from ..fan import FanGeometry
+from ..fan import FanGeometry, view_of_ping
 from ..runtime import Service
 from ..sonar.core import SonarParams
 from .core import SegmentationParams, Segmenter
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
 class SegmentationServiceParams:
     default_protection_radius_m: float = 3.5  # until a mission says otherwise
+    # the view obstacles are found and planned in is the head's sector out to its range, but
+    # no farther than this (the planner's grid grows with the range's square: 30 m at 6 cm is
+    # 500 x 866 cells, 120 m would be sixteen times as many)
+    max_view_range_m: float = 30.0
+
+    def __post_init__(self):
+        if not self.max_view_range_m > 0:
+            raise ValueError(f"max_view_range_m must be positive, not {self.max_view_range_m}")
     segmentation: SegmentationParams = SegmentationParams()
 
 
@@ -26,7 +38,7 @@ class Segmentation(Service):
 
     def __init__(self, params: SegmentationServiceParams, bus):
         super().__init__(params, bus)
-        self.segmenter = Segmenter(FanGeometry(), params.segmentation)
+        self.segmenter = Segmenter(FanGeometry(), params.segmentation)  # the view of the head it hears
         # the tables for the usual ping (the DeltaT's, and the simulator's), so that the first
         # ping is not late: a late ping is a service behind its sonar
         usual = SonarParams()
@@ -39,6 +51,12 @@ class Segmentation(Service):
             self.take_mission(msg)
             return
         t0 = time.perf_counter()
+        view = view_of_ping(msg.beam_angles_rad, msg.start_range_m, msg.range_resolution_m, msg.intensities.shape[1],
+                            self.segmenter.geometry.resolution_m, self.params.max_view_range_m)
+        if view != self.segmenter.geometry:
+            log.info("segmentation: the head's view is %.1f m, %.1f degrees either side", view.max_range_m,
+                     math.degrees(view.half_angle_rad))
+            self.segmenter = Segmenter(view, self.params.segmentation)
         r_pro = self.mission.protection_radius_m if self.mission else self.params.default_protection_radius_m
         detections, _ = self.segmenter.segment_ping(msg.intensities, msg.beam_angles_rad, msg.start_range_m,
                                                     msg.range_resolution_m, r_pro)
@@ -46,7 +64,7 @@ class Segmentation(Service):
         self.pings += 1
         self.bus.publish("perception/obstacles", m.Obstacles(
             stamp_s=msg.stamp_s, ping_number=msg.ping_number, threshold=self.params.segmentation.threshold,
-            process_time_ms=self.last_ms,
+            process_time_ms=self.last_ms, view_max_range_m=view.max_range_m, view_half_angle_rad=view.half_angle_rad,
             obstacles=[m.Obstacle(shape=d.shape, center_m=d.center_m, semi_axes_m=d.semi_axes_m,
                                   orientation_rad=d.orientation_rad, protection_semi_axes_m=d.protection_semi_axes_m,
                                   area_px=d.area_px, mean_intensity=d.mean_intensity, extended=d.extended,
