@@ -1,0 +1,77 @@
+"""`sonarnav study`: the paper's sweeps, the Monte Carlo safety study, the clutter study."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .options import COUNT
+
+NAMES = ("study",)
+
+
+def add(sub) -> None:
+    st = sub.add_parser("study", help="sweeps of the paper's experiments, in parallel, with plots and a report",
+                        description="Runs a study on the deterministic in-process runner (the same service cores) in "
+                        "parallel, and writes OUT/results.csv, results.json, report.md, recording.rrd and PNG plots. "
+                        "radius: Fig. 7a; speed: Fig. 7b; geometry: 4- vs 8-geometry and line-of-sight smoothing; "
+                        "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper; "
+                        "montecarlo: a safety study on random harbour scenarios (--runs, --seed, --classes), which "
+                        "writes OUT/runs.csv, runs.json, summary.json, report.md, plots and every run's scenario file "
+                        "(replay one with sonarnav sim FILE); clutter: the harbour-clutter scenario run with three seeds, exported as "
+                        "labelled frames and scored with and without the contrast test and the persistence filter "
+                        "(OUT/study.md).")
+    st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper", "montecarlo", "clutter"])
+    st.add_argument("--out", required=True, help="output directory")
+    st.add_argument("--workers", type=COUNT, default=None, help="parallel runs (default: the number of cores)")
+    st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")
+    st.add_argument("--runs", type=COUNT, default=None,
+                    help="montecarlo: how many random runs (default 100); clutter: how many runs of harbour-clutter, "
+                         "each with its next seed (default 3)")
+    st.add_argument("--seed", type=int, default=1, help="montecarlo: the same seed draws the same scenarios")
+    st.add_argument("--classes", default="",
+                    help="montecarlo: comma-separated classes to draw from (default all: scattered, channel, "
+                         "quay_wall, berth, head_on, crossing, overtaking, unreachable)")
+    st.add_argument("--scenario", metavar="NAME",
+                    help="montecarlo: the scenario whose sonar, segmentation and planner every run takes (default "
+                         "harbour-shallow; harbour-seabed: a sonar tilted at a textured seabed); clutter: the scenario "
+                         "run (default harbour-clutter)")
+    st.add_argument("--draw-only", action="store_true",
+                    help="montecarlo: write the runs' scenario files (OUT/scenarios/) and run none: a published "
+                         "study's runs, drawn again from its --runs, --seed, --classes and --scenario")
+    st.add_argument("--no-ais", action="store_true",
+                    help="montecarlo: the vessels carry no AIS transponder (by default they report themselves, "
+                         "class A); the sonar alone must find them")
+
+
+def run(args) -> int:
+    from ...services.config import ConfigError
+
+    if args.study == "montecarlo":
+        from ..studies import montecarlo
+
+        classes = tuple(c.strip() for c in args.classes.split(",") if c.strip()) or montecarlo.CLASSES
+        try:
+            montecarlo.run_study(args.out, args.runs or 100, seed=args.seed, classes=classes, workers=args.workers,
+                                 ais=not args.no_ais, base=args.scenario or montecarlo.BASE,
+                                 draw_only=args.draw_only)
+        except (ValueError, ConfigError) as exc:
+            print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
+            return 2
+        return 0
+    if args.study == "clutter":
+        from ..evaluation import labelled
+
+        try:
+            labelled.clutter_study(args.out, scenario=args.scenario or "harbour-clutter",
+                                   max_frames=40 if args.quick else 300, runs=args.runs or (1 if args.quick else 3),
+                                   say=lambda text: print(text, file=sys.stderr))
+        except ConfigError as exc:
+            print(f"sonarnav study clutter: {exc}", file=sys.stderr)
+            return 2
+        print(f"wrote {Path(args.out) / 'study.md'}, study.json, report.md, examples/")
+        return 0
+    from ..studies import study
+
+    study.run_study(args.study, args.out, workers=args.workers, quick=args.quick)
+    return 0
