@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
+from ...schemas.messages import Obstacle  # what segmentation finds is what it publishes
 from ..fan import FanGeometry, ScanConverter
 from .seabed import ShadowTest, merge_groups
 
@@ -117,19 +118,6 @@ class SegmentationParams:
             raise ValueError("contrast_min and contrast_area_px must not be negative, contrast_ring_m must be positive")
 
 
-@dataclass(frozen=True)
-class Detection:
-    shape: str
-    center_m: tuple[float, float]
-    semi_axes_m: tuple[float, float]
-    orientation_rad: float
-    protection_semi_axes_m: tuple[float, float]
-    area_px: int
-    mean_intensity: float
-    extended: bool = False  # a piece of an extended echo (a wall, a quay): see Obstacle.extended
-    at_edge: bool = False  # reaches the sector's side edge: see Obstacle.at_edge
-
-
 class Segmenter:
     def __init__(self, geometry: FanGeometry, params: SegmentationParams):
         self.geometry = geometry
@@ -148,7 +136,7 @@ class Segmenter:
         return self.scan_convert(intensities, beam_angles_rad, start_range_m, range_resolution_m)
 
     def segment_ping(self, intensities: np.ndarray, beam_angles_rad: np.ndarray, start_range_m: float,
-                     range_resolution_m: float, protection_radius_m: float) -> tuple[list[Detection], np.ndarray]:
+                     range_resolution_m: float, protection_radius_m: float) -> tuple[list[Obstacle], np.ndarray]:
         """Obstacles in one ping, in the domain the params name, and the binary mask they came
         from (beams x bins in the polar domain, the fan image in the fan domain)."""
         if self.params.domain == "fan":
@@ -157,7 +145,7 @@ class Segmenter:
         return self._segment_polar(intensities, beam_angles_rad, start_range_m, range_resolution_m,
                                    protection_radius_m)
 
-    def segment(self, fan: np.ndarray, protection_radius_m: float) -> tuple[list[Detection], np.ndarray]:
+    def segment(self, fan: np.ndarray, protection_radius_m: float) -> tuple[list[Obstacle], np.ndarray]:
         """Obstacles in a fan image (vehicle frame, metres), and the binary mask they came
         from; each gets its protection zone from `protection_axes`."""
         p = self.params
@@ -184,7 +172,7 @@ class Segmenter:
         return self._merged_detections(blobs, protection_radius_m), binary
 
     def _segment_polar(self, intensities, beam_angles_rad, start_range_m, range_resolution_m,
-                       protection_radius_m) -> tuple[list[Detection], np.ndarray]:
+                       protection_radius_m) -> tuple[list[Obstacle], np.ndarray]:
         """The fan pipeline, run only where there is something to find. On the ping's own
         samples: a median along each beam, the threshold against the fan's local background
         (found on a coarse fan), components. Each component big enough is then scan-converted
@@ -341,7 +329,7 @@ class Segmenter:
         return np.column_stack([xs + c0, ys + r0]).astype(np.float32)
 
     def _merged_detections(self, blobs: list, protection_radius_m: float,
-                           shadows: list[int] | None = None) -> list[Detection]:
+                           shadows: list[int] | None = None) -> list[Obstacle]:
         """One obstacle per group of blobs (pts, area, mean intensity) within `merge_gap_m` of
         each other or sharing a shadow (`shadows`, one per blob, 0 for none)."""
         gap_px = self.params.merge_gap_m / self.geometry.resolution_m
@@ -373,7 +361,7 @@ class Segmenter:
         return self._polar
 
     def _detections(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
-                    circle_fit: str | None = None) -> list[Detection]:
+                    circle_fit: str | None = None) -> list[Obstacle]:
         """The blob's circle or ellipse; an extended echo (a wall, a quay) longer than twice
         `extended_piece_m`, as circles over pieces of it that size, so that it keeps its extent
         and its zones follow it (one ellipse round a quay's face would close the water off it)."""
@@ -417,7 +405,7 @@ class Segmenter:
 
     def _detection(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
                    shape: str | None = None, circle_fit: str | None = None,
-                   xy: np.ndarray | None = None) -> Detection:
+                   xy: np.ndarray | None = None) -> Obstacle:
         """The fitted circle or ellipse of a blob given as fan pixels (x = col, y = row);
         `shape` and `circle_fit` override the params' (an extended echo's pieces); `xy`: the
         pixels in metres, when the caller has them already."""
@@ -450,8 +438,9 @@ class Segmenter:
             shape = "circle"
         protection = protection_axes(a, b, protection_radius_m)
         protection = (protection[0] + footprint, protection[1] + footprint)
-        return Detection(shape, (float(centre[0]), float(centre[1])), (float(a), float(b)),
-                         float(orientation), protection, area, mean_intensity)
+        return Obstacle(shape=shape, center_m=(float(centre[0]), float(centre[1])), semi_axes_m=(float(a), float(b)),
+                        orientation_rad=float(orientation), protection_semi_axes_m=protection, area_px=area,
+                        mean_intensity=mean_intensity)
 
     def _circle_behind_front(self, pts: np.ndarray, xy: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
         """A sonar sees the near side of an obstacle (the far side is in its own shadow), so

@@ -65,11 +65,7 @@ class Segmentation(Service):
         self.bus.publish("perception/obstacles", m.Obstacles(
             stamp_s=msg.stamp_s, ping_number=msg.ping_number, threshold=self.params.segmentation.threshold,
             process_time_ms=self.last_ms, view_max_range_m=view.max_range_m, view_half_angle_rad=view.half_angle_rad,
-            obstacles=[m.Obstacle(shape=d.shape, center_m=d.center_m, semi_axes_m=d.semi_axes_m,
-                                  orientation_rad=d.orientation_rad, protection_semi_axes_m=d.protection_semi_axes_m,
-                                  area_px=d.area_px, mean_intensity=d.mean_intensity, extended=d.extended,
-                                  at_edge=d.at_edge)
-                       for d in detections]))
+            obstacles=detections))
 
     def detail(self):
         return {"pings": self.pings, "last_ms": self.last_ms}
