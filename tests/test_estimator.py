@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from sonarnav.services import geodesy
 from sonarnav.services.estimator import core
 
 
@@ -25,10 +26,10 @@ def test_dead_reckoning_over_time_matches_speed():
 
 
 def test_latlon_round_trip_and_scale():
-    lat, lon = core.local_to_latlon(100.0, -250.0, 7.2, 100.6)
-    assert core.latlon_to_local(lat, lon, 7.2, 100.6) == pytest.approx((100.0, -250.0), abs=1e-6)
+    lat, lon = geodesy.local_to_latlon(100.0, -250.0, 7.2, 100.6)
+    assert geodesy.latlon_to_local(lat, lon, 7.2, 100.6) == pytest.approx((100.0, -250.0), abs=1e-6)
     # one minute of latitude is one nautical mile (1852 m) to within 0.2 %
-    assert core.latlon_to_local(7.2 + 1 / 60, 100.6, 7.2, 100.6)[1] == pytest.approx(1852, rel=2e-3)
+    assert geodesy.latlon_to_local(7.2 + 1 / 60, 100.6, 7.2, 100.6)[1] == pytest.approx(1852, rel=2e-3)
 
 
 def test_gps_fix_blends_and_is_used_once():

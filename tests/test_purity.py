@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1] / "services"
 PLANNER = sorted(set((ROOT / "planner").glob("*.py")) - {ROOT / "planner" / n for n in ("service.py", "ais.py",
                                                                                         "__init__.py")})
 CORES = sorted(ROOT.glob("*/core.py")) + PLANNER + [ROOT / "sonar" / "beams.py", ROOT / "estimator" / "nmea.py",
-                                                    ROOT / "estimator" / "kalman.py", ROOT / "geometry.py",
+                                                    ROOT / "estimator" / "kalman.py", ROOT / "geometry.py", ROOT / "geodesy.py",
                                                     ROOT / "fan.py", ROOT / "evaluation.py", ROOT / "monitor" / "rotation.py",
                                            ROOT / "monitor" / "chart.py"]
 CORE_OF = {"planner": "decide.py"}

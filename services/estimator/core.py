@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from .kalman import KalmanParams, KalmanState, predict, update_fix
 
 MODES = ("kalman", "gps", "dead_reckoning")
-EARTH_RADIUS_M = 6_371_008.8  # mean radius (IUGG)
 
 
 @dataclass(frozen=True)
@@ -83,26 +82,6 @@ class EstimatorState:
         self.x_m, self.y_m = x_m, y_m
         if self.kf is not None:
             self.kf.s[:2] = (x_m, y_m)
-
-
-def latlon_to_local(lat_deg: float, lon_deg: float, origin_lat_deg: float, origin_lon_deg: float) -> tuple[float, float]:
-    """(X east, Y north) in metres of a fix relative to the origin."""
-    lat0 = math.radians(origin_lat_deg)
-    x = math.radians(lon_deg - origin_lon_deg) * EARTH_RADIUS_M * math.cos(lat0)
-    y = math.radians(lat_deg - origin_lat_deg) * EARTH_RADIUS_M
-    return x, y
-
-
-DEG_PER_RAD = 180.0 / math.pi  # what math.degrees multiplies by
-
-
-def local_to_latlon(x_m, y_m, origin_lat_deg: float, origin_lon_deg: float):
-    """(lat, lon) of a point, or of numpy arrays of points at once (plain arithmetic: the
-    monitor's chart turns 48 points a track's zone)."""
-    lat0 = math.radians(origin_lat_deg)
-    lat = origin_lat_deg + y_m / EARTH_RADIUS_M * DEG_PER_RAD
-    lon = origin_lon_deg + x_m / (EARTH_RADIUS_M * math.cos(lat0)) * DEG_PER_RAD
-    return lat, lon
 
 
 def dead_reckon(x_m: float, y_m: float, surge_ref: float, heading_rad: float, k: float, dt_s: float) -> tuple[float, float]:

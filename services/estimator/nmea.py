@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 from pynmeagps import VALCKSUM, NMEAMessage, NMEAParseError, NMEAReader, NMEATypeError
 
-from .core import latlon_to_local
+from ..geodesy import latlon_to_local
 
 GPS_TALKERS = ("GP", "GN", "GL", "GA", "GB")
 GPS_SENTENCES = ("GGA", "RMC", "VTG", "GST")

@@ -6,6 +6,7 @@ import logging
 import math
 
 from ...schemas import messages as m
+from ..geodesy import latlon_to_local
 from ..runtime import Service
 from . import core
 
@@ -57,7 +58,7 @@ class Estimator(Service):
         elif suffix == "control/guidance":
             self.surge_ref, self.surge_at = msg.surge_ref, now
         elif suffix == "sensors/gps/fix" and self.mission is not None:
-            xy = core.latlon_to_local(msg.latitude_deg, msg.longitude_deg, self.mission.origin_lat_deg,
+            xy = latlon_to_local(msg.latitude_deg, msg.longitude_deg, self.mission.origin_lat_deg,
                                       self.mission.origin_lon_deg)
             if math.hypot(*xy) > self.params.max_fix_distance_m:
                 self.implausible_fixes += 1

@@ -18,7 +18,7 @@ import numpy as np
 
 from ...schemas import keys as K
 from ...schemas import messages as m
-from ..estimator.core import local_to_latlon
+from ..geodesy import local_to_latlon
 from ..evaluation import WallClearance, inoffensive_distance
 from ..fan import FanGeometry, ScanConverter
 from ..runtime import Service

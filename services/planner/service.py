@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from ...schemas import messages as m
-from ..estimator.core import latlon_to_local
 from ..fan import FanGeometry
+from ..geodesy import latlon_to_local
 from ..geometry import world_to_vehicle
 from ..runtime import Service
 from ..tracking.core import Tracker, restore_tracker, tracker_record

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..actuator.core import thrust_to_drive
-from ..estimator.core import local_to_latlon
+from ..geodesy import local_to_latlon
 from ..geometry import wrap_angle
 
 
