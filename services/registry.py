@@ -18,9 +18,9 @@ SERVICES = {
     "monitor": "sonarnav.services.monitor.service:Monitor",
     "mission": "sonarnav.services.mission.service:MissionManager",
     # instrument adapters (the boat's GPS and heading sensor, its AIS receiver)
-    "gps": "sonarnav.services.estimator.adapters:GpsAdapter",
-    "heading": "sonarnav.services.estimator.adapters:HeadingAdapter",
-    "ais": "sonarnav.services.planner.ais:AisAdapter",
+    "gps": "sonarnav.services.instruments.adapters:GpsAdapter",
+    "heading": "sonarnav.services.instruments.adapters:HeadingAdapter",
+    "ais": "sonarnav.services.instruments.ais:AisAdapter",
 }
 # What `sonarnav sim` starts (the launcher itself plays the mission console there).
 SIM_SERVICES = ("plant", "sonar", "segmentation", "planner", "guidance", "actuator", "estimator", "monitor")

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from sonarnav.services.estimator import nmea
+from sonarnav.services.instruments import nmea
 from sonarnav.services.plant.instruments import gps_sentences, heading_sentence
 
 WALL = 1_797_000_000.0  # a UNIX time (2026-12-11), the wall clock of these tests

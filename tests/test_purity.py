@@ -7,9 +7,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "services"
 # the planner's core is rooms of one idea each (its decision: decide.py), all but its shell and its AIS adapter
-PLANNER = sorted(set((ROOT / "planner").glob("*.py")) - {ROOT / "planner" / n for n in ("service.py", "ais.py",
-                                                                                        "__init__.py")})
-CORES = sorted(ROOT.glob("*/core.py")) + PLANNER + [ROOT / "sonar" / "beams.py", ROOT / "estimator" / "nmea.py",
+PLANNER = sorted(set((ROOT / "planner").glob("*.py")) - {ROOT / "planner" / n for n in ("service.py", "__init__.py")})
+CORES = sorted(ROOT.glob("*/core.py")) + PLANNER + [ROOT / "sonar" / "beams.py", ROOT / "instruments" / "nmea.py",
                                                     ROOT / "estimator" / "kalman.py", ROOT / "geometry.py", ROOT / "geodesy.py",
                                                     ROOT / "fan.py", ROOT / "evaluation.py", ROOT / "monitor" / "rotation.py",
                                            ROOT / "monitor" / "chart.py"]

@@ -87,7 +87,7 @@ def listen(adapter_cls, params, duration: float):
 
 
 def check_gps(params, duration: float) -> Report:
-    from ...services.estimator.adapters import GpsAdapter
+    from ...services.instruments.adapters import GpsAdapter
 
     where = params.link.describe() if params.source == "nmea" else f"gpsd at {params.link.connect}"
     r = Report("gps", f"GPS ({params.source}, {where})")
@@ -114,7 +114,7 @@ def check_gps(params, duration: float) -> Report:
 
 
 def check_heading(params, duration: float) -> Report:
-    from ...services.estimator.adapters import HeadingAdapter
+    from ...services.instruments.adapters import HeadingAdapter
 
     r = Report("heading", f"heading sensor ({params.link.describe()})")
     a, d, published, took = listen(HeadingAdapter, params, duration)
@@ -137,7 +137,7 @@ def check_heading(params, duration: float) -> Report:
 def check_ais(params, duration: float) -> Report:
     """The AIS receiver: ready when its link is open and what arrives is AIS. No vessel heard
     is no fault (the harbour may be empty); bytes that never make a report are."""
-    from ...services.planner.ais import AisAdapter
+    from ...services.instruments.ais import AisAdapter
 
     r = Report("ais", f"AIS receiver ({params.link.describe()})")
     a, d, published, took = listen(AisAdapter, params, duration)

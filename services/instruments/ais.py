@@ -25,8 +25,8 @@ from pyais.exceptions import AISBaseException
 from pyais.messages import NMEAMessage
 
 from ...schemas import messages as m
-from ..estimator import nmea
-from ..estimator.adapters import InstrumentAdapter
+from . import nmea
+from .adapters import InstrumentAdapter
 from ..links import LinkParams
 
 log = logging.getLogger("sonarnav")
