@@ -245,9 +245,10 @@ def test_sigterm_mid_run_stops_every_process_the_sim_started(tmp_path):
         while not ((out / "logs" / "monitor.log").exists() and "running" in (out / "logs" / "monitor.log").read_text()):
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.2)
-        time.sleep(2.0)  # under way
-        children = _children(proc.pid)
-        assert len(children) == 9  # the router, the plant, the sonar ... the monitor
+        while len(children := _children(proc.pid)) < 9:  # the router, the plant, the sonar ... the monitor
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.2)
+        assert len(children) == 9
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=15)

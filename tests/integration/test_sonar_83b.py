@@ -111,7 +111,10 @@ def test_record_then_replay_at_the_original_pace(cluster, tmp_path, fmt):
     try:
         with cluster.session() as s:
             pub = s.declare_publisher(K.key(VEHICLE, "sensors/sonar/ping"))
-            time.sleep(1.5)  # the recorder subscribes
+            deadline = time.monotonic() + 30
+            while not pub.matching_status.matching:  # until the recorder has subscribed
+                assert rec.poll() is None and time.monotonic() < deadline, rec.communicate()
+                time.sleep(0.05)
             for i in range(4):
                 image = render_ping(SONAR, np.zeros(2), 0.0, [(0.0, 8.0 + i, 0.5)], np.random.default_rng(i))
                 images[i] = image
