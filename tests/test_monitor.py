@@ -245,6 +245,19 @@ def test_the_sonar_view_has_rings_bearings_and_the_planners_state(tmp_path):
     assert column(e["/states/guidance"], "StateChange:state") == [["tracking"], ["stale waypoints"]]
 
 
+def test_the_sonar_view_follows_the_heads(tmp_path):
+    """Obstacles found in a 20 m, 130-degree head's view: the fan, its grid and what is drawn
+    over it are in that view from then on."""
+    monitor = service_class("monitor")(monitor_mod.MonitorParams(recording_path=str(tmp_path / "rec.rrd")), NoBus())
+    monitor.on_message("perception/obstacles", m.Obstacles(stamp_s=1.0, ping_number=1, view_max_range_m=20.0,
+                                                           view_half_angle_rad=math.radians(65.0)), 1.0)
+    monitor.shutdown(1.0)
+    assert (monitor.geometry.max_range_m, monitor.geometry.half_angle_rad) == (20.0, math.radians(65.0))
+    labels = column(entities(monitor.recording_path)["/sonar/fan/grid/labels"], "Points2D:labels")
+    assert labels[0][:6] == ["5 m", "10 m", "15 m", "20 m", "25 m", "30 m"]  # the paper's view, at the start
+    assert labels[-1] == ["5 m", "10 m", "15 m", "20 m", "-65°", "-60°", "-30°", "0°", "+30°", "+60°", "+65°"]
+
+
 def test_every_plot_line_is_named_with_its_panel_s_unit(tmp_path):
     from sonarnav.services.monitor import layout
 

@@ -216,6 +216,11 @@ class Monitor(Service):
         self._static("legend", rr.TextDocument(layout.LEGEND, media_type="text/markdown"))
         for s in layout.SERIES.values():
             self._static(s.entity, rr.SeriesLines(colors=[s.color], widths=[s.width], names=[s.name]))
+        self._log_grid()
+
+    def _log_grid(self) -> None:
+        """The sonar view's range rings and bearing marks, for the view it shows."""
+        rr = self.rr
         rings, ring_labels = layout.range_rings(self.geometry)
         marks, mark_labels = layout.bearing_marks(self.geometry)
         self._static("sonar/fan/grid/rings", rr.LineStrips2D([self._px(r) for r in rings], colors=GRID, radii=0.6,
@@ -345,9 +350,17 @@ class Monitor(Service):
             self._time(msg.stamp_s)
             self._log_fan(msg.jpeg, msg.ping_number)
 
+    def _take_view(self, msg: m.Obstacles) -> None:
+        """The sonar view is the one the obstacles were found and planned in: the head's."""
+        view = FanGeometry(msg.view_max_range_m, msg.view_half_angle_rad, self.geometry.resolution_m)
+        if view != self.geometry:
+            self.geometry, self.scan = view, ScanConverter(view)
+            self._log_grid()
+
     def _log_perception_obstacles(self, msg: m.Obstacles):
         rr = self.rr
         self._time(msg.stamp_s)
+        self._take_view(msg)
         obstacles = [self._px(ellipse_outline(o.center_m, o.semi_axes_m, o.orientation_rad)) for o in msg.obstacles]
         zones = [self._px(ellipse_outline(o.center_m, o.protection_semi_axes_m, o.orientation_rad))
                  for o in msg.obstacles]
