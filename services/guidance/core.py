@@ -36,24 +36,22 @@ class GuidanceParams:
     slip_sigmas: float = 2.0
     # A pass that never came within the radius aimed at (the hit radius less aim_sigmas of the
     # estimate's sigma, on the estimate) turns back for the goal this many times before its
-    # slip counts: with a metre of GPS noise, 3 slip arrivals in 60 runs of harbour-shallow
-    # ended 0.21-0.52 m from the goal, and one over Zenoh 0.56 m
+    # slip counts: with a metre of GPS noise, a wide pass's slip can end half a metre off
     wide_slip_turns: int = 1
     # An uncertain estimate aims inside the hit radius by aim_sigmas of its sigma (never below
-    # aim_floor of the radius), so that the vehicle, not only its estimate, ends inside: at one
-    # sigma (and half the radius), 3 runs in 84 of the Monte Carlo study ended 0.50-0.59 m
-    # from the goal with the estimate 0.27-0.35 m from it
+    # aim_floor of the radius), so that the vehicle, not only its estimate, ends inside (at one
+    # sigma, an estimate a quarter metre off leaves the vehicle outside the radius)
     aim_sigmas: float = 2.0
     aim_floor: float = 0.2
     # With an estimate that uncertain (sigma per axis, e.g. a GPS with a metre of noise),
     # reaching the hit radius is confirmed, once: the thrust off for settle_s, the vehicle
     # coasting to rest while the filter averages fixes at a standstill, then arrived if the
     # estimate still puts it inside the radius aimed at, or on again if not, to arrive the
-    # next time it is inside. A plan out of a vessel's way ends it, as it undoes an arrival
-    # (8 s of thrust off at a goal on an overtaken vessel's track let the vessel run the
-    # vehicle down; and, tried again and again, an estimate that stayed uncertain settled to
-    # the time limit). 0: off. With a metre of GPS noise, 60 runs of harbour-shallow at
-    # 0.5 m/s ended at most 0.42 m from the goal with it, 0.52 m without (2 runs over 0.5 m)
+    # next time it is inside. A plan out of a vessel's way ends it, as it undoes an arrival (8 s
+    # of thrust off on a vessel's track is time for the vessel to run the vehicle down), and a
+    # run settles once at most (an estimate that stays uncertain would settle again and
+    # again). 0: off. With a metre of GPS noise it keeps the vehicle, not only its estimate,
+    # inside the hit radius (docs/harbour.md)
     settle_sigma_m: float = 0.15
     settle_s: float = 8.0
     # Final approach: within approach_distance_m (along the path) of the goal the surge falls
@@ -165,8 +163,8 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.plan_id = plan_id
     state.active = 0
     if found and mode == CLEAR_WAY and state.arrived:
-        # at the goal in a vessel's way: out of it, and back once it has passed (held at a goal
-        # on an overtaken vessel's track, the vehicle was run down within 3 s of arriving)
+        # at the goal in a vessel's way: out of it, and back once it has passed (a vehicle that
+        # holds at a goal on a vessel's track is run down)
         state.arrived, state.arrived_by = False, ""
 
 

@@ -120,9 +120,7 @@ class Monitor(Service):
     # some 60 MB when full), which `sonarnav sim` waits for at the end of a run; beyond it,
     # the oldest are dropped, and the status counts them.
     queue_capacity = 10000
-    # It only records: under load the services that steer go first, and it catches up after
-    # (at --speed 10 on 2 cores, 6 of 6 runs kept up so against 5 of 6, the oldest input acted
-    # on 0.60-0.88 s against 0.64-1.40 s, nothing lost from the recordings).
+    # It only records: under load the services that steer go first, and it catches up after.
     nice = 10
     # Nor does it need to be woken for each message: it takes what has come every 0.05 s
     # (some 250 messages at --speed 10), not one wake and pass of its loop each.

@@ -42,9 +42,8 @@ class ColregsParams:
     risk_cpa_m: float = 10.0
     risk_tcpa_s: float = 60.0  # ... when it comes within this long
     head_on_deg: float = 20.0  # courses reciprocal within this, the other ahead within this: head-on
-    # a vessel's bow is crossed no nearer than its way in this long (and its zone): crossing
-    # just ahead of a vessel it overtook, the boat held on its goal on the vessel's track and
-    # was run down (13 runs in 500 of the Monte Carlo study)
+    # a vessel's bow is crossed no nearer than its way in this long (and its zone): a boat that
+    # crosses just ahead of a vessel it overtook, and holds there on its goal, is run down
     bow_clear_s: float = 30.0
 
     def __post_init__(self):

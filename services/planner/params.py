@@ -71,12 +71,11 @@ class PlannerServiceParams:
     # a goal the protection zones put out of reach is planned to through a passage the
     # standing obstacles leave room in, their zones narrowed to their core plus
     # narrow_clearance_m (search.NARROW_PASSAGE), once the full zones have kept it out of reach,
-    # and the vehicle held as near as they allow, for narrow_after_s (reach.Reachability.squeeze;
-    # tried at once, a goal inside a ring of piles was no longer found out of reach, and the
-    # quay's berth was left nearer the pontoon than it lay). Not once the goal is found out of
-    # reach, and given up when squeezing brings the vehicle no nearer. At 0.5 m of clearance,
-    # with 0.3-1 m of GPS noise, a channel's fairway pile and a ring's piles were touched; at
-    # 0.8 m over the Monte Carlo draws' channels and rings none was (docs/harbour.md)
+    # and the vehicle held as near as they allow, for narrow_after_s (reach.Reachability.squeeze:
+    # tried at once, the gaps a ring's unseen piles leave would pass for passages). Not once
+    # the goal is found out of reach, and given up when squeezing brings the vehicle no nearer.
+    # The clearance covers a metre of GPS noise: at 0.5 m a passage's piles can be touched
+    # (docs/harbour.md)
     narrow_passages: bool = True
     narrow_clearance_m: float = 0.8
     narrow_after_s: float = 10.0

@@ -84,8 +84,8 @@ class Reachability:
         if after_s <= 0:
             return False
         # Inside a zone nothing is learnt of the goal, and that time does not count as evidence:
-        # it had let one old "walled off" ripen over half a minute of such plans into a verdict,
-        # and a boat held 17 m short of a goal it could reach (harbour-shallow over Zenoh).
+        # otherwise one old "walled off" would ripen over half a minute of such plans into a
+        # verdict, and hold a boat short of a goal it could reach.
         if verdict is GoalVerdict.START_BLOCKED and not self.unreachable:
             if self.blocked_from_s is None:
                 self.blocked_from_s = now
