@@ -37,8 +37,8 @@ def rgba_each(colours: list[int]) -> np.ndarray:
 
 
 # The plots' values are sent a line at a time (Rerun's send_columns), at most this long (wall
-# time) after they came or once this many wait: logged one by one, at 80 µs each, they were a
-# third of the monitor's work at a high --speed. A live viewer's plots lag by as much.
+# time) after they came or once this many wait: logged one by one, at 80 µs each, they would be
+# a third of the monitor's work at a high --speed. A live viewer's plots lag by as much.
 PLOTS_EVERY_S = 0.25
 PLOTS_AT_MOST = 1000
 
@@ -385,7 +385,7 @@ class Monitor(Service):
         self.rec.log("world/tracks/zones", rr.LineStrips3D([self._w(z) for z in zones], colors=PROTECTION, radii=0.03))
         self._plot("plots/tracks/moving", sum(t.moving for t in tracks))
         # the chart is the slow overview: its tracks once a trajectory period (a ping's four
-        # logs of tracks and zones were a fifth of the monitor's work at --speed 10)
+        # logs of tracks and zones would be a fifth of the monitor's work at --speed 10)
         if self.mission is not None and msg.stamp_s - self.last_map_tracks >= self.params.trajectory_every_s:
             self.last_map_tracks = msg.stamp_s
             self.rec.log("map/tracks", rr.GeoPoints(lat_lon=self._geo(pos) if pos else np.zeros((0, 2)),

@@ -37,8 +37,8 @@ class ColregsParams:
     enabled: bool = True
     min_vessel_speed_m_s: float = 0.2  # slower is drifting, not a vessel under way
     # a closest approach nearer than this (centre to centre) is a risk of collision. Wider than
-    # the zones: at 6 m the rule came too late, when the plan was already going round the front
-    # of a crossing vessel's swept zone (a CPA of 6.4 m, from 9 m off) and so across its bow
+    # the zones, so that the rule comes before the plan goes round the front of a crossing
+    # vessel's swept zone, across its bow
     risk_cpa_m: float = 10.0
     risk_tcpa_s: float = 60.0  # ... when it comes within this long
     head_on_deg: float = 20.0  # courses reciprocal within this, the other ahead within this: head-on

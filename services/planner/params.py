@@ -14,12 +14,11 @@ class AisUse:
 
     enabled: bool = True
     # a report's position is the vessel's own GNSS, at its antenna, not its centre: a metre
-    # or two off (its zone, r_pro from that position, is not grown for it: grown by two
-    # sigma, a zone took in the vehicle that had just overtaken the vessel, and no way out
-    # of the vessel's way was found)
+    # or two off. Its zone, r_pro from that position, is not grown for it: grown by two sigma,
+    # it would take in a vehicle that has just overtaken the vessel, leaving no way out
     position_sigma_m: float = 1.5
     # speed over ground to 0.1 knot, from the vessel's GNSS; a track is moving when its speed
-    # is three of these (at 0.15, a vessel at 0.3 m/s that ran into the vehicle was not)
+    # is three of these (at 0.15, a vessel at 0.3 m/s would not count as moving)
     velocity_sigma_m_s: float = 0.05
     default_length_m: float = 5.0  # a vessel that has not sent its size is taken for this long
     range_m: float = 150.0  # reports from farther off are ignored

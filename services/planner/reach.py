@@ -61,13 +61,12 @@ class Reachability:
     # the zones have kept the goal out of reach for `squeeze_after_s` of `update`, and the
     # vehicle, as near as is safe, has come no nearer for as long: narrow passages may be
     # tried, for the rest of the mission (latched: a passage found is no reason to stop
-    # looking for one). Tried while still approaching, a ring seen from 15 m had gaps its
-    # unseen piles left, and the vehicle went round it, its goal out of view, to the time limit
+    # looking for one). Not while still approaching: from afar the gaps a ring's unseen piles
+    # leave pass for passages
     squeeze: bool = False
     # squeezing, the vehicle has come no nearer for `SQUEEZE_SPENT` x squeeze_after_s: the
-    # passages were not ways to the goal (a ring's gaps that its unseen piles left open and
-    # that closed as they were seen, round and round the ring to the time limit), and narrow
-    # passages are not tried again this mission
+    # passages are not ways to the goal (a ring's gaps that close as its piles are seen), and
+    # narrow passages are not tried again this mission
     squeeze_spent: bool = False
     evidence: GoalVerdict = GoalVerdict.REACHABLE  # the latest verdict that put the goal out of reach (for the log)
 

@@ -18,11 +18,10 @@ from .instruments import InstrumentBench, InstrumentSimParams
 
 # The clock, and the truth with it, go out at most this many times a wall second: every
 # service spends 100-200 µs of CPU on each message it receives through Zenoh, and at --speed 10
-# a clock every step (2 ms) kept some 0.6 of the machine's 2 cores busy in the eight services.
+# a clock every step (2 ms) would keep some 0.6 of a 2-core machine busy in the eight services.
 # Up to --speed 5 they go every step; beyond, every other step or less often (no service ticks
-# faster than 20 Hz, the sonar pings at 10). Collisions are then judged every other step: in
-# eight scenarios run in process, the least clearance so judged was every step's to 0.01 mm
-# (every fourth step's, at --speed 20, to 2 mm).
+# faster than 20 Hz, the sonar pings at 10). Collisions are then judged every other step, which
+# gives the least clearance to within a hundredth of a millimetre (every fourth, to 2 mm).
 CLOCK_AT_MOST_HZ = 250.0
 MAX_SPEED = 1000.0  # simulated seconds per wall second, at the most
 
@@ -88,7 +87,7 @@ class Plant(Service):
         self.steps = 0
         # each sensor's share of a step: it reports on the steps where its count of reports
         # due goes up, so a rate the step does not divide is kept on average (20 Hz on steps of
-        # 0.02 s: every 2 or 3 steps, not every 2, which was 25 Hz)
+        # 0.02 s: every 2 or 3 steps, not every 2, which would be 25 Hz)
         self._heading_per_step = params.heading_rate_hz * params.dt_s
         self._gps_per_step = params.gps_rate_hz * params.dt_s
         self._clock_every = max(1, math.ceil(params.speed / params.dt_s / CLOCK_AT_MOST_HZ - 1e-9))
