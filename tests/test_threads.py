@@ -6,9 +6,11 @@ import os
 import subprocess
 import sys
 
-PROBE = ("import sonarnav.tools.cli, numpy, os; "
-         "print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')))")
-CV_PROBE = "import sonarnav.tools.cli, cv2; print(cv2.getNumThreads())"
+# a command run, as every service and study is started, then what its libraries were told
+RUN = ("import os, sys, sonarnav.tools.cli as cli; sys.stdout = open(os.devnull, 'w'); "
+       "cli.main(['scenario', 'list']); sys.stdout = sys.__stdout__; ")
+PROBE = RUN + "import numpy; print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')))"
+CV_PROBE = RUN + "import cv2; print(cv2.getNumThreads())"
 OURS = ("OPENBLAS_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
 
 
@@ -27,3 +29,8 @@ def test_one_blas_thread_by_default_and_the_environment_has_the_last_word():
 def test_one_opencv_thread_by_default_and_the_environment_has_the_last_word():
     assert run(CV_PROBE) == ["1"]
     assert run(CV_PROBE, OPENCV_FOR_THREADS_NUM="2") == ["2"]
+
+
+def test_importing_the_command_sets_nothing():
+    assert run("import os, sonarnav.tools.cli; print([k for k in os.environ if k.startswith(('OPENBLAS', 'OPENCV'))])") \
+        == ["[]"]
