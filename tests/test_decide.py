@@ -92,3 +92,20 @@ def test_whether_a_goal_under_an_obstacle_is_out_of_reach_is_for_what_stands_sti
     (False, m.GOAL_BLOCKED, m.KEEP)])
 def test_what_guidance_is_to_do_follows_from_why(found, reason, mode):
     assert mode_of(found, reason) == mode
+
+
+def test_a_snapshot_picture_is_all_standing():
+    """Without tracking's velocities (the paper's snapshots), every zone stands still: judged
+    facing the goal, and narrowed for a passage, as a pile is."""
+    import math
+
+    from sonarnav.services.planner.memory import ObstacleMemory
+    from sonarnav.services.planner.scene import Scene, measurements, picture
+    from sonarnav.services.tracking.core import Tracker, TrackerParams
+
+    params = PlannerServiceParams(velocity_aware=False, tracking=TrackerParams(persist_hits=1, persist_of=1))
+    tracker = Tracker(params.tracking)
+    seen = [m.Obstacle(shape="circle", center_m=(0.0, 10.0), semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(2.5, 2.5))]
+    assigned = tracker.update(measurements(seen, HERE, 0.1, math.radians(1.0)), 0.0, lambda xy: True)
+    pic = picture(seen, assigned, tracker, Scene(), ObstacleMemory(GEOM, 60.0), HERE, np.zeros(2), 0.0, 0.5, params)
+    assert len(pic.zones) == 1 and pic.standing == pic.zones

@@ -122,9 +122,9 @@ def picture(obstacles: list, assigned: list[Track], tracker: Tracker, scene: Sce
     real = [to_avoid(t, math.hypot(*z.center_m), params.one_ping_within_m) for z, t in zip(detected, assigned)]
     detected = [z for z, ok in zip(detected, real) if ok]
     tracks = [t for t, ok in zip(assigned, real) if ok]
-    if not params.velocity_aware:
+    if not params.velocity_aware:  # snapshots: everything stands still
         zones = memory.update(detected, pose, stamp_s)
-        return Picture(zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected)),
+        return Picture(zones, [t.id for t in tracks] + [None] * (len(zones) - len(detected)), [False] * len(zones),
                        unconfirmed=real.count(False))
     out = Picture([], [], unconfirmed=real.count(False))
     for z, track in zip(detected, tracks):
