@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sonarnav.schemas import messages as m
-from sonarnav.services.fan import FanGeometry
+from sonarnav.services.shared.fan import FanGeometry
 from sonarnav.services.planner import colregs
 from sonarnav.services.planner.search import PlannerState, leads_deeper, path_points_m, plan
 from sonarnav.services.planner.sides import passing_side

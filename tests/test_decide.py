@@ -5,7 +5,7 @@ import pytest
 
 from sonarnav.schemas import messages as m
 from sonarnav.schemas.messages import APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY
-from sonarnav.services.fan import FanGeometry
+from sonarnav.services.shared.fan import FanGeometry
 from sonarnav.services.planner.decide import Goal, Mind, decide, mode_of
 from sonarnav.services.planner.params import PlannerServiceParams
 from sonarnav.services.planner.scene import Picture

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from sonarnav.services import geodesy
+from sonarnav.services.shared import geodesy
 from sonarnav.services.estimator import core
 
 

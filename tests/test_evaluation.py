@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sonarnav.services.evaluation import collided, inoffensive_distance, inoffensive_distance_eq12
+from sonarnav.services.shared.evaluation import collided, inoffensive_distance, inoffensive_distance_eq12
 
 
 def test_clearance_between_discs():

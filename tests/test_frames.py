@@ -8,7 +8,7 @@ import sys
 import cv2
 import numpy as np
 
-from sonarnav.services.fan import FanGeometry, ScanConverter
+from sonarnav.services.shared.fan import FanGeometry, ScanConverter
 from sonarnav.services.sonar.core import SonarParams, render_ping
 
 

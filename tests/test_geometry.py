@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sonarnav.services import geometry as g
+from sonarnav.services.shared import geometry as g
 
 
 @pytest.mark.parametrize("psi", [0.0, 0.3, -1.2, math.pi / 2, 3.0])

@@ -352,7 +352,7 @@ def test_the_recording_rotates_and_each_part_opens_on_its_own(tmp_path, monkeypa
 
 
 def test_the_chart_s_points_are_where_the_estimator_puts_them(tmp_path):
-    from sonarnav.services.geodesy import local_to_latlon
+    from sonarnav.services.shared.geodesy import local_to_latlon
 
     monitor = service_class("monitor")(monitor_mod.MonitorParams(recording_path=str(tmp_path / "rec.rrd")), NoBus())
     monitor.on_message("mission/current", MISSION, 0.0)

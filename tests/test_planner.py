@@ -6,10 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sonarnav.services.fan import FanGeometry
+from sonarnav.services.shared.fan import FanGeometry
 from sonarnav.schemas.messages import (APPROACH_BLOCKED, APPROACH_UNREACHABLE, GOAL_BLOCKED, LEAVING_ZONE,
                                        NARROW_PASSAGE, START_BLOCKED, UNREACHABLE)
-from sonarnav.services.geometry import vehicle_to_world
+from sonarnav.services.shared.geometry import vehicle_to_world
 from sonarnav.services.planner.memory import ObstacleMemory, restore_record, state_record
 from sonarnav.services.planner.reach import GoalVerdict, Reachability
 from sonarnav.services.planner.search import (APPROACH_TOLERANCE_M, PlannerState, free_space, goal_in_view, judge_goal,

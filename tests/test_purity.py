@@ -6,12 +6,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "services"
-# the planner's core is rooms of one idea each (its decision: decide.py), all but its shell and its AIS adapter
+# the planner's core is rooms of one idea each (its decision: decide.py), all but its shell;
+# what services share (services/shared/) is pure throughout
 PLANNER = sorted(set((ROOT / "planner").glob("*.py")) - {ROOT / "planner" / n for n in ("service.py", "__init__.py")})
-CORES = sorted(ROOT.glob("*/core.py")) + PLANNER + [ROOT / "sonar" / "beams.py", ROOT / "instruments" / "nmea.py",
-                                                    ROOT / "estimator" / "kalman.py", ROOT / "geometry.py", ROOT / "geodesy.py",
-                                                    ROOT / "fan.py", ROOT / "evaluation.py", ROOT / "monitor" / "rotation.py",
-                                           ROOT / "monitor" / "chart.py"]
+SHARED = sorted((ROOT / "shared").glob("*.py"))
+CORES = sorted(ROOT.glob("*/core.py")) + PLANNER + SHARED + [
+    ROOT / "sonar" / "beams.py", ROOT / "instruments" / "nmea.py", ROOT / "estimator" / "kalman.py",
+    ROOT / "monitor" / "rotation.py", ROOT / "monitor" / "chart.py"]
 CORE_OF = {"planner": "decide.py"}
 FORBIDDEN = {"zenoh", "rerun", "time", "datetime", "socket", "os", "threading", "subprocess", "asyncio"}
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from sonarnav.services.fan import FanGeometry
+from sonarnav.services.shared.fan import FanGeometry
 from sonarnav.services.segmentation.core import SegmentationParams, Segmenter, protection_axes
 from sonarnav.services.sonar.core import SonarParams, render_ping
 
@@ -126,7 +126,7 @@ def test_several_obstacles_and_seen_from_a_moved_vehicle(domain):
     pos, heading = (2.0, -1.0), math.radians(10)
     dets, _, _ = segment(truth, pose=(pos, heading), domain=domain)
     assert len(dets) == 3
-    from sonarnav.services.geometry import world_to_vehicle
+    from sonarnav.services.shared.geometry import world_to_vehicle
     expected = [world_to_vehicle(np.array(t[:2]), np.array(pos), heading) for t in truth]
     for e in expected:
         assert min(math.hypot(d.center_m[0] - e[0], d.center_m[1] - e[1]) for d in dets) < 0.2

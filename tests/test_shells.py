@@ -9,7 +9,7 @@ from buses import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.estimator.core import EstimatorParams
 from sonarnav.services.estimator.service import Estimator
-from sonarnav.services.geodesy import local_to_latlon
+from sonarnav.services.shared.geodesy import local_to_latlon
 from sonarnav.services.guidance.core import GuidanceParams
 from sonarnav.services.guidance.service import Guidance
 

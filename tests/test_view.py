@@ -7,7 +7,7 @@ import pytest
 
 from buses import RecordingBus
 from sonarnav.schemas import messages as m
-from sonarnav.services.fan import FanGeometry, view_of_ping
+from sonarnav.services.shared.fan import FanGeometry, view_of_ping
 from sonarnav.services.planner.service import Planner, PlannerServiceParams
 from sonarnav.services.segmentation.service import Segmentation, SegmentationServiceParams
 from sonarnav.services.sonar.core import SonarParams

@@ -9,12 +9,12 @@ import pytest
 
 from sonarnav.schemas import messages as m
 from sonarnav.schemas.codec import decode, encode
-from sonarnav.services import walls
-from sonarnav.services.evaluation import WallClearance
-from sonarnav.services.fan import FanGeometry
+from sonarnav.services.shared import walls
+from sonarnav.services.shared.evaluation import WallClearance
+from sonarnav.services.shared.fan import FanGeometry
 from sonarnav.services.segmentation.core import SegmentationParams, Segmenter
 from sonarnav.services.sonar.core import SonarParams, render_ping
-from sonarnav.services.walls import WallSet, WallSpec
+from sonarnav.services.shared.walls import WallSet, WallSpec
 from sonarnav.tools.running import inproc, scenario
 from sonarnav.services.config import ConfigError
 

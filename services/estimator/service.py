@@ -6,7 +6,7 @@ import logging
 import math
 
 from ...schemas import messages as m
-from ..geodesy import latlon_to_local
+from ..shared.geodesy import latlon_to_local
 from ..runtime import Service
 from . import core
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...schemas.messages import CLEAR_WAY, KEEP, NARROW, STOP, TO_GOAL
-from ..geometry import bearing, heading_deviation
+from ..shared.geometry import bearing, heading_deviation
 
 
 @dataclass(frozen=True)

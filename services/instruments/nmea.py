@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 from pynmeagps import VALCKSUM, NMEAMessage, NMEAParseError, NMEAReader, NMEATypeError
 
-from ..geodesy import latlon_to_local
+from ..shared.geodesy import latlon_to_local
 
 GPS_TALKERS = ("GP", "GN", "GL", "GA", "GB")
 GPS_SENTENCES = ("GGA", "RMC", "VTG", "GST")

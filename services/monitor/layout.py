@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fan import FanGeometry
+from ..shared.fan import FanGeometry
 
 TIMELINE = "sim_time"
 

@@ -18,9 +18,9 @@ import numpy as np
 
 from ...schemas import keys as K
 from ...schemas import messages as m
-from ..geodesy import local_to_latlon
-from ..evaluation import WallClearance, inoffensive_distance
-from ..fan import FanGeometry, ScanConverter
+from ..shared.geodesy import local_to_latlon
+from ..shared.evaluation import WallClearance, inoffensive_distance
+from ..shared.fan import FanGeometry, ScanConverter
 from ..runtime import Service
 from . import layout
 from .chart import read_chart

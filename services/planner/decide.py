@@ -18,8 +18,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ...schemas import messages as m
-from ..fan import FanGeometry
-from ..geometry import bearing
+from ..shared.fan import FanGeometry
+from ..shared.geometry import bearing
 from . import colregs
 from .params import PlannerServiceParams
 from .reach import GoalVerdict, Reachability

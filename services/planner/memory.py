@@ -8,8 +8,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..fan import FanGeometry
-from ..geometry import vehicle_to_world, world_to_vehicle
+from ..shared.fan import FanGeometry
+from ..shared.geometry import vehicle_to_world, world_to_vehicle
 from .search import PlannerState
 from .zones import Pose, Zone
 

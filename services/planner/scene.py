@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry import vehicle_to_world, world_to_vehicle
+from ..shared.geometry import vehicle_to_world, world_to_vehicle
 from ..tracking.core import Measurement, Report, Track, Tracker, sonar_covariance, to_avoid
 from . import colregs
 from .memory import ObstacleMemory

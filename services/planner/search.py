@@ -18,8 +18,8 @@ import numpy as np
 # Path.reason, the why of each plan, is defined with the message
 from ...schemas.messages import (APPROACH_BLOCKED, APPROACH_UNREACHABLE, GIVING_WAY, GOAL_BLOCKED, LEAVING_ZONE,
                                  NARROW_PASSAGE, START_BLOCKED, UNREACHABLE)
-from ..fan import FanGeometry
-from ..geometry import vehicle_to_world, world_to_vehicle
+from ..shared.fan import FanGeometry
+from ..shared.geometry import vehicle_to_world, world_to_vehicle
 from .astar import astar, smooth_path
 from .reach import GoalVerdict
 from .zones import Pose, Zone, inside_zone, zone_depth, zones_to_leave

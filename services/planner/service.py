@@ -14,9 +14,9 @@ import time
 import numpy as np
 
 from ...schemas import messages as m
-from ..fan import FanGeometry
-from ..geodesy import latlon_to_local
-from ..geometry import world_to_vehicle
+from ..shared.fan import FanGeometry
+from ..shared.geodesy import latlon_to_local
+from ..shared.geometry import world_to_vehicle
 from ..runtime import Service
 from ..tracking.core import Tracker, restore_tracker, tracker_record
 from . import astar, decide, scene

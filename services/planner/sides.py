@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..fan import FanGeometry
+from ..shared.fan import FanGeometry
 from .search import Plan, PlannerState, path_points_m, plan
 from .zones import Pose, Zone
 

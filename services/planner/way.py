@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 
 from ...schemas.messages import CLEARING_WAY
-from ..fan import FanGeometry
-from ..geometry import vehicle_to_world
+from ..shared.fan import FanGeometry
+from ..shared.geometry import vehicle_to_world
 from .astar import astar
 from .search import Plan, PlannerState, found_plan, free_space, resample_path
 from .zones import Pose, Zone, zone_depth, zones_to_leave

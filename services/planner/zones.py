@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..geometry import vehicle_to_world, world_to_vehicle
+from ..shared.geometry import vehicle_to_world, world_to_vehicle
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..actuator.core import thrust_to_drive
-from ..geodesy import local_to_latlon
-from ..geometry import wrap_angle
+from ..shared.geodesy import local_to_latlon
+from ..shared.geometry import wrap_angle
 
 
 @dataclass(frozen=True)

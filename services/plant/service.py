@@ -12,7 +12,7 @@ import numpy as np
 
 from ...schemas import messages as m
 from ..runtime import Service
-from ..walls import WallSpec
+from ..shared.walls import WallSpec
 from .core import ObstacleSpec, SensorParams, VehicleParams, VehicleState, World
 from .instruments import InstrumentBench, InstrumentSimParams
 

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from ...schemas.messages import Obstacle  # what segmentation finds is what it publishes
-from ..fan import FanGeometry, ScanConverter
+from ..shared.fan import FanGeometry, ScanConverter
 from .seabed import ShadowTest, merge_groups
 
 

@@ -23,7 +23,7 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from ..fan import FanGeometry, ScanConverter
+from ..shared.fan import FanGeometry, ScanConverter
 
 
 class FrameGeometryError(ValueError):

@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass
 
 from ...schemas import messages as m
-from ..fan import FanGeometry, view_of_ping
+from ..shared.fan import FanGeometry, view_of_ping
 from ..runtime import Service
 from ..sonar.core import SonarParams
 from .core import SegmentationParams, Segmenter

@@ -28,9 +28,9 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from .. import walls as walls_mod
-from ..geometry import world_to_vehicle
-from ..walls import WallSpec
+from ..shared import walls as walls_mod
+from ..shared.geometry import world_to_vehicle
+from ..shared.walls import WallSpec
 
 MODELS = ("clean", "realistic")
 

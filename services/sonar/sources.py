@@ -20,7 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from ...schemas import messages as m
-from .. import walls
+from ..shared import walls
 from ..config import ConfigError
 from ..links import host_port
 from . import deltat, files, oculus

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...services.fan import FanGeometry
+from ...services.shared.fan import FanGeometry
 from ...services.planner import astar as A
 from ...schemas.messages import UNREACHABLE
 from ...services.planner.search import PlannerState, free_space, plan

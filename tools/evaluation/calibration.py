@@ -32,7 +32,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ...services.geometry import world_to_vehicle
+from ...services.shared.geometry import world_to_vehicle
 from ...services.segmentation.core import SegmentationParams, Segmenter
 from ...services.segmentation.frames import PolarFrame
 from ...services.segmentation.seabed import SeabedReference

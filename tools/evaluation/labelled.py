@@ -29,11 +29,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ...services.fan import FanGeometry, ScanConverter
-from ...services.geometry import world_to_vehicle
+from ...services.shared.fan import FanGeometry, ScanConverter
+from ...services.shared.geometry import world_to_vehicle
 from ...services.segmentation.core import SegmentationParams, Segmenter
 from ...services.segmentation.frames import ellipse_in_image
-from ...services import walls as walls_mod
+from ...services.shared import walls as walls_mod
 from ...services.sonar.core import first_hits
 from . import frames as frames_mod
 from ..running import inproc
@@ -342,7 +342,7 @@ class PersistenceFilter:
         self.tracker = Tracker(TrackerParams(persist_hits=persistence.hits, persist_of=persistence.of))
 
     def __call__(self, detections, t: float, pose: tuple[float, float, float] | None) -> list:
-        from ...services.geometry import vehicle_to_world
+        from ...services.shared.geometry import vehicle_to_world
         from ...services.tracking.core import Measurement, to_avoid
 
         position, heading = (np.array(pose[:2]), pose[2]) if pose else (np.zeros(2), 0.0)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...services.fan import FanGeometry
+from ...services.shared.fan import FanGeometry
 from ...services.segmentation.core import SegmentationParams, Segmenter
 from ...services.sonar.core import SonarParams, render_ping
 

@@ -21,7 +21,7 @@ from ...services.plant.core import ObstacleSpec, SensorParams, VehicleParams
 from ...services.planner.service import PlannerServiceParams
 from ...services.segmentation.core import SegmentationParams
 from ...services.sonar.core import SonarParams
-from ...services.walls import WallSet, WallSpec
+from ...services.shared.walls import WallSet, WallSpec
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from ...schemas import keys as K
 from ...schemas import messages as m
 from ...services.config import ConfigError, to_dict, to_toml
 from ...services.plant.faults import Fault
-from ...services.evaluation import EncounterLog, WallClearance, inoffensive_distance
+from ...services.shared.evaluation import EncounterLog, WallClearance, inoffensive_distance
 from ...services.registry import service_class
 from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod

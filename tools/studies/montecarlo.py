@@ -29,7 +29,7 @@ import numpy as np
 
 from ...services.config import to_dict, to_toml
 from ...services.plant.core import ObstacleSpec
-from ...services.walls import WallSpec
+from ...services.shared.walls import WallSpec
 from ..running import inproc
 from ..running import scenario as scenario_mod
 from ..running.scenario import Scenario

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 from . import walls
-from .planner import colregs
+from ..planner import colregs
 
 
 def inoffensive_distance(vehicle_xy, vehicle_radius_m: float, obstacle_xy, obstacle_radius_m: float) -> float:
