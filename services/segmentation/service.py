@@ -8,9 +8,8 @@ import time
 from dataclasses import dataclass
 
 from ...schemas import messages as m
-from ..shared.fan import FanGeometry, view_of_ping
+from ..shared.fan import FanGeometry, even_beams, view_of_ping
 from ..runtime import Service
-from ..sonar.core import SonarParams
 from .core import SegmentationParams, Segmenter
 
 log = logging.getLogger(__name__)
@@ -39,10 +38,10 @@ class Segmentation(Service):
     def __init__(self, params: SegmentationServiceParams, bus):
         super().__init__(params, bus)
         self.segmenter = Segmenter(FanGeometry(), params.segmentation)  # the view of the head it hears
-        # the tables for the usual ping (the DeltaT's, and the simulator's), so that the first
-        # ping is not late: a late ping is a service behind its sonar
-        usual = SonarParams()
-        self.segmenter.prepare(usual.beam_angles_rad, 0.0, usual.range_resolution_m, (usual.n_beams, usual.n_bins))
+        # the tables for the usual ping (the DeltaT's, and the simulator's: 120 beams over the
+        # view, 500 bins), so that the first ping is not late: a late ping is a service behind its sonar
+        view = self.segmenter.geometry
+        self.segmenter.prepare(even_beams(2 * view.half_angle_rad, 120), 0.0, view.max_range_m / 500, (120, 500))
         self.pings = 0
         self.last_ms = 0.0
 

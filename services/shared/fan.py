@@ -92,6 +92,13 @@ class FanGeometry:
         return bin_.astype(np.float32), beam.astype(np.float32)
 
 
+def even_beams(sector_rad: float, n_beams: int) -> np.ndarray:
+    """The bearings of `n_beams` beams spread evenly over a sector, each at the middle of its
+    share (float32, as on the wire): the simulated head's, and the DeltaT's."""
+    half, step = sector_rad / 2, sector_rad / n_beams
+    return np.linspace(-half + step / 2, half - step / 2, n_beams).astype(np.float32)
+
+
 def view_of_ping(beam_angles_rad: np.ndarray, start_range_m: float, range_resolution_m: float, n_bins: int,
                  resolution_m: float = FanGeometry.resolution_m, max_range_m: float = math.inf) -> FanGeometry:
     """The view a ping's head sees: out to its last bin (to the millimetre), but no farther

@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from ..shared import walls as walls_mod
+from ..shared.fan import even_beams
 from ..shared.geometry import world_to_vehicle
 from ..shared.walls import WallSpec
 
@@ -109,9 +110,7 @@ class SonarParams:
 
     @cached_property
     def beam_angles_rad(self) -> np.ndarray:
-        half = self.sector_rad / 2
-        step = self.sector_rad / self.n_beams
-        return np.linspace(-half + step / 2, half - step / 2, self.n_beams).astype(np.float32)
+        return even_beams(self.sector_rad, self.n_beams)
 
     @cached_property
     def bin_ranges_m(self) -> np.ndarray:
