@@ -281,7 +281,7 @@ def test_an_uncertain_estimate_confirms_its_arrival_at_rest():
     assert at(10.0 + p.settle_s - 0.1, 19.9, 0.2).state == "settling"
     # averaged at rest, the estimate now puts it 0.3 m short (outside 0.5 - 2 x 0.12): on again
     out = at(10.0 + p.settle_s, 19.7, 0.12)
-    assert out.state == "tracking" and not s.arrived
+    assert out.state == "tracking" and s.phase == core.UNDER_WAY
     # one try only: inside again, it arrives at once (an estimate that stays uncertain settled
     # again and again, to the time limit)
     out = at(30.0, 19.95, 0.3)
@@ -300,7 +300,7 @@ def test_a_plan_out_of_a_vessels_way_ends_a_settling():
     assert step(s, position=(0.0, 19.95), position_sigma_m=0.3, params=p).state == "settling"
     core.set_waypoints(s, np.array([[0.0, 19.95], [3.0, 19.95]]), 2, 10.0, mode=m.CLEAR_WAY)
     out = step(s, position=(0.0, 19.95), position_sigma_m=0.3, params=p)
-    assert out.state == "tracking" and out.surge_ref > 0 and s.settling_since_s is None
+    assert out.state == "tracking" and out.surge_ref > 0 and s.phase == core.UNDER_WAY
 
 
 def test_a_plan_out_of_a_vessels_way_undoes_an_arrival_and_the_goal_is_arrived_at_again():
@@ -311,7 +311,7 @@ def test_a_plan_out_of_a_vessels_way_undoes_an_arrival_and_the_goal_is_arrived_a
     assert step(s, position=(0.1, 19.8)).state == "arrived"
     core.set_waypoints(s, np.array([[0.1, 19.8], [3.0, 19.8]]), plan_id=2, stamp_s=10.0, mode=m.CLEAR_WAY)
     out = step(s, position=(0.1, 19.8))
-    assert out.state == "tracking" and out.surge_ref > 0 and not s.arrived
+    assert out.state == "tracking" and out.surge_ref > 0 and s.phase == core.UNDER_WAY
     core.set_waypoints(s, np.array([[3.0, 19.8], [0.0, 20.0]]), plan_id=3, stamp_s=10.0)  # it has passed
     assert step(s, position=(0.2, 20.0)).state == "arrived"
 

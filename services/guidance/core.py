@@ -110,14 +110,14 @@ class GuidanceState:
     plan_id: int = -1
     active: int = 0
     waypoints_stamp_s: float = -math.inf
-    arrived: bool = False
+    phase: str = "under_way"  # UNDER_WAY, SETTLING (the thrust off to confirm an arrival) or ARRIVED
     closest_to_goal_m: float = math.inf
     picture_stamp_s: float = -math.inf  # stamp of the ping the latest plan was made on
     clearance_m: float = math.inf  # the latest plan's, at its pose
     goal_unreachable: bool = False  # the latest plan's verdict
     mode: str = TO_GOAL  # the latest found plan's (Path.mode): what to do with its waypoints
-    arrived_by: str = ""
-    settling_since_s: float | None = None  # thrust off at the goal, to confirm it (settle_s)
+    arrived_by: str = ""  # once ARRIVED: "hit_radius" or "slip_radius"
+    settling_since_s: float = -math.inf  # when the latest SETTLING began (settle_s)
     settles: int = 0  # confirmations begun
     slip_below_m: float = math.inf  # on again after one: no slip until nearer than this
     slip_rearm: bool = False  # back on a plan to the goal: slip_below_m from where the vehicle is
@@ -125,6 +125,7 @@ class GuidanceState:
 
 
 TOWARDS_GOAL = (TO_GOAL, NARROW)  # the modes whose waypoints go to the goal
+UNDER_WAY, SETTLING, ARRIVED = "under_way", "settling", "arrived"  # GuidanceState.phase
 
 
 def to_goal(state: GuidanceState) -> bool:
@@ -162,10 +163,10 @@ def set_waypoints(state: GuidanceState, waypoints: np.ndarray, plan_id: int, sta
     state.waypoints = waypoints
     state.plan_id = plan_id
     state.active = 0
-    if found and mode == CLEAR_WAY and state.arrived:
+    if found and mode == CLEAR_WAY and state.phase == ARRIVED:
         # at the goal in a vessel's way: out of it, and back once it has passed (a vehicle that
         # holds at a goal on a vessel's track is run down)
-        state.arrived, state.arrived_by = False, ""
+        state.phase, state.arrived_by = UNDER_WAY, ""
 
 
 def _advance(state: GuidanceState, position: np.ndarray, hit_radius_m: float) -> None:
@@ -268,26 +269,26 @@ def _arrival(state: GuidanceState, params: GuidanceParams, now: float, dist_goal
     uncertain estimate, settle_s), "arrived", or "" (on). Out of a vessel's way comes first,
     before an arrival or its confirmation."""
     clearing_way = state.mode == CLEAR_WAY
-    if state.settling_since_s is not None and clearing_way:
-        state.settling_since_s = None
-    if state.settling_since_s is not None:
+    if state.phase == SETTLING and clearing_way:
+        state.phase = UNDER_WAY
+    if state.phase == SETTLING:
         if now - state.settling_since_s < params.settle_s and now >= state.settling_since_s:
-            return "settling"
-        state.settling_since_s = None  # settled: the estimate, averaged at rest, decides
+            return SETTLING
+        state.phase = UNDER_WAY  # settled: the estimate, averaged at rest, decides
         if dist_goal <= goal_radius:
-            state.arrived, state.arrived_by = True, "hit_radius"
+            state.phase, state.arrived_by = ARRIVED, "hit_radius"
         else:  # on again: turning back for the goal is no overshoot, until it has come nearer
             _rearm_slip(state, dist_goal, margin)
             slipping = False
-    elif (not state.arrived and dist_goal <= hit_radius_m and params.settle_s > 0 and state.settles == 0
+    elif (state.phase != ARRIVED and dist_goal <= hit_radius_m and params.settle_s > 0 and state.settles == 0
           and position_sigma_m >= params.settle_sigma_m and not clearing_way):
-        state.settling_since_s = now
+        state.phase, state.settling_since_s = SETTLING, now
         state.settles += 1
-        return "settling"
-    if not state.arrived and (dist_goal <= goal_radius or slipping) and not clearing_way:
-        state.arrived = True  # hold: no surge, no turning (the paper's vehicle has no brakes)
+        return SETTLING
+    if state.phase != ARRIVED and (dist_goal <= goal_radius or slipping) and not clearing_way:
+        state.phase = ARRIVED  # hold: no surge, no turning (the paper's vehicle has no brakes)
         state.arrived_by = "hit_radius" if dist_goal <= goal_radius else "slip_radius"
-    return "arrived" if state.arrived else ""
+    return ARRIVED if state.phase == ARRIVED else ""
 
 
 def surge_scale(params: GuidanceParams, picture_age_s: float, clearance_m: float, dist_goal_m: float,
