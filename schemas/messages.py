@@ -47,6 +47,8 @@ class SonarPing:
     sound_speed_m_s: float = spec(unit="m/s", lo=1300.0, hi=1700.0)
     start_range_m: float = spec(0.0, unit="m", lo=0.0, hi=1000.0, doc="range of the first bin")
     frequency_hz: float = spec(260e3, unit="Hz", lo=0.0, hi=1e7)
+    beam_width_rad: float = spec(-1.0, unit="rad", lo=-1.0, hi=PI / 2,
+                                 doc="the head's horizontal beam width (-3 dB); -1: not known")
 
     def __post_init__(self):
         shape, angles = self.intensities.shape, self.beam_angles_rad
@@ -173,6 +175,8 @@ class Obstacles:
     view_max_range_m: float = spec(30.0, unit="m", lo=0.1, hi=1000.0, doc="the view's range")
     view_half_angle_rad: float = spec(math.radians(60.0), unit="rad", lo=0.01, hi=PI / 2,
                                       doc="half the view's sector")
+    beam_width_rad: float = spec(-1.0, unit="rad", lo=-1.0, hi=PI / 2,
+                                 doc="the head's horizontal beam width, from its ping; -1: not known")
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

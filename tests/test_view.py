@@ -53,3 +53,27 @@ def test_a_wider_heads_obstacles_carry_its_view_and_the_planner_plans_in_it():
     assert planner.geometry == FanGeometry(20.0, obstacles.view_half_angle_rad)
     path = bus.sent[-1][1]
     assert path.path_found and max(path.sonar_path_px[:, 0]) < planner.geometry.rows  # pixels of that view
+
+
+def test_the_heads_beam_width_goes_with_its_pings_to_the_obstacles_and_the_tracker():
+    """A head of 0.5-degree beams: segmentation narrows its edge margin to them, and the
+    planner's tracker knows a detection's bearing to half a degree, with no setting of theirs."""
+    bus = RecordingBus()
+    seg = Segmentation(SegmentationServiceParams(), bus)
+    s = SonarParams()
+    intensities = np.zeros((s.n_beams, s.n_bins), np.uint8)
+    intensities[58:62, 300:310] = 220  # an echo 18 m ahead
+    seg.on_message("sensors/sonar/ping", m.SonarPing(stamp_s=1.0, ping_number=1, intensities=intensities,
+                                                     beam_angles_rad=s.beam_angles_rad,
+                                                     range_resolution_m=s.range_resolution_m, sound_speed_m_s=1500.0,
+                                                     beam_width_rad=math.radians(0.5)), 1.0)
+    (_, obstacles), = bus.sent
+    assert obstacles.beam_width_rad == math.radians(0.5) and seg.segmenter.params.beam_width_deg == pytest.approx(0.5)
+    planner = Planner(PlannerServiceParams(), bus)
+    planner.on_message("mission/current", m.Mission(mission_id="b", start_m=(0.0, 0.0), goal_m=(0.0, 25.0),
+                                                    replan_period_s=0.0), 0.0)
+    planner.on_message("nav/pose", m.PoseEstimate(stamp_s=1.0, x_m=0.0, y_m=0.0, heading_rad=0.0, source="gps"), 1.0)
+    planner.on_message("perception/obstacles", obstacles, 1.0)
+    (track,) = planner.tracker.tracks
+    across = math.sqrt(track.P[0, 0])  # east of an obstacle dead ahead: across the beam
+    assert across == pytest.approx(18.0 * math.radians(0.5), rel=0.2)  # half of the planner's own 1 degree

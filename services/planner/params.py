@@ -49,7 +49,7 @@ class PlannerServiceParams:
     # a plan may pass a tracked obstacle on the other side than the last plan did only if
     # holding to the old side makes the path this much longer (a fraction); 0: no commitment
     side_hysteresis: float = 0.15
-    beam_width_deg: float = 1.0  # the sonar's: a detection's bearing is known to a beam
+    beam_width_deg: float = 1.0  # a detection's bearing is known to a beam: for heads that do not say theirs
     # fault drills only: sleep this long before each plan, as a computer too slow for the
     # pipeline would take (0 in any real use)
     drill_delay_s: float = 0.0

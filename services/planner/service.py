@@ -159,8 +159,8 @@ class Planner(Service):
     def _track(self, msg: m.Obstacles, pose: Pose) -> list:
         """Carries the ping's obstacles to the world, updates the tracks, judges them, and
         publishes them; returns the track of each obstacle."""
-        meas = scene.measurements(msg.obstacles, pose, self.params.tracking.measurement_noise_m,
-                                  math.radians(self.params.beam_width_deg))
+        beam = msg.beam_width_rad if msg.beam_width_rad > 0 else math.radians(self.params.beam_width_deg)
+        meas = scene.measurements(msg.obstacles, pose, self.params.tracking.measurement_noise_m, beam)
         # a pile half out of the sector beside the boat is not learnt to move from its sliding
         # centre; what the planner takes for a vessel is tracked on what is seen of it
         tracker, params, last = self.tracker, self.params, self.scene

@@ -26,6 +26,10 @@ class SonarServiceParams:
     path: str = ""  # file: the recording (83B, .aris, or a captured Oculus stream)
     loop: bool = False  # file: start again at its end
     oculus: OculusLink = OculusLink()  # oculus: the head and what to ask of it; sim: `serve` to be one
+    # udp, oculus, file: the head's horizontal beam width, carried on its pings for segmentation
+    # and the planner (the DeltaT's and an Oculus M750d's at 750 kHz are about 1 degree); -1: not
+    # known, and they use their own. The simulated head carries its own (sonar.beam_width_deg)
+    beam_width_deg: float = -1.0
 
     def __post_init__(self):
         if self.source not in SOURCES:
@@ -40,6 +44,8 @@ class SonarServiceParams:
                 raise ValueError(f"emit_83b: 83B holds at most {deltat.MAX_BEAMS} beams, not {self.sonar.n_beams}")
         if self.source == "udp":
             host_port(self.listen, "listen")
+        if not (self.beam_width_deg == -1.0 or 0 < self.beam_width_deg < 90):
+            raise ValueError(f"beam_width_deg must be -1 (not known) or in (0, 90), not {self.beam_width_deg}")
         if self.oculus.serve and self.source != "sim":
             raise ValueError("oculus.serve (the simulated head) needs source 'sim'")
         if self.source == "file":

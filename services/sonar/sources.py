@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime as dt
 import logging
+import math
 import socket
 from dataclasses import replace
 
@@ -31,9 +32,11 @@ log = logging.getLogger(__name__)
 EPOCH = dt.datetime(2000, 1, 1)  # 83B time of simulated stamp 0
 
 
-def sonar_ping(stamp, ping_number, image, angles, resolution, sound_speed, frequency) -> m.SonarPing:
+def sonar_ping(stamp, ping_number, image, angles, resolution, sound_speed, frequency,
+               beam_width_rad: float = -1.0) -> m.SonarPing:
     return m.SonarPing(stamp_s=max(0.0, stamp), ping_number=ping_number, intensities=image, beam_angles_rad=angles,
-                       range_resolution_m=resolution, sound_speed_m_s=sound_speed, frequency_hz=frequency)
+                       range_resolution_m=resolution, sound_speed_m_s=sound_speed, frequency_hz=frequency,
+                       beam_width_rad=beam_width_rad)
 
 
 class Source:
@@ -103,7 +106,8 @@ class SimulatedHead(Source):
             self.oculus_head.send(self.ping_number, image, sp.beam_angles_rad, sp.range_resolution_m,
                                   sp.sound_speed_m_s, sp.frequency_hz, t.stamp_s)
         out = [sonar_ping(t.stamp_s, self.ping_number, image, sp.beam_angles_rad, sp.range_resolution_m,
-                          sp.sound_speed_m_s, sp.frequency_hz)] if self.params.publish else []
+                          sp.sound_speed_m_s, sp.frequency_hz, math.radians(sp.beam_width_deg))] \
+            if self.params.publish else []
         self.ping_number += 1
         return out
 
@@ -122,10 +126,16 @@ class SimulatedHead(Source):
         return {"oculus_client": float(self.oculus_head.client is not None), "oculus_dropped": self.oculus_head.dropped}
 
 
+def configured_beam_width_rad(params) -> float:
+    """A real head's beam width as its config gives it (-1: not known)."""
+    return math.radians(params.beam_width_deg) if params.beam_width_deg > 0 else -1.0
+
+
 class DeltaTReceiver(Source):
     """83B datagrams from DeltaT.exe (or the simulator's emitter) on `listen`."""
 
     def __init__(self, params):
+        self.beam_width_rad = configured_beam_width_rad(params)
         self.rejected = 0
         self.receiver = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.receiver.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
@@ -148,7 +158,7 @@ class DeltaTReceiver(Source):
                     log.warning("sonar: rejected an 83B datagram (%d so far): %s", self.rejected, exc)
                 continue
             out.append(sonar_ping(now, r.ping_number, r.intensities, r.beam_angles_rad, r.range_resolution_m,
-                                  r.sound_speed_m_s, r.frequency_hz))
+                                  r.sound_speed_m_s, r.frequency_hz, self.beam_width_rad))
 
     def close(self):
         self.receiver.close()
@@ -161,6 +171,7 @@ class OculusSource(Source):
     """A client of an Oculus M-series head: what it asks of it, and the pings it sends."""
 
     def __init__(self, params):
+        self.beam_width_rad = configured_beam_width_rad(params)
         self.oculus_client = OculusClient(params.oculus)
         log.info("sonar: Oculus client for %s", params.oculus.address if params.oculus.address != "auto" else
                  f"the head its status broadcasts on udp {params.oculus.status_listen} give")
@@ -170,7 +181,7 @@ class OculusSource(Source):
         for r in self.oculus_client.poll():
             try:
                 out.append(sonar_ping(now, r.ping_id, oculus.sonar_image(r), r.bearings_rad.astype(np.float32),
-                                      r.range_resolution_m, r.speed_of_sound_m_s, r.frequency_hz))
+                                      r.range_resolution_m, r.speed_of_sound_m_s, r.frequency_hz, self.beam_width_rad))
             except ValueError as exc:  # what SonarPing itself refuses (a single beam, say)
                 self.oculus_client.reject("ping", exc)
         return out
@@ -188,6 +199,7 @@ class FileReplay(Source):
     """A recording's pings at the pace they were recorded, stamped with the time now."""
 
     def __init__(self, params):
+        self.beam_width_rad = configured_beam_width_rad(params)
         self.loop = params.loop
         try:
             self.records = list(files.read_pings(params.path))
@@ -210,7 +222,7 @@ class FileReplay(Source):
             when, ping = self.records[self.next_record]
             if when - first > now - t0:
                 break  # at the pace it was recorded
-            out.append(replace(ping, stamp_s=max(0.0, now)))
+            out.append(replace(ping, stamp_s=max(0.0, now), beam_width_rad=self.beam_width_rad))
             self.next_record += 1
         return out
 
