@@ -1,6 +1,6 @@
 """A bus for tests of a service shell: it keeps what the service publishes, in order."""
 
-from sonarnav.services.runtime import Bus
+from sonarnav.services.shell.runtime import Bus
 
 
 class RecordingBus(Bus):

@@ -13,7 +13,7 @@ from pyais.encode import encode_dict
 from buses import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.instruments import nmea
-from sonarnav.services.links import LinkParams
+from sonarnav.services.instruments.links import LinkParams
 from sonarnav.services.plant.core import ObstacleSpec, SensorParams, VehicleParams, World
 from sonarnav.services.plant.instruments import ais_sentences
 from sonarnav.services.instruments.ais import AisAdapter, AisAssembler, AisParams

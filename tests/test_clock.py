@@ -3,7 +3,7 @@
 import math
 
 from sonarnav.schemas import messages as m
-from sonarnav.services.runtime import SimClockSource
+from sonarnav.services.shell.runtime import SimClockSource
 
 
 def clocks(source, stamps):

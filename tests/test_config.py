@@ -2,9 +2,9 @@
 
 import pytest
 
-from sonarnav.services import runtime
-from sonarnav.services.config import ConfigError, from_dict, load_toml
-from sonarnav.services.registry import SERVICES, service_class
+from sonarnav.services.shell import runtime
+from sonarnav.services.shell.config import ConfigError, from_dict, load_toml
+from sonarnav.services.shell.registry import SERVICES, service_class
 from sonarnav.tools.running import scenario
 
 

@@ -23,7 +23,7 @@ def test_shipped_deployments_check_out(host):
 def test_the_boat_needs_nothing_from_outside_but_the_shore(host):
     """Every key a boat service reads comes from a boat service: the instruments' adapters
     (gps, heading; on an ArduPilot boat the actuator's flight controller) included."""
-    from sonarnav.services.config import load_toml
+    from sonarnav.services.shell.config import load_toml
 
     dep = load_toml(deploy.Deployment, DEPLOY / host / "deployment.toml")
     assert dep.external == ("mission/command",)
@@ -150,8 +150,8 @@ def test_units_verify(host, tmp_path):
 @pytest.mark.parametrize("path", sorted((DEPLOY / "boat" / "alternatives").glob("*.toml")), ids=lambda p: p.name)
 def test_the_alternative_configurations_are_valid_for_their_service(path):
     """Each is what /etc/sonarnav/SERVICE.toml becomes for other instruments (gps-gpsd.toml: gps)."""
-    from sonarnav.services.registry import service_class
-    from sonarnav.services.runtime import load_service_config
+    from sonarnav.services.shell.registry import service_class
+    from sonarnav.services.shell.runtime import load_service_config
 
     cfg = load_service_config(service_class(path.stem.split("-")[0]), str(path))
     assert cfg.runtime.vehicle == "asv1" and cfg.zenoh.user == "boat-services"

@@ -9,7 +9,7 @@ import pytest
 CHURN = """
 import resource, sys
 import numpy as np
-from sonarnav.services.runtime import keep_freed_memory
+from sonarnav.services.shell.runtime import keep_freed_memory
 kept = keep_freed_memory() if sys.argv[1] == "keep" else None
 def ping():  # a sonar ping's worth: four (120, 500) float32 arrays, written, then freed
     arrays = [np.ones((120, 500), np.float32) * k for k in range(4)]

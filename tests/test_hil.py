@@ -3,9 +3,9 @@ configuration files, changed only where a simulation must change them."""
 
 import pytest
 
-from sonarnav.services.config import ConfigError, load_toml, to_dict
-from sonarnav.services.registry import service_class
-from sonarnav.services.runtime import config_class
+from sonarnav.services.shell.config import ConfigError, load_toml, to_dict
+from sonarnav.services.shell.registry import service_class
+from sonarnav.services.shell.runtime import config_class
 from sonarnav.tools.field.deploy import deploy_dir
 from sonarnav.tools.field import hil
 

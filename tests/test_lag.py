@@ -1,7 +1,7 @@
 """How far a service lags its inputs: measured by the runtime, judged by the launcher."""
 
 from sonarnav.schemas import messages as m
-from sonarnav.services.runtime import InputAges, TickSchedule
+from sonarnav.services.shell.runtime import InputAges, TickSchedule
 from sonarnav.tools.running import sim
 
 # the least of a run's result that its summary reads: an uneventful arrival
@@ -72,7 +72,7 @@ def test_behind_means_two_statuses_in_a_row_over_the_limit():
 
 
 def test_a_queue_puts_back_what_a_pass_did_not_reach_in_order_and_within_capacity():
-    from sonarnav.services.runtime import Mailbox
+    from sonarnav.services.shell.runtime import Mailbox
 
     box = Mailbox(keep_all=True, capacity=3)
     for i in range(3):
@@ -91,7 +91,7 @@ def test_an_observer_is_not_woken_by_each_message():
     """The monitor takes its mail at each pass of its loop (at least every LOOP_WAIT_S), not a
     wake for each of some 5 000 messages a wall second at --speed 10."""
     from sonarnav.services.monitor.service import Monitor
-    from sonarnav.services.runtime import Mailbox, Service
+    from sonarnav.services.shell.runtime import Mailbox, Service
 
     assert not Monitor.wakes_on_message and Service.wakes_on_message
     quiet, woken = Mailbox(keep_all=True, wake_on_put=False), Mailbox(keep_all=True)

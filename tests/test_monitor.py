@@ -14,7 +14,7 @@ from rerun.chunk import RrdReader
 from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
 from sonarnav.services.monitor import service as monitor_mod
-from sonarnav.services.registry import service_class
+from sonarnav.services.shell.registry import service_class
 
 
 class NoBus:

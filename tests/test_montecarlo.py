@@ -16,7 +16,7 @@ def test_every_class_draws_a_valid_scenario_that_round_trips_as_a_file(cls, tmp_
     sc = montecarlo.draw(7, cls, seed=3)
     assert sc == montecarlo.draw(7, cls, seed=3)  # the same arguments, the same scenario
     assert sc != montecarlo.draw(8, cls, seed=3)
-    from sonarnav.services.config import to_dict, to_toml
+    from sonarnav.services.shell.config import to_dict, to_toml
 
     path = tmp_path / "run.toml"
     path.write_text(to_toml(to_dict(sc)))

@@ -27,7 +27,7 @@ def test_core_imports(path):
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
             names.add(node.module.split(".")[0])
         elif isinstance(node, ast.ImportFrom) and node.level > 0 and node.module:
-            assert not node.module.startswith(("runtime", "registry", "router")), f"{path} imports the shell"
+            assert not node.module.startswith("shell"), f"{path} imports the shell"
     assert not names & FORBIDDEN, f"{path} imports {names & FORBIDDEN}"
 
 

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from sonarnav.services.sdnotify import Notifier
+from sonarnav.services.shell.sdnotify import Notifier
 
 
 @pytest.fixture

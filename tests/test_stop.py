@@ -9,7 +9,7 @@ import time
 
 CHILD = textwrap.dedent("""
     import sys, time
-    from sonarnav.services.runtime import StopFlag
+    from sonarnav.services.shell.runtime import StopFlag
     stop = StopFlag()
     stop.install_signal_handlers()
     print("ready", flush=True)

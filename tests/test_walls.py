@@ -16,7 +16,7 @@ from sonarnav.services.segmentation.core import SegmentationParams, Segmenter
 from sonarnav.services.sonar.core import SonarParams, render_ping
 from sonarnav.services.shared.walls import WallSet, WallSpec
 from sonarnav.tools.running import inproc, scenario
-from sonarnav.services.config import ConfigError
+from sonarnav.services.shell.config import ConfigError
 
 ACROSS = WallSpec(((-6.0, 12.0), (6.0, 12.0)), thickness_m=1.0)  # a wall across the view, its face at 11.5 m
 PONTOON = WallSpec(((0.0, 5.0), (4.0, 5.0), (4.0, 8.0), (0.0, 8.0)), thickness_m=0.2, closed=True)

@@ -18,7 +18,7 @@ import logging
 import time
 from dataclasses import dataclass
 
-from ..links import Link, LinkParams
+from ..instruments.links import Link, LinkParams
 from .core import NEUTRAL, PwmParams, command_to_pulse_us
 from .drivers import ThrusterDriver
 

@@ -13,7 +13,7 @@ import logging
 from dataclasses import dataclass
 
 from ...schemas import messages as m
-from ..runtime import Service
+from ..shell.runtime import Service
 from .core import NEUTRAL, ActuatorParams, actuate
 from .drivers import SimDriver, ThrusterDriver
 from .maestro import MaestroDriver, MaestroParams

@@ -7,7 +7,7 @@ import math
 
 from ...schemas import messages as m
 from ..shared.geodesy import latlon_to_local
-from ..runtime import Service
+from ..shell.runtime import Service
 from . import core
 
 log = logging.getLogger("sonarnav")

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ...schemas import messages as m
-from ..runtime import Service
+from ..shell.runtime import Service
 from . import core
 
 

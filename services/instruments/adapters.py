@@ -25,8 +25,8 @@ from collections import deque
 from dataclasses import dataclass
 
 from ...schemas import messages as m
-from ..links import Link, LinkParams
-from ..runtime import Service
+from .links import Link, LinkParams
+from ..shell.runtime import Service
 from . import nmea
 
 log = logging.getLogger("sonarnav")

@@ -27,7 +27,7 @@ from pyais.messages import NMEAMessage
 from ...schemas import messages as m
 from . import nmea
 from .adapters import InstrumentAdapter
-from ..links import LinkParams
+from .links import LinkParams
 
 log = logging.getLogger("sonarnav")
 

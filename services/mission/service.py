@@ -8,7 +8,7 @@ import logging
 from dataclasses import dataclass
 
 from ...schemas import messages as m
-from ..runtime import Service
+from ..shell.runtime import Service
 from .core import MissionLimits, MissionPlan, apply
 
 log = logging.getLogger("sonarnav")

@@ -21,7 +21,7 @@ from ...schemas import messages as m
 from ..shared.geodesy import local_to_latlon
 from ..shared.evaluation import WallClearance, inoffensive_distance
 from ..shared.fan import FanGeometry, ScanConverter
-from ..runtime import Service
+from ..shell.runtime import Service
 from . import layout
 from .chart import read_chart
 from .layout import (ACTIVE_WP, ESTIMATE, GOAL, GRID, LAND, OBSTACLE, PATH, PREVIOUS_WP, PROTECTION, START,

@@ -17,7 +17,7 @@ from ...schemas import messages as m
 from ..shared.fan import FanGeometry
 from ..shared.geodesy import latlon_to_local
 from ..shared.geometry import world_to_vehicle
-from ..runtime import Service
+from ..shell.runtime import Service
 from ..tracking.core import Tracker, restore_tracker, tracker_record
 from . import astar, decide, scene
 from .memory import ObstacleMemory, restore_record, state_record

@@ -30,7 +30,7 @@ from pyais.encode import encode_dict
 from ..actuator.core import NEUTRAL, thrust_mapping, pulse_to_command
 from ..actuator.maestro import MaestroParams, decode_commands
 from ..actuator.mavlink import GUIDED
-from ..links import host_port
+from ..instruments.links import host_port
 from .core import World
 from .faults import Fault, active
 

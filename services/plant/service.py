@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...schemas import messages as m
-from ..runtime import Service
+from ..shell.runtime import Service
 from ..shared.walls import WallSpec
 from .core import ObstacleSpec, SensorParams, VehicleParams, VehicleState, World
 from .instruments import InstrumentBench, InstrumentSimParams

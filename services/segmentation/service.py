@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 
 from ...schemas import messages as m
 from ..shared.fan import FanGeometry, even_beams, view_of_ping
-from ..runtime import Service
+from ..shell.runtime import Service
 from .core import SegmentationParams, Segmenter
 
 log = logging.getLogger(__name__)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..links import host_port
+from ..instruments.links import host_port
 from . import oculus
 
 log = logging.getLogger("sonarnav.services.sonar")

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..links import host_port
-from ..runtime import Service
+from ..instruments.links import host_port
+from ..shell.runtime import Service
 from . import deltat, files
 from .core import SonarParams
 from .oculus_link import OculusLink

@@ -22,8 +22,8 @@ import numpy as np
 
 from ...schemas import messages as m
 from ..shared import walls
-from ..config import ConfigError
-from ..links import host_port
+from ..shell.config import ConfigError
+from ..instruments.links import host_port
 from . import deltat, files, oculus
 from .core import Shoal, render_ping
 from .oculus_link import OculusClient, OculusHead

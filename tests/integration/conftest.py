@@ -17,9 +17,9 @@ import pytest
 
 from sonarnav.schemas import decode, encode
 from sonarnav.schemas import keys as K
-from sonarnav.services import runtime
-from sonarnav.services.config import from_dict, to_dict, to_toml
-from sonarnav.services.registry import service_class
+from sonarnav.services.shell import runtime
+from sonarnav.services.shell.config import from_dict, to_dict, to_toml
+from sonarnav.services.shell.registry import service_class
 
 pytestmark = pytest.mark.integration
 VEHICLE = "itest"

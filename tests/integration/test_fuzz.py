@@ -14,7 +14,7 @@ from conftest import VEHICLE, Listener, free_port, wait_alive
 from samples import samples
 from sonarnav.schemas import DecodeError, decode, encode
 from sonarnav.schemas import keys as K
-from sonarnav.services.registry import SERVICES, service_class
+from sonarnav.services.shell.registry import SERVICES, service_class
 
 pytestmark = pytest.mark.integration
 

@@ -98,7 +98,7 @@ def test_a_channel_its_zones_close_is_passed_through_over_zenoh(tmp_path):
     zones close the channel and it passes with them narrowed; over Zenoh on 2026-12-16 (one
     run, 1748b2c) it got through on full zones (plans: 53 to the goal, 6 clearing a pile's
     track that seemed to move, 1 start_blocked), so which way it passes is not asserted."""
-    from sonarnav.services.config import to_dict, to_toml
+    from sonarnav.services.shell.config import to_dict, to_toml
     from sonarnav.tools.studies import montecarlo
 
     sc = montecarlo.draw(113, "channel", 1)

@@ -17,9 +17,9 @@ import pytest
 
 from conftest import child_env
 from netns import sh
-from sonarnav.services import runtime
-from sonarnav.services.config import to_dict, to_toml
-from sonarnav.services.registry import service_class
+from sonarnav.services.shell import runtime
+from sonarnav.services.shell.config import to_dict, to_toml
+from sonarnav.services.shell.registry import service_class
 
 pytestmark = pytest.mark.integration
 BOAT_IP, SHORE_IP = "10.77.0.1", "10.77.0.2"

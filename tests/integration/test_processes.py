@@ -13,7 +13,7 @@ from conftest import VEHICLE, Listener, free_port, put, wait_alive, wait_status
 from sonarnav.schemas import encode
 from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
-from sonarnav.services.registry import SERVICES
+from sonarnav.services.shell.registry import SERVICES
 
 pytestmark = pytest.mark.integration
 

@@ -15,9 +15,9 @@ import pytest
 from conftest import free_port, wait_listening
 from sonarnav.schemas import encode
 from sonarnav.schemas import messages as m
-from sonarnav.services import runtime
-from sonarnav.services.config import to_dict, to_toml
-from sonarnav.services.registry import service_class
+from sonarnav.services.shell import runtime
+from sonarnav.services.shell.config import to_dict, to_toml
+from sonarnav.services.shell.registry import service_class
 from sonarnav.tools.field import deploy
 
 pytestmark = pytest.mark.integration

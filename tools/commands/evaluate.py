@@ -84,7 +84,7 @@ def run(args) -> int:
 
 def _calibration(args) -> int:
     from ..evaluation import calibration, frames
-    from ...services.config import ConfigError
+    from ...services.shell.config import ConfigError
 
     try:
         r = calibration.calibrate(args.folder, args.masks, frame_layout(args), args.scenario, args.out,
@@ -131,7 +131,7 @@ def _frames(args) -> int:
 def _segmentation(args) -> int:
     from ..running import scenario
     from ..evaluation import segeval
-    from ...services.config import ConfigError
+    from ...services.shell.config import ConfigError
     from ...services.segmentation.core import SegmentationParams
     from ...services.sonar.core import SonarParams
 

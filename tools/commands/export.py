@@ -27,7 +27,7 @@ def add(sub) -> None:
 def run(args) -> int:
     from ..running import scenario
     from ..evaluation import frames, labelled
-    from ...services.config import ConfigError
+    from ...services.shell.config import ConfigError
 
     try:
         sc = scenario.load(args.scenario)

@@ -31,8 +31,8 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from ..field import recorder
-    from ...services import runtime
-    from ...services.runtime import StopFlag
+    from ...services.shell import runtime
+    from ...services.shell.runtime import StopFlag
     from ...services.sonar.deltat import DeltaTError
 
     stop = StopFlag()

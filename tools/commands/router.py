@@ -16,7 +16,7 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from ...services.router import main as router_main
+    from ...services.shell.router import main as router_main
 
     listen = args.listen or ([] if args.config else ["tcp/127.0.0.1:7447"])  # a config file names its own
     return router_main(listen, args.connect, args.config, args.radio_interface)

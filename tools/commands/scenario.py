@@ -19,7 +19,7 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from ..running import scenario
-    from ...services.config import ConfigError
+    from ...services.shell.config import ConfigError
 
     if args.action == "list":
         for name in scenario.builtin_names():

@@ -6,7 +6,7 @@ NAMES = ("service",)
 
 
 def add(sub) -> None:
-    from ...services.registry import SERVICES
+    from ...services.shell.registry import SERVICES
 
     sv = sub.add_parser("service", help="run one service (what a systemd unit runs)",
                         description="Runs one service until SIGTERM/SIGINT.")
@@ -18,8 +18,8 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from ...services import runtime
-    from ...services.registry import service_class
+    from ...services.shell import runtime
+    from ...services.shell.registry import service_class
 
     cls = service_class(args.name)
     if args.example:

@@ -57,9 +57,9 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from ..running import sim
-    from ...services.config import ConfigError
+    from ...services.shell.config import ConfigError
 
-    from ...services.registry import SIM_SERVICES as SERVICES
+    from ...services.shell.registry import SIM_SERVICES as SERVICES
 
     faults = []
     for spec in args.kill:

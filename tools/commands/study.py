@@ -45,7 +45,7 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from ...services.config import ConfigError
+    from ...services.shell.config import ConfigError
 
     if args.study == "montecarlo":
         from ..studies import montecarlo

@@ -453,8 +453,8 @@ def bench_latency(n_pings: int, rate_hz: float = 10.0, target_p95_ms: float = 50
     from ...schemas import decode, encode
     from ...schemas import keys as K
     from ...schemas import messages as m
-    from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
-    from ...services.registry import service_class
+    from ...services.shell.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
+    from ...services.shell.registry import service_class
     from ...services.sonar.core import SonarParams, render_ping
     from ..running.sim import Launcher, free_port
 

@@ -18,9 +18,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ...services.actuator.core import NEUTRAL
-from ...services.config import ConfigError, load_toml
-from ...services.registry import SERVICES, service_class
-from ...services.runtime import config_class
+from ...services.shell.config import ConfigError, load_toml
+from ...services.shell.registry import SERVICES, service_class
+from ...services.shell.runtime import config_class
 from .deploy import Deployment
 
 INSTRUMENTED = ("gps", "heading", "ais", "actuator", "sonar")  # the services that open an instrument
@@ -246,7 +246,7 @@ def check_actuator(params, duration: float, thrusters: bool, say, ask) -> Report
 def check_sonar(params, duration: float) -> Report | None:
     import socket
 
-    from ...services.links import host_port
+    from ...services.instruments.links import host_port
     from ...services.sonar import deltat
 
     if params.source != "udp":

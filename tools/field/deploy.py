@@ -105,9 +105,9 @@ def check(directory: str | Path) -> tuple[list[str], list[str]]:
     import zenoh
 
     from ...schemas import keys as K
-    from ...services.config import ConfigError, load_toml
-    from ...services.registry import SERVICES, service_class
-    from ...services.runtime import config_class
+    from ...services.shell.config import ConfigError, load_toml
+    from ...services.shell.registry import SERVICES, service_class
+    from ...services.shell.runtime import config_class
 
     d = Path(directory)
     errors: list[str] = []

@@ -14,10 +14,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from ...services.config import ConfigError, load_toml
+from ...services.shell.config import ConfigError, load_toml
 from ...services.plant.instruments import InstrumentSimParams
-from ...services.registry import service_class
-from ...services.runtime import ZenohConfig, config_class
+from ...services.shell.registry import service_class
+from ...services.shell.runtime import ZenohConfig, config_class
 from .deploy import deploy_dir
 
 KINDS = {

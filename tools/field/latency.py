@@ -29,9 +29,9 @@ def bench_instruments(n: int = 100, rate_hz: float = 10.0) -> dict:
     from ...services.actuator.core import thrust_mapping
     from ...services.actuator.maestro import decode_commands
     from ...services.plant.instruments import Autopilot, Faults, InstrumentSimParams, Pty, gps_sentences, heading_sentence
-    from ...services.config import from_dict, to_dict
-    from ...services.registry import service_class
-    from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
+    from ...services.shell.config import from_dict, to_dict
+    from ...services.shell.registry import service_class
+    from ...services.shell.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
     from ..evaluation.bench import stats, wait_for_services
     from ..running.sim import Launcher, free_port
 

@@ -23,7 +23,7 @@ import msgpack
 from ...schemas import DecodeError, decode, encode
 from ...schemas import keys as K
 from ...schemas import messages as m
-from ...services.runtime import StopFlag, ZenohConfig, zenoh_config
+from ...services.shell.runtime import StopFlag, ZenohConfig, zenoh_config
 from ...services.sonar import deltat, files
 
 FORMATS = ("83b", "msgpack")

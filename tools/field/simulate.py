@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from ...services.actuator.maestro import MaestroParams
-from ...services.links import LinkParams
+from ...services.instruments.links import LinkParams
 from ...services.plant.core import SensorParams, VehicleParams, VehicleState, World
 from ...services.plant.faults import Fault, active
 from ...services.plant.instruments import Faults, InstrumentBench, InstrumentSimParams

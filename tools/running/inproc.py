@@ -15,8 +15,8 @@ from typing import Any, Callable
 
 from ...schemas import decode, encode
 from ...schemas import keys as K
-from ...services.registry import service_class
-from ...services.runtime import Bus, Service
+from ...services.shell.registry import service_class
+from ...services.shell.runtime import Bus, Service
 from . import scenario as scenario_mod
 from .sim import SETTLE_S, Evaluation, _summarise, service_configs
 

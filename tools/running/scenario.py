@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ...schemas import messages as m
 from ...services.actuator.core import ActuatorParams
-from ...services.config import ConfigError, parse_toml
+from ...services.shell.config import ConfigError, parse_toml
 from ...services.estimator.core import EstimatorParams
 from ...services.guidance.core import GuidanceParams
 from ...services.mission.core import MissionPlan

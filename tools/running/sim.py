@@ -24,11 +24,11 @@ from typing import Any
 from ...schemas import DecodeError, decode, encode
 from ...schemas import keys as K
 from ...schemas import messages as m
-from ...services.config import ConfigError, to_dict, to_toml
+from ...services.shell.config import ConfigError, to_dict, to_toml
 from ...services.plant.faults import Fault
 from ...services.shared.evaluation import EncounterLog, WallClearance, inoffensive_distance
-from ...services.registry import service_class
-from ...services.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
+from ...services.shell.registry import service_class
+from ...services.shell.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod
 from ..field import hil
 

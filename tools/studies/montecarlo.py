@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...services.config import to_dict, to_toml
+from ...services.shell.config import to_dict, to_toml
 from ...services.plant.core import ObstacleSpec
 from ...services.shared.walls import WallSpec
 from ..running import inproc

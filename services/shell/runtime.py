@@ -26,9 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..schemas import DecodeError, decode, encode
-from ..schemas import keys as K
-from ..schemas import messages as m
+from ...schemas import DecodeError, decode, encode
+from ...schemas import keys as K
+from ...schemas import messages as m
 from .config import ConfigError, from_dict, load_toml, to_dict, to_toml
 from .sdnotify import Notifier
 
