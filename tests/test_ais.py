@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pyais.encode import encode_dict
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.instruments import nmea
 from sonarnav.services.instruments.links import LinkParams

@@ -7,7 +7,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from samples import samples
+from helpers import samples
 from sonarnav.schemas import DecodeError, decode, encode
 from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m

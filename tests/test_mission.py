@@ -40,7 +40,7 @@ def test_no_mission_no_command():
 def test_the_shore_is_told_once_when_the_goal_turns_unreachable_and_when_it_is_reachable_again():
     from dataclasses import replace
 
-    from samples import samples
+    from helpers import samples
     from sonarnav.services.mission.service import MissionManager, MissionParams
     from sonarnav.tools.running.inproc import Hub
 

@@ -14,14 +14,10 @@ from rerun.chunk import RrdReader
 from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
 from sonarnav.services.monitor import service as monitor_mod
+from helpers import NoBus
 from sonarnav.services.shell.registry import service_class
 
 
-class NoBus:
-    published = 0
-
-    def publish(self, suffix, msg):
-        pass
 
 
 def plotted(path, entity: str) -> list[tuple[object, float]]:

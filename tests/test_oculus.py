@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.sonar import oculus
 from sonarnav.services.sonar.core import SonarParams

@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.planner.service import Planner, PlannerServiceParams
 from sonarnav.services.tracking.core import TrackerParams

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.services.actuator.core import thrust_mapping
 from sonarnav.services.plant.core import ObstacleSpec, SensorParams, VehicleParams, World
 

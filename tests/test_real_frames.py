@@ -11,7 +11,7 @@ import pytest
 
 from sonarnav.services.segmentation.core import SegmentationParams
 from sonarnav.tools.evaluation import frames, labelled
-from realdata import real
+from helpers import real
 
 
 def test_yolo_boxes_become_a_mask_clipped_to_the_image(tmp_path):

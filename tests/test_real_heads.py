@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sonarnav.services.sonar import aris, files, oculus
-from realdata import real
+from helpers import real
 
 
 def test_a_real_oculus_stream_of_version_0_pings_is_read():

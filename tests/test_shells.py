@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.estimator.core import EstimatorParams
 from sonarnav.services.estimator.service import Estimator

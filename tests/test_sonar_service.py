@@ -3,7 +3,7 @@ ready draws nothing from the pings' own random generator."""
 
 import numpy as np
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.sonar import core
 from sonarnav.services.sonar.service import Sonar, SonarServiceParams

@@ -3,7 +3,7 @@ widths for ESCs, the Maestro's compact protocol, MAVLink's speed and yaw-rate ta
 
 import pytest
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.actuator import maestro
 from sonarnav.services.actuator.core import NEUTRAL, PwmParams, command_to_pulse_us, pulse_to_command

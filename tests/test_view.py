@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from buses import RecordingBus
+from helpers import RecordingBus
 from sonarnav.schemas import messages as m
 from sonarnav.services.shared.fan import FanGeometry, view_of_ping
 from sonarnav.services.planner.service import Planner, PlannerServiceParams

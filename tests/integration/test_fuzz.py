@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import VEHICLE, Listener, free_port, wait_alive
-from samples import samples
+from helpers import samples
 from sonarnav.schemas import DecodeError, decode, encode
 from sonarnav.schemas import keys as K
 from sonarnav.services.shell.registry import SERVICES, service_class

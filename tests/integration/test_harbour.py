@@ -119,7 +119,7 @@ def test_the_mission_service_tells_the_shore_when_the_goal_is_unreachable(cluste
     from dataclasses import replace
 
     from conftest import Listener, put, wait_alive, wait_status
-    from samples import samples
+    from helpers import samples
 
     cluster.start_service("mission")
     with cluster.session() as s:

@@ -12,17 +12,10 @@ import time
 import pytest
 
 from conftest import Listener, free_port, put, status_of, wait_alive, wait_status
+from helpers import udp_port
 from sonarnav.schemas import messages as m
 
 pytestmark = pytest.mark.integration
-
-
-def udp_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def simulate(cluster, *args):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import child_env
+from helpers import udp_port
 from sonarnav.services.plant.instruments import ais_sentences
 from sonarnav.services.sonar import deltat
 from sonarnav.services.sonar.core import SonarParams, render_ping
@@ -22,11 +23,6 @@ from sonarnav.tools.field.deploy import deploy_dir
 
 pytestmark = pytest.mark.integration
 
-
-def udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def dock(tmp_path) -> tuple[Path, dict]:

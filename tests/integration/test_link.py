@@ -12,11 +12,10 @@ import sys
 import time
 from pathlib import Path
 
-import netns
 import pytest
 
 from conftest import child_env
-from netns import sh
+from helpers import linked, sh
 from sonarnav.services.shell import runtime
 from sonarnav.services.shell.config import to_dict, to_toml
 from sonarnav.services.shell.registry import service_class
@@ -27,7 +26,7 @@ BOAT_IP, SHORE_IP = "10.77.0.1", "10.77.0.2"
 
 @pytest.fixture
 def namespaces():
-    with netns.linked("sn", BOAT_IP, SHORE_IP) as (boat, shore, dev_boat, dev_shore):
+    with linked("sn", BOAT_IP, SHORE_IP) as (boat, shore, dev_boat, dev_shore):
         # the radio: 5 Mbit/s (tc netem is not in this kernel; tbf is)
         for ns, dev in ((boat, dev_boat), (shore, dev_shore)):
             sh("ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", dev, "root", "tbf", "rate", "5mbit",

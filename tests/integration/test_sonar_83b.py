@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import VEHICLE, Listener, child_env, free_port, status_of, wait_alive
+from helpers import udp_port
 from sonarnav.schemas import encode
 from sonarnav.schemas import keys as K
 from sonarnav.schemas import messages as m
@@ -29,11 +30,6 @@ def datagram(n, when=dt.datetime(2026, 12, 14, 12, 0, 0)):
     return image, deltat.encode(n, when, image, SONAR.beam_angles_rad, SONAR.range_resolution_m,
                                 SONAR.max_range_m, 1500.0, SONAR.frequency_hz)
 
-
-def udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_udp_source_publishes_valid_datagrams_and_rejects_bad_ones(cluster):

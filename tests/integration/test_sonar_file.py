@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from conftest import child_env, unclean_stops
-from realdata import real
+from helpers import real
 from sonarnav.tools.field.recorder import read_pings
 
 pytestmark = pytest.mark.integration

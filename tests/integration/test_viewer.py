@@ -16,13 +16,13 @@ import urllib.parse
 import urllib.request
 from pathlib import Path
 
-import netns
 import numpy as np
 import pytest
 
 from sonarnav.schemas import messages as m
 from sonarnav.services.monitor import layout
 from sonarnav.services.monitor import service as monitor_mod
+from helpers import NoBus, linked
 from sonarnav.tools.running import viewer
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
@@ -36,9 +36,6 @@ except ImportError:
     NO_BROWSER = "playwright is not installed"
 
 
-class NoBus:
-    def publish(self, suffix, msg):
-        pass
 
 
 def page_answers(url: str) -> int:
@@ -247,7 +244,7 @@ SHORE_IP, LAPTOP_IP = "10.78.0.1", "10.78.0.2"
 @pytest.fixture
 def shore_network():
     """The shore station and a watch officer's laptop, two network namespaces on one link."""
-    with netns.linked("vw", SHORE_IP, LAPTOP_IP) as (shore, laptop, _, _):
+    with linked("vw", SHORE_IP, LAPTOP_IP) as (shore, laptop, _, _):
         yield shore, laptop
 
 
