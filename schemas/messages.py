@@ -6,7 +6,7 @@ Conventions (all messages):
 - World frame: X east, Y north, metres, origin at the mission's start (the paper's §3 frame).
 - Headings and bearings: radians, compass convention — measured from +Y (north), clockwise
   positive, wrapped to [-pi, pi). The paper measures counter-clockwise; see
-  services/geometry.py for how its equations (2)-(6) read in this convention.
+  services/shared/geometry.py for how its equations (2)-(6) read in this convention.
 - Vehicle frame (the sonar view): x to starboard, y forward, metres, origin at the sonar.
 """
 
@@ -171,7 +171,7 @@ class Obstacles:
     threshold: int = spec(0, lo=0, hi=255)
     process_time_ms: float = spec(0.0, unit="ms", lo=0.0)
     # the view the obstacles were found in, as the head that sent the ping sees it
-    # (services/fan.py view_of_ping): the planner plans in the same view
+    # (services/shared/fan.py view_of_ping): the planner plans in the same view
     view_max_range_m: float = spec(30.0, unit="m", lo=0.1, hi=1000.0, doc="the view's range")
     view_half_angle_rad: float = spec(math.radians(60.0), unit="rad", lo=0.01, hi=PI / 2,
                                       doc="half the view's sector")

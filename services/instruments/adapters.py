@@ -10,7 +10,7 @@ and publish what the estimator and guidance read, `sensors/gps/fix` and
 Bytes that are not sentences, bad checksums, fixes of too low a quality or that jump
 further than the vehicle could have moved are refused, counted by reason in the status
 and logged (rate limited); nothing crashes. A device that goes away is reopened with
-backoff (services/links.py). Fixes are stamped on the service's clock when they arrive;
+backoff (services/instruments/links.py). Fixes are stamped on the service's clock when they arrive;
 their age (the receiver's time against this computer's) is measured on the wall clock.
 """
 

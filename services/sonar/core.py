@@ -14,7 +14,7 @@ Two models:
   cell. Every effect has its own parameter and is off at 0 (or false).
 
 Obstacles are vertical cylinders (piles, buoys, hulls) and walls (quays, pontoons:
-services/walls.py) that fill the vertical beam.
+services/shared/walls.py) that fill the vertical beam.
 """
 
 from __future__ import annotations
