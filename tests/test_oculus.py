@@ -132,9 +132,9 @@ def test_the_simulated_head_and_the_client_over_loopback(bits):
     client = Sonar(SonarServiceParams(source="oculus", oculus=OculusLink(
         address="auto", bits=bits, status_listen=f"127.0.0.1:{udp}", tcp_port=tcp)), client_bus)
     try:
-        assert wait_for(lambda: client.oculus_client.connected, step=lambda: (head.poll(0.0), client.iterate(0.0)))
-        assert client.oculus_client.statuses >= 1 and client.oculus_client.head == ("127.0.0.1", tcp)
-        assert wait_for(lambda: head.oculus_head.fire is not None, step=lambda: (head.poll(0.0), client.iterate(0.0)))
+        assert wait_for(lambda: client.source.oculus_client.connected, step=lambda: (head.poll(0.0), client.iterate(0.0)))
+        assert client.source.oculus_client.statuses >= 1 and client.source.oculus_client.head == ("127.0.0.1", tcp)
+        assert wait_for(lambda: head.source.oculus_head.fire is not None, step=lambda: (head.poll(0.0), client.iterate(0.0)))
         for k in range(3):
             head.on_message("sim/truth", truth(0.1 * k), 0.1 * k)
             head.iterate(0.1 * k)
@@ -144,7 +144,7 @@ def test_the_simulated_head_and_the_client_over_loopback(bits):
             assert (got.intensities == sent.intensities).all()
             assert np.abs(got.beam_angles_rad - sent.beam_angles_rad).max() < math.radians(0.006)
             assert got.range_resolution_m == sent.range_resolution_m
-        assert client.detail()["rejected_oculus"] == 0 and head.oculus_head.fire.flags & oculus.FLAG_16_BIT == \
+        assert client.detail()["rejected_oculus"] == 0 and head.source.oculus_head.fire.flags & oculus.FLAG_16_BIT == \
             (oculus.FLAG_16_BIT if bits == 16 else 0)
     finally:
         head.shutdown(0.0)
@@ -174,7 +174,7 @@ def test_a_bad_message_is_counted_and_skipped_and_a_lost_link_comes_back():
         assert wait_for(lambda: len(bus.sent) == 2, step=lambda: client.iterate(1.0))
         assert client.detail()["rejected_oculus"] == 1
         conn.close()
-        assert wait_for(lambda: not client.oculus_client.connected, step=lambda: client.iterate(1.0))
+        assert wait_for(lambda: not client.source.oculus_client.connected, step=lambda: client.iterate(1.0))
         server.setblocking(False)
         again = []
 
@@ -185,7 +185,7 @@ def test_a_bad_message_is_counted_and_skipped_and_a_lost_link_comes_back():
             except BlockingIOError:
                 pass
 
-        assert wait_for(lambda: again and client.oculus_client.connected, step=accept)  # within a retry period
+        assert wait_for(lambda: again and client.source.oculus_client.connected, step=accept)  # within a retry period
         again[0].close()
         assert client.detail()["oculus_connections"] == 2
     finally:

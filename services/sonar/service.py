@@ -73,14 +73,6 @@ class Sonar(Service):
         self.period_s = self.source.period_s
         self.published = 0
 
-    @property
-    def oculus_client(self):
-        return getattr(self.source, "oculus_client", None)
-
-    @property
-    def oculus_head(self):
-        return getattr(self.source, "oculus_head", None)
-
     def on_message(self, suffix, msg, now):
         self.source.on_truth(msg)
 
@@ -96,5 +88,4 @@ class Sonar(Service):
         self.source.close()
 
     def detail(self):
-        pings = getattr(self.source, "ping_number", self.published)  # the simulated head's: made, if not published
-        return {"pings": pings, "rejected_83b": 0, "replayed": 0, **self.source.detail()}
+        return {"pings": self.published, "rejected_83b": 0, "replayed": 0, **self.source.detail()}

@@ -121,9 +121,11 @@ class SimulatedHead(Source):
                 s.close()
 
     def detail(self):
+        made = {"pings": self.ping_number}  # made, whether published or only sent as 83B
         if self.oculus_head is None:
-            return {}
-        return {"oculus_client": float(self.oculus_head.client is not None), "oculus_dropped": self.oculus_head.dropped}
+            return made
+        return {**made, "oculus_client": float(self.oculus_head.client is not None),
+                "oculus_dropped": self.oculus_head.dropped}
 
 
 def configured_beam_width_rad(params) -> float:
