@@ -25,7 +25,9 @@ def test_a_number_out_of_range_is_refused_by_name(argv, said, capsys):
 def test_the_speed_bound_is_the_plants():
     from sonarnav.services.plant.service import MAX_SPEED
 
-    assert cli.SPEED_MAX == MAX_SPEED
+    from sonarnav.tools.commands.options import SPEED_MAX
+
+    assert SPEED_MAX == MAX_SPEED
 
 
 def test_numbers_in_range_are_taken():

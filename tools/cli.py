@@ -8,7 +8,6 @@ import signal
 import sys
 
 from .commands import COMMANDS
-from .commands.options import SPEED_MAX  # noqa: F401  (the plant's bound, held to it by tests/test_cli.py)
 
 EPILOG = """examples:
   sonarnav sim paper-static --out runs/static      run the paper's static-obstacle scenario

@@ -21,7 +21,7 @@ from ..shell.runtime import Service
 from ..tracking.core import Tracker, restore_tracker, tracker_record
 from . import astar, decide, scene
 from .memory import ObstacleMemory, restore_record, state_record
-from .params import AisUse, PlannerServiceParams  # noqa: F401  (the service's Params, by this name)
+from .params import PlannerServiceParams
 from .poses import PoseHistory
 from .search import PlannerState, plan
 from .sides import passing_sides_of
