@@ -1,5 +1,7 @@
 """The planner's decision at a ping (services/planner/decide.py), situation by situation."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -7,9 +9,12 @@ from sonarnav.schemas import messages as m
 from sonarnav.schemas.messages import APPROACH_BLOCKED, APPROACH_UNREACHABLE, CLEARING_WAY, GIVING_WAY
 from sonarnav.services.shared.fan import FanGeometry
 from sonarnav.services.planner.decide import Goal, Mind, decide, mode_of
+from sonarnav.services.planner.memory import ObstacleMemory
 from sonarnav.services.planner.params import PlannerServiceParams
+from sonarnav.services.planner import scene
 from sonarnav.services.planner.scene import Picture
 from sonarnav.services.planner.zones import Pose, Zone, swept_zones
+from sonarnav.services.tracking.core import Tracker, TrackerParams
 
 GEOM = FanGeometry()
 HERE = Pose(0.0, 0.0, 0.0)
@@ -97,15 +102,10 @@ def test_what_guidance_is_to_do_follows_from_why(found, reason, mode):
 def test_a_snapshot_picture_is_all_standing():
     """Without tracking's velocities (the paper's snapshots), every zone stands still: judged
     facing the goal, and narrowed for a passage, as a pile is."""
-    import math
-
-    from sonarnav.services.planner.memory import ObstacleMemory
-    from sonarnav.services.planner.scene import Scene, measurements, picture
-    from sonarnav.services.tracking.core import Tracker, TrackerParams
-
     params = PlannerServiceParams(velocity_aware=False, tracking=TrackerParams(persist_hits=1, persist_of=1))
     tracker = Tracker(params.tracking)
     seen = [m.Obstacle(shape="circle", center_m=(0.0, 10.0), semi_axes_m=(0.5, 0.5), protection_semi_axes_m=(2.5, 2.5))]
-    assigned = tracker.update(measurements(seen, HERE, 0.1, math.radians(1.0)), 0.0, lambda xy: True)
-    pic = picture(seen, assigned, tracker, Scene(), ObstacleMemory(GEOM, 60.0), HERE, np.zeros(2), 0.0, 0.5, params)
+    assigned = tracker.update(scene.measurements(seen, HERE, 0.1, math.radians(1.0)), 0.0, lambda xy: True)
+    pic = scene.picture(seen, assigned, tracker, scene.Scene(), ObstacleMemory(GEOM, 60.0), HERE, np.zeros(2),
+                        0.0, 0.5, params)
     assert len(pic.zones) == 1 and pic.standing == pic.zones
