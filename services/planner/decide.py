@@ -91,18 +91,23 @@ def decide(geometry: FanGeometry, picture: Picture, pose: Pose, goal: Goal, mind
         return plan_with_commitment(geometry, state, zones, ids, commitments, pose, target_w,
                                     goal.waypoint_spacing_m, params.side_hysteresis, **barriers, **options)
 
-    def judged(zones_: list[Zone], narrow_: list[Zone] | None) -> GoalVerdict:
-        return judge_goal(geometry, zones_, pose, goal.goal_w, narrow_)
-
     standing = picture.standing
     narrow_standing = [z for z, m in zip(narrow, picture.moving) if not m] if narrow is not None else None
+    verdicts: dict[str, GoalVerdict] = {}  # each judged once a ping: a view drawn and labelled each time
+
+    def judged(what: str) -> GoalVerdict:
+        """The goal judged on every zone ("all") or on what stands still ("standing")."""
+        if what not in verdicts:
+            zones_, narrow_ = (zones, narrow) if what == "all" else (standing, narrow_standing)
+            verdicts[what] = judge_goal(geometry, zones_, pose, goal.goal_w, narrow_)
+        return verdicts[what]
     commitments, side, rules, cleared_way, gave_way = mind.commitments, "", "", False, False
     result = plan_clear_of(geometry, mind.search, zones, picture.way_zones, pose, goal.waypoint_spacing_m,
                            picture.way_sides, params.neighbours, params.smooth_path,
                            picture.way_stay_sides) if picture.way_zones else None
     if result is not None:  # in a vessel's way: out of it first
         cleared_way, barriers = True, []
-        evidence = judged(zones, narrow)
+        evidence = judged("all")
     else:
         barriers = picture.barriers
         result, commitments, side = to_target(mind.search, mind.commitments, barriers=barriers)
@@ -110,12 +115,12 @@ def decide(geometry: FanGeometry, picture: Picture, pose: Pose, goal: Goal, mind
     # a vessel on or before the goal is passing: whether the goal is out of reach is a matter
     # for what stands still (a slow vessel over the goal would have it declared unreachable)
     if any(picture.moving) and evidence.out_of_reach:
-        evidence = judged(standing, narrow_standing)
+        evidence = judged("standing")
     if barriers:
         kept = result.found
         # the rules, not the zones, keep the plan from the goal (it stops short, by the
         # vessel's course ahead of it, where the vessel will be)
-        barred = not kept or (GoalVerdict.of(result.reason).out_of_reach and not judged(zones, narrow).out_of_reach)
+        barred = not kept or (GoalVerdict.of(result.reason).out_of_reach and not judged("all").out_of_reach)
         if barred and _stop_keeps_clear(picture, zones, own_speed_m_s, params.stop_coast_s):
             # no way in view keeps the rules (astern of a vessel from abeam is outside the
             # sonar's sector): take the way off and let it cross (rule 8(e)), rather than
@@ -126,10 +131,10 @@ def decide(geometry: FanGeometry, picture: Picture, pose: Pose, goal: Goal, mind
         elif GoalVerdict.of(result.reason).out_of_reach:
             # the rules bar the way for now, not the zones: that is no evidence that the goal
             # is out of reach (nor are the vessels, as above)
-            evidence = judged(standing, narrow_standing)
+            evidence = judged("standing")
         rules = "kept" if kept else "yielded"
     verdict, judged_in_view, distance_m = _seen_facing_the_goal(
-        geometry, standing, narrow_standing, pose, goal.goal_w, judged(zones, narrow) if holding else evidence)
+        geometry, standing, narrow_standing, pose, goal.goal_w, judged("all") if holding else evidence)
     reach = copy.copy(reach)
     changed = reach.update(verdict, judged_in_view, stamp_s, params.unreachable_after_s, distance_m,
                            params.narrow_after_s)
