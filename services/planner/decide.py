@@ -12,7 +12,6 @@ out of reach, and the hold point that goes with it.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
