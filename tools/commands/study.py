@@ -23,7 +23,15 @@ def add(sub) -> None:
                         "(OUT/study.md).")
     st.add_argument("study", choices=["radius", "speed", "geometry", "replan", "moving", "paper", "montecarlo", "clutter"])
     st.add_argument("--out", required=True, help="output directory")
-    st.add_argument("--workers", type=COUNT, default=None, help="parallel runs (default: the number of cores)")
+    st.add_argument("--workers", type=COUNT, default=None,
+                    help="parallel runs on this machine (default: the number of cores); not with --cluster")
+    st.add_argument("--cluster", metavar="ADDRESS",
+                    help="run on the Dask scheduler at ADDRESS (e.g. tcp://10.0.0.5:8786) and its workers, on any "
+                         "number of machines, each with sonarnav installed from the same requirements.lock "
+                         "(docs/studies.md: a study on a cluster)")
+    st.add_argument("--resume", action="store_true",
+                    help="montecarlo: continue the study OUT holds (its seed, classes, scenario and AIS): only the "
+                         "runs it has no row for run; a larger --runs extends it")
     st.add_argument("--quick", action="store_true", help="a reduced sweep (two runs), for a quick look and the tests")
     st.add_argument("--runs", type=COUNT, default=None,
                     help="montecarlo: how many random runs (default 100); clutter: how many runs of harbour-clutter, "
@@ -46,6 +54,13 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from ...services.shell.config import ConfigError
+    from ..studies.engine import NoCluster
+    from ..studies.stream import StudyMismatch
+
+    if args.cluster and args.workers:
+        print("sonarnav study: --workers is for this machine; a cluster's workers are those its scheduler has",
+              file=sys.stderr)
+        return 2
 
     if args.study == "montecarlo":
         from ..studies import montecarlo
@@ -54,8 +69,8 @@ def run(args) -> int:
         try:
             montecarlo.run_study(args.out, args.runs or 100, seed=args.seed, classes=classes, workers=args.workers,
                                  ais=not args.no_ais, base=args.scenario or montecarlo.BASE,
-                                 draw_only=args.draw_only)
-        except (ValueError, ConfigError) as exc:
+                                 draw_only=args.draw_only, cluster=args.cluster, resume=args.resume)
+        except (ValueError, ConfigError, NoCluster, StudyMismatch) as exc:
             print(f"sonarnav study montecarlo: {exc}", file=sys.stderr)
             return 2
         return 0
@@ -73,5 +88,9 @@ def run(args) -> int:
         return 0
     from ..studies import study
 
-    study.run_study(args.study, args.out, workers=args.workers, quick=args.quick)
+    try:
+        study.run_study(args.study, args.out, workers=args.workers, quick=args.quick, cluster=args.cluster)
+    except NoCluster as exc:
+        print(f"sonarnav study {args.study}: {exc}", file=sys.stderr)
+        return 2
     return 0

@@ -21,7 +21,6 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 
@@ -33,7 +32,8 @@ from ...services.shared.walls import WallSpec
 from ..running import inproc
 from ..running import scenario as scenario_mod
 from ..running.scenario import Scenario
-from .study import pending_cancelled_on_stop
+from . import engine, rate
+from .stream import Stream
 
 CLASSES = ("scattered", "channel", "quay_wall", "berth", "head_on", "crossing", "overtaking", "unreachable")
 UNREACHABLE = ("unreachable",)  # classes whose goal cannot be reached: success is saying so, safely
@@ -113,11 +113,12 @@ def draw(run: int, cls: str, seed: int, ais: bool = True, base_name: str = BASE)
 
 
 def run_one(args: tuple[int, str, Scenario]) -> dict:
+    """One run's row: what it did, nothing of how long it took (the same seed, the same rows,
+    byte for byte, on any machine and any number of workers)."""
     run, cls, sc = args
     import cv2
 
     cv2.setNumThreads(1)  # one run per core: OpenCV's own threads would only contend
-    t0 = time.monotonic()
     r = inproc.run(sc).result
     distance = math.dist(sc.mission.start_m, sc.mission.goal_m)
     straight_s = distance / (sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref)
@@ -130,15 +131,24 @@ def run_one(args: tuple[int, str, Scenario]) -> dict:
             "time_over_straight": round(r["time_to_goal_s"] / straight_s, 3) if r["time_to_goal_s"] else None,
             "speed_m_s": round(sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref, 3),
             "gps_noise_m": sc.sensors.gps_noise_m, "obstacles": len(sc.obstacles), "ended": r["ended"],
-            "wall_s": round(time.monotonic() - t0, 1), "scenario": f"scenarios/{sc.name}.toml",
+            "scenario": scenario_file(sc),
             # a vessel first in the sonar's sector this near: how much warning the sonar gave
             "vessel_first_seen_id_m": next((e["id_first_in_view_m"] for e in r["encounters"]), None)}
 
 
-def _progress(done: int, total: int, t0: float, failures: int) -> None:
+def scenario_file(sc: Scenario) -> str:
+    return f"scenarios/{sc.name}.toml"
+
+
+def _duration(s: float) -> str:
+    return f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
+
+
+def _progress(done: int, total: int, t0: float, failures: int, fresh: int) -> None:
+    """`fresh`: how many of the `done` ended since `t0` (a resumed study's others did before)."""
     width = 30
     filled = int(width * done / total)
-    eta = (time.monotonic() - t0) / done * (total - done) if done else 0.0
+    eta = (time.monotonic() - t0) / fresh * (total - done) if fresh else 0.0
     sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total}  "
                      f"{failures} failed  eta {eta / 60:.1f} min ")
     sys.stderr.flush()
@@ -155,8 +165,10 @@ def summarise(rows: list[dict]) -> dict[str, dict]:
     for cls in [c for c in CLASSES if any(r["class"] == c for r in rows)] + ["all"]:
         rs = [r for r in rows if cls == "all" or r["class"] == cls]
         reach = [r for r in rs if r["reachable"]]
+        collisions = sum(r["collided"] for r in rs)
         out[cls] = {
-            "runs": len(rs), "collisions": sum(r["collided"] for r in rs),
+            "runs": len(rs), "collisions": collisions,
+            "collision_rate_upper_95": rate.upper_bound(collisions, len(rs)),
             "arrival": (sum(r["reached_goal"] for r in reach) / len(reach)) if reach else None,
             "unreachable_reported": (sum(r["outcome"] == "goal_unreachable" for r in rs if not r["reachable"])
                                      / max(1, sum(not r["reachable"] for r in rs))) if any(
@@ -187,10 +199,15 @@ def _first_seen(row: dict) -> str:
         if d < 5.0 else "")
 
 
-def report(rows: list[dict], summary: dict, args: dict, wall_s: float, plots: list[str]) -> str:
+def report(rows: list[dict], summary: dict, args: dict, run_core_s: float, plots: list[str],
+           errors: dict[int, dict] | None = None) -> str:
+    """`run_core_s`: the runs' own seconds, summed (on one core, the study's wall time);
+    `errors`: run -> {"error", "scenario"} of the runs that raised."""
     a = summary["all"]
     verdict = [
-        f"- collisions: **{a['collisions']}** (target {TARGETS['collisions']})",
+        f"- collisions: **{a['collisions']}** (target {TARGETS['collisions']}); the collision rate is below "
+        f"**{a['collision_rate_upper_95'] * 100:.2g} %** with 95 % confidence (the exact one-sided bound for "
+        f"{a['collisions']} in {a['runs']} runs)",
         f"- arrival of the runs whose goal can be reached: **{_f(a['arrival'] * 100 if a['arrival'] is not None else None, 1)} %** "
         f"(target ≥ {TARGETS['arrival'] * 100:.0f} %)",
         f"- median final error of the arrivals: **{_f(a['final_error_median_m'])} m** "
@@ -198,7 +215,7 @@ def report(rows: list[dict], summary: dict, args: dict, wall_s: float, plots: li
     ]
     lines = ["# sonarnav study: montecarlo", "",
              f"{len(rows)} random runs (seed {args['seed']}, classes {', '.join(args['classes'])}) on the deterministic "
-             f"in-process runner, {wall_s / 60:.1f} min on {args['workers']} workers. Generated by `sonarnav study "
+             f"in-process runner, {_duration(run_core_s)} of one core's time in all. Generated by `sonarnav study "
              f"montecarlo --runs {len(rows)} --seed {args['seed']}{'' if args.get('ais', True) else ' --no-ais'}"
              f"{'' if args.get('base', BASE) == BASE else ' --scenario ' + args['base']}`; "
              f"every number below comes from these runs. The {args.get('base', BASE)} scenario's realistic sonar "
@@ -225,6 +242,10 @@ def report(rows: list[dict], summary: dict, args: dict, wall_s: float, plots: li
                   f"{_f(r['min_id_m'])} | {r['ended']}{_first_seen(r)} | `{r['scenario']}` |" for r in failed]
     else:
         lines.append("None.")
+    if errors:
+        lines += ["", f"## Runs that raised an error ({len(errors)})", "",
+                  "They have no row above; `--resume` runs them again. Replay one with `sonarnav sim DIR/SCENARIO`.", ""]
+        lines += [f"- run {run} (`{e['scenario']}`): `{e['error'].splitlines()[0]}`" for run, e in sorted(errors.items())]
     lines += ["", "## Plots", ""] + [f"![{p}]({p})" for p in plots] + [
         "", "Columns: `min ID` the minimum inoffensive distance (eq. 12, from the truth: below 0 is a collision); "
         "`final error` the distance from the goal at the end of the runs that arrived; `time / straight-line` the "
@@ -265,42 +286,41 @@ def plots(rows: list[dict], out: Path) -> list[str]:
 
 
 def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] = CLASSES,
-              workers: int | None = None, ais: bool = True, base: str = BASE, draw_only: bool = False) -> dict:
+              workers: int | None = None, ais: bool = True, base: str = BASE, draw_only: bool = False,
+              cluster: str | None = None, resume: bool = False) -> dict:
     """The study: `runs` scenarios drawn from `seed` (the same seed, the same scenarios),
-    each written to OUT/scenarios/ and run. `draw_only`: the files only, none run (a run of
-    a published study, to replay with `sonarnav sim FILE`)."""
+    each written to OUT/scenarios/ and run, on a local cluster of `workers` processes or on
+    the Dask scheduler at `cluster`. Each run's row is on disk as it ends (OUT/done.jsonl):
+    `resume` runs only those OUT does not hold yet. `draw_only`: the files only, none run (a
+    run of a published study, to replay with `sonarnav sim FILE`)."""
     unknown = [c for c in classes if c not in CLASSES]
     if unknown or runs < 1:
         raise ValueError(f"{'unknown class ' + ', '.join(unknown) if unknown else '--runs must be at least 1'}; "
                          f"the classes are: {', '.join(CLASSES)}")
     out = Path(out_dir)
+    # OUT's study is checked before anything is written: a refused resume changes nothing there
+    stream = None if draw_only else Stream(out, {"study": "montecarlo", "seed": seed, "classes": list(classes),
+                                                 "ais": ais, "base": base}, resume)
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
     todo = []
     for i in range(runs):
         cls = classes[i % len(classes)]
         sc = draw(i, cls, seed, ais, base)
-        (out / "scenarios" / f"{sc.name}.toml").write_text(
-            f"# sonarnav study montecarlo --seed {seed}: run {i}, class {cls}\n" + to_toml(to_dict(sc)))
+        (out / scenario_file(sc)).write_text(f"# sonarnav study montecarlo --seed {seed}: run {i}, class {cls}\n"
+                                             + to_toml(to_dict(sc)))
         todo.append((i, cls, sc))
-    if draw_only:
+    if stream is None:
         print(f"sonarnav study montecarlo: wrote the {runs} scenario files of seed {seed} to {out}/scenarios",
               file=sys.stderr)
         return {"rows": [], "summary": {}}
-    workers = workers or min(runs, os.cpu_count() or 1)
-    print(f"sonarnav study montecarlo: {runs} runs of {', '.join(classes)} on {workers} worker"
-          f"{'s' if workers > 1 else ''}; scenarios in {out}/scenarios", file=sys.stderr, flush=True)
-    t0 = time.monotonic()
-    rows: list[dict] = []
-    failures = 0
-    with ProcessPoolExecutor(max_workers=workers) as pool, pending_cancelled_on_stop(pool):
-        futures = [pool.submit(run_one, t) for t in todo]
-        for f in as_completed(futures):
-            rows.append(f.result())
-            failures += not rows[-1]["success"]
-            _progress(len(rows), runs, t0, failures)
-    sys.stderr.write("\n")
-    rows.sort(key=lambda r: r["run"])
-    wall = time.monotonic() - t0
+    try:
+        _run_pending(stream, todo, cluster, workers or min(runs, os.cpu_count() or 1))
+    finally:
+        stream.close()
+    rows = [stream.rows[i] for i in range(runs) if i in stream.rows]
+    errors = {i: e for i, e in stream.errors.items() if i < runs}
+    if not rows:
+        raise RuntimeError(f"every run raised an error; the first: {next(iter(errors.values()))['error']}")
     summary = summarise(rows)
     (out / "runs.json").write_text(json.dumps(rows, indent=2) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -309,8 +329,32 @@ def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] =
         w.writeheader()
         w.writerows(rows)
     pngs = plots(rows, out)
-    (out / "report.md").write_text(report(rows, summary, {"seed": seed, "classes": classes, "workers": workers,
-                                                                   "ais": ais, "base": base},
-                                          wall, pngs))
-    print(f"wrote {out}/report.md, runs.csv, runs.json, summary.json and {len(pngs)} plots", file=sys.stderr)
-    return {"rows": rows, "summary": summary}
+    core_s = sum(stream.wall_s[r["run"]] for r in rows)
+    (out / "report.md").write_text(report(rows, summary, {"seed": seed, "classes": classes, "ais": ais, "base": base},
+                                          core_s, pngs, errors))
+    print(f"wrote {out}/report.md, runs.csv, runs.json, summary.json and {len(pngs)} plots"
+          + (f"; {len(errors)} runs raised an error (listed in the report; --resume runs them again)" if errors else ""),
+          file=sys.stderr)
+    return {"rows": rows, "summary": summary, "errors": errors}
+
+
+def _run_pending(stream: Stream, todo: list[tuple[int, str, Scenario]], cluster: str | None, workers: int) -> None:
+    """The runs `stream` does not hold yet, on the engine, each kept as it ends."""
+    pending = [t for t in todo if t[0] not in stream.rows]
+    total, held = len(todo), len(todo) - len(pending)
+    with engine.client(cluster, workers) as c:
+        where = f"the cluster at {cluster}" if cluster else "this machine"
+        print(f"sonarnav study montecarlo: {len(pending)} runs{f' (of {total}; {held} held already)' if held else ''} "
+              f"on {engine.worker_count(c)} workers of {where}; scenarios in {stream.out}/scenarios",
+              file=sys.stderr, flush=True)
+        t0, fresh = time.monotonic(), 0
+        failures = sum(not r["success"] for r in stream.rows.values())
+        token = f"{time.time_ns():x}"  # the scheduler knows each task by name: this study's own
+        by_name = {f"montecarlo-{run}-{token}": (run, sc) for run, _, sc in pending}
+        for d in engine.each_done(c, run_one, pending, list(by_name)):
+            run, sc = by_name[d.name]
+            stream.ended(run, d.value, d.wall_s, d.error, scenario_file(sc))
+            fresh += 1
+            failures += d.error is not None or not d.value["success"]
+            _progress(held + fresh, total, t0, failures, fresh)
+    sys.stderr.write("\n")

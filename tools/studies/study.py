@@ -16,8 +16,6 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -26,6 +24,7 @@ import numpy as np
 from ..running import inproc
 from ..running import scenario as scenario_mod
 from ..running.scenario import Scenario
+from . import engine
 
 STUDIES = ("radius", "speed", "geometry", "replan", "moving", "paper")
 
@@ -448,30 +447,25 @@ def write_recording(outcomes: list[Outcome], path: Path, study: str) -> None:
     rec.disconnect()
 
 
-@contextmanager
-def pending_cancelled_on_stop(pool: ProcessPoolExecutor):
-    """Ctrl-C or SIGTERM during a study: the runs under way end, the others never start (the
-    pool's own exit would run every one of them first)."""
-    try:
-        yield
-    except BaseException:
-        pool.shutdown(cancel_futures=True)
-        raise
-
-
-def run_study(study: str, out_dir: str, workers: int | None = None, quick: bool = False) -> dict:
+def run_study(study: str, out_dir: str, workers: int | None = None, quick: bool = False,
+              cluster: str | None = None) -> dict:
+    """The sweep's runs on a local cluster of `workers` processes, or on the Dask scheduler at
+    `cluster`; a run that raises stops the sweep (its table needs every variant)."""
     todo = variants(study, quick)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    workers = workers or min(len(todo), os.cpu_count() or 1)
-    print(f"sonarnav study {study}: {len(todo)} runs on {workers} worker{'s' if workers > 1 else ''}",
-          file=sys.stderr, flush=True)
-    t0 = time.monotonic()
     done: dict[str, Outcome] = {}
-    with ProcessPoolExecutor(max_workers=workers) as pool, pending_cancelled_on_stop(pool):
-        futures = {pool.submit(run_variant, v): v for v in todo}
-        for i, f in enumerate(as_completed(futures), 1):
-            o = f.result()
+    with engine.client(cluster, workers or min(len(todo), os.cpu_count() or 1)) as c:
+        workers = engine.worker_count(c)
+        print(f"sonarnav study {study}: {len(todo)} runs on {workers} worker{'s' if workers > 1 else ''}",
+              file=sys.stderr, flush=True)
+        t0 = time.monotonic()
+        token = f"{time.time_ns():x}"
+        names = [f"{study}-{k}-{token}" for k in range(len(todo))]
+        for i, d in enumerate(engine.each_done(c, run_variant, todo, names), 1):
+            if d.error:
+                raise RuntimeError(f"a run of the {study} study raised: {d.error}")
+            o = d.value
             done[o.variant.label] = o
             r = o.result
             print(f"  [{i}/{len(todo)}] {o.variant.label}: {r['outcome']}, min ID {_fmt(r['min_inoffensive_distance_m'])} m"
