@@ -4,6 +4,8 @@ import json
 import re
 from pathlib import Path
 
+import pytest
+
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
@@ -26,9 +28,10 @@ def test_docs_say_what_the_software_does_now():
     assert not dated, dated
 
 
-def test_the_speed_page_shows_the_benchmark_run_it_names():
-    """docs/speed.md's tables are those `sonarnav bench --table docs/bench.json` writes."""
+@pytest.mark.parametrize("page, figures", [("speed.md", "bench.json"), ("studies.md", "bench-cluster.json")])
+def test_a_page_shows_the_benchmark_run_it_names(page, figures):
+    """A page's tables are those `sonarnav bench --table docs/FIGURES` writes."""
     from sonarnav.tools.evaluation import benchtable
 
-    report = json.loads((DOCS / "bench.json").read_text())
-    assert benchtable.written(DOCS / "speed.md") == benchtable.table(report)
+    report = json.loads((DOCS / figures).read_text())
+    assert benchtable.written(DOCS / page) == benchtable.table(report)

@@ -29,9 +29,11 @@ def add(sub) -> None:
                    help="the keep-up benchmark's --speed (default 10, the target's)")
     b.add_argument("--only", choices=["codec", "astar", "planner", "no-path", "sonar", "segmentation", "speed",
                                       "study-workers", "latency", "latency-25hz", "keep-up", "memory",
-                                      "instruments"],
+                                      "instruments", "study-cluster"],
                    action="append",
-                   help="run only this benchmark; repeat it for more (--only sonar --only segmentation)")
+                   help="run only this benchmark; repeat it for more (--only sonar --only segmentation); memory "
+                        "and study-cluster (a study's runs on the Dask engine: scaling and overhead) run only "
+                        "when asked")
 
 
 def run(args) -> int:

@@ -367,6 +367,99 @@ def bench_study_workers() -> dict:
                                                           / out["numpy_default"]["median_x"], 2)}
 
 
+def stats_s(samples_s: list[float]) -> dict:
+    s = sorted(samples_s)
+    return {"n": len(s), "median_s": round(statistics.median(s), 3),
+            "p95_s": round(s[min(len(s) - 1, math.ceil(0.95 * len(s)) - 1)], 3)}
+
+
+def _import_study(*_) -> None:
+    import importlib
+
+    importlib.import_module("sonarnav.tools.studies.montecarlo")
+
+
+def _on_engine(workers: int, todo: list) -> tuple[float, list[float], list[float]]:
+    """`todo` on a local cluster of `workers`: the wall time, each run's own, and 50 round
+    trips of a task that does nothing."""
+    from ..studies import engine, montecarlo
+
+    with engine.client(None, workers) as c:
+        c.run(_import_study)  # a long study pays the imports once
+        token = f"{time.time_ns():x}"
+        t0 = time.monotonic()
+        done = list(engine.each_done(c, montecarlo.run_one, todo, [f"bench-{i}-{token}" for i in range(len(todo))]))
+        wall = time.monotonic() - t0
+        trips = []
+        for k in range(50):
+            t1 = time.perf_counter()
+            c.submit(int, k, key=f"noop-{k}-{token}").result()
+            trips.append(time.perf_counter() - t1)
+    errors = [d.error for d in done if d.error]
+    if errors:
+        raise RuntimeError(f"a benchmark run raised: {errors[0]}")
+    return wall, [d.wall_s for d in done], trips
+
+
+def _on_process_pool(processes: int, todo: list) -> float:
+    """The wall time of `todo` on a plain process pool: the reference with no engine at all."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ..studies import montecarlo
+
+    with ProcessPoolExecutor(processes) as pool:
+        list(pool.map(_import_study, range(processes)))
+        t0 = time.monotonic()
+        list(pool.map(montecarlo.run_one, todo))
+        return time.monotonic() - t0
+
+
+def bench_study_cluster(runs: int = 16) -> dict:
+    """The Monte Carlo study's first `runs` runs on the engine (a local Dask cluster, as
+    `sonarnav study` starts one), with one worker and with one per core: runs per minute, the
+    scaling's efficiency, and the engine's time per run beside a run's own: the wall time the
+    workers spent outside runs, and the round trip of a task that does nothing (the same
+    cluster, the same run)."""
+    from ..studies import montecarlo
+
+    cores = len(os.sched_getaffinity(0))
+    todo = [(i, montecarlo.CLASSES[i % len(montecarlo.CLASSES)],
+             montecarlo.draw(i, montecarlo.CLASSES[i % len(montecarlo.CLASSES)], 1)) for i in range(runs)]
+    out, figures, per_min, overhead, mean_run, busy = {}, {}, {}, {}, {}, {}
+    phases: dict[int, list[tuple[float, list[float], list[float]]]] = {1: [], cores: []}
+    for workers in (1, cores, 0, cores, 1):  # ABBA about the reference (0): the machine's drift cancels
+        if workers:
+            phases[workers].append(_on_engine(workers, todo))
+        else:
+            pool_per_min = round(runs / _on_process_pool(cores, todo) * 60, 2)
+    for workers, runs_of in phases.items():
+        wall = sum(w for w, _, _ in runs_of)
+        run_s = [x for _, rs, _ in runs_of for x in rs]
+        label = f"{workers}_worker{'s' if workers > 1 else ''}"
+        out[f"run_on_{label}"] = stats_s(run_s)
+        out[f"noop_round_trip_{label}"] = stats([x for _, _, trips in runs_of for x in trips])
+        per_min[workers] = round(len(run_s) / wall * 60, 2)
+        overhead[workers] = (wall * workers - sum(run_s)) / len(run_s)  # a worker's seconds per run outside runs
+        mean_run[workers] = statistics.mean(run_s)
+        busy[workers] = sum(run_s) / (wall * workers)
+        figures[f"runs_per_min_on_{label}"] = per_min[workers]
+        figures[f"engine_s_per_run_on_{label}"] = round(overhead[workers], 3)
+        figures[f"mean_run_s_on_{label}"] = round(mean_run[workers], 3)
+    figures[f"runs_per_min_on_a_process_pool_of_{cores}"] = pool_per_min
+    figures[f"workers_busy_share_on_{cores}"] = round(busy[cores], 3)
+    efficiency = per_min[cores] / (cores * per_min[1])
+    share = overhead[1] / mean_run[1]  # on one worker, nothing else shares its core
+    return {"what": f"{runs} Monte Carlo runs on a local Dask cluster of 1 and of {cores} workers: runs per minute, "
+                    "the efficiency of the scaling, and the engine's seconds per run (wall time outside runs) "
+                    "against a run's mean", **out, "figures": figures,
+            f"ratio_runs_per_min_{cores}_over_1": round(per_min[cores] / per_min[1], 2),
+            f"ratio_engine_over_process_pool_{cores}": round(per_min[cores] / pool_per_min, 3),
+            f"ratio_run_time_{cores}_side_by_side_over_1": round(mean_run[cores] / mean_run[1], 3),
+            "ratio_efficiency": round(efficiency, 3), "ratio_engine_over_run": round(share, 4),
+            "target": "scaling efficiency >= 0.9, the engine's time per run <= 5 % of a run's",
+            "met": efficiency >= 0.9 and share <= 0.05}
+
+
 KEEP_UP_SCENARIO = "harbour-shallow"
 
 
@@ -586,6 +679,8 @@ def _print(name: str, r: dict) -> None:
         elif isinstance(v, dict) and "median_x" in v:
             print(f"  {k:40s} median {v['median_x']:7.1f}x   slowest 5% {v['p5_x']:7.1f}x   ({v['sim_s']:.0f} s "
                   f"simulated in {v['wall_s']:.0f} s, {v['outcome']})")
+        elif isinstance(v, dict) and "median_s" in v:
+            print(f"  {k:40s} median {v['median_s']:9.2f} s    p95 {v['p95_s']:9.2f} s    (n={v['n']})")
         elif isinstance(v, dict) and "median_us" in v:
             print(f"  {k:40s} median {v['median_us']:9.2f} µs   p95 {v['p95_us']:9.2f} µs   (n={v['n']})")
     for k, v in r.items():
@@ -607,6 +702,8 @@ def _print(name: str, r: dict) -> None:
             settled = f"{v['settled_kb'] / 1024:7.1f} after the first minute, " if r.get("settle_s") else ""
             print(f"  memory {k:33s} {v['first_kb'] / 1024:7.1f} MB at start, {settled}"
                   f"{v['last_kb'] / 1024:7.1f} at the end (max {v['max_kb'] / 1024:.1f})")
+    for k, v in r.get("figures", {}).items():
+        print(f"  {k:40s} {v}")
     for k, v in r.items():
         if k.startswith("ratio"):
             print(f"  {k:40s} {v}×")
@@ -643,7 +740,8 @@ def main(args) -> int:
                   ("latency-25hz", lambda: bench_latency(args.pings, 25.0, target_p95_ms=20.0)),
                   ("keep-up", lambda: bench_keep_up(args.keep_up_runs, args.keep_up_speed)),
                   ("memory", lambda: bench_memory(args.minutes)),
-                  ("instruments", lambda: bench_instruments(min(args.pings, 100))))
+                  ("instruments", lambda: bench_instruments(min(args.pings, 100))),
+                  ("study-cluster", bench_study_cluster))
     for name, run in benchmarks:
         if name in only:
             report[name.replace("-", "_")] = figures = run()

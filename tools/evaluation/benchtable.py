@@ -16,12 +16,14 @@ def _cell(v: dict) -> tuple[str, str, str]:
         return f"{v['median_ms']:.3g} ms", f"p95 {v['p95_ms']:.3g} ms", str(v["n"])
     if "median_us" in v:
         return f"{v['median_us']:.3g} µs", f"p95 {v['p95_us']:.3g} µs", str(v["n"])
+    if "median_s" in v:
+        return f"{v['median_s']:.3g} s", f"p95 {v['p95_s']:.3g} s", str(v["n"])
     return f"{v['median_x']:.3g}× real time", f"slowest 5 %: {v['p5_x']:.3g}×", str(v["n"])
 
 
 def _measurements(section: dict) -> list[tuple[str, dict]]:
     return [(k, v) for k, v in section.items()
-            if isinstance(v, dict) and ({"median_ms", "median_us", "median_x"} & set(v))]
+            if isinstance(v, dict) and ({"median_ms", "median_us", "median_s", "median_x"} & set(v))]
 
 
 def _words(key: str) -> str:
@@ -32,7 +34,7 @@ def table(report: dict) -> str:
     """Two tables: every measurement (median, tail, samples), and each benchmark's ratios
     to its reference in the same run and its target; then the machine, in one line."""
     rows = ["| benchmark (`--only`) | measurement | median | tail | n |", "|---|---|---|---|---|"]
-    verdicts = ["| benchmark | what it measures | ratios (same run) | target |", "|---|---|---|---|"]
+    verdicts = ["| benchmark | what it measures | figures and ratios (same run) | target |", "|---|---|---|---|"]
     for name, section in report.items():
         if name == "machine" or not isinstance(section, dict):
             continue
@@ -44,7 +46,8 @@ def table(report: dict) -> str:
             growth = (kb["last_kb"] - kb.get("settled_kb", kb["first_kb"])) / 1024
             rows.append(f"| {only} | {service}: resident memory at the end, and its growth {since} "
                         f"| {kb['last_kb'] / 1024:.1f} MB | {growth:+.1f} MB | |")
-        ratios = [f"{_words(k[len('ratio_'):])}: {v}×" for k, v in section.items() if k.startswith("ratio")]
+        ratios = [f"{_words(k)}: {v}" for k, v in section.get("figures", {}).items()]
+        ratios += [f"{_words(k[len('ratio_'):])}: {v}×" for k, v in section.items() if k.startswith("ratio")]
         ratios += [f"{_words(k)}: {v}" for k, v in section.items() if k.startswith("kept_up_at")]
         target = section.get("target")
         verdict = f"{target}: {'met' if section.get('met') else 'not met'}" if target else ""
