@@ -155,6 +155,10 @@ def test_no_scheduler_at_the_address_is_a_clear_error(tmp_path):
     assert "dask scheduler" in r.stderr and "Traceback" not in r.stderr
     both = study("--cluster", f"tcp://127.0.0.1:{port}", "--workers", "2", "--out", str(tmp_path / "o"))
     assert both.returncode == 2 and "--workers is for this machine" in both.stderr
+    clutter = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "study", "clutter", "--cluster",
+                              f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "c")],
+                             capture_output=True, text=True, timeout=120)
+    assert clutter.returncode == 2 and "--cluster is for the other studies" in clutter.stderr
 
 
 def test_a_run_that_raises_is_reported_and_the_others_end():

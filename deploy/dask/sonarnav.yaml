@@ -4,7 +4,7 @@
 distributed:
   worker:
     profile:
-      enabled: false  # it samples the run's stack every 10 ms, taking the interpreter's lock
+      enabled: false  # it samples the run's stack every 10 ms, under the interpreter's lock
   admin:
     tick:
       interval: 1s  # the event loop's own watch, every 20 ms by default

@@ -61,6 +61,10 @@ def run(args) -> int:
         print("sonarnav study: --workers is for this machine; a cluster's workers are those its scheduler has",
               file=sys.stderr)
         return 2
+    if args.cluster and args.study == "clutter":
+        print("sonarnav study clutter: its runs export and score frames on this machine, one after another; "
+              "--cluster is for the other studies", file=sys.stderr)
+        return 2
 
     if args.study == "montecarlo":
         from ..studies import montecarlo

@@ -21,14 +21,14 @@ from typing import Any, Callable, Iterable, Iterator
 
 
 # Dask's settings for a study's workers and scheduler (deploy/dask/sonarnav.yaml holds the
-# same, for a cluster's own: DASK_CONFIG=deploy/dask). A run is minutes of pure Python and
-# numpy on one thread; what a worker does beside it takes the interpreter's lock from it:
-# - the sampling profiler walks the run's stack every 10 ms, and the event loop's tick
-#   and system monitor wake every 20 and 500 ms: together 10-20 % of a run's time;
-# - the nanny's MALLOC_TRIM_THRESHOLD_ (set, it fixes glibc's mmap threshold too, so that every
-#   large numpy array is mapped and unmapped afresh) is left unset (None);
-# - a worker holding a second task queued behind its run idles its neighbours at a
-#   study's end: with a saturation of 1 it takes the next run only when free.
+# same, for a cluster's own: DASK_CONFIG=deploy/dask). A run is seconds to minutes of Python
+# and numpy on one thread, and what a worker does beside it slows it:
+# - the nanny's MALLOC_TRIM_THRESHOLD_, once set, also fixes glibc's mmap threshold, so that
+#   every large numpy array is mapped and unmapped afresh: it is left unset (None);
+# - the event loop's tick and system monitor (every 20 and 500 ms) and the sampling profiler
+#   (every 10 ms) take the interpreter's lock from the run;
+# - a worker holding a second task queued behind its run idles its neighbours at a study's
+#   end: with a saturation of 1 it takes the next run only when free.
 CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
@@ -69,8 +69,10 @@ def client(address: str | None = None, workers: int = 1) -> Iterator[Any]:
         with c:
             yield c
         return
+    # on loopback only, its HTTP endpoints on a free port (two studies at once must not clash)
     with dask.config.set(CONFIG), LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                                       dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+                                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                               silence_logs=logging.ERROR) as cluster:
         try:
             with Client(cluster) as c:
                 yield c

@@ -344,9 +344,10 @@ def _run_pending(stream: Stream, todo: list[tuple[int, str, Scenario]], cluster:
     total, held = len(todo), len(todo) - len(pending)
     with engine.client(cluster, workers) as c:
         where = f"the cluster at {cluster}" if cluster else "this machine"
+        n = engine.worker_count(c)
         print(f"sonarnav study montecarlo: {len(pending)} runs{f' (of {total}; {held} held already)' if held else ''} "
-              f"on {engine.worker_count(c)} workers of {where}; scenarios in {stream.out}/scenarios",
-              file=sys.stderr, flush=True)
+              f"on {n} workers of {where}{' (none yet: the runs wait for the first to join)' if not n else ''}; "
+              f"scenarios in {stream.out}/scenarios", file=sys.stderr, flush=True)
         t0, fresh = time.monotonic(), 0
         failures = sum(not r["success"] for r in stream.rows.values())
         token = f"{time.time_ns():x}"  # the scheduler knows each task by name: this study's own
