@@ -12,12 +12,14 @@ NAMES = ("study",)
 
 def add(sub) -> None:
     st = sub.add_parser("study", help="sweeps of the paper's experiments, in parallel, with plots and a report",
-                        description="Runs a study on the deterministic in-process runner (the same service cores) in "
-                        "parallel, and writes OUT/results.csv, results.json, report.md, recording.rrd and PNG plots. "
+                        description="Runs a study on the deterministic in-process runner (the same service cores), the "
+                        "runs in parallel on Dask (a local cluster, or a running scheduler's workers with --cluster), "
+                        "and writes OUT/results.csv, results.json, report.md, recording.rrd and PNG plots. "
                         "radius: Fig. 7a; speed: Fig. 7b; geometry: 4- vs 8-geometry and line-of-sight smoothing; "
                         "replan: 1.6 s vs every ping; paper: every built-in scenario and the comparison with the paper; "
                         "montecarlo: a safety study on random harbour scenarios (--runs, --seed, --classes), which "
-                        "writes OUT/runs.csv, runs.json, summary.json, report.md, plots and every run's scenario file "
+                        "keeps each run in OUT/done.jsonl as it ends (--resume goes on from there) and writes "
+                        "OUT/runs.csv, runs.json, summary.json, report.md, plots and every run's scenario file "
                         "(replay one with sonarnav sim FILE); clutter: the harbour-clutter scenario run with three seeds, exported as "
                         "labelled frames and scored with and without the contrast test and the persistence filter "
                         "(OUT/study.md).")

@@ -1,5 +1,6 @@
 """`sonarnav study montecarlo --runs N --out DIR`: a safety study on random harbour
-scenarios, run in parallel on the deterministic in-process runner.
+scenarios, each run on the deterministic in-process runner, the runs in parallel on the
+engine (engine.py: a local Dask cluster, or a scheduler's workers with `--cluster`).
 
 Each run draws a class of situation (scattered piles, a narrow channel, a wall across the way
 with a way round one end, a start at a berth alongside a quay, a vessel head-on, crossing or
