@@ -42,28 +42,38 @@ def one_core(tmp_path_factory):
     return out
 
 
+DASK_CONFIG = Path(__file__).resolve().parents[1] / "deploy" / "dask"
+
+
 class Cluster:
-    """A Dask scheduler and workers on loopback, started with the engine's own CLI."""
+    """A Dask scheduler and workers on loopback, started with the engine's own CLI and the
+    settings docs/studies.md gives them (DASK_CONFIG=deploy/dask)."""
 
     def __init__(self, where: Path, workers: int):
         self.file = where / "scheduler.json"
+        self.workers: list[subprocess.Popen] = []
         dask = [sys.executable, "-m", "dask"]
+        env = {**os.environ, "DASK_CONFIG": str(DASK_CONFIG)}
         self.scheduler = subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
-                                           "--no-dashboard", "--scheduler-file", str(self.file)],
+                                           "--no-dashboard", "--scheduler-file", str(self.file)], env=env,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        deadline = time.monotonic() + 60
-        while not self.file.exists():
-            assert time.monotonic() < deadline and self.scheduler.poll() is None, "the scheduler did not start"
-            time.sleep(0.1)
-        self.address = json.loads(self.file.read_text())["address"]
-        self.workers = [subprocess.Popen([*dask, "worker", "--scheduler-file", str(self.file), "--nworkers", "1",
-                                          "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
-                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-                        for _ in range(workers)]
-        from dask.distributed import Client
+        try:
+            deadline = time.monotonic() + 60
+            while not self.file.exists():
+                assert time.monotonic() < deadline and self.scheduler.poll() is None, "the scheduler did not start"
+                time.sleep(0.1)
+            self.address = json.loads(self.file.read_text())["address"]
+            self.workers = [subprocess.Popen([*dask, "worker", "--scheduler-file", str(self.file), "--nworkers", "1",
+                                              "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                             start_new_session=True) for _ in range(workers)]
+            from dask.distributed import Client
 
-        with Client(self.address, timeout="30s") as c:
-            c.wait_for_workers(workers, timeout=120)
+            with Client(self.address, timeout="30s") as c:
+                c.wait_for_workers(workers, timeout=120)
+        except BaseException:
+            self.stop()  # what started, stopped: a failed start leaves nothing running
+            raise
 
     def kill(self, proc: subprocess.Popen, sig=signal.SIGKILL) -> None:
         """`proc` and what it started (a worker's nanny and its worker process)."""
@@ -212,7 +222,7 @@ def test_a_cluster_s_own_settings_are_the_local_cluster_s():
     import dask
     import yaml
 
-    text = (Path(__file__).resolve().parents[1] / "deploy" / "dask" / "sonarnav.yaml").read_text()
+    text = (DASK_CONFIG / "sonarnav.yaml").read_text()
 
     def flat(d, prefix=""):
         return {k2: v2 for k, v in d.items()
