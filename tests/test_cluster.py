@@ -173,7 +173,11 @@ def test_no_scheduler_at_the_address_is_a_clear_error(tmp_path):
 
 def test_a_run_that_raises_is_reported_and_the_others_end():
     with engine.client(None, workers=1) as c:
-        done = {d.name: d for d in engine.each_done(c, math.sqrt, [4.0, -1.0, 9.0], ["a", "b", "c"])}
+        done = {}
+        for d in engine.each_done(c, math.sqrt, [4.0, -1.0, 9.0, *range(30)], ["a", "b", "c", *map(str, range(30))]):
+            done[d.name] = d
+            assert len(c.futures) <= 2  # two a worker on the scheduler at a time, not the study's every run
+    assert len(done) == 33
     assert done["a"].value == 2.0 and done["c"].value == 3.0 and done["a"].error is None
     assert done["a"].wall_s >= 0.0
     assert done["b"].value is None and done["b"].error.startswith("ValueError: math domain error")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import functools
+import itertools
 import logging
 import time
 import traceback
@@ -98,23 +99,41 @@ def _timed(fn: Callable, item: Any) -> tuple[Any, float]:
     return value, time.monotonic() - t0
 
 
-def each_done(c, fn: Callable, items: Iterable[Any], names: Iterable[str]) -> Iterator[Done]:
+def each_done(c, fn: Callable, items: Iterable[Any], names: Iterable[str], ahead: int = 2) -> Iterator[Done]:
     """`fn(item)` for every item on the cluster, each `Done` as it ends (in no set order).
     `names`: one per item, unique within the cluster (the scheduler knows a task by it).
-    When the caller stops early (Ctrl-C, SIGTERM as Ctrl-C), what has not ended is cancelled."""
+
+    The runs go to the scheduler `ahead` per worker at a time (as the workers are now; it
+    places them), not all at once: a worker never waits for its next run, and a study of
+    30,000 runs is not 30,000 tasks for the scheduler to keep, nor to cancel. When the
+    caller stops early (Ctrl-C, SIGTERM as Ctrl-C), the runs sent and not ended are
+    cancelled, and the rest never sent."""
     from dask.distributed import as_completed
 
-    names = list(names)
-    futures = c.map(functools.partial(_timed, fn), list(items), key=names)
+    work = zip(names, items)
+    timed = functools.partial(_timed, fn)
+    running = as_completed()
+    sent: set = set()
+
+    def top_up() -> None:
+        for name, item in itertools.islice(work, max(0, max(2, ahead * worker_count(c)) - len(sent))):
+            f = c.submit(timed, item, key=name)
+            sent.add(f)
+            running.add(f)
+
+    top_up()
     try:
-        for f in as_completed(futures):
+        for f in running:
+            sent.discard(f)
             if f.status == "error":
                 exc = f.exception()
                 tb = "".join(traceback.format_exception(type(exc), exc, f.traceback())[-6:])
-                yield Done(f.key, None, f"{type(exc).__name__}: {exc}\n{tb}".strip(), None)
+                done = Done(f.key, None, f"{type(exc).__name__}: {exc}\n{tb}".strip(), None)
             else:
                 value, wall = f.result()
-                yield Done(f.key, value, None, wall)
+                done = Done(f.key, value, None, wall)
             f.release()
+            top_up()
+            yield done
     finally:
-        c.cancel([f for f in futures if not f.done()])
+        c.cancel(list(sent))
