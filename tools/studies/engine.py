@@ -45,8 +45,8 @@ class NoCluster(RuntimeError):
 
 @dataclass(frozen=True)
 class Done:
-    """One run's end: its value, or the error it raised (then `value` is None), and the
-    seconds it took on its worker (None when its workers kept dying under it)."""
+    """One run's end: its value and the seconds it took on its worker, or the error it
+    raised (`KilledWorker` when its workers kept dying under it; then both are None)."""
 
     name: str
     value: Any
