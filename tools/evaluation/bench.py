@@ -32,9 +32,14 @@ PAPER_ZONE = Zone((0.0, 10.0), (3.5, 3.5))
 GOAL = np.array([0.0, 20.0])
 
 
+def _p95(ordered: list[float]) -> float:
+    """The 95th percentile of sorted samples: the sample at or just past 95 % of them."""
+    return ordered[min(len(ordered) - 1, math.ceil(0.95 * len(ordered)) - 1)]
+
+
 def stats(samples_s: list[float]) -> dict:
     ms = sorted(x * 1e3 for x in samples_s)
-    p95 = ms[min(len(ms) - 1, math.ceil(0.95 * len(ms)) - 1)]
+    p95 = _p95(ms)
     return {"n": len(ms), "median_ms": round(statistics.median(ms), 3), "p95_ms": round(p95, 3),
             "min_ms": round(ms[0], 3), "max_ms": round(ms[-1], 3)}
 
@@ -370,7 +375,7 @@ def bench_study_workers() -> dict:
 def stats_s(samples_s: list[float]) -> dict:
     s = sorted(samples_s)
     return {"n": len(s), "median_s": round(statistics.median(s), 3),
-            "p95_s": round(s[min(len(s) - 1, math.ceil(0.95 * len(s)) - 1)], 3)}
+            "p95_s": round(_p95(s), 3)}
 
 
 def _import_study(*_) -> None:
@@ -423,8 +428,8 @@ def bench_study_cluster(runs: int = 16) -> dict:
     from ..studies import montecarlo
 
     cores = len(os.sched_getaffinity(0))
-    todo = [(i, montecarlo.CLASSES[i % len(montecarlo.CLASSES)],
-             montecarlo.draw(i, montecarlo.CLASSES[i % len(montecarlo.CLASSES)], 1)) for i in range(runs)]
+    classes = [montecarlo.CLASSES[i % len(montecarlo.CLASSES)] for i in range(runs)]
+    todo = [(i, cls, montecarlo.draw(i, cls, 1)) for i, cls in enumerate(classes)]
     out, figures, per_min, overhead, mean_run, busy = {}, {}, {}, {}, {}, {}
     phases: dict[int, list[tuple[float, list[float], list[float]]]] = {1: [], cores: []}
     for workers in (1, cores, 0, cores, 1):  # ABBA about the reference (0): the machine's drift cancels
