@@ -52,7 +52,11 @@ class EncounterLog:
     """Each moving obstacle's encounter with the vehicle, from the truth: the rules'
     situation when it first arose (colregs.classify on the true motions), when it first came
     into the sonar's sector and range and how near it was then, the closest point of
-    approach reached, when, and the side of the vehicle the other passed on there."""
+    approach reached, when, and the side of the vehicle the other passed on there. Standing on
+    (a vessel crossing from our port, rule 17), also how far the vehicle turned to port of
+    its course while that vessel was near on its port side (rule 17(c): not at all)."""
+
+    NEAR_M = 15.0  # a stand-on vehicle's turns count while the vessel is this near
 
     def __init__(self, vehicle_radius_m: float, view_half_angle_rad: float = math.radians(60.0),
                  view_range_m: float = 30.0):
@@ -72,9 +76,14 @@ class EncounterLog:
                 e = colregs.classify((x, y), heading_rad, own_v, (o.x_m, o.y_m), (o.vx_m_s, o.vy_m_s))
                 if e.situation:
                     row["situation"], row["situation_at_s"] = e.situation, round(t, 2)
+                    if e.situation == colregs.STAND_ON:
+                        row.update(course_deg=math.degrees(heading_rad), turned_to_port_deg=0.0)
             d = math.hypot(o.x_m - x, o.y_m - y)
             bearing = math.atan2(o.x_m - x, o.y_m - y) - heading_rad
             bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+            if "course_deg" in row and bearing < 0 and d < self.NEAR_M:
+                to_port = (row["course_deg"] - math.degrees(heading_rad) + 180.0) % 360.0 - 180.0
+                row["turned_to_port_deg"] = max(row["turned_to_port_deg"], to_port)
             if row["first_in_view_s"] is None and d <= self.view_range_m and abs(bearing) <= self.view_half_angle_rad:
                 row.update(first_in_view_s=round(t, 2), id_first_in_view_m=d - o.radius_m - self.vehicle_radius_m)
             if d < row["cpa_m"]:
@@ -83,5 +92,5 @@ class EncounterLog:
                            cpa_bearing_deg=round(math.degrees(bearing), 1))
 
     def summary(self) -> list[dict]:
-        return [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}
+        return [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items() if k != "course_deg"}
                 for _, row in sorted(self.rows.items()) if math.isfinite(row["cpa_m"])]

@@ -562,6 +562,8 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
     err = math.hypot(ev.position[0] - gx, ev.position[1] - gy)
     heading_26 = next((row[3] for row in ev.trace if row[0] >= 26.0), math.nan)
     est_err = math.dist(ev.estimate, ev.position) if ev.estimate is not None else None
+    path_m = sum(math.dist(a[1:3], b[1:3]) for a, b in zip(ev.trace, ev.trace[1:]))
+    straight_m = math.dist(sc.mission.start_m, sc.mission.goal_m)
     return {
         "outcome": outcome,
         "reached_goal": outcome == "arrived" and err <= sc.mission.waypoint_radius_m,
@@ -571,6 +573,9 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "final_position_m": [round(ev.position[0], 3), round(ev.position[1], 3)],
         "final_position_error_m": round(err, 3),
         "time_to_goal_s": round(ev.arrived_at_s, 2) if ev.arrived_at_s is not None else None,
+        # the way sailed (every 0.1 s), and against the straight line from start to goal
+        "path_length_m": round(path_m, 2),
+        "path_over_straight": round(path_m / straight_m, 3) if straight_m > 0 else None,
         "arrivals_undone": ev.arrivals_undone,
         "goal_unreachable_at_s": round(ev.unreachable_at_s, 2) if ev.unreachable_at_s is not None else None,
         "min_inoffensive_distance_m": round(ev.min_id_m, 3) if math.isfinite(ev.min_id_m) else None,
