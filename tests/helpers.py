@@ -1,6 +1,8 @@
 """What the tests share: buses for a shell fed directly, one example of every message, the
-real recordings beside the repository, free ports, and two network namespaces on one link."""
+real recordings beside the repository, free ports, two network namespaces on one link, and
+vessels crossing from our port."""
 
+import math
 import os
 import shutil
 import socket
@@ -14,6 +16,7 @@ import pytest
 
 from sonarnav.schemas import messages as m
 from sonarnav.services.shell.runtime import Bus
+from sonarnav.tools.running import scenario
 
 
 # --- buses: a shell's publications, kept or dropped -----------------------------------------
@@ -125,3 +128,29 @@ def linked(prefix: str, ip_a: str, ip_b: str):
     finally:
         sh("ip", "netns", "del", a, check=False)
         sh("ip", "netns", "del", b, check=False)
+
+
+# --- encounters: a vessel crossing from our port (COLREGs rule 17) --------------------------
+
+def crossing_from_port(speed_m_s, course_deg, ais, crossing_y_m=16.0, own_m_s=0.5):
+    """colregs-stand-on with the vessel at `speed_m_s` on `course_deg` (east is 90), placed to
+    be where we cross its track when we do (our 0.5 m/s at surge 50, after 4 s of getting
+    under way): a collision course."""
+    v = speed_m_s * np.array([math.sin(math.radians(course_deg)), math.cos(math.radians(course_deg))])
+    x, y = np.array([0.0, crossing_y_m]) - v * (crossing_y_m / own_m_s + 4.0)
+    text = scenario.builtin_text("colregs-stand-on")
+    text = text.replace("x_m = -13.0\ny_m = 16.0\n", f"x_m = {x:.3f}\ny_m = {y:.3f}\n")
+    text = text.replace("vx_m_s = 0.55\n", f"vx_m_s = {v[0]:.4f}\nvy_m_s = {v[1]:.4f}\n"
+                        + ("ais_mmsi = 235000123\n" if ais else ""))
+    return text
+
+
+def assert_stood_on(r):
+    """The targets of standing on: arrived, no collision, the path at most 1.5 straight
+    lines, and no turn to port for the vessel on our port side."""
+    assert r["reached_goal"] and not r["collided"], r["ended"]
+    (enc,) = r["encounters"]
+    assert enc["situation"] == "crossing_stand_on"
+    assert r["path_over_straight"] <= 1.5, r["path_over_straight"]
+    assert enc["turned_to_port_deg"] <= 5.0, enc
+    assert enc["cpa_id_m"] > 1.0, enc

@@ -16,6 +16,8 @@ from sonarnav.services.planner.way import abeam_step, plan_clear_of
 from sonarnav.services.planner.zones import Pose, Zone, inside_zone, swept_zones, swept_zones_clear_of
 from sonarnav.tools.running import inproc, scenario
 
+from helpers import assert_stood_on, crossing_from_port
+
 NORTH = 0.0
 OWN_V = (0.0, 0.8)  # the vehicle making 0.8 m/s north, at the origin
 
@@ -68,8 +70,7 @@ def _plan_side(zone_center, velocity_v, encounter, goal=(0.0, 25.0)):
     """A plan past a vessel's swept zone with the encounter's barrier: which side it passes."""
     zone = Zone(zone_center, (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
     zones = swept_zones_clear_of(zone, np.asarray(velocity_v), 10.0)
-    barrier = colregs.rule_barrier(zone_center, velocity_v, encounter)
-    barriers = [barrier] if barrier else []
+    barriers = colregs.rule_barriers(zone_center, velocity_v, encounter)
     p = plan(GEOM, PlannerState(), zones, Pose(0.0, 0.0, 0.0), np.array(goal), 1.3,
                   barriers=barriers)
     assert p.found
@@ -264,8 +265,8 @@ def test_an_overtaken_vessels_bow_is_barred_for_its_way_ahead():
     """The barrier runs along its course from it, `bow_m` long: a plan crosses its
     track beyond that, never nearer (in the MC study, the boat cut in 1 m ahead of it)."""
     e = colregs.Encounter(colregs.OVERTAKING, 1.0, 20.0, 0)
-    assert colregs.rule_barrier((0.0, 5.0), (0.0, 0.3), e) is None  # no length: no bar
-    (a, b) = colregs.rule_barrier((0.0, 5.0), (0.0, 0.3), e, bow_m=12.0)
+    assert colregs.rule_barriers((0.0, 5.0), (0.0, 0.3), e) == []  # no length: no bar
+    ((a, b),) = colregs.rule_barriers((0.0, 5.0), (0.0, 0.3), e, bow_m=12.0)
     assert a == (0.0, 5.0) and b == pytest.approx((0.0, 17.0))
     # a goal on its track within that is waited for beside it; beyond it, planned to across its bow
     zone = Zone((0.0, 5.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
@@ -337,3 +338,122 @@ def replace_centre(zone, centre):
     from dataclasses import replace
 
     return replace(zone, center_m=tuple(centre))
+
+
+HEAD_ON_E = colregs.Encounter(colregs.HEAD_ON, 0.5, 20.0, colregs.PORT)
+
+
+@pytest.mark.parametrize("previous, now, held", [
+    # turning to starboard for it takes it out of the head-on sector: still head-on
+    (HEAD_ON_E, colregs.Encounter(colregs.STAND_ON, 1.5, 15.0, 0, True, 0.4), colregs.HEAD_ON),
+    (HEAD_ON_E, colregs.Encounter(colregs.GIVE_WAY, 1.5, 15.0, colregs.PORT), colregs.HEAD_ON),
+    # given way to, it stays so when our turn brings it onto our bow
+    (colregs.Encounter(colregs.GIVE_WAY, 3.0, 20.0, colregs.PORT), colregs.Encounter(colregs.HEAD_ON, 3.0, 15.0, colregs.PORT),
+     colregs.GIVE_WAY),
+    # no risk any more: the encounter is over
+    (HEAD_ON_E, colregs.Encounter("", 12.0, 0.0, 0), ""),
+    (None, colregs.Encounter(colregs.STAND_ON, 1.5, 15.0, 0), colregs.STAND_ON),
+])
+def test_head_on_and_giving_way_hold_while_the_risk_lasts(previous, now, held):
+    e = colregs.carried_on(previous, now)
+    assert e.situation == held
+    assert (e.cpa_m, e.tcpa_s) == (now.cpa_m, now.tcpa_s)
+    assert not (held == colregs.HEAD_ON and e.acting)
+
+
+@pytest.mark.parametrize("vehicle_x, line_x", [
+    (0.0, -1.5),  # on its track: a line 1.5 m to our port
+    (-0.5, -2.0),  # half a metre to port of it: the same, from where we are
+    (3.0, 0.0),  # well to starboard of its track: the track itself
+])
+def test_head_on_bars_the_side_of_its_track_to_port_of_us(vehicle_x, line_x):
+    """A vessel 30 m ahead, coming south on x = 0; the vehicle at (vehicle_x, 0): besides the
+    bar across our port side at the vessel, a line along its course to past us."""
+    across, joint, line = colregs.rule_barriers((-vehicle_x, 30.0), (0.0, -1.0), HEAD_ON_E, length_m=60.0)
+    assert across[0] == pytest.approx((-vehicle_x, 30.0)) and across[1][0] < -50.0
+    assert line[0] == pytest.approx((line_x - vehicle_x, 30.0)) and line[1] == pytest.approx((line_x - vehicle_x, -30.0))
+    assert joint == (across[0], line[0])
+
+
+def test_on_a_head_on_vessels_track_the_plan_steps_to_starboard_of_it_for_a_goal_on_it():
+    """The goal on its track, 12 m ahead of a vessel 20 m off: its sweep covers the goal, and
+    the plan goes as near as it can, on our starboard side of the track, not its port."""
+    zone = Zone((0.2, 20.0), (2.5, 2.5), core_semi_axes_m=(1.3, 1.3))
+    v = np.array([0.0, -1.0])
+    zones = swept_zones_clear_of(zone, v, 10.0)
+
+    def end_of_approach(barriers):
+        p = plan(GEOM, PlannerState(), zones, Pose(0.0, 0.0, 0.0), np.array([0.0, 12.0]), 1.3,
+                 barriers=barriers, approach=True)
+        assert p.found and p.reason == m.APPROACH_BLOCKED
+        return path_points_m(GEOM, p)[-1]
+
+    across_only = colregs.rule_barriers((0.2, 20.0), v, HEAD_ON_E)[:1]
+    assert end_of_approach(across_only)[0] < 0.2 - 2.5  # the reference: to port of its track
+    assert end_of_approach(colregs.rule_barriers((0.2, 20.0), v, HEAD_ON_E))[0] > 0.2 + 2.5
+
+
+# Rule 17: a vessel crossing from our port is the give-way vessel; we stand on, then act.
+
+def test_standing_on_the_vehicle_acts_once_the_closest_approach_is_near_in_time():
+    far = classify((-20.0, 22.0), (0.8, 0.0))  # its CPA 25 s off: it may still give way
+    near = classify((-12.0, 14.0), (0.8, 0.0))  # 15 s off
+    assert (far.situation, far.acting) == (colregs.STAND_ON, False)
+    assert (near.situation, near.acting, near.way_m_s) == (colregs.STAND_ON, True, pytest.approx(0.8))
+    assert not classify((-12.0, 14.0), (0.8, 0.0), stand_on_act_s=10.0).acting
+    assert not classify((20.0, 20.0), (-0.8, 0.0)).acting  # giving way is another matter
+
+
+ACTING = colregs.Encounter(colregs.STAND_ON, 2.0, 12.0, 0, True, 0.8)
+
+
+@pytest.mark.parametrize("previous, now, going_on, acting", [
+    # stopped, the vessel crossing ahead is no risk to the vehicle at rest; going on, it would be
+    (ACTING, colregs.Encounter("", 11.0, 8.0, 0), colregs.Encounter(colregs.STAND_ON, 2.0, 9.0, 0, True, 0.8), True),
+    # going on would pass clear of it: the vehicle goes on
+    (ACTING, colregs.Encounter("", 11.0, 8.0, 0), colregs.Encounter("", 11.0, 8.0, 0), False),
+    # past our bow, it is on our starboard side: no longer ours to stand on for
+    (ACTING, colregs.Encounter("", 6.0, 0.0, 0), colregs.Encounter(colregs.GIVE_WAY, 3.0, 4.0, colregs.PORT), False),
+    # never acted: nothing to carry on
+    (None, colregs.Encounter("", 11.0, 8.0, 0), colregs.Encounter(colregs.STAND_ON, 2.0, 9.0, 0, True, 0.8), False),
+    (replace(ACTING, acting=False), colregs.Encounter("", 11.0, 8.0, 0),
+     colregs.Encounter(colregs.STAND_ON, 2.0, 9.0, 0, True, 0.8), False),
+])
+def test_acting_goes_on_while_going_on_would_meet_the_vessel(previous, now, going_on, acting):
+    e = colregs.still_acting(previous, now, going_on)
+    assert e.acting == acting
+    if acting:
+        assert (e.situation, e.way_m_s, e.cpa_m) == (colregs.STAND_ON, previous.way_m_s, now.cpa_m)
+    else:
+        assert e == now
+
+
+def test_acting_for_a_stand_on_vessel_bars_its_track_both_ahead_and_astern():
+    """Not across its bow, nor round its stern: for a vessel on our port that is a turn to
+    port (rule 17(c))."""
+    ((a, b),) = colregs.rule_barriers((-6.0, 12.0), (0.8, 0.0), ACTING, length_m=60.0)
+    assert a == pytest.approx((-66.0, 12.0)) and b == pytest.approx((54.0, 12.0))
+    assert colregs.rule_barriers((-6.0, 12.0), (0.8, 0.0), replace(ACTING, acting=False)) == []
+
+
+def test_the_built_in_stand_on_vessel_is_let_cross_ahead():
+    rows = []
+    run = inproc.run(scenario.load("colregs-stand-on"),
+                     taps={"sim/truth": lambda t: rows.append((t.y_m, t.x_m, t.obstacles[0].x_m))})
+    assert_stood_on(run.result)
+    y, x, other_x = next(r for r in rows if r[0] >= 16.0)  # where we cross its track, it is past
+    assert other_x > x + 2.0
+
+
+# Speeds and courses (east is square across our bow) whose collision course the sonar sees:
+# the bearing of a collision course stays as it is, and these stay inside the ±60° sector.
+# With AIS, also those that come from outside it.
+@pytest.mark.parametrize("speed_m_s, course_deg, ais", [
+    (0.3, 70, False), (0.3, 90, False), (0.3, 135, False), (0.55, 90, False), (0.55, 115, False),
+    (0.8, 115, False), (0.8, 135, False),
+    (0.3, 90, True), (0.55, 70, True), (0.8, 70, True), (0.8, 90, True), (1.2, 70, True), (1.2, 90, True),
+    (1.2, 115, True), (1.2, 135, True),
+])
+def test_a_vessel_crossing_from_port_is_stood_on_for_and_let_cross(speed_m_s, course_deg, ais):
+    sc = scenario.parse(crossing_from_port(speed_m_s, course_deg, ais), "crossing-from-port")
+    assert_stood_on(inproc.run(sc).result)

@@ -45,9 +45,14 @@ class ColregsParams:
     # a vessel's bow is crossed no nearer than its way in this long (and its zone): a boat that
     # crosses just ahead of a vessel it overtook, and holds there on its goal, is run down
     bow_clear_s: float = 30.0
+    # a stand-on vessel keeps its course and speed while the give-way one may still act, and
+    # acts once the closest approach is this near in time (rule 17(a)(ii)): at our speeds
+    # taking the way off then still leaves the crossing vessel room to pass ahead
+    stand_on_act_s: float = 20.0
 
     def __post_init__(self):
-        for name in ("min_vessel_speed_m_s", "risk_cpa_m", "risk_tcpa_s", "head_on_deg", "bow_clear_s"):
+        for name in ("min_vessel_speed_m_s", "risk_cpa_m", "risk_tcpa_s", "head_on_deg", "bow_clear_s",
+                     "stand_on_act_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must not be negative, not {getattr(self, name)}")
 
@@ -58,6 +63,8 @@ class Encounter:
     cpa_m: float  # distance between the centres at the closest point of approach
     tcpa_s: float  # time to it; 0 when it is past
     side: int  # PORT or STARBOARD: the side the rules ask the vessel to be passed on; 0: either
+    acting: bool = False  # standing on (STAND_ON), the vehicle now acts to avoid it (rule 17(a)(ii))
+    way_m_s: float = 0.0  # acting: the vehicle's speed when it began to (its way, once it goes on)
 
 
 def speeds_against_scene(velocities) -> np.ndarray:
@@ -117,13 +124,13 @@ def classify(own_position, own_heading_rad: float, own_velocity, other_position,
     rel_p = np.asarray(other_position, float) - np.asarray(own_position, float)
     other_v = np.asarray(other_velocity, float)
     cpa, tcpa = closest_approach(rel_p, other_v - np.asarray(own_velocity, float))
+    own_course = math.degrees(own_heading_rad)
+    relative_bearing = _wrap_deg(_bearing_deg(rel_p) - own_course)  # of it from our bow
     none = Encounter("", cpa, tcpa, 0)
     if not params.enabled or float(np.hypot(*other_v)) < params.min_vessel_speed_m_s:
         return none
     if cpa > params.risk_cpa_m or tcpa <= 0.0 or tcpa > params.risk_tcpa_s:
         return none
-    own_course = math.degrees(own_heading_rad)
-    relative_bearing = _wrap_deg(_bearing_deg(rel_p) - own_course)  # of it from our bow
     course_difference = _wrap_deg(_bearing_deg(other_v) - own_course)
     # where we are as seen from it, from its bow: abaft its beam by more than 22.5 degrees
     # is the overtaking sector (rule 13)
@@ -135,17 +142,28 @@ def classify(own_position, own_heading_rad: float, own_velocity, other_position,
     if 0.0 < relative_bearing <= 112.5:
         return Encounter(GIVE_WAY, cpa, tcpa, PORT)
     if -112.5 <= relative_bearing < 0.0:
-        return Encounter(STAND_ON, cpa, tcpa, 0)
+        acting = tcpa <= params.stand_on_act_s
+        return Encounter(STAND_ON, cpa, tcpa, 0, acting, float(np.hypot(*own_velocity)) if acting else 0.0)
     return none
 
 
 def carried_on(previous: Encounter | None, now: Encounter, clear_m: float = math.inf) -> Encounter:
-    """The encounter with a vessel this ping, given last ping's: an overtaking vessel stays
-    the overtaking one until past and clear, whatever the bearing does as it draws abeam
-    (rule 13(d); re-judged abeam as crossing, the boat overtaking a slow vessel stopped to give
-    way to it, and it was run down on its goal later). Past and clear: no risk of collision
-    ahead, and, once the closest approach is past, farther than `clear_m` (drawing ahead
-    abeam of it is no risk by the CPA, but crossing its bow from there is)."""
+    """The encounter with a vessel this ping, given last ping's.
+
+    An overtaking vessel stays the overtaking one until past and clear, whatever the bearing
+    does as it draws abeam (rule 13(d); re-judged abeam as crossing, the boat overtaking a slow
+    vessel stopped to give way to it, and it was run down on its goal later). Past and clear:
+    no risk of collision ahead, and, once the closest approach is past, farther than
+    `clear_m` (drawing ahead abeam of it is no risk by the CPA, but crossing its bow from
+    there is).
+
+    A vessel met head-on, or given way to, stays so while there is a risk of collision: the
+    vehicle's own turn to starboard for it takes it out of the head-on sector, or onto our
+    bow, and judged again it would be a vessel to stand on for, or crossing, whose barriers
+    ask for the other side (the plan went from one side to the other, ping by ping, and was
+    run down)."""
+    if previous is not None and previous.situation in (HEAD_ON, GIVE_WAY) and now.situation not in ("", previous.situation):
+        return Encounter(previous.situation, now.cpa_m, now.tcpa_s, previous.side)
     if previous is None or previous.situation != OVERTAKING or now.situation == OVERTAKING:
         return now
     if now.situation or (now.tcpa_s <= 0.0 and now.cpa_m < clear_m):
@@ -153,22 +171,46 @@ def carried_on(previous: Encounter | None, now: Encounter, clear_m: float = math
     return now
 
 
-def rule_barrier(zone_center_v, velocity_v, encounter: Encounter, length_m: float = 60.0,
-                 bow_m: float = 0.0):
-    """A vehicle-frame segment that a plan obeying `encounter` must not cross, or None.
+def still_acting(previous: Encounter | None, now: Encounter, going_on: Encounter) -> Encounter:
+    """The encounter with a vessel that the vehicle, standing on, acted for last ping: it goes
+    on acting while going on at its former way (`going_on`: the encounter judged with the
+    vehicle at `previous.way_m_s` on its heading) would still be a risk from our port side.
+    With the way off, a vessel crossing ahead is no risk to the stopped vehicle, and one
+    that has opened from it may not be; neither is past and clear of its way."""
+    if previous is None or not previous.acting or going_on.situation != STAND_ON:
+        return now
+    return Encounter(STAND_ON, now.cpa_m, now.tcpa_s, 0, True, previous.way_m_s)
+
+
+def rule_barriers(zone_center_v, velocity_v, encounter: Encounter, length_m: float = 60.0,
+                  bow_m: float = 0.0, start_clear_m: float = 1.5) -> list:
+    """The vehicle-frame segments that a plan obeying `encounter` must not cross.
 
     Head-on: from the other vessel out across our port side, square to the line of sight
-    (passing it to starboard of it is then the only way). Giving way: along its course ahead
-    of it, so that no path crosses its bow. Any other: the same, `bow_m` long (beyond it, its
-    bow is crossed clear ahead of it; a goal nearer on its course is waited for beside it,
-    until it has gone by); none when `bow_m` is 0."""
+    (passing it to starboard of it is then the only way), and a line along its course, from
+    abeam of it to past us: its track, or, for a vehicle on it or to port of it, a parallel
+    `start_clear_m` to port of the vehicle. The plan keeps to starboard of its track, or
+    steps to starboard now, where the vessel comes last: a vehicle half a metre to port of
+    the track, waiting there for a goal on it that the vessel's sweep covered, crossed the
+    vessel's bow too late and was run down. Giving way: along its course ahead of it, so
+    that no path crosses its bow.
+    Acting as the stand-on vessel: along its course ahead of it and astern, so that the plan
+    neither crosses its bow nor turns to port for it (then the way taken off, and the plan
+    astern of it once it has crossed). Any other: the same as giving way, `bow_m` long
+    (beyond it, its bow is crossed clear ahead of it; a goal nearer on its course is waited
+    for beside it, until it has gone by); none when `bow_m` is 0."""
     c = np.asarray(zone_center_v, float)
+    v = np.asarray(velocity_v, float)
+    course = v / max(float(np.hypot(*v)), 1e-6)
     if encounter.situation == HEAD_ON:
         t = c / max(float(np.hypot(*c)), 1e-6)
         port = np.array([-t[1], t[0]])
-        return (tuple(c), tuple(c + port * length_m))
+        to_port = np.array([course[1], -course[0]])  # square to its course, towards our port side
+        offset = max(0.0, float(-c @ to_port) + start_clear_m)  # from its track to the line, to port
+        start = c + to_port * offset
+        return [(tuple(c), tuple(c + port * length_m)), (tuple(c), tuple(start)),
+                (tuple(start), tuple(start + course * length_m))]
+    if encounter.acting:  # nor astern of it: that is a turn to port for a vessel on our port (rule 17(c))
+        return [(tuple(c - course * length_m), tuple(c + course * length_m))]
     ahead = length_m if encounter.situation == GIVE_WAY else bow_m
-    if ahead <= 0:
-        return None
-    v = np.asarray(velocity_v, float)
-    return (tuple(c), tuple(c + v / max(float(np.hypot(*v)), 1e-6) * ahead))
+    return [(tuple(c), tuple(c + course * ahead))] if ahead > 0 else []

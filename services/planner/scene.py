@@ -54,7 +54,9 @@ class Picture:
     way_zones: list = field(default_factory=list)
     way_sides: list = field(default_factory=list)
     way_stay_sides: list = field(default_factory=list)  # the other vessels in whose way it is
-    give_way: list = field(default_factory=list)  # (centre, velocity, zone radius) of each vessel we give way to
+    # (centre, velocity, zone radius) of each vessel the vehicle may take the way off for: one it
+    # gives way to, or one it stands on for that has not acted (rule 17(a)(ii))
+    give_way: list = field(default_factory=list)
     unconfirmed: int = 0  # detections not avoided: not yet persistent, and not close
 
     @property
@@ -89,7 +91,12 @@ def judge(tracker: Tracker, previous: Scene, pose: Pose, own_velocity_w: np.ndar
         if vessel and scene.moving(tracker, t, params) and t.persistent:
             now = colregs.classify(pose.position, pose.heading_rad, own_velocity_w, t.position, t.velocity,
                                    params.colregs)
-            scene.encounters[t.id] = colregs.carried_on(previous.encounters.get(t.id), now, bow_clear_m(t, params))
+            before = previous.encounters.get(t.id)
+            if before is not None and before.acting:
+                way_on = before.way_m_s * np.array([math.sin(pose.heading_rad), math.cos(pose.heading_rad)])
+                now = colregs.still_acting(before, now, colregs.classify(
+                    pose.position, pose.heading_rad, way_on, t.position, t.velocity, params.colregs))
+            scene.encounters[t.id] = colregs.carried_on(before, now, bow_clear_m(t, params))
     return scene
 
 
@@ -149,22 +156,25 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         out.moving.append(False)
         return
     velocity_v = world_to_vehicle(track.velocity, np.zeros(2), pose.heading_rad)
-    swept = swept_zones_clear_of(zone, velocity_v, params.horizon_s)
+    encounter = scene.encounters.get(track.id)
+    # standing on, course and speed are kept while the give-way vessel may still act (rule
+    # 17(a)(i)): the plan keeps clear of where it is, not of where it is going (going round the
+    # front of its way, the vehicle would chase it)
+    keeping_on = encounter is not None and encounter.situation == colregs.STAND_ON and not encounter.acting
+    swept = [zone] if keeping_on else swept_zones_clear_of(zone, velocity_v, params.horizon_s)
     out.zones.extend(swept)
     out.ids.extend([track.id] + [None] * (len(swept) - 1))
     out.moving.extend([True] * len(swept))
-    encounter = scene.encounters.get(track.id)
     if encounter is not None:
         # the bow's barrier: for a vessel we overtake, and for any other near one whose motion
         # is its own report (a sonar track's motion may be the estimate's drift, and a barrier
-        # across the way of a static quay's piece would hold the vehicle off its goal)
-        ruled = encounter.situation == colregs.OVERTAKING or (bool(track.mmsi) and (
+        # across the way of a static quay's piece would hold the vehicle off its goal); not for
+        # one we stand on for while it may still act (going round its bow, we would chase it)
+        ruled = encounter.situation == colregs.OVERTAKING or (bool(track.mmsi) and not keeping_on and (
             encounter.situation or float(np.hypot(*zone.center_m)) < params.colregs.risk_cpa_m))
-        barrier = colregs.rule_barrier(zone.center_m, velocity_v, encounter,
-                                       bow_m=bow_clear_m(track, params) if ruled else 0.0)
-        if barrier is not None:
-            out.barriers.append(barrier)
-        if encounter.situation == colregs.GIVE_WAY:
+        out.barriers.extend(colregs.rule_barriers(zone.center_m, velocity_v, encounter,
+                                                  bow_m=bow_clear_m(track, params) if ruled else 0.0))
+        if encounter.situation == colregs.GIVE_WAY or encounter.acting:
             out.give_way.append((np.asarray(zone.center_m, float), velocity_v, max(zone.semi_axes_m)))
         closing = encounter.tcpa_s > 0
     elif track.mmsi:  # too slow for the rules, but coming on all the same by its own report

@@ -95,7 +95,7 @@ def plan_with_commitment(geometry: FanGeometry, state: PlannerState, zones: list
     the side the last plan passed it on. Returns the plan, the commitments after it, and what
     happened: "" (no conflict), "kept" (the side held) or "switched" (held no longer: the old
     side got too long or closed). With `hysteresis` 0 this is `plan` itself. `barriers` (the
-    rules of the road's, see colregs.rule_barrier) bar every plan made here."""
+    rules of the road's, see colregs.rule_barriers) bar every plan made here."""
     if hysteresis <= 0:
         return plan(geometry, state, zones, pose, goal_world, spacing_m, barriers=barriers, **options), \
             commitments, ""

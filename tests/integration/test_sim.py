@@ -7,10 +7,12 @@ import math
 import subprocess
 import sys
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
 from conftest import child_env, unclean_stops
+from helpers import assert_stood_on, crossing_from_port
 
 pytestmark = pytest.mark.integration
 
@@ -152,6 +154,24 @@ def test_crossing_vessel_is_given_way_astern_over_zenoh(tmp_path):
     assert not unclean_stops(out, r), unclean_stops(out, r)
 
 
+@pytest.mark.parametrize("variant", ["built-in", "ais-1.2-90"])
+def test_a_vessel_crossing_from_port_is_stood_on_for_over_zenoh(tmp_path, variant):
+    """COLREGs rule 17 with every service its own process: colregs-stand-on, and a vessel at
+    1.2 m/s square across our bow from outside the sonar's sector, reporting itself by AIS.
+    We stand on, take the way off and let it cross, never turn to port for it, and arrive."""
+    name = "colregs-stand-on"
+    if variant != "built-in":
+        name = str(tmp_path / "crossing-from-port.toml")
+        Path(name).write_text(crossing_from_port(1.2, 90, ais=True))
+    out = tmp_path / "stand-on"
+    proc = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "sim", name, "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, timeout=300, env=child_env(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads((out / "result.json").read_text())
+    assert_stood_on(r)
+    assert not unclean_stops(out, r), unclean_stops(out, r)
+
+
 def test_realistic_sonar_scenario_over_zenoh(tmp_path):
     """harbour-shallow, each service its own process: the realistic sonar (seabed, shadows,
     speckle, ghosts), the adaptive segmentation, the tracker and the velocity-aware planner
@@ -210,7 +230,6 @@ def test_harbour_quay_over_zenoh(tmp_path):
 
 def _children(pid):
     """The PIDs of the processes `pid` started (the router and the services)."""
-    from pathlib import Path
     found = []
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
@@ -223,7 +242,6 @@ def _children(pid):
 
 
 def _alive(pid):
-    from pathlib import Path
     try:
         return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
