@@ -152,5 +152,5 @@ def assert_stood_on(r):
     (enc,) = r["encounters"]
     assert enc["situation"] == "crossing_stand_on"
     assert r["path_over_straight"] <= 1.5, r["path_over_straight"]
-    assert enc["turned_to_port_deg"] <= 5.0, enc
+    assert enc["turned_to_port_deg"] <= 5.0 and enc["penalties"] == [], enc
     assert enc["cpa_id_m"] > 1.0, enc

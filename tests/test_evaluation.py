@@ -27,3 +27,64 @@ def test_eq12_predicts_the_chord_between_waypoints_on_the_protection_circle(r_pr
 
 def test_eq12_outside_branch():
     assert inoffensive_distance_eq12(3.5, 1.3, 0.5, 0.5, x_m=5.0) == pytest.approx(4.0)
+
+
+# The road test's scoring of an encounter (EncounterLog): a vessel met head-on, given way to
+# or stood on for, the vehicle's turns while the range closes and the vessel is where its
+# rule puts it.
+
+class _Vessel:
+    def __init__(self, x, y, vx, vy, radius=0.8):
+        self.x_m, self.y_m, self.vx_m_s, self.vy_m_s, self.radius_m = x, y, vx, vy, radius
+
+
+def _encounter(start_xy, velocity, headings_deg, speed=0.8, dt=0.5):
+    """The vehicle from the origin north at `speed` (or a speed for each step), its heading at
+    each step from `headings_deg`; the vessel from `start_xy` at `velocity`."""
+    from sonarnav.services.shared.evaluation import EncounterLog
+    log, x, y = EncounterLog(0.5), 0.0, 0.0
+    speeds = speed if isinstance(speed, list) else [speed] * len(headings_deg)
+    for k, (h, speed) in enumerate(zip(headings_deg, speeds)):
+        t = k * dt
+        o = _Vessel(start_xy[0] + velocity[0] * t, start_xy[1] + velocity[1] * t, *velocity)
+        log.update(t, x, y, math.radians(h), speed, [o])
+        x, y = x + speed * dt * math.sin(math.radians(h)), y + speed * dt * math.cos(math.radians(h))
+    (row,) = log.summary()
+    return row
+
+
+@pytest.mark.parametrize("start, velocity, turn_deg, situation, penalised", [
+    ((0.5, 30.0), (0.0, -1.0), 40.0, "head_on", False),  # to starboard for a head-on vessel
+    ((0.5, 30.0), (0.0, -1.0), -40.0, "head_on", True),  # to port: rule 14
+    ((20.0, 20.0), (-0.8, 0.0), 40.0, "crossing_give_way", False),
+    ((20.0, 20.0), (-0.8, 0.0), -40.0, "crossing_give_way", True),  # across its bow: rule 15
+    ((-20.0, 20.0), (0.8, 0.0), 0.0, "crossing_stand_on", False),  # course kept
+    ((-20.0, 20.0), (0.8, 0.0), -40.0, "crossing_stand_on", True),  # rule 17(c)
+    ((-20.0, 20.0), (0.8, 0.0), -12.0, "crossing_stand_on", False),  # within the weave of a plan
+])
+def test_an_encounter_is_penalised_for_a_turn_to_port_the_rules_forbid(start, velocity, turn_deg, situation,
+                                                                        penalised):
+    headings = [0.0] * 10 + [turn_deg] * 30  # the turn 5 s in, while the range still closes
+    row = _encounter(start, velocity, headings)
+    assert row["situation"] == situation
+    assert bool(row["penalties"]) == penalised, row
+    if turn_deg < 0:
+        assert row["turned_to_port_deg"] == pytest.approx(-turn_deg)
+    if abs(turn_deg) >= 30.0:
+        assert row["action_range_m"] is not None and row["action_range_m"] < math.hypot(*start)
+
+
+def test_turning_back_to_the_goal_once_a_vessel_has_crossed_is_no_penalty():
+    """Given way to astern: once it is on our port side, the vehicle turning back to port for
+    its goal is not a turn across its bow."""
+    row = _encounter((12.0, 12.0), (-0.8, 0.0), [0.0] * 4 + [40.0] * 24 + [-30.0] * 20)
+    assert row["situation"] == "crossing_give_way" and row["penalties"] == [], row
+
+
+def test_the_way_taken_off_is_an_action_but_starting_from_rest_is_not():
+    stopped = _encounter((-20.0, 20.0), (0.8, 0.0), [0.0] * 40, speed=[0.8] * 10 + [0.0] * 30)
+    assert stopped["situation"] == "crossing_stand_on" and stopped["took_way_off"]
+    assert 10.0 < stopped["action_range_m"] < math.hypot(20.0, 20.0) and stopped["penalties"] == []
+    at_rest = _encounter((-16.0, 12.0), (0.8, -0.6), [0.0] * 30, speed=0.0)  # it comes at the resting vehicle
+    assert at_rest["situation"] == "crossing_stand_on"
+    assert not at_rest["took_way_off"] and at_rest["action_range_m"] is None

@@ -52,11 +52,23 @@ class EncounterLog:
     """Each moving obstacle's encounter with the vehicle, from the truth: the rules'
     situation when it first arose (colregs.classify on the true motions), when it first came
     into the sonar's sector and range and how near it was then, the closest point of
-    approach reached, when, and the side of the vehicle the other passed on there. Standing on
-    (a vessel crossing from our port, rule 17), also how far the vehicle turned to port of
-    its course while that vessel was near on its port side (rule 17(c): not at all)."""
+    approach reached, when, and the side of the vehicle the other passed on there.
 
-    NEAR_M = 15.0  # a stand-on vehicle's turns count while the vessel is this near
+    Scored as the COLREG road tests score an encounter (Woerner et al.; NTNU 2023), from the
+    situation's start while the range closes and the vessel is where its rule puts it (ahead
+    of our beam; for one given way to, on our starboard side; standing on, on our port):
+    how far the vehicle turned to port and to starboard of its course then, whether it took
+    its way off, the range at which its action became readily apparent (a turn of 30°, or the
+    way off), and the rules' penalties: a turn to port of more than 15° for a vessel met
+    head-on or given way to (rules 14 and 15 ask for starboard), or, standing on, for a
+    vessel on our port side (rule 17(c)). Turning back to the goal once the vessel is abeam,
+    or has crossed, is no penalty."""
+
+    APPARENT_TURN_DEG = 30.0  # NTNU's "readily apparent" change of course
+    # a turn to port beyond this is one: half a readily apparent turn, and beyond the plan's
+    # weave (giving way to colregs-crossing, the heading swings 12° to port and back)
+    PORT_TURN_DEG = 15.0
+    STOPPED_M_S = 0.1
 
     def __init__(self, vehicle_radius_m: float, view_half_angle_rad: float = math.radians(60.0),
                  view_range_m: float = 30.0):
@@ -64,6 +76,9 @@ class EncounterLog:
         self.view_half_angle_rad = view_half_angle_rad
         self.view_range_m = view_range_m
         self.rows: dict[int, dict] = {}
+        self._course: dict[int, float] = {}  # heading when the situation arose (deg)
+        self._range: dict[int, float] = {}  # at the last update
+        self._under_way: set[int] = set()  # the vehicle made way during the encounter
 
     def update(self, t: float, x: float, y: float, heading_rad: float, surge_m_s: float, obstacles) -> None:
         own_v = (surge_m_s * math.sin(heading_rad), surge_m_s * math.cos(heading_rad))
@@ -75,15 +90,16 @@ class EncounterLog:
             if not row["situation"]:
                 e = colregs.classify((x, y), heading_rad, own_v, (o.x_m, o.y_m), (o.vx_m_s, o.vy_m_s))
                 if e.situation:
-                    row["situation"], row["situation_at_s"] = e.situation, round(t, 2)
-                    if e.situation == colregs.STAND_ON:
-                        row.update(course_deg=math.degrees(heading_rad), turned_to_port_deg=0.0)
+                    row.update(situation=e.situation, situation_at_s=round(t, 2), turned_to_port_deg=0.0,
+                               turned_to_starboard_deg=0.0, took_way_off=False, action_range_m=None)
+                    self._course[i] = math.degrees(heading_rad)
             d = math.hypot(o.x_m - x, o.y_m - y)
             bearing = math.atan2(o.x_m - x, o.y_m - y) - heading_rad
             bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
-            if "course_deg" in row and bearing < 0 and d < self.NEAR_M:
-                to_port = (row["course_deg"] - math.degrees(heading_rad) + 180.0) % 360.0 - 180.0
-                row["turned_to_port_deg"] = max(row["turned_to_port_deg"], to_port)
+            closing = d < self._range.get(i, math.inf)
+            self._range[i] = d
+            if i in self._course and closing and self._in_its_sector(row["situation"], math.degrees(bearing)):
+                self._score_action(i, row, self._course[i], math.degrees(heading_rad), surge_m_s, d)
             if row["first_in_view_s"] is None and d <= self.view_range_m and abs(bearing) <= self.view_half_angle_rad:
                 row.update(first_in_view_s=round(t, 2), id_first_in_view_m=d - o.radius_m - self.vehicle_radius_m)
             if d < row["cpa_m"]:
@@ -91,6 +107,36 @@ class EncounterLog:
                            passed_on="starboard" if bearing > 0 else "port",
                            cpa_bearing_deg=round(math.degrees(bearing), 1))
 
+    @staticmethod
+    def _in_its_sector(situation: str, bearing_deg: float) -> bool:
+        if situation == colregs.GIVE_WAY:
+            return 0.0 < bearing_deg <= 112.5
+        if situation == colregs.STAND_ON:
+            return -112.5 <= bearing_deg < 0.0
+        return abs(bearing_deg) < 90.0
+
+    def _score_action(self, i: int, row: dict, course_deg: float, heading_deg: float, speed_m_s: float,
+                      range_m: float) -> None:
+        to_starboard = (heading_deg - course_deg + 180.0) % 360.0 - 180.0
+        row["turned_to_port_deg"] = max(row["turned_to_port_deg"], -to_starboard)
+        row["turned_to_starboard_deg"] = max(row["turned_to_starboard_deg"], to_starboard)
+        if speed_m_s >= 2 * self.STOPPED_M_S:
+            self._under_way.add(i)
+        stopped = i in self._under_way and speed_m_s < self.STOPPED_M_S  # not the start, from rest
+        row["took_way_off"] = row["took_way_off"] or stopped
+        if row["action_range_m"] is None and (abs(to_starboard) >= self.APPARENT_TURN_DEG or stopped):
+            row["action_range_m"] = range_m
+
+    @classmethod
+    def penalties(cls, row: dict) -> list[str]:
+        """The rules an encounter's row broke (see the class)."""
+        if row["situation"] in (colregs.HEAD_ON, colregs.GIVE_WAY, colregs.STAND_ON) \
+                and row["turned_to_port_deg"] > cls.PORT_TURN_DEG:
+            rule = {colregs.HEAD_ON: "14", colregs.GIVE_WAY: "15", colregs.STAND_ON: "17c"}[row["situation"]]
+            return [f"rule {rule}: turned {row['turned_to_port_deg']:.0f} deg to port"]
+        return []
+
     def summary(self) -> list[dict]:
-        return [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items() if k != "course_deg"}
+        return [{**{k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()},
+                 **({"penalties": self.penalties(row)} if row["situation"] else {})}
                 for _, row in sorted(self.rows.items()) if math.isfinite(row["cpa_m"])]

@@ -134,7 +134,10 @@ def run_one(args: tuple[int, str, Scenario]) -> dict:
             "gps_noise_m": sc.sensors.gps_noise_m, "obstacles": len(sc.obstacles), "ended": r["ended"],
             "scenario": scenario_file(sc),
             # a vessel first in the sonar's sector this near: how much warning the sonar gave
-            "vessel_first_seen_id_m": next((e["id_first_in_view_m"] for e in r["encounters"]), None)}
+            "vessel_first_seen_id_m": next((e["id_first_in_view_m"] for e in r["encounters"]), None),
+            # the rules' situations met, and the penalties the road test's scoring gives them
+            "encounters": [e["situation"] for e in r["encounters"] if e["situation"]],
+            "rule_penalties": [p for e in r["encounters"] for p in e.get("penalties", [])]}
 
 
 def scenario_file(sc: Scenario) -> str:
@@ -179,6 +182,9 @@ def summarise(rows: list[dict]) -> dict[str, dict]:
             "final_error_median_m": _pct([r["final_error_m"] for r in reach if r["reached_goal"]], 50),
             "final_error_p95_m": _pct([r["final_error_m"] for r in reach if r["reached_goal"]], 95),
             "time_over_straight_median": _pct([r["time_over_straight"] for r in reach], 50),
+            # runs that met a vessel under the rules, and those of them the road test penalises
+            "rule_encounters": sum(bool(r.get("encounters")) for r in rs),
+            "rule_penalised": sum(bool(r.get("rule_penalties")) for r in rs),
         }
     return out
 
@@ -189,6 +195,12 @@ def _f(v, digits=2):
     if isinstance(v, float):
         return f"{v:.{digits}f}"
     return str(v)
+
+
+def _penalised(s: dict) -> str:
+    if not s.get("rule_encounters"):
+        return "–"
+    return f"{s['rule_penalised']} of {s['rule_encounters']}"
 
 
 def _first_seen(row: dict) -> str:
@@ -225,15 +237,16 @@ def report(rows: list[dict], summary: dict, args: dict, run_core_s: float, plots
                                                    if args.get("ais", True) else
                                                    "the vessels carry no AIS: the sonar alone finds them."), "",
              *verdict, "",
-             "| class | runs | collisions | arrival | unreachable reported | min ID min / p5 / median (m) | final error median / p95 (m) | time / straight-line |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| class | runs | collisions | arrival | unreachable reported | min ID min / p5 / median (m) | final error median / p95 (m) | time / straight-line | rule penalties |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for cls, s in summary.items():
         lines.append(f"| {cls} | {s['runs']} | {s['collisions']} | "
                      f"{_f(s['arrival'] * 100 if s['arrival'] is not None else None, 1)}{' %' if s['arrival'] is not None else ''} | "
                      f"{_f(s['unreachable_reported'] * 100 if s['unreachable_reported'] is not None else None, 0)}"
                      f"{' %' if s['unreachable_reported'] is not None else ''} | "
                      f"{_f(s['min_id_min_m'])} / {_f(s['min_id_p5_m'])} / {_f(s['min_id_median_m'])} | "
-                     f"{_f(s['final_error_median_m'])} / {_f(s['final_error_p95_m'])} | {_f(s['time_over_straight_median'])} |")
+                     f"{_f(s['final_error_median_m'])} / {_f(s['final_error_p95_m'])} | {_f(s['time_over_straight_median'])} | "
+                     f"{_penalised(s)} |")
     failed = [r for r in rows if not r["success"]]
     lines += ["", f"## Runs that failed ({len(failed)})", ""]
     if failed:
@@ -251,7 +264,10 @@ def report(rows: list[dict], summary: dict, args: dict, run_core_s: float, plots
         "", "Columns: `min ID` the minimum inoffensive distance (eq. 12, from the truth: below 0 is a collision); "
         "`final error` the distance from the goal at the end of the runs that arrived; `time / straight-line` the "
         "time to the goal over the straight distance at the commanded speed; `unreachable reported` the share of "
-        "ring runs that ended by declaring the goal unreachable.", ""]
+        "ring runs that ended by declaring the goal unreachable; `rule penalties` of the runs that met a vessel under "
+        "the rules (head-on, crossing, overtaking), those the COLREG road test's scoring penalises: a turn to port of "
+        "more than 15° for a vessel met head-on, given way to, or stood on for on our port side (rules 14, 15, 17(c); "
+        "each run's `rule_penalties` in runs.json says which).", ""]
     return "\n".join(lines)
 
 
@@ -328,7 +344,8 @@ def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] =
     with open(out / "runs.csv", "w", newline="") as f:
         w = csv.DictWriter(f, list(rows[0]))
         w.writeheader()
-        w.writerows(rows)
+        # a list in a cell: its items joined by "; " (an empty cell for none)
+        w.writerows({k: "; ".join(v) if isinstance(v, list) else v for k, v in r.items()} for r in rows)
     pngs = plots(rows, out)
     core_s = sum(stream.wall_s[r["run"]] for r in rows)
     (out / "report.md").write_text(report(rows, summary, {"seed": seed, "classes": classes, "ais": ais, "base": base},
