@@ -77,6 +77,16 @@ def _plan_side(zone_center, velocity_v, encounter, goal=(0.0, 25.0)):
     return passing_side(path_points_m(GEOM, p), np.array(zone_center), 4.0), p
 
 
+def test_giving_ways_barrier_runs_out_of_the_view_beyond_abeam_of_us():
+    """Ending 60 m from a vessel 34 m off on our starboard bow, the bar ended inside the view,
+    and a plan went round its far end at the sector's edge: across the vessel's bow, with a
+    45-degree turn to port (Monte Carlo run 5)."""
+    e = colregs.Encounter(colregs.GIVE_WAY, 3.0, 25.0, colregs.PORT)
+    ((a, b),) = colregs.rule_barriers((33.8, 13.8), (-1.37, 0.0), e, length_m=60.0)
+    assert a == pytest.approx((33.8, 13.8))
+    assert b[1] == pytest.approx(13.8) and math.hypot(*b) > 2 * GEOM.max_range_m
+
+
 def test_head_on_is_passed_port_to_port_where_the_shortest_way_is_starboard_to_starboard():
     e = colregs.Encounter(colregs.HEAD_ON, 0.6, 10.0, colregs.PORT)
     free, _ = _plan_side((0.8, 15.0), (0.0, -1.0), colregs.Encounter("", 0.8, 10.0, 0))
@@ -432,7 +442,8 @@ def test_acting_for_a_stand_on_vessel_bars_its_track_both_ahead_and_astern():
     """Not across its bow, nor round its stern: for a vessel on our port that is a turn to
     port (rule 17(c))."""
     ((a, b),) = colregs.rule_barriers((-6.0, 12.0), (0.8, 0.0), ACTING, length_m=60.0)
-    assert a == pytest.approx((-66.0, 12.0)) and b == pytest.approx((54.0, 12.0))
+    beyond = 60.0 + math.hypot(6.0, 12.0)  # 60 m beyond abeam of us, out of the view, either way
+    assert a == pytest.approx((-6.0 - beyond, 12.0)) and b == pytest.approx((-6.0 + beyond, 12.0))
     assert colregs.rule_barriers((-6.0, 12.0), (0.8, 0.0), replace(ACTING, acting=False)) == []
 
 

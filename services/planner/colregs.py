@@ -192,8 +192,8 @@ def rule_barriers(zone_center_v, velocity_v, encounter: Encounter, length_m: flo
     `start_clear_m` to port of the vehicle. The plan keeps to starboard of its track, or
     steps to starboard now, where the vessel comes last: a vehicle half a metre to port of
     the track, waiting there for a goal on it that the vessel's sweep covered, crossed the
-    vessel's bow too late and was run down. Giving way: along its course ahead of it, so
-    that no path crosses its bow.
+    vessel's bow too late and was run down. Giving way: along its course ahead of it, to
+    `length_m` beyond abeam of us, so that no path crosses its bow.
     Acting as the stand-on vessel: along its course ahead of it and astern, so that the plan
     neither crosses its bow nor turns to port for it (then the way taken off, and the plan
     astern of it once it has crossed). Any other: the same as giving way, `bow_m` long
@@ -210,7 +210,10 @@ def rule_barriers(zone_center_v, velocity_v, encounter: Encounter, length_m: flo
         start = c + to_port * offset
         return [(tuple(c), tuple(c + port * length_m)), (tuple(c), tuple(start)),
                 (tuple(start), tuple(start + course * length_m))]
+    # giving way or acting, the line runs `length_m` beyond abeam of us, out of the view: a plan
+    # round its far end, at the sector's edge, passed the vessel's bow with a turn to port
+    beyond_m = length_m + float(np.hypot(*c))
     if encounter.acting:  # nor astern of it: that is a turn to port for a vessel on our port (rule 17(c))
-        return [(tuple(c - course * length_m), tuple(c + course * length_m))]
-    ahead = length_m if encounter.situation == GIVE_WAY else bow_m
+        return [(tuple(c - course * beyond_m), tuple(c + course * beyond_m))]
+    ahead = beyond_m if encounter.situation == GIVE_WAY else bow_m
     return [(tuple(c), tuple(c + course * ahead))] if ahead > 0 else []
