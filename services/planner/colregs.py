@@ -29,6 +29,9 @@ GIVE_WAY = "crossing_give_way"  # the other vessel crosses from our starboard
 STAND_ON = "crossing_stand_on"  # from our port
 OVERTAKING = "overtaking"  # we come up on it from more than 22.5 degrees abaft its beam
 SITUATIONS = ("", HEAD_ON, GIVE_WAY, STAND_ON, OVERTAKING)
+# a side light's arc, 22.5 degrees abaft the beam: what is seen from farther aft is overtaking
+# (rule 13(b)), what is seen on either side inside it is crossing from that side
+SIDE_ARC_DEG = 112.5
 PORT, STARBOARD = -1, 1  # the side the other vessel is to be passed on (as planner.sides.passing_side)
 
 
@@ -137,11 +140,11 @@ def classify(own_position, own_heading_rad: float, own_velocity, other_position,
     our_bearing_from_it = _wrap_deg(_bearing_deg(-rel_p) - _bearing_deg(other_v))
     if abs(relative_bearing) <= params.head_on_deg and abs(course_difference) >= 180.0 - params.head_on_deg:
         return Encounter(HEAD_ON, cpa, tcpa, PORT)
-    if abs(our_bearing_from_it) > 112.5:
+    if abs(our_bearing_from_it) > SIDE_ARC_DEG:
         return Encounter(OVERTAKING, cpa, tcpa, 0)
-    if 0.0 < relative_bearing <= 112.5:
+    if 0.0 < relative_bearing <= SIDE_ARC_DEG:
         return Encounter(GIVE_WAY, cpa, tcpa, PORT)
-    if -112.5 <= relative_bearing < 0.0:
+    if -SIDE_ARC_DEG <= relative_bearing < 0.0:
         acting = tcpa <= params.stand_on_act_s
         return Encounter(STAND_ON, cpa, tcpa, 0, acting, float(np.hypot(*own_velocity)) if acting else 0.0)
     return none

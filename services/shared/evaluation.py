@@ -110,9 +110,9 @@ class EncounterLog:
     @staticmethod
     def _in_its_sector(situation: str, bearing_deg: float) -> bool:
         if situation == colregs.GIVE_WAY:
-            return 0.0 < bearing_deg <= 112.5
+            return 0.0 < bearing_deg <= colregs.SIDE_ARC_DEG
         if situation == colregs.STAND_ON:
-            return -112.5 <= bearing_deg < 0.0
+            return -colregs.SIDE_ARC_DEG <= bearing_deg < 0.0
         return abs(bearing_deg) < 90.0
 
     def _score_action(self, i: int, row: dict, course_deg: float, heading_deg: float, speed_m_s: float,
@@ -127,12 +127,14 @@ class EncounterLog:
         if row["action_range_m"] is None and (abs(to_starboard) >= self.APPARENT_TURN_DEG or stopped):
             row["action_range_m"] = range_m
 
+    # the rule that forbids a turn to port, by situation
+    NO_PORT_TURN = {colregs.HEAD_ON: "14", colregs.GIVE_WAY: "15", colregs.STAND_ON: "17c"}
+
     @classmethod
     def penalties(cls, row: dict) -> list[str]:
         """The rules an encounter's row broke (see the class)."""
-        if row["situation"] in (colregs.HEAD_ON, colregs.GIVE_WAY, colregs.STAND_ON) \
-                and row["turned_to_port_deg"] > cls.PORT_TURN_DEG:
-            rule = {colregs.HEAD_ON: "14", colregs.GIVE_WAY: "15", colregs.STAND_ON: "17c"}[row["situation"]]
+        rule = cls.NO_PORT_TURN.get(row["situation"])
+        if rule and row["turned_to_port_deg"] > cls.PORT_TURN_DEG:
             return [f"rule {rule}: turned {row['turned_to_port_deg']:.0f} deg to port"]
         return []
 
