@@ -99,3 +99,32 @@ def test_the_way_taken_off_is_an_action_but_starting_from_rest_is_not():
     at_rest = _encounter((-16.0, 12.0), (0.8, -0.6), [0.0] * 30, speed=0.0)  # it comes at the resting vehicle
     assert at_rest["situation"] == "crossing_stand_on"
     assert not at_rest["took_way_off"] and at_rest["action_range_m"] is None
+
+
+@pytest.mark.parametrize(("track_xy", "moving", "static", "ghost_m"), [
+    ((0.0, 10.2), True, 1, 0.0),  # on the pile, taken for moving: a pile taken for a vessel
+    ((0.0, 13.0), True, 1, 2.5),  # 2.5 m beyond the pile's edge, nearest it
+    ((5.0, 20.0), True, 0, 0.0),  # on the vessel
+    ((5.0, 23.0), True, 0, 2.0),  # 2 m off the vessel's edge, nearest it
+    ((20.0, 10.0), True, 1, 4.5),  # off the quay's face, 4.5 m
+    ((0.0, 10.2), False, 0, 0.0),  # on the pile, taken for static: nothing to say
+])
+def test_the_track_audit_names_static_objects_taken_for_moving_and_ghosts(track_xy, moving, static, ghost_m):
+    from sonarnav.schemas import messages as m
+    from sonarnav.services.shared.evaluation import TrackAudit
+
+    def track(id_, x, y, moving):
+        return m.Track(id=id_, x_m=x, y_m=y, vx_m_s=0.0, vy_m_s=0.0, covariance=np.eye(4), semi_axes_m=(0.5, 0.5),
+                       protection_semi_axes_m=(2.0, 2.0), hits=5, last_seen_s=0.0, moving=moving)
+
+    audit = TrackAudit()
+    audit.on_tracks(m.Tracks(stamp_s=0.5, ping_number=1, tracks=[track(1, 9.0, 9.0, True)]))  # no truth yet: nothing to say
+    audit.on_truth(m.Truth(stamp_s=1.0, x_m=0.0, y_m=0.0, heading_rad=0.0, surge_m_s=0.0, yaw_rate_rad_s=0.0,
+                           vehicle_radius_m=0.5,
+                           obstacles=[m.TruthObstacle(x_m=0.0, y_m=10.0, radius_m=0.5),
+                                      m.TruthObstacle(x_m=5.0, y_m=20.0, radius_m=1.0, vy_m_s=-0.5)],
+                           walls=[m.TruthWall(points_m=np.array([[25.0, 0.0], [25.0, 30.0]]), thickness_m=1.0)]))
+    audit.on_tracks(m.Tracks(stamp_s=1.0, ping_number=2, tracks=[track(7, *track_xy, moving)]))
+    s = audit.summary()
+    assert s["static_taken_for_moving"] == static and s["moving_tracks"] == int(moving)
+    assert s["ghost_max_m"] == pytest.approx(ghost_m, abs=1e-3)

@@ -36,12 +36,57 @@ class WallClearance:
         self._set = walls.WallSet(())
 
     def __call__(self, truth) -> float:
+        return self.of_point(truth, (truth.x_m, truth.y_m)) - truth.vehicle_radius_m
+
+    def of_point(self, truth, xy) -> float:
+        """A point's distance to the nearest wall's surface (negative inside one)."""
         if not truth.walls:
             return math.inf
         key = tuple(len(w.points_m) for w in truth.walls)
         if key != self._key:
             self._key, self._set = key, walls.WallSet([walls.of_message(w) for w in truth.walls])
-        return self._set.clearance((truth.x_m, truth.y_m)) - truth.vehicle_radius_m
+        return self._set.clearance(xy)
+
+
+class TrackAudit:
+    """What the planner took for moving, against the truth: every track published as moving
+    (perception/tracks) is put beside the true objects of the latest truth. How far it is
+    from the nearest one's edge (a pile, a vessel or a wall; 0 inside it), and whether that
+    nearest one stands still: a pile or a wall taken for a vessel. A ghost far from anything
+    is a track carried off by a velocity no object has."""
+
+    def __init__(self):
+        self.truth = None
+        self._walls = WallClearance()
+        self.ghost_max_m = 0.0  # the farthest a moving track got from every object
+        self.ghost_max_at_s = -1.0
+        self.static_ids: set[int] = set()  # tracks taken for moving while nearest a static object
+        self.moving_ids: set[int] = set()
+
+    def on_truth(self, truth) -> None:
+        self.truth = truth
+
+    def on_tracks(self, msg) -> None:
+        t = self.truth
+        if t is None:
+            return
+        for tr in msg.tracks:
+            if not tr.moving:
+                continue
+            self.moving_ids.add(tr.id)
+            edges = [(math.hypot(tr.x_m - o.x_m, tr.y_m - o.y_m) - o.radius_m, bool(o.vx_m_s or o.vy_m_s))
+                     for o in t.obstacles]
+            edges.append((self._walls.of_point(t, (tr.x_m, tr.y_m)), False))
+            gap, vessel = min(edges)
+            if not vessel:
+                self.static_ids.add(tr.id)
+            if max(gap, 0.0) > self.ghost_max_m:
+                self.ghost_max_m, self.ghost_max_at_s = max(gap, 0.0), msg.stamp_s
+
+    def summary(self) -> dict:
+        return {"moving_tracks": len(self.moving_ids), "static_taken_for_moving": len(self.static_ids),
+                "ghost_max_m": round(min(self.ghost_max_m, 1e6), 3),
+                "ghost_max_at_s": round(self.ghost_max_at_s, 2) if self.ghost_max_at_s >= 0 else None}
 
 
 def collided(distance_m: float) -> bool:

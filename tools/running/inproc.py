@@ -67,7 +67,7 @@ def run(sc: scenario_mod.Scenario | str, *, time_limit_s: float | None = None,
     paths: list = []
     observers: dict[str, list[Callable[[Any], None]]] = {
         "sim/truth": [ev.on_truth], "planning/path": [ev.on_path, paths.append],
-        "control/guidance": [ev.on_guidance],
+        "control/guidance": [ev.on_guidance], "perception/tracks": [ev.tracks.on_tracks],
         "nav/pose": [lambda msg: setattr(ev, "estimate", (msg.x_m, msg.y_m))]}
     for suffix, fn in (taps or {}).items():
         observers.setdefault(suffix, []).append(fn)

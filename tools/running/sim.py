@@ -26,7 +26,7 @@ from ...schemas import keys as K
 from ...schemas import messages as m
 from ...services.shell.config import ConfigError, to_dict, to_toml
 from ...services.plant.faults import Fault
-from ...services.shared.evaluation import EncounterLog, WallClearance, inoffensive_distance
+from ...services.shared.evaluation import EncounterLog, TrackAudit, WallClearance, inoffensive_distance
 from ...services.shell.registry import service_class
 from ...services.shell.runtime import RuntimeConfig, ZenohConfig, config_class, zenoh_config
 from . import scenario as scenario_mod
@@ -149,6 +149,7 @@ class Evaluation:
     last_trace_s: float = -math.inf
     encounters: EncounterLog | None = None
     wall_clearance: WallClearance = field(default_factory=WallClearance)
+    tracks: TrackAudit = field(default_factory=TrackAudit)  # what the planner took for moving
 
     def __post_init__(self):
         self.encounters = EncounterLog(self.vehicle_radius_m)
@@ -167,6 +168,7 @@ class Evaluation:
         if d < 0 and not self.collided:
             self.collided, self.collision_time_s = True, t.stamp_s
         self.encounters.update(t.stamp_s, t.x_m, t.y_m, t.heading_rad, t.surge_m_s, t.obstacles)
+        self.tracks.on_truth(t)
         if t.stamp_s - self.last_trace_s >= 0.1 - 1e-9:
             self.last_trace_s = t.stamp_s
             est = self.estimate or (math.nan, math.nan)
@@ -431,6 +433,7 @@ def run(scenario_name: str, out_dir: str, speed: float = 5.0, vehicle: str = "as
                 ev.estimate = (msg.x_m, msg.y_m)
 
             subs = [sub("sim/truth", ev.on_truth), sub("planning/path", ev.on_path),
+                    sub("perception/tracks", ev.tracks.on_tracks),
                     sub("control/guidance", ev.on_guidance), sub("nav/pose", on_pose),
                     session.declare_subscriber(f"{K.PREFIX}/{vehicle}/{K.STATUS}/*", on_status),
                     session.liveliness().declare_subscriber(f"{K.PREFIX}/{vehicle}/{K.ALIVE}/*", on_alive,
@@ -605,6 +608,9 @@ def _summarise(sc: scenario_mod.Scenario, ev: Evaluation, outcome: str, wall_run
         "max_picture_age_s": round(ev.max_picture_age_s, 2),
         # each moving obstacle: the rules' situation, the closest approach and the side passed on
         "encounters": ev.encounters.summary(),
+        # the tracks taken for moving: on a static object (a pile for a vessel), and how far
+        # from every object one got (a ghost)
+        "tracks": ev.tracks.summary(),
     }
 
 
