@@ -227,10 +227,13 @@ def test_a_static_track_moving_by_two_sigmas_is_not_moving():
     tr = Tracker()
     (t,) = tr.update([meas(0.0, 10.0)], 0.0, always)
     t.x[2:] = [0.0, 0.3]
+    t.proven = True  # seen off where it was born
     t.P[2:, 2:] = np.eye(2) * 0.15 ** 2  # 0.3 m/s at two sigmas: noise, not motion
     assert not t.is_moving(0.05)
     t.P[2:, 2:] = np.eye(2) * 0.09 ** 2  # at three and a third
     assert t.is_moving(0.05)
+    t.proven = False  # never seen off where it was born: a velocity alone is no evidence
+    assert not t.is_moving(0.05)
 
 
 def test_a_track_is_missed_where_it_is_avoided_not_where_its_velocity_carries_it():
@@ -262,7 +265,7 @@ def test_a_detection_touching_a_walls_piece_is_a_piece_of_that_wall():
     piece = Measurement((2.0, 9.0), (0.5, 0.5), (3.0, 3.0), extended=True)
     for k in range(5):
         tr.update([piece], 0.1 * k, always)
-    for k in range(5, 60):  # the end, 0.9 m from the piece's centre, slides east at 0.2 m/s
+    for k in range(5, 100):  # the end, 0.9 m from the piece's centre, slides east at 0.2 m/s
         end = Measurement((2.9 + 0.02 * (k - 5), 9.0), (0.4, 0.4), (3.0, 3.0))
         vessel = Measurement((2.0, 7.0 - 0.05 * (k - 5)), (0.4, 0.4), (3.0, 3.0))
         tr.update([piece, end, vessel], 0.1 * k, always)
@@ -279,12 +282,13 @@ def test_a_pile_cut_by_the_sectors_edge_is_not_taken_for_moving(seed):
     and its track, taken for moving, coasted out of view onto the boat. Its detections cut
     by the edge, of a track taken for static, measure its range only: the track learns no
     such velocity (without the edge's covariance, or for a track taken for a vessel, whose
-    detections are taken whole, it does)."""
+    detections are taken whole, it does, once proven to move: a slide of half a metre is no
+    such proof on its own)."""
     import math
 
     from sonarnav.services.tracking.core import sonar_covariance
 
-    def track_of(edge: bool, static):
+    def track_of(edge: bool, static, proven: bool = True):
         rng = np.random.default_rng(seed)
         tracker = Tracker()
         bearing, range_m = math.radians(50), 2.4
@@ -299,6 +303,7 @@ def test_a_pile_cut_by_the_sectors_edge_is_not_taken_for_moving(seed):
             at_edge = sonar_covariance(bearing, range_m, 0.15, math.radians(1), at_edge=True) if edge and cut else None
             (track,) = tracker.update([Measurement(tuple(z), (0.4, 0.4), (2.9, 2.9), covariance=cov,
                                                    edge_covariance=at_edge)], t, lambda xy: True, static=static)
+            track.proven |= proven
             moving |= tracker.moving(track, 0.05)
         return track, moving
 
@@ -308,3 +313,96 @@ def test_a_pile_cut_by_the_sectors_edge_is_not_taken_for_moving(seed):
     assert track_of(edge=False, static=lambda t: True)[1]
     assert track_of(edge=True, static=lambda t: False)[1]
     assert track_of(edge=True, static=None)[1]
+    assert not track_of(edge=False, static=None, proven=False)[1]
+
+
+def _wandering_pose(rng, n: int, sigma_m: float, tau_s: float = 5.0, dt: float = 0.1) -> np.ndarray:
+    """A pose estimate's error: a first-order Gauss-Markov wander of `sigma_m` per axis with
+    a `tau_s` correlation time, as a filter smoothing a noisy GPS leaves it."""
+    a = np.exp(-dt / tau_s)
+    e = np.zeros((n, 2))
+    e[0] = rng.normal(0, sigma_m, 2)
+    for k in range(1, n):
+        e[k] = a * e[k - 1] + rng.normal(0, sigma_m * np.sqrt(1 - a * a), 2)
+    return e
+
+
+@pytest.mark.parametrize("pose_sigma_m", [0.1, 0.2, 0.4])
+def test_a_pile_seen_through_a_wandering_pose_estimate_is_not_taken_for_moving(pose_sigma_m):
+    """Detections carried to the world by a pose estimate that wanders give a static pile a
+    velocity of a decimetre a second; with the estimate's uncertainty told, the pile is not
+    proven to move, and so not taken for moving (without it, 0.4 m of wander mostly is)."""
+    untold = 0
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        pose = _wandering_pose(rng, 300, pose_sigma_m)
+        assert not _moving_ever(seed, pose, pose_sigma_m)
+        untold += _moving_ever(seed, pose, 0.0)
+    if pose_sigma_m >= 0.4:
+        assert untold >= 5
+
+
+def _moving_ever(seed: int, pose: np.ndarray, told_sigma_m: float) -> bool:
+    """Whether a pile at (2, 12) seen for 30 s at 10 Hz through `pose`'s error is ever taken
+    for moving, its tracker told the pose is `told_sigma_m` uncertain."""
+    tr = Tracker()
+    ever = False
+    for k in range(300):
+        z = np.array([2.0, 12.0]) + pose[k] + np.random.default_rng([seed, k]).normal(0, 0.1, 2)
+        (t,) = tr.update([meas(*z)], 0.1 * k, always, pose_sigma_m=told_sigma_m)
+        ever |= tr.moving(t, 0.05)
+    return ever
+
+
+@pytest.mark.parametrize("speed_m_s", [1.5, 0.5, 0.2])
+def test_a_vessel_is_proven_to_move_as_soon_as_it_is_off_where_it_was_born(speed_m_s):
+    """The proof costs a vessel the time to go the proof's 5.3 sigmas of a displacement (a
+    pose estimate 0.2 m uncertain, detections 0.15 m, at birth and now): 1.9 m, 1.2 s at
+    1.5 m/s; and then the velocity's own confidence (three sigmas of its speed), within three
+    seconds more."""
+    from sonarnav.services.tracking.core import CHI2_2DOF_PROOF
+
+    within_s = np.sqrt(CHI2_2DOF_PROOF * 2 * (0.2 ** 2 + 0.15 ** 2)) / speed_m_s + 3.0
+    rng = np.random.default_rng(3)
+    pose = _wandering_pose(rng, 200, 0.2)
+    tr = Tracker()
+    first = None
+    for k in range(200):
+        t = 0.1 * k
+        z = np.array([0.0, 25.0 - speed_m_s * t]) + pose[k] + rng.normal(0, 0.1, 2)
+        (track,) = tr.update([meas(*z)], t, always, pose_sigma_m=0.2)
+        if first is None and tr.moving(track, 0.05):
+            first = t
+    assert first is not None and first <= within_s
+    assert np.hypot(*(track.velocity - [0.0, -speed_m_s])) < 0.1
+
+
+def test_a_static_track_out_of_view_stays_put_and_comes_back_on_its_own_pile():
+    """A row of piles 1.6 m apart along x. The first pile's track learnt a false velocity
+    along the row, then went out of view for 12 s: held where it was, at rest, it takes its
+    own pile's detections when it comes back into view, not the next pile's, which it
+    would have drifted onto."""
+    tr = Tracker()
+    piles = [np.array([1.6 * i, 10.0]) for i in range(3)]
+    for k in range(10):
+        tr.update([meas(*p) for p in piles], 0.1 * k, always, static=lambda t: True)
+    first = next(t for t in tr.tracks if np.hypot(*(t.position - piles[0])) < 0.2)
+    first.x[2:] = [0.13, 0.0]  # 1.6 m in 12 s: onto the next pile
+    for k in range(10, 130):  # out of view
+        tr.update([], 0.1 * k, lambda xy: False, where=lambda t: t.seen_position, static=lambda t: True)
+    assert np.hypot(*(first.position - piles[0])) < 0.05 and not first.velocity.any()
+    assigned = tr.update([meas(*p) for p in piles], 13.0, always, static=lambda t: True)
+    assert assigned[0] is first and not first.proven and len(tr.tracks) == 3
+
+
+def test_a_track_record_keeps_its_proof_and_birth():
+    tr = Tracker()
+    for k in range(30):
+        tr.update([meas(0.0, 10.0 + 0.2 * k)], 0.1 * k, always)
+    (t,) = tr.tracks
+    assert t.proven
+    other = Tracker()
+    restore_tracker(tracker_record(tr), other)
+    (back,) = other.tracks
+    assert back.proven and np.allclose(back.born_position, [0.0, 10.0]) and np.allclose(back.born_covariance,
+                                                                                       t.born_covariance)

@@ -25,7 +25,7 @@ class PoseHistory:
             self.stamps.clear()  # time went backwards: a new simulation
             self.poses.clear()
         self.stamps.append(msg.stamp_s)
-        self.poses.append(Pose(msg.x_m, msg.y_m, msg.heading_rad))
+        self.poses.append(Pose(msg.x_m, msg.y_m, msg.heading_rad, max(msg.sigma_m, 0.0)))
         while self.stamps and self.stamps[0] < msg.stamp_s - self.keep_s:
             self.stamps.popleft()
             self.poses.popleft()

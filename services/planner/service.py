@@ -166,7 +166,8 @@ class Planner(Service):
         tracker, params, last = self.tracker, self.params, self.scene
         assigned = tracker.update(
             meas, msg.stamp_s, lambda xy: self.memory.in_view(world_to_vehicle(xy, pose.position, pose.heading_rad)),
-            lambda t: last.placed(tracker, t, params), static=lambda t: not t.mmsi and not last.moving(tracker, t, params))
+            lambda t: last.placed(tracker, t, params), static=lambda t: not t.mmsi and not last.moving(tracker, t, params),
+            pose_sigma_m=pose.sigma_m)
         self.scene = now = scene.judge(tracker, last, pose, self.poses.velocity(), params)
         self.bus.publish("perception/tracks", m.Tracks(stamp_s=msg.stamp_s, ping_number=msg.ping_number, tracks=[
             m.Track(id=t.id, x_m=float(t.x[0]), y_m=float(t.x[1]), vx_m_s=float(t.x[2]), vy_m_s=float(t.x[3]),

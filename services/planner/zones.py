@@ -28,6 +28,7 @@ class Pose:
     x_m: float
     y_m: float
     heading_rad: float
+    sigma_m: float = 0.0  # the estimate's 1-sigma position uncertainty per axis (0: not estimated)
 
     @property
     def position(self) -> np.ndarray:

@@ -17,6 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 CHI2_2DOF_999 = 13.82  # the gate: a detection this unlikely under a track's prediction is not its
+# a detection this far off where its track was born (a chance of one in a million for an object
+# that stands still) proves it moves: the test is made on every ping of a track's life, and a
+# pose estimate's wander is slow, so a looser odds would be met by some pile every few runs
+CHI2_2DOF_PROOF = 27.63
 WALL_TOUCH_M = 0.1  # obstacles this near each other are one (a detection's fit is good to about this)
 UNMEASURED_M = 100.0  # the standard deviation of what a detection does not measure
 SONAR_FRESH_S = 2.0  # a track the sonar saw this recently is where the sonar put it, within its noise
@@ -116,6 +120,13 @@ class Track:
     extended: bool = False
     mmsi: int = 0  # fed by this vessel's AIS reports too; 0: by the sonar alone
     sonar_seen_s: float = -math.inf  # its latest detection by the sonar
+    # Where it was first detected, and that detection's uncertainty with the pose estimate's:
+    # a track is taken for moving only once a detection is farther from there than a static
+    # object could seem to be (`proven`). A velocity differentiated from detections carried
+    # to the world by a pose estimate that wanders a few decimetres is not evidence on its own.
+    born_position: np.ndarray | None = None
+    born_covariance: np.ndarray | None = None
+    proven: bool = False  # seen to move off where it was born; it stays so
 
     @property
     def position(self) -> np.ndarray:
@@ -147,9 +158,20 @@ class Track:
         not differentiated from a sliding centroid: twice its uncertainty is enough, as for
         being under way (at three, an AIS vessel at 0.13 m/s, 0.05 m/s sigma, stood still
         where last reported and ran down a boat waiting beside the goal it was passing over)."""
+        if not (self.mmsi or self.proven):
+            return False
         speed = float(np.hypot(*self.velocity))
         sigmas = 2.0 if self.mmsi else 3.0
         return speed > min_speed_m_s and speed > sigmas * self.speed_sigma_m_s(self.seen_velocity_P)
+
+    def displaced(self, center_w: np.ndarray, covariance: np.ndarray) -> bool:
+        """Whether a detection at `center_w` (its uncertainty with the pose's: `covariance`)
+        is off where this track was born by more than their uncertainties allow
+        (CHI2_2DOF_PROOF)."""
+        if self.born_position is None:
+            return False
+        d = np.asarray(center_w, float) - self.born_position
+        return float(d @ np.linalg.solve(self.born_covariance + covariance, d)) > CHI2_2DOF_PROOF
 
 
 def _greedy(pairs) -> list[tuple[int, int]]:
@@ -225,7 +247,7 @@ class Tracker:
 
     def update(self, measurements: list[Measurement], now: float, in_view: Callable[[np.ndarray], bool],
                where: Callable[[Track], np.ndarray] | None = None,
-               static: Callable[[Track], bool] | None = None) -> list[Track | None]:
+               static: Callable[[Track], bool] | None = None, pose_sigma_m: float = 0.0) -> list[Track | None]:
         """One ping's detections. Returns, for each measurement, the track it now belongs to
         (a new one when nothing matched). `in_view(world_xy)` says whether the sonar could
         have seen a point this ping: tracks there that got nothing count a miss. `where(track)`:
@@ -236,10 +258,12 @@ class Tracker:
         and the boat turned into the end it could no longer see). `static(track)`: whether a
         track is taken for standing still, so that a detection of it cut by the sector's
         edge updates its range only (a vessel's is taken whole: it is passing there, and
-        its track is kept on what is seen of it); None: no track is."""
+        its track is kept on what is seen of it); None: no track is. `pose_sigma_m`: the
+        uncertainty, per axis, of the pose that carried the detections to the world."""
         p = self.params
         self.pings += 1
         r2 = p.measurement_noise_m ** 2
+        pose_var = pose_sigma_m ** 2 * np.eye(2)
         R = np.array([m.covariance if m.covariance is not None else r2 * np.eye(2) for m in measurements],
                      float).reshape(-1, 2, 2)
         Z = np.array([m.center_w for m in measurements], float).reshape(-1, 2)
@@ -276,15 +300,23 @@ class Tracker:
             track.misses = 0
             track.seen_velocity_P = seen_velocity_P[k]
             track.extended |= meas.extended
+            cut = meas.edge_covariance  # cut by the sector's edge, its centre is not measured across
+            track.proven = track.proven or track.displaced(Z[mi], (R[mi] if cut is None else cut) + pose_var)
             self._remember(track, True)
             assigned[mi] = track
         kept = []
         for ti, track in enumerate(self.tracks):
             if ti not in used_tracks:
-                track.x, track.P, track.stamp_s = Xp[ti], Pp[ti], now
-                if in_view(track.x[:2] if where is None else where(track)):
-                    track.misses += 1
-                    self._remember(track, False)
+                if static is not None and static(track) and not in_view(track.x[:2] if where is None else where(track)):
+                    # out of view and standing still: it stays where it was, its motion unknown
+                    # (carried on by a velocity it never proved, a pile's track came back into
+                    # view on the next pile of the row, took its detections, and seemed to move)
+                    self._hold(track, now)
+                else:
+                    track.x, track.P, track.stamp_s = Xp[ti], Pp[ti], now
+                    if in_view(track.x[:2] if where is None else where(track)):
+                        track.misses += 1
+                        self._remember(track, False)
                 # a vessel that reports itself is not dropped for being missed (it may be
                 # outside the sonar's range while its reports put it inside)
                 if (track.misses >= p.drop_misses and not track.mmsi) or now - track.last_seen_s > p.coast_s:
@@ -293,11 +325,11 @@ class Tracker:
         self.tracks = kept
         for mi, meas in enumerate(measurements):
             if assigned[mi] is None:
-                assigned[mi] = self._start(meas, R[mi], now)
+                assigned[mi] = self._start(meas, R[mi], now, pose_var)
         self._join_walls([t for t in assigned if t is not None])
         return assigned
 
-    def _start(self, meas: Measurement, R: np.ndarray, now: float) -> Track:
+    def _start(self, meas: Measurement, R: np.ndarray, now: float, pose_var: np.ndarray) -> Track:
         """A new track for a detection nothing matched, at rest, its position as measured."""
         v2 = self.params.initial_speed_sigma_m_s ** 2
         P0 = np.diag([0.0, 0.0, v2, v2])
@@ -310,9 +342,19 @@ class Tracker:
         track.persistent = self.params.persist_hits <= 1 or self.pings == 1
         track.extended = meas.extended
         track.sonar_seen_s = now
+        cut = meas.edge_covariance
+        track.born_position, track.born_covariance = track.position.copy(), (R if cut is None else cut) + pose_var
         self.next_id += 1
         self.tracks.append(track)
         return track
+
+    def _hold(self, track: Track, now: float) -> None:
+        """A static track out of view: where it is, at rest, its velocity as unknown as a new
+        track's (what it does meanwhile is not seen; seen again, it is learnt afresh)."""
+        v2 = self.params.initial_speed_sigma_m_s ** 2
+        P = np.diag([0.0, 0.0, v2, v2])
+        P[:2, :2] = track.P[:2, :2]
+        track.x, track.P, track.stamp_s = np.array([*track.x[:2], 0.0, 0.0]), P, now
 
     def _join_walls(self, seen: list[Track]) -> None:
         """A track just seen whose obstacle touches a wall's piece (where that piece was last
@@ -408,7 +450,9 @@ def tracker_record(tracker: Tracker) -> dict:
          "protection_semi_axes_m": list(t.protection_semi_axes_m), "orientation_w_rad": t.orientation_w_rad,
          "last_seen_s": t.last_seen_s, "seen_position": t.seen_position.tolist(), "hits": t.hits,
          "misses": t.misses, "recent": t.recent, "persistent": t.persistent, "extended": t.extended,
-         "mmsi": t.mmsi}
+         "mmsi": t.mmsi, "proven": t.proven,
+         **({"born_position": t.born_position.tolist(), "born_covariance": t.born_covariance.tolist()}
+            if t.born_position is not None else {})}
         for t in tracker.tracks]}
 
 
@@ -420,7 +464,11 @@ def restore_tracker(record: dict, tracker: Tracker) -> None:
                         tuple(float(v) for v in d["protection_semi_axes_m"]), float(d["orientation_w_rad"]),
                         float(d["last_seen_s"]), np.array(d["seen_position"], float).reshape(2), int(d["hits"]),
                         int(d["misses"]), int(d.get("recent", 1)), bool(d.get("persistent", True)),
-                        extended=bool(d.get("extended", False)), mmsi=int(d.get("mmsi", 0)))
+                        extended=bool(d.get("extended", False)), mmsi=int(d.get("mmsi", 0)),
+                        born_position=np.array(d.get("born_position", d["seen_position"]), float).reshape(2),
+                        born_covariance=np.array(d.get("born_covariance", np.array(d["P"])[:2, :2]), float
+                                                 ).reshape(2, 2),
+                        proven=bool(d.get("proven", False)))
                   for d in record["tracks"]]
         next_id = int(record["next_id"])
     except (KeyError, TypeError, ValueError) as exc:
