@@ -20,9 +20,9 @@ COMMIT = re.compile(r"\b(?=[0-9a-f]*\d)(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b")
 
 
 def test_docs_say_what_the_software_does_now():
-    """Dated runs and commit hashes belong to the journal (docs/journal.md), not to the pages
-    that say what the software does."""
-    pages = [DOCS.parent / "README.md", *(p for p in DOCS.rglob("*.md") if p.name != "journal.md")]
+    """Dated runs and commit hashes belong to the issue notes, not to the pages that say what
+    the software does."""
+    pages = [DOCS.parent / "README.md", *DOCS.rglob("*.md")]
     dated = [f"{p.relative_to(DOCS.parent)}:{n}: {line.strip()[:80]}" for p in pages
              for n, line in enumerate(p.read_text().splitlines(), 1) if DATE.search(line) or COMMIT.search(line)]
     assert not dated, dated
