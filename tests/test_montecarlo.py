@@ -34,6 +34,51 @@ def test_the_crossing_vessel_comes_from_starboard_and_meets_the_track():
     assert o.x_m / -o.vx_m_s == pytest.approx(o.y_m / speed, rel=1e-2)  # both at (0, y) at the same time
 
 
+def test_the_whole_space_draws_every_bearing_situation_and_preset(tmp_path):
+    """400 draws: goals and vessels from every quarter, one to three vessels, each on a
+    course that meets the boat's way to the goal; clean water and clutter; AIS in about half."""
+    import numpy as np
+
+    from sonarnav.services.shell.config import to_dict, to_toml
+
+    draws = [montecarlo.draw_space(i, seed=1) for i in range(400)]
+    assert draws[5] == montecarlo.draw_space(5, seed=1) and draws[5] != montecarlo.draw_space(5, seed=2)
+    path = tmp_path / "run.toml"
+    path.write_text(to_toml(to_dict(draws[5])))
+    assert scenario.load(str(path)) == draws[5]
+    goals = np.degrees([math.atan2(*sc.mission.goal_m) for sc in draws])
+    assert np.histogram(goals, bins=4, range=(-180, 180))[0].min() >= 70  # astern as often as ahead
+    situations = {montecarlo.situation_of(sc) for sc in draws}
+    assert situations == set(montecarlo.SPACE_CLASSES)
+    assert {sc.name for sc in draws} and {sc.description.split("(")[1].split(")")[0] for sc in draws} == set(
+        montecarlo.SPACE_PRESETS)
+    with_ais = [any(o.ais_mmsi for o in sc.obstacles) for sc in draws]
+    assert 0.4 <= np.mean(with_ais) <= 0.6
+    approach = []
+    for sc in draws:
+        own = sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref
+        way = np.array(sc.mission.goal_m) / np.hypot(*sc.mission.goal_m)
+        vessels = [o for o in sc.obstacles if o.vx_m_s or o.vy_m_s]
+        assert 1 <= len(vessels) <= 3 and sc.time_limit_s >= 150
+        for o in vessels:
+            p, v = np.array([o.x_m, o.y_m]), np.array([o.vx_m_s, o.vy_m_s])
+            assert 0.2 - 1e-3 <= np.hypot(*v) <= 1.5 + 1e-3 and np.hypot(*p) >= 6.0
+            # where the boat, on its straight way, and the vessel are nearest: within a few metres
+            t = np.linspace(0, np.hypot(*sc.mission.goal_m) / own, 2000)
+            gap = np.hypot(*((p + v * t[:, None]) - own * way * t[:, None]).T)
+            assert gap.min() < 4.0
+            approach.append(math.degrees(math.atan2(-v[0], -v[1]) - math.atan2(*way)) % 360)
+    assert np.histogram(approach, bins=8, range=(0, 360))[0].min() >= 50  # from every side
+
+
+def test_a_run_of_the_whole_space_is_reported_by_its_situation():
+    sc = montecarlo.draw_space(3, seed=1)
+    row = montecarlo.run_one((3, montecarlo.SPACE, sc))
+    assert row["class"] == montecarlo.situation_of(sc) == "crossing_port"
+    assert row["vessels"] == 1 and row["reachable"] and not row["collided"]
+    assert "static_taken_for_moving" in row and "ghost_max_m" in row
+
+
 def test_a_small_study_writes_rows_scenarios_and_a_report(tmp_path):
     out = tmp_path / "mc"
     r = subprocess.run([sys.executable, "-m", "sonarnav.tools.cli", "study", "montecarlo", "--runs", "2",

@@ -47,7 +47,9 @@ def add(sub) -> None:
     st.add_argument("--seed", type=int, default=1, help="montecarlo, agreement: the same seed draws the same scenarios")
     st.add_argument("--classes", default="",
                     help="montecarlo: comma-separated classes to draw from (default all: scattered, channel, "
-                         "quay_wall, berth, head_on, crossing, overtaking, unreachable)")
+                         "quay_wall, berth, head_on, crossing, overtaking, unreachable); or space, alone: every run "
+                         "drawn from the whole space of encounters (any bearing of goal and vessels, one to three "
+                         "vessels, clean water or clutter, AIS in half the runs), reported by situation")
     st.add_argument("--scenario", metavar="NAME",
                     help="montecarlo: the scenario whose sonar, segmentation and planner every run takes (default "
                          "harbour-shallow; harbour-seabed: a sonar tilted at a textured seabed); clutter: the scenario "

@@ -38,6 +38,13 @@ from .stream import Stream, write_csv
 CLASSES = ("scattered", "channel", "quay_wall", "berth", "head_on", "crossing", "overtaking", "unreachable")
 UNREACHABLE = ("unreachable",)  # classes whose goal cannot be reached: success is saying so, safely
 VESSEL_CLASSES = ("head_on", "crossing", "overtaking")  # the others have nothing that moves
+# `space`: every run drawn from the whole space of encounters (draw_space), reported by the
+# situation of its vessel, or by how many vessels it met at once
+SPACE = "space"
+SPACE_CLASSES = ("head_on", "crossing_starboard", "crossing_port", "overtaking", "overtaken", "2_vessels",
+                 "3_vessels")
+SPACE_PRESETS = ("harbour-shallow", "harbour-clutter")  # clean water, and the clutter of real water
+HEAD_ON_DEG, ABEAM_ARC_DEG = 15.0, 112.5  # rules 14 and 13: ahead within this; abaft the beam beyond 112.5°
 # ...and the tracks: static objects taken for moving in at most this share of vessel-free runs,
 # and no track taken for moving farther than this from every object
 TARGETS = {"collisions": 0, "arrival": 0.98, "median_final_error_m": 0.5, "static_for_moving_share": 0.05,
@@ -116,10 +123,89 @@ def draw(run: int, cls: str, seed: int, ais: bool = True, base_name: str = BASE)
                    sensors=replace(base.sensors, gps_noise_m=round(float(rng.uniform(0.3, 1.0)), 3)))
 
 
+def draw_space(run: int, seed: int, ais: bool = True) -> Scenario:
+    """Run `run`'s scenario drawn from the whole space of encounters: a goal 20-30 m off at
+    any bearing (astern too: the boat starts facing north), 0.22-1 m/s; one to three vessels
+    at 0.2-1.5 m/s, each from any relative bearing (0-360°) on a course that meets the
+    boat's straight way to the goal, 30-80 % of the way along, with a miss of about a metre
+    either side; up to five piles near the way and, in one run in four, a quay face beside it;
+    clean water or the clutter preset; and, with `ais`, in half the runs the vessels carry AIS."""
+    rng = np.random.default_rng([seed, run, 7])
+    base = scenario_mod.load(str(rng.choice(SPACE_PRESETS)))
+    speed = float(rng.uniform(0.22, 1.0))
+    surge = int(round(speed / 0.01))
+    speed = surge * base.vehicle.k_u_m_s_per_unit
+    length = float(rng.uniform(20.0, 30.0))
+    course = math.radians(rng.uniform(-180.0, 180.0))
+    along = np.array([math.sin(course), math.cos(course)])
+    across = np.array([along[1], -along[0]])  # to starboard of the way
+    goal = length * along
+    with_ais = ais and bool(rng.random() < 0.5)
+    obstacles: list[ObstacleSpec] = []
+    walls: list[WallSpec] = []
+    for _ in range(int(rng.integers(0, 6))):
+        p = rng.uniform(0.15, 0.85) * length * along + rng.uniform(-6.0, 6.0) * across
+        if min(np.hypot(*p), np.hypot(*(p - goal))) >= 3.5:
+            obstacles.append(ObstacleSpec(x_m=round(float(p[0]), 3), y_m=round(float(p[1]), 3),
+                                          radius_m=round(float(rng.uniform(0.25, 0.6)), 3)))
+    if rng.random() < 0.25:  # a quay face along the way, 5-8 m to one side
+        mid = rng.uniform(0.3, 0.7) * length * along + float(rng.choice([-1.0, 1.0])) * rng.uniform(5.0, 8.0) * across
+        half = rng.uniform(4.0, 7.5) * along
+        ends = [tuple(round(float(v), 3) for v in mid - half), tuple(round(float(v), 3) for v in mid + half)]
+        walls.append(WallSpec(tuple(ends), thickness_m=1.0))
+    vessels = 0
+    for k in range(int(rng.integers(1, 4))):
+        for _ in range(20):  # a vessel that would start on top of the boat is drawn again
+            other = float(rng.uniform(0.2, 1.5))
+            beta = math.radians(rng.uniform(-180.0, 180.0))  # where it comes from, off our course
+            frac = float(rng.uniform(0.3, 0.8))
+            meet = frac * length * along + rng.normal(0.0, 1.0) * across
+            source = np.array([math.sin(course + beta), math.cos(course + beta)])
+            start = meet + source * other * (frac * length / speed)
+            if np.hypot(*start) >= 6.0:
+                break
+        else:
+            continue
+        velocity = -other * source
+        obstacles.append(ObstacleSpec(x_m=round(float(start[0]), 3), y_m=round(float(start[1]), 3),
+                                      radius_m=round(float(rng.uniform(0.5, 1.0)), 3),
+                                      vx_m_s=round(float(velocity[0]), 3), vy_m_s=round(float(velocity[1]), 3),
+                                      ais_mmsi=235_000_000 + 4 * run + k if with_ais else 0))
+        vessels += 1
+    time_limit = max(150.0, 4.0 * length / speed + 60.0)
+    sc = replace(base, name=f"montecarlo-{run:04d}-space", description="", seed=int(rng.integers(1, 2 ** 31)),
+                 time_limit_s=round(time_limit, 1), obstacles=tuple(obstacles), walls=tuple(walls),
+                 mission=replace(base.mission, goal_m=(round(float(goal[0]), 3), round(float(goal[1]), 3)),
+                                 surge_ref=surge),
+                 sensors=replace(base.sensors, gps_noise_m=round(float(rng.uniform(0.3, 1.0)), 3)))
+    return replace(sc, description=f"Monte Carlo run {run} from the whole space ({base.name}): {situation_of(sc)}, "
+                                   f"{'with' if with_ais else 'without'} AIS")
+
+
+def situation_of(sc: Scenario) -> str:
+    """A scenario's class in the whole space: the situation of its one vessel, from where it
+    comes off the boat's course to the goal (ahead, from starboard, from port, from astern
+    slower than the boat: overtaken by it; faster: overtaking it), or how many vessels it has."""
+    vessels = [o for o in sc.obstacles if o.vx_m_s or o.vy_m_s]
+    if len(vessels) != 1:
+        return f"{len(vessels)}_vessels" if vessels else "no_vessel"
+    (o,) = vessels
+    dx, dy = sc.mission.goal_m[0] - sc.mission.start_m[0], sc.mission.goal_m[1] - sc.mission.start_m[1]
+    beta = (math.degrees(math.atan2(-o.vx_m_s, -o.vy_m_s) - math.atan2(dx, dy)) + 180.0) % 360.0 - 180.0
+    if abs(beta) <= HEAD_ON_DEG:
+        return "head_on"
+    if abs(beta) <= ABEAM_ARC_DEG:
+        return "crossing_starboard" if beta > 0 else "crossing_port"
+    own = sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref
+    return "overtaken" if math.hypot(o.vx_m_s, o.vy_m_s) > own else "overtaking"
+
+
 def run_one(args: tuple[int, str, Scenario]) -> dict:
     """One run's row: what it did, nothing of how long it took (the same seed, the same rows,
     byte for byte, on any machine and any number of workers)."""
     run, cls, sc = args
+    if cls == SPACE:
+        cls = situation_of(sc)
     import cv2
 
     cv2.setNumThreads(1)  # one run per core: OpenCV's own threads would only contend
@@ -135,6 +221,8 @@ def run_one(args: tuple[int, str, Scenario]) -> dict:
             "time_over_straight": round(r["time_to_goal_s"] / straight_s, 3) if r["time_to_goal_s"] else None,
             "speed_m_s": round(sc.vehicle.k_u_m_s_per_unit * sc.mission.surge_ref, 3),
             "gps_noise_m": sc.sensors.gps_noise_m, "obstacles": len(sc.obstacles), "ended": r["ended"],
+            "vessels": sum(bool(o.vx_m_s or o.vy_m_s) for o in sc.obstacles),
+            "ais": any(o.ais_mmsi for o in sc.obstacles),
             "scenario": scenario_file(sc),
             # a vessel first in the sonar's sector this near: how much warning the sonar gave
             "vessel_first_seen_id_m": next((e["id_first_in_view_m"] for e in r["encounters"]), None),
@@ -170,10 +258,19 @@ def _pct(values, q):
     return float(np.percentile(v, q)) if v else None
 
 
+def _classes(rows: list[dict]) -> list[str]:
+    """The classes the rows have, in the order the study lists them."""
+    return [c for c in dict.fromkeys(CLASSES + SPACE_CLASSES + ("no_vessel",)) if any(r["class"] == c for r in rows)]
+
+
+def _vessel_free(row: dict) -> bool:
+    return row["vessels"] == 0 if "vessels" in row else row["class"] not in VESSEL_CLASSES
+
+
 def summarise(rows: list[dict]) -> dict[str, dict]:
     """Per class and overall ("all")."""
     out = {}
-    for cls in [c for c in CLASSES if any(r["class"] == c for r in rows)] + ["all"]:
+    for cls in _classes(rows) + ["all"]:
         rs = [r for r in rows if cls == "all" or r["class"] == cls]
         reach = [r for r in rs if r["reachable"]]
         collisions = sum(r["collided"] for r in rs)
@@ -194,9 +291,9 @@ def summarise(rows: list[dict]) -> dict[str, dict]:
             "rule_penalised": sum(bool(r.get("rule_penalties")) for r in rs),
             # runs in which a static object was taken for moving; the farthest ghost
             "static_for_moving_runs": sum(bool(r.get("static_taken_for_moving")) for r in rs),
-            "vessel_free_runs": sum(r["class"] not in VESSEL_CLASSES for r in rs),
+            "vessel_free_runs": sum(_vessel_free(r) for r in rs),
             "vessel_free_static_for_moving": sum(bool(r.get("static_taken_for_moving")) for r in rs
-                                                 if r["class"] not in VESSEL_CLASSES),
+                                                 if _vessel_free(r)),
             "ghost_max_m": max((r["ghost_max_m"] for r in rs if r.get("ghost_max_m") is not None), default=None),
         }
     return out
@@ -244,16 +341,28 @@ def report(rows: list[dict], summary: dict, args: dict, run_core_s: float, plots
                        f"**{a['vessel_free_static_for_moving']} of {a['vessel_free_runs']}** (target ≤ "
                        f"{TARGETS['static_for_moving_share'] * 100:.0f} %); the farthest a track taken for moving got "
                        f"from every object: **{_f(a['ghost_max_m'])} m** (target ≤ {TARGETS['ghost_max_m']:g} m)")
+    space = SPACE in args["classes"]
+    command = (f"sonarnav study montecarlo --runs {len(rows)} --seed {args['seed']}"
+               f"{' --classes ' + ','.join(args['classes']) if tuple(args['classes']) != CLASSES else ''}"
+               f"{'' if args.get('ais', True) else ' --no-ais'}"
+               f"{'' if space or args.get('base', BASE) == BASE else ' --scenario ' + args['base']}")
+    if space:
+        drawn = ("every run drawn from the whole space of encounters: a goal 20-30 m off at any bearing, astern "
+                 "too; one to three vessels at 0.2-1.5 m/s from any relative bearing, each on a course that meets "
+                 "the boat's way; up to five piles and, in one run in four, a quay face beside the way; "
+                 f"{' or '.join(SPACE_PRESETS)}'s sonar, segmentation and planner (clean water, or the clutter of "
+                 "real water); speeds 0.22-1 m/s, GPS noise 0.3-1 m (sigma per axis); "
+                 + ("in half the runs the vessels carry AIS (class A: a report every 10 s, 1 m off)."
+                    if args.get("ais", True) else "the vessels carry no AIS: the sonar alone finds them."))
+    else:
+        drawn = (f"The {args.get('base', BASE)} scenario's realistic sonar (docs/running.md lists the built-in "
+                 "scenarios), speeds 0.22-1 m/s, GPS noise 0.3-1 m (sigma per axis); "
+                 + ("the vessels carry AIS (class A: a report every 10 s, 1 m off)." if args.get("ais", True) else
+                    "the vessels carry no AIS: the sonar alone finds them."))
     lines = ["# sonarnav study: montecarlo", "",
              f"{len(rows)} random runs (seed {args['seed']}, classes {', '.join(args['classes'])}) on the deterministic "
-             f"in-process runner, {_duration(run_core_s)} of one core's time in all. Generated by `sonarnav study "
-             f"montecarlo --runs {len(rows)} --seed {args['seed']}{'' if args.get('ais', True) else ' --no-ais'}"
-             f"{'' if args.get('base', BASE) == BASE else ' --scenario ' + args['base']}`; "
-             f"every number below comes from these runs. The {args.get('base', BASE)} scenario's realistic sonar "
-             "(docs/running.md lists the built-in scenarios), speeds 0.22-1 m/s, GPS "
-             "noise 0.3-1 m (sigma per axis); " + ("the vessels carry AIS (class A: a report every 10 s, 1 m off)."
-                                                   if args.get("ais", True) else
-                                                   "the vessels carry no AIS: the sonar alone finds them."), "",
+             f"in-process runner, {_duration(run_core_s)} of one core's time in all. Generated by `{command}`; "
+             f"every number below comes from these runs. {drawn[0].upper() + drawn[1:]}", "",
              *verdict, "",
              "| class | runs | collisions | arrival | unreachable reported | min ID min / p5 / median (m) | final error median / p95 (m) | time / straight-line | rule penalties | static taken for moving | farthest ghost (m) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -310,7 +419,7 @@ def plots(rows: list[dict], out: Path) -> list[str]:
     plt.close(fig)
     files.append("distributions.png")
     fig, ax = plt.subplots(figsize=(11, 4))
-    classes = [c for c in CLASSES if any(r["class"] == c for r in rows)]
+    classes = _classes(rows)
     data = [[r["min_id_m"] for r in rows if r["class"] == c and r["min_id_m"] is not None] for c in classes]
     ax.boxplot(data, tick_labels=classes)
     ax.axhline(0.0, color="red", lw=1)
@@ -330,10 +439,12 @@ def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] =
     the Dask scheduler at `cluster`. Each run's row is on disk as it ends (OUT/done.jsonl):
     `resume` runs only those OUT does not hold yet. `draw_only`: the files only, none run (a
     run of a published study, to replay with `sonarnav sim FILE`)."""
-    unknown = [c for c in classes if c not in CLASSES]
+    unknown = [c for c in classes if c not in CLASSES + (SPACE,)]
     if unknown or runs < 1:
         raise ValueError(f"{'unknown class ' + ', '.join(unknown) if unknown else '--runs must be at least 1'}; "
-                         f"the classes are: {', '.join(CLASSES)}")
+                         f"the classes are: {', '.join(CLASSES)}, and {SPACE} (the whole space, alone)")
+    if SPACE in classes and len(classes) > 1:
+        raise ValueError(f"{SPACE} draws from the whole space, every class in it: give it alone")
     out = Path(out_dir)
     # OUT's study is checked before anything is written: a refused resume changes nothing there
     stream = None if draw_only else Stream(out, {"study": "montecarlo", "seed": seed, "classes": list(classes),
@@ -342,7 +453,7 @@ def run_study(out_dir: str, runs: int, seed: int = 1, classes: tuple[str, ...] =
     todo = []
     for i in range(runs):
         cls = classes[i % len(classes)]
-        sc = draw(i, cls, seed, ais, base)
+        sc = draw_space(i, seed, ais) if cls == SPACE else draw(i, cls, seed, ais, base)
         (out / scenario_file(sc)).write_text(f"# sonarnav study montecarlo --seed {seed}: run {i}, class {cls}\n"
                                              + to_toml(to_dict(sc)))
         todo.append((i, cls, sc))
