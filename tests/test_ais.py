@@ -137,6 +137,27 @@ def test_the_sonar_and_the_reports_of_one_vessel_make_one_track():
     assert np.hypot(*(t.position - [7.0, 17.0])) < 0.3  # the sonar's precision is kept
 
 
+@pytest.mark.parametrize(("sonar_seen_s", "offset_m", "velocity", "dropped"), [
+    (0.0, 0.8, (-1.0, 0.1), True),  # out of the sonar's sight for 8 s, beside the report: a twin
+    (7.0, 0.8, (-1.0, 0.1), False),  # still seen by the sonar: it may be the vessel's better fix
+    (0.0, 3.0, (-1.0, 0.1), False),  # 3 m off a vessel 0.8 m in radius: another object
+    (0.0, 0.8, (0.0, 1.0), False),  # going another way: another vessel
+])
+def test_a_sonar_twin_of_a_reporting_vessel_goes_once_the_sonar_has_lost_it(sonar_seen_s, offset_m, velocity,
+                                                                            dropped):
+    """Monte Carlo run 254: an overtaken vessel's AIS reports and the sonar's detections made two
+    tracks; the sonar's, out of view, coasted on 0.1 m/s of a sliding centroid's bias across the
+    vessel's course and was 7.7 m off it 60 s on, avoided where nothing was."""
+    tr = Tracker()
+    (twin,) = tr.update([Measurement((20.0, 17.0 + offset_m), (0.6, 0.6), (2.5, 2.5))], 8.0, lambda xy: True)
+    vessel = tr.report(report(0.0, 28.0, 17.0))  # its first report, 8 m off the sonar's: its own track
+    assert vessel is not twin
+    twin.x[2:], twin.P[2:, 2:], twin.proven, twin.sonar_seen_s = velocity, 0.05 ** 2 * np.eye(2), True, sonar_seen_s
+    tr.report(report(8.0, 20.0, 17.0))  # the vessel, at -1 m/s, where its reports put it
+    assert (twin not in tr.tracks) == dropped and vessel in tr.tracks
+    assert len(tr.tracks) == (1 if dropped else 2)
+
+
 def test_the_world_sends_each_vessels_reports_at_its_interval_with_its_gnss_noise():
     vessel = ObstacleSpec(x_m=30.0, y_m=17.0, radius_m=0.8, vx_m_s=-1.0, ais_mmsi=235000006, ais_interval_s=10.0,
                           ais_noise_m=1.0)

@@ -389,6 +389,8 @@ class Tracker:
         study's head-on runs a vessel met at 1.4 m/s then ran down the boat, -0.51 m.)"""
         pos, vel = np.asarray(r.position_w, float), np.asarray(r.velocity_w, float)
         track = next((t for t in self.tracks if t.mmsi == r.key), None)
+        if track is not None:
+            self._drop_twins(r, pos, vel)
         if track is None:
             near = [(float(np.hypot(*(x[:2] - pos))), t) for t, (x, _) in
                     zip(self.tracks, self.predict_all(r.stamp_s)) if not t.mmsi and not t.extended]
@@ -425,6 +427,27 @@ class Tracker:
         track.mmsi = r.key
         track.seen_velocity_P = track.P[2:, 2:].copy()
         return track
+
+    def _drop_twins(self, r: Report, pos: np.ndarray, vel: np.ndarray) -> None:
+        """Sonar tracks of a reporting vessel that has its own track already: one the sonar
+        started beside the vessel's track (its reports 10 s apart and a metre off, the
+        sonar's detection fell outside the gate), proven to move, as the report does, where
+        the report is, and no longer seen by the sonar. Coasting on the bias of a sliding
+        centroid, such a twin drifts off the vessel (0.1 m/s across its course, 7 m in 60 s);
+        the vessel's own track carries it."""
+        R = (r.position_sigma_m ** 2) * np.eye(2)
+        Rv = (r.velocity_sigma_m_s ** 2) * np.eye(2)
+        kept = []
+        for t, (x, P) in zip(self.tracks, self.predict_all(r.stamp_s)):
+            twin = (not t.mmsi and not t.extended and t.proven and r.stamp_s - t.sonar_seen_s > SONAR_FRESH_S
+                    and float(np.hypot(*(x[:2] - pos))) <= self.params.max_gate_m + r.radius_m)
+            if twin:
+                dp, dv = x[:2] - pos, x[2:] - vel
+                twin = (float(dp @ np.linalg.solve(P[:2, :2] + R, dp)) <= CHI2_2DOF_999
+                        and float(dv @ np.linalg.solve(P[2:, 2:] + Rv, dv)) <= CHI2_2DOF_999)
+            if not twin:
+                kept.append(t)
+        self.tracks = kept
 
     def _remember(self, track: Track, seen: bool) -> None:
         p = self.params
