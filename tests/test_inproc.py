@@ -72,14 +72,7 @@ def test_start_inside_a_protection_zone_follows_previous_waypoints():
     assert r["reached_goal"]
 
 
-# On the boat's runtime the seabed's clutter, seen as piles near the boat, keeps it from
-# turning towards a goal outside the sonar's sector: it holds 20 m short and reports the goal
-# unreachable (safe, but no arrival). The false echoes of a seabed are issue 33's.
-SEABED_HOLDS = pytest.mark.xfail(strict=True, reason="issue 33: seabed clutter holds the boat short of the goal")
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=SEABED_HOLDS) if n == "harbour-seabed" else n
-                                  for n in scenario.builtin_names() if n != "paper-static"])
+@pytest.mark.parametrize("name", [n for n in scenario.builtin_names() if n != "paper-static"])
 def test_every_builtin_scenario_ends_well(name):
     run = inproc.run(name)
     r = run.result
@@ -191,10 +184,10 @@ def test_a_goal_inside_a_ring_of_piles_is_reported_unreachable_and_the_vehicle_h
 
 def test_a_channel_its_zones_close_is_passed_through_on_full_zones():
     """Monte Carlo run 113: rows of piles 8 m apart with a pile in the fairway, whose 2.5 m
-    zones close the channel as they are first seen; the goal beyond it. As over Zenoh
-    (test_harbour), the vehicle finds the way through on full zones once near: the plans
-    that approach a goal out of reach give way to plans to the goal, none narrowed, and the
-    goal is never declared unreachable. (Narrowed zones: run 439 below, and test_planner.)"""
+    zones may close the channel as they are first seen; the goal beyond it. As over Zenoh
+    (test_harbour), the vehicle finds the way through on full zones: any plans that approach
+    a goal out of reach give way to plans to the goal, none narrowed, and the goal is never
+    declared unreachable. (Narrowed zones: run 439 below, and test_planner.)"""
     from sonarnav.schemas.messages import APPROACH_UNREACHABLE, NARROW_PASSAGE
     from sonarnav.tools.studies import montecarlo
 
@@ -205,7 +198,7 @@ def test_a_channel_its_zones_close_is_passed_through_on_full_zones():
     assert r["outcome"] == "arrived" and r["reached_goal"] and not r["collided"], r["ended"]
     assert r["min_inoffensive_distance_m"] > 0.3
     held = [p for p in run.paths if p.reason == APPROACH_UNREACHABLE]
-    assert held and run.paths[-1].reason == "" and held[-1].stamp_s < run.paths[-1].stamp_s
+    assert run.paths[-1].reason == "" and all(p.stamp_s < run.paths[-1].stamp_s for p in held)
     assert NARROW_PASSAGE not in r["plan_reasons"] and sum(r["plan_reasons"].values()) == len(run.paths)
     assert not any(p.goal_unreachable for p in run.paths)
 

@@ -406,3 +406,29 @@ def test_a_track_record_keeps_its_proof_and_birth():
     (back,) = other.tracks
     assert back.proven and np.allclose(back.born_position, [0.0, 10.0]) and np.allclose(back.born_covariance,
                                                                                        t.born_covariance)
+
+
+def test_a_track_born_cut_by_the_sectors_edge_is_born_again_at_its_first_whole_detection():
+    """Imazu problem 3 without AIS: a vessel at 0.25 m/s, overtaken, came back into the sector
+    at its side edge beside the boat; born of a cut detection, its birth was not measured
+    across the beam, so no motion across it could ever prove the track to move, and out of
+    view it was held where it was while the vessel ran down the boat waiting at its goal.
+    Born again at its first whole detection, it is proven once it has gone 1.9 m from there."""
+    from sonarnav.services.tracking.core import sonar_covariance
+
+    tr = Tracker()
+    bearing = 0.0
+    cov = sonar_covariance(bearing, 3.0, 0.15, np.radians(1.0))
+    cut = sonar_covariance(bearing, 3.0, 0.15, np.radians(1.0), at_edge=True)
+    proven_at = None
+    for k in range(120):
+        t = 0.1 * k
+        z = (0.25 * t, 3.0)  # across the beam, at 0.25 m/s
+        (track,) = tr.update([Measurement(z, (0.5, 0.5), (2.5, 2.5), covariance=cov,
+                                          edge_covariance=cut if k < 10 else None)], t, always, pose_sigma_m=0.2)
+        if k == 9:
+            assert track.born_cut and not track.proven
+        if track.proven and proven_at is None:
+            proven_at = t
+    assert not track.born_cut and np.allclose(track.born_position, [0.25, 3.0])
+    assert proven_at is not None and 1.0 + 6.0 <= proven_at <= 1.0 + 9.0  # 1.5-2 m after the first whole one

@@ -127,6 +127,7 @@ class Track:
     born_position: np.ndarray | None = None
     born_covariance: np.ndarray | None = None
     proven: bool = False  # seen to move off where it was born; it stays so
+    born_cut: bool = False  # born of a detection cut by the sector's edge: its birth is not measured across
 
     @property
     def position(self) -> np.ndarray:
@@ -300,13 +301,26 @@ class Tracker:
             track.misses = 0
             track.seen_velocity_P = seen_velocity_P[k]
             track.extended |= meas.extended
-            cut = meas.edge_covariance  # cut by the sector's edge, its centre is not measured across
-            track.proven = track.proven or track.displaced(Z[mi], (R[mi] if cut is None else cut) + pose_var)
+            self._prove(track, Z[mi], R[mi], meas.edge_covariance, pose_var)
             self._remember(track, True)
             assigned[mi] = track
+        self.tracks = self._unseen(used_tracks, Xp, Pp, now, in_view, where, static)
+        for mi, meas in enumerate(measurements):
+            if assigned[mi] is None:
+                assigned[mi] = self._start(meas, R[mi], now, pose_var)
+        self._join_walls([t for t in assigned if t is not None])
+        return assigned
+
+    def _unseen(self, used: set[int], Xp: np.ndarray, Pp: np.ndarray, now: float,
+                in_view: Callable[[np.ndarray], bool], where: Callable[[Track], np.ndarray] | None,
+                static: Callable[[Track], bool] | None) -> list[Track]:
+        """The tracks kept after a ping: those it did not see carried to `now` (held, if
+        static and out of view; else on their velocity), a miss counted where they are
+        avoided, and those missed too often or unseen too long dropped."""
+        p = self.params
         kept = []
         for ti, track in enumerate(self.tracks):
-            if ti not in used_tracks:
+            if ti not in used:
                 if static is not None and static(track) and not in_view(track.x[:2] if where is None else where(track)):
                     # out of view and standing still: it stays where it was, its motion unknown
                     # (carried on by a velocity it never proved, a pile's track came back into
@@ -322,12 +336,7 @@ class Tracker:
                 if (track.misses >= p.drop_misses and not track.mmsi) or now - track.last_seen_s > p.coast_s:
                     continue
             kept.append(track)
-        self.tracks = kept
-        for mi, meas in enumerate(measurements):
-            if assigned[mi] is None:
-                assigned[mi] = self._start(meas, R[mi], now, pose_var)
-        self._join_walls([t for t in assigned if t is not None])
-        return assigned
+        return kept
 
     def _start(self, meas: Measurement, R: np.ndarray, now: float, pose_var: np.ndarray) -> Track:
         """A new track for a detection nothing matched, at rest, its position as measured."""
@@ -344,9 +353,23 @@ class Tracker:
         track.sonar_seen_s = now
         cut = meas.edge_covariance
         track.born_position, track.born_covariance = track.position.copy(), (R if cut is None else cut) + pose_var
+        track.born_cut = cut is not None
         self.next_id += 1
         self.tracks.append(track)
         return track
+
+    @staticmethod
+    def _prove(track: Track, z: np.ndarray, R: np.ndarray, cut: np.ndarray | None, pose_var: np.ndarray) -> None:
+        """Whether a detection proves its track moves (Track.displaced); one cut by the sector's
+        edge is not measured across. A track born of a cut detection is born again at its
+        first whole one: measured across only then, it could never be proven to move across
+        the beam (a slow vessel passing close along the sector's side)."""
+        if track.proven:
+            return
+        if track.born_cut and cut is None:
+            track.born_position, track.born_covariance, track.born_cut = np.asarray(z, float).copy(), R + pose_var, False
+            return
+        track.proven = track.displaced(z, (R if cut is None else cut) + pose_var)
 
     def _hold(self, track: Track, now: float) -> None:
         """A static track out of view: where it is, at rest, its velocity as unknown as a new
@@ -473,7 +496,7 @@ def tracker_record(tracker: Tracker) -> dict:
          "protection_semi_axes_m": list(t.protection_semi_axes_m), "orientation_w_rad": t.orientation_w_rad,
          "last_seen_s": t.last_seen_s, "seen_position": t.seen_position.tolist(), "hits": t.hits,
          "misses": t.misses, "recent": t.recent, "persistent": t.persistent, "extended": t.extended,
-         "mmsi": t.mmsi, "proven": t.proven,
+         "mmsi": t.mmsi, "proven": t.proven, "born_cut": t.born_cut,
          **({"born_position": t.born_position.tolist(), "born_covariance": t.born_covariance.tolist()}
             if t.born_position is not None else {})}
         for t in tracker.tracks]}
@@ -491,7 +514,7 @@ def restore_tracker(record: dict, tracker: Tracker) -> None:
                         born_position=np.array(d.get("born_position", d["seen_position"]), float).reshape(2),
                         born_covariance=np.array(d.get("born_covariance", np.array(d["P"])[:2, :2]), float
                                                  ).reshape(2, 2),
-                        proven=bool(d.get("proven", False)))
+                        proven=bool(d.get("proven", False)), born_cut=bool(d.get("born_cut", False)))
                   for d in record["tracks"]]
         next_id = int(record["next_id"])
     except (KeyError, TypeError, ValueError) as exc:
