@@ -432,3 +432,23 @@ def test_a_track_born_cut_by_the_sectors_edge_is_born_again_at_its_first_whole_d
             proven_at = t
     assert not track.born_cut and np.allclose(track.born_position, [0.25, 3.0])
     assert proven_at is not None and 1.0 + 6.0 <= proven_at <= 1.0 + 9.0  # 1.5-2 m after the first whole one
+
+
+@pytest.mark.parametrize(("beside", "proven"), [("vessel", True), ("reporting", True), ("pile", False),
+                                                ("far vessel", False)])
+def test_a_track_born_beside_a_vessel_is_that_vessel_and_proven_at_birth(beside, proven):
+    """Imazu problem 18 without AIS: three vessels met where their courses crossed, and the one
+    that came out towards the boat was a new track; proven at birth beside a vessel's track,
+    it is avoided where it is going from the first, not where it stood."""
+    from sonarnav.services.tracking.core import Report
+
+    tr = Tracker()
+    (other,) = tr.update([meas(0.0, 20.0)], 0.0, always)
+    if beside == "reporting":
+        tr.tracks.clear()
+        other = tr.report(Report(235000001, 0.0, (0.0, 20.0), (0.0, -0.5), 1.0, 0.1, 0.8, 2.5))
+    other.proven = beside in ("vessel", "far vessel")
+    where = (0.0, 26.0) if beside == "far vessel" else (0.7, 19.5)
+    tracks = tr.update([meas(0.0, 20.0), meas(*where)], 0.1, always)
+    (new,) = [t for t in tracks if t is not other]
+    assert new.proven == proven

@@ -354,6 +354,7 @@ class Tracker:
         cut = meas.edge_covariance
         track.born_position, track.born_covariance = track.position.copy(), (R if cut is None else cut) + pose_var
         track.born_cut = cut is not None
+        track.proven = self._beside_a_vessel(track)
         self.next_id += 1
         self.tracks.append(track)
         return track
@@ -370,6 +371,18 @@ class Tracker:
             track.born_position, track.born_covariance, track.born_cut = np.asarray(z, float).copy(), R + pose_var, False
             return
         track.proven = track.displaced(z, (R if cut is None else cut) + pose_var)
+
+    def _beside_a_vessel(self, track: Track) -> bool:
+        """A new track within the gate of a vessel's (one proven to move, or reporting itself)
+        is that vessel seen again, or one of vessels that met and part: it is proven at
+        birth. Three vessels met where their courses crossed; the one that came out towards
+        the boat, a new track, was avoided where it stood for the 2.4 s its proof took, and
+        ran the boat down."""
+        for t in self.tracks:
+            if (t.proven or t.mmsi) and not t.extended and float(
+                    np.hypot(*(t.position - track.position))) <= self.params.max_gate_m + max(t.semi_axes_m):
+                return True
+        return False
 
     def _hold(self, track: Track, now: float) -> None:
         """A static track out of view: where it is, at rest, its velocity as unknown as a new
