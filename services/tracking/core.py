@@ -172,7 +172,19 @@ class Track:
         if self.born_position is None:
             return False
         d = np.asarray(center_w, float) - self.born_position
-        return float(d @ np.linalg.solve(self.born_covariance + covariance, d)) > CHI2_2DOF_PROOF
+        return _mahalanobis2(d, self.born_covariance + covariance) > CHI2_2DOF_PROOF
+
+
+def _mahalanobis2(d: np.ndarray, S: np.ndarray) -> float:
+    """The squared Mahalanobis length of `d` under covariance `S`."""
+    return float(d @ np.linalg.solve(S, d))
+
+
+def _proof_covariance(R: np.ndarray, cut: np.ndarray | None, pose_var: np.ndarray) -> np.ndarray:
+    """What a detection says of where its object is, for the proof of motion: its covariance
+    (or, cut by the sector's edge, the edge's, which does not measure across the beam), with
+    the pose estimate's."""
+    return (R if cut is None else cut) + pose_var
 
 
 def _greedy(pairs) -> list[tuple[int, int]]:
@@ -351,9 +363,7 @@ class Tracker:
         track.persistent = self.params.persist_hits <= 1 or self.pings == 1
         track.extended = meas.extended
         track.sonar_seen_s = now
-        cut = meas.edge_covariance
-        track.born_position, track.born_covariance = track.position.copy(), (R if cut is None else cut) + pose_var
-        track.born_cut = cut is not None
+        self._born_at(track, track.position, R, meas.edge_covariance, pose_var)
         track.proven = self._beside_a_vessel(track)
         self.next_id += 1
         self.tracks.append(track)
@@ -368,9 +378,16 @@ class Tracker:
         if track.proven:
             return
         if track.born_cut and cut is None:
-            track.born_position, track.born_covariance, track.born_cut = np.asarray(z, float).copy(), R + pose_var, False
+            Tracker._born_at(track, z, R, None, pose_var)
             return
-        track.proven = track.displaced(z, (R if cut is None else cut) + pose_var)
+        track.proven = track.displaced(z, _proof_covariance(R, cut, pose_var))
+
+    @staticmethod
+    def _born_at(track: Track, z: np.ndarray, R: np.ndarray, cut: np.ndarray | None, pose_var: np.ndarray) -> None:
+        """Where the proof of motion measures a track's displacement from: a detection of it."""
+        track.born_position = np.asarray(z, float).copy()
+        track.born_covariance = _proof_covariance(R, cut, pose_var)
+        track.born_cut = cut is not None
 
     def _beside_a_vessel(self, track: Track) -> bool:
         """A new track within the gate of a vessel's (one proven to move, or reporting itself)
@@ -479,8 +496,8 @@ class Tracker:
                     and float(np.hypot(*(x[:2] - pos))) <= self.params.max_gate_m + r.radius_m)
             if twin:
                 dp, dv = x[:2] - pos, x[2:] - vel
-                twin = (float(dp @ np.linalg.solve(P[:2, :2] + R, dp)) <= CHI2_2DOF_999
-                        and float(dv @ np.linalg.solve(P[2:, 2:] + Rv, dv)) <= CHI2_2DOF_999)
+                twin = (_mahalanobis2(dp, P[:2, :2] + R) <= CHI2_2DOF_999
+                        and _mahalanobis2(dv, P[2:, 2:] + Rv) <= CHI2_2DOF_999)
             if not twin:
                 kept.append(t)
         self.tracks = kept
