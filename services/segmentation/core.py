@@ -16,7 +16,7 @@ one echo are merged into one obstacle.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -188,38 +188,37 @@ class Segmenter:
             self._labels_or_none = np.zeros(size + 1, np.int32)
         labels_or_none = self._labels_or_none
         n, labels, stats, centroids = components(binary, labels_or_none[:size].reshape(binary.shape))
-        casters = shadows.casters(p.caster_shadow_m, p.caster_front_m) if shadows is not None and p.caster_shadow_m \
-            else []
-        if n <= 1 and not casters:
-            return [], binary
-        if not np.shares_memory(labels, labels_or_none):  # (OpenCV wrote them elsewhere)
-            labels_or_none = np.append(labels.ravel(), 0)
-        # a component's area in fan pixels (samples x their mean range x the beam spacing): the
-        # small ones are dropped here
-        # (and so are those whose seeds cover less: the fan's blob grows from them)
-        sample_area = tables.area_px_at_bin(centroids[:, 0])
-        area = stats[:, cv2.CC_STAT_AREA] * sample_area
-        seed_area = np.bincount(labels[strong], minlength=n) * sample_area
-        candidates = np.nonzero((area >= p.min_area_px) & (seed_area >= p.min_area_px))[0]
-        candidates = candidates[candidates > 0]
-        pad = p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1
-        ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
-        if p.contrast_min > 0:
-            pad = max(pad, ring)  # the contrast test looks that far round a blob
         blobs, blob_shadows = [], []
-        for i, box in zip(candidates, tables.fan_boxes(stats[candidates], pad)):
-            for pts, n_px, mean, shadow in self._fan_blobs(int(i), box, intensities, tables, background, labels,
-                                                           labels_or_none, stats, shadows, ring):
-                blobs.append((pts, n_px, mean))
-                blob_shadows.append(shadow)
-        echoed = set(blob_shadows)
-        for box, own, shadow in casters:
-            if shadow in echoed:
-                continue  # its echo is found: the shadow is that obstacle's
-            pts = self._caster_pixels(tables, box, own, intensities.shape)
-            if len(pts) >= 3:
-                blobs.append((pts, len(pts), 0.0))  # (no echo of its own to measure)
-                blob_shadows.append(shadow)
+        if n > 1:
+            if not np.shares_memory(labels, labels_or_none):  # (OpenCV wrote them elsewhere)
+                labels_or_none = np.append(labels.ravel(), 0)
+            # a component's area in fan pixels (samples x their mean range x the beam spacing): the
+            # small ones are dropped here
+            # (and so are those whose seeds cover less: the fan's blob grows from them)
+            sample_area = tables.area_px_at_bin(centroids[:, 0])
+            area = stats[:, cv2.CC_STAT_AREA] * sample_area
+            seed_area = np.bincount(labels[strong], minlength=n) * sample_area
+            candidates = np.nonzero((area >= p.min_area_px) & (seed_area >= p.min_area_px))[0]
+            candidates = candidates[candidates > 0]
+            pad = p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1
+            ring = int(math.ceil(p.contrast_ring_m / self.geometry.resolution_m))
+            if p.contrast_min > 0:
+                pad = max(pad, ring)  # the contrast test looks that far round a blob
+            behind = shadows.shadows_of(labels, n) if shadows is not None and len(candidates) else None
+            for i, box in zip(candidates, tables.fan_boxes(stats[candidates], pad)):
+                for pts, n_px, mean in self._fan_blobs(int(i), box, intensities, tables, background, labels_or_none,
+                                                       ring):
+                    blobs.append((pts, n_px, mean))
+                    blob_shadows.append(int(behind[i]) if behind is not None else 0)
+        if shadows is not None and p.caster_shadow_m:
+            # what casts a shadow whose echo is not among those found: the shadow is its obstacle
+            for box, own, shadow in shadows.casters(p.caster_shadow_m, p.caster_front_m, frozenset(blob_shadows)):
+                pts = self._caster_pixels(tables, box, own, intensities.shape)
+                if len(pts) >= 3:
+                    blobs.append((pts, len(pts), 0.0))  # (no echo of its own to measure)
+                    blob_shadows.append(shadow)
+        if not blobs:
+            return [], binary
         return self._merged_detections(blobs, protection_radius_m, blob_shadows), binary
 
     def _polar_criteria(self, intensities, tables: "PolarTables", range_resolution_m: float):
@@ -234,6 +233,11 @@ class Segmenter:
         across = cv2.dilate(intensities, self._across_beams)
         filtered = median_along_range(across, p.median_kernel_px)
         smoothed = median_along_range(intensities, p.median_kernel_px)  # the background's: as the fan's
+        shadows = None
+        if p.shadow_ratio_max > 0:
+            # where seabed is seen, only what has its shadow behind it (seabed.py)
+            shadows = ShadowTest(smoothed, range_resolution_m, p.shadow_length_m, p.shadow_reach_m,
+                                 p.median_kernel_px // 2 + 1, p.shadow_ratio_max, p.seabed_min)
         # Candidates: components of the samples within some slack of the fan's criteria that hold
         # at least one sample meeting them (hysteresis); the fan decides, on its own pixels.
         slack = CANDIDATE_SLACK
@@ -242,30 +246,36 @@ class Segmenter:
             weak = filtered > p.threshold - slack
         else:
             background = tables.background(smoothed)
-            local = tables.background_at_samples(background)
-            excess = filtered - local
+            # the background is looked up only where the floor is met and something may stand up
+            # (a few in a hundred samples over a seabed: the lookup is a third of the ping's time)
+            maybe = filtered > p.adaptive_floor - slack
+            if shadows is not None:
+                maybe &= shadows.stands_up
+            at = np.flatnonzero(maybe)
+            strong, weak = np.zeros(filtered.shape, bool), np.zeros(filtered.shape, bool)
+            if not len(at):
+                return strong, weak, background, shadows
+            local = tables.background_at_samples(background, at)
+            there, there_smoothed = filtered.ravel()[at], smoothed.ravel()[at]
+            excess = there - local
             # seeds: the criteria nearly met with the neighbours across (the fan's median, taken
             # after interpolation, can stand a little above any one beam's), while the beam's own
             # median comes within the slack of them
             seed = SEED_SLACK
-            strong = (excess > p.adaptive_margin - seed) & (filtered > p.adaptive_floor - seed) \
-                & (smoothed > local + (p.adaptive_margin - slack)) & (smoothed > p.adaptive_floor - slack)
-            weak = (excess > p.adaptive_margin - slack) & (filtered > p.adaptive_floor - slack)
-        shadows = None
-        if p.shadow_ratio_max > 0:
-            # where seabed is seen, only what has its shadow behind it (seabed.py)
-            shadows = ShadowTest(smoothed, range_resolution_m, p.shadow_length_m, p.shadow_reach_m,
-                                 p.median_kernel_px // 2 + 1, p.shadow_ratio_max, p.seabed_min)
+            strong.ravel()[at] = (excess > p.adaptive_margin - seed) & (there > p.adaptive_floor - seed) \
+                & (there_smoothed > local + (p.adaptive_margin - slack)) & (there_smoothed > p.adaptive_floor - slack)
+            weak.ravel()[at] = excess > p.adaptive_margin - slack  # (the floor is met where it is looked up)
+        if shadows is not None:
             weak &= shadows.stands_up
             strong &= shadows.stands_up
         return strong, weak, background, shadows
 
-    def _fan_blobs(self, i: int, box, intensities, tables: "PolarTables", background, labels, labels_or_none, stats,
-                   shadows, ring: int) -> list:
+    def _fan_blobs(self, i: int, box, intensities, tables: "PolarTables", background, labels_or_none,
+                   ring: int) -> list:
         """Candidate component `i` into the fan: the ping scan-converted on its pixels (and a
         margin `box`), and there the fan pipeline itself: median, threshold (against the local
         mean found in the ping), opening, on the pixels whose nearest sample is the component's.
-        Its blobs, as (fan pixels, their number, their mean intensity, the shadow's id)."""
+        Its blobs, as (fan pixels, their number, their mean intensity)."""
         p = self.params
         r0, r1, c0, c1 = box
         map_bin, map_beam = tables.map_bin[r0:r1, c0:c1], tables.map_beam[r0:r1, c0:c1]
@@ -280,24 +290,19 @@ class Segmenter:
             above = values > p.threshold
         else:
             near = tables.background_at_pixels(background, r0, r1, c0, c1)
-            above = (values > near + p.adaptive_margin) & (values > p.adaptive_floor)
+            above = values > cv2.max(cv2.add(near, float(p.adaptive_margin)), float(p.adaptive_floor))
         # the blob is some of these pixels (an opening only takes more away): most
         # candidates, a patch of seabed, have none, and need go no further
         if cv2.countNonZero(above.view(np.uint8)) < p.min_area_px:
             return []
         # the component's own pixels, and one more all round (an opening must not lose its
         # edge, which another sample may show)
-        own = cv2.dilate((labels_or_none[samples] == i).astype(np.uint8), self._one_pixel)
-        blob = (above & (own > 0)).astype(np.uint8)
+        own = cv2.dilate((labels_or_none[samples] == i).view(np.uint8), self._one_pixel)
+        blob = cv2.bitwise_and(above.view(np.uint8), own)
         if p.open_kernel_px > 1:
             blob = cv2.morphologyEx(blob, cv2.MORPH_OPEN, self._open_kernel)
         if cv2.countNonZero(blob) < p.min_area_px:
             return []
-        shadow = 0
-        if shadows is not None:
-            b0, j0 = int(stats[i, cv2.CC_STAT_TOP]), int(stats[i, cv2.CC_STAT_LEFT])
-            shadow = shadows.shadow_of(labels, int(i), (b0, b0 + int(stats[i, cv2.CC_STAT_HEIGHT]), j0,
-                                                        j0 + int(stats[i, cv2.CC_STAT_WIDTH])))
         # the fan may see apart what the ping's samples joined: each of its blobs is one
         n_fan, fan_labels, fan_stats, _ = components(blob)
         out = []
@@ -310,9 +315,9 @@ class Segmenter:
                 box = (y0, y0 + int(fan_stats[j, cv2.CC_STAT_HEIGHT]), x0, x0 + int(fan_stats[j, cv2.CC_STAT_WIDTH]))
                 if contrast(values, fan_labels, j, box, ring, ring) < p.contrast_min:
                     continue
-            ys, xs = np.nonzero(fan_labels == j)
-            pts = np.column_stack([xs + c0, ys + r0]).astype(np.float32)
-            out.append((pts, len(xs), float(values[ys, xs].mean()), shadow))
+            mine = blob if n_fan == 2 else (fan_labels == j).view(np.uint8)  # (one blob: the opened mask is it)
+            pts = cv2.findNonZero(mine).reshape(-1, 2).astype(np.float32) + np.float32((c0, r0))
+            out.append((pts, len(pts), cv2.mean(values, mine)[0]))
         return out
 
     def _caster_pixels(self, tables: "PolarTables", box, own, shape) -> np.ndarray:
@@ -366,11 +371,11 @@ class Segmenter:
         `extended_piece_m`, as circles over pieces of it that size, so that it keeps its extent
         and its zones follow it (one ellipse round a quay's face would close the water off it)."""
         piece = self.params.extended_piece_m
-        xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
-        if piece <= 0 or float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) <= 2 * piece:
-            return [replace(self._detection(pts, area, mean_intensity, protection_radius_m, circle_fit=circle_fit,
-                                            xy=xy),
-                            at_edge=self.at_edge(xy))]
+        xy = self.geometry.points_to_vehicle(pts)
+        box = self.geometry.points_box_m(pts)
+        if piece <= 0 or math.hypot(box[1] - box[0], box[3] - box[2]) <= 2 * piece:
+            return [self._detection(pts, area, mean_intensity, protection_radius_m, circle_fit=circle_fit, xy=xy,
+                                    at_edge=self.at_edge(xy, box))]
         cells = np.floor(xy / piece).astype(np.int64)
         group = np.unique(cells, axis=0, return_inverse=True)[1].ravel()
         least = max(3, self.params.min_area_px // 4)
@@ -378,25 +383,26 @@ class Segmenter:
         for g, n in enumerate(np.bincount(group)):  # (each piece's pixel count, counted once)
             if n >= least:
                 part = group == g
-                found.append(replace(self._detection(pts[part], int(n), mean_intensity, protection_radius_m,
-                                                     shape="circle", circle_fit="enclosing"),
-                                     extended=True, at_edge=self.at_edge(xy[part])))
+                found.append(self._detection(pts[part], int(n), mean_intensity, protection_radius_m, shape="circle",
+                                             circle_fit="enclosing", xy=xy[part], extended=True,
+                                             at_edge=self.at_edge(xy[part])))
         return found
 
-    def at_edge(self, xy: np.ndarray) -> bool:
+    def at_edge(self, xy: np.ndarray, box: tuple[float, float, float, float] | None = None) -> bool:
         """Whether a blob (its pixels in metres, vehicle frame) reaches the sector's side edge:
         the rest of the obstacle may be beyond it, unseen, and the blob's centre slides across
         the beam as the obstacle leaves the sector (a channel's pile, half out of view beside
         the boat, seemed to move at 0.1 m/s and coasted onto it). Within the outermost beam
         and the filters' reach: the median and the opening wear a blob's edge down by their
-        half-widths, and a pile on the edge beam, 3 m off, came out 2 degrees inside it."""
+        half-widths, and a pile on the edge beam, 3 m off, came out 2 degrees inside it.
+        `box`: the blob's (x0, x1, y0, y1), when the caller has it."""
         p = self.params
         reach_m = (p.median_kernel_px // 2 + p.open_kernel_px // 2 + 1) * self.geometry.resolution_m
         edge = self.geometry.half_angle_rad - math.radians(p.beam_width_deg)
         # most blobs are far from the edges: their box's corners, the widest bearings in it,
         # and its nearest row, no nearer than any of its pixels, say so
         x, y = xy[:, 0], xy[:, 1]  # (of 1000 pixels, these four reductions take 10 us; min(axis=0) 75)
-        x0, x1, y0, y1 = float(x.min()), float(x.max()), float(y.min()), float(y.max())
+        x0, x1, y0, y1 = box or (float(x.min()), float(x.max()), float(y.min()), float(y.max()))
         widest = max(abs(math.atan2(a, b)) for a in (x0, x1) for b in (y0, y1))
         if widest < edge - reach_m / max(y0, reach_m):
             return False
@@ -405,10 +411,11 @@ class Segmenter:
 
     def _detection(self, pts: np.ndarray, area: int, mean_intensity: float, protection_radius_m: float,
                    shape: str | None = None, circle_fit: str | None = None,
-                   xy: np.ndarray | None = None) -> Obstacle:
+                   xy: np.ndarray | None = None, extended: bool = False, at_edge: bool = False) -> Obstacle:
         """The fitted circle or ellipse of a blob given as fan pixels (x = col, y = row);
         `shape` and `circle_fit` override the params' (an extended echo's pieces); `xy`: the
-        pixels in metres, when the caller has them already."""
+        pixels in metres, when the caller has them already; `extended` and `at_edge` as the
+        obstacle's flags say."""
         p = self.params
         fit_shape, circle_fit = shape or p.shape, circle_fit or p.circle_fit
         res = self.geometry.resolution_m
@@ -440,7 +447,7 @@ class Segmenter:
         protection = (protection[0] + footprint, protection[1] + footprint)
         return Obstacle(shape=shape, center_m=(float(centre[0]), float(centre[1])), semi_axes_m=(float(a), float(b)),
                         orientation_rad=float(orientation), protection_semi_axes_m=protection, area_px=area,
-                        mean_intensity=mean_intensity)
+                        mean_intensity=mean_intensity, extended=extended, at_edge=at_edge)
 
     def _circle_behind_front(self, pts: np.ndarray, xy: np.ndarray | None = None) -> tuple[np.ndarray, float, float]:
         """A sonar sees the near side of an obstacle (the far side is in its own shadow), so
@@ -450,8 +457,9 @@ class Segmenter:
         Returns (centre, radius, beam footprint) in metres."""
         res = self.geometry.resolution_m
         if xy is None:
-            xy = self.geometry.pixel_to_vehicle(pts[:, ::-1])
-        mx, my = xy.mean(axis=0)
+            xy = self.geometry.points_to_vehicle(pts)
+        mx, my = self.geometry.points_to_vehicle(np.array(cv2.mean(pts.reshape(-1, 1, 2))[:2]))  # (numpy's mean
+        # down the points' axis takes fifteen times OpenCV's)
         beta = math.atan2(mx, my)
         sb, cb = math.sin(beta), math.cos(beta)
         along = xy[:, 0] * sb + xy[:, 1] * cb
@@ -547,9 +555,9 @@ def median_along_range(intensities: np.ndarray, k: int) -> np.ndarray:
         return intensities
     n = intensities.shape[1]
     padded = cv2.copyMakeBorder(intensities, 0, 0, k // 2, k // 2, cv2.BORDER_REPLICATE)
-    if k == 5:  # a min/max network: 7 comparisons, no sort
+    if k == 5:  # a min/max network: 7 comparisons, no sort (OpenCV's min and max: numpy's take a fifth longer)
         a0, a1, a2, a3, a4 = (padded[:, i:i + n] for i in range(5))
-        lo, hi = np.minimum, np.maximum
+        lo, hi = cv2.min, cv2.max
         c0 = hi(lo(a0, a1), lo(a2, a3))
         c1 = lo(hi(a0, a1), hi(a2, a3))
         return hi(lo(c0, c1), lo(hi(c0, c1), a4))
@@ -621,9 +629,12 @@ class PolarTables:
         return cv2.boxFilter(coarse, -1, self._coarse_block, normalize=False,
                              borderType=cv2.BORDER_CONSTANT) / self._coarse_count
 
-    def background_at_samples(self, background: np.ndarray) -> np.ndarray:
-        return cv2.remap(background, self._sample_col, self._sample_row, cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
+    def background_at_samples(self, background: np.ndarray, at: np.ndarray) -> np.ndarray:
+        """The background at the samples of flat indices `at` (not empty)."""
+        width = -(-len(at) // 32767)  # (OpenCV maps fewer than 32 767 rows)
+        block = np.pad(at, (0, -len(at) % width), mode="edge").reshape(-1, width)
+        return cv2.remap(background, self._sample_col.ravel()[block], self._sample_row.ravel()[block],
+                         cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).ravel()[:len(at)]
 
     def background_at_pixels(self, background: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
         return cv2.remap(background, self._pixel_col[r0:r1, c0:c1], self._pixel_row[r0:r1, c0:c1], cv2.INTER_LINEAR,
@@ -647,4 +658,6 @@ class PolarTables:
         r1 = np.ceil(rows - 0.5 - y_min / g.resolution_m).astype(int) + pad + 1
         c0 = np.floor(x_min / g.resolution_m + cols / 2 - 0.5).astype(int) - pad
         c1 = np.ceil(x_max / g.resolution_m + cols / 2 - 0.5).astype(int) + pad + 1
-        return np.column_stack([np.clip(r0, 0, rows), np.clip(r1, 0, rows), np.clip(c0, 0, cols), np.clip(c1, 0, cols)])
+        boxes = np.column_stack([r0, r1, c0, c1])
+        np.maximum(boxes, 0, out=boxes)  # (np.clip on a few boxes took four times as long)
+        return np.minimum(boxes, (rows, rows, cols, cols), out=boxes)

@@ -34,8 +34,10 @@ class SeabedReference:
 
     def __init__(self, filtered: np.ndarray, range_resolution_m: float, smooth_m: float = 0.3):
         beams = filtered[::SEABED_BEAM_STEP] if filtered.shape[0] >= 4 * SEABED_BEAM_STEP else filtered
-        k = (beams.shape[0] - 1) * SEABED_PERCENTILE // 100  # (an order statistic: a third of np.percentile's time)
-        level = np.partition(beams, k, axis=0)[k].astype(np.float32)
+        k = (beams.shape[0] - 1) * SEABED_PERCENTILE // 100
+        # an order statistic along each range, on float32 rows: numpy selects in float32 three
+        # times faster than in uint8, and along a row faster than down a column
+        level = np.partition(beams.T.astype(np.float32), k, axis=1)[:, k]
         k = max(1, int(round(smooth_m / range_resolution_m))) | 1
         self.level = cv2.blur(level[None, :], (k, 1), borderType=cv2.BORDER_REPLICATE)[0]
         self._sum = np.concatenate([[0.0], np.cumsum(self.level, dtype=np.float64)])
@@ -56,7 +58,7 @@ class ShadowTest:
     it: an echo there is judged on fewer samples, and one with none behind it (the last
     `guard_bins`) stands up only over dark water.
 
-    `shadow_of`: which shadow lies behind a component: the pieces of one object that speckle
+    `shadows_of`: which shadow lies behind each component: the pieces of one object that speckle
     broke apart share it, and are one obstacle."""
 
     def __init__(self, filtered: np.ndarray, range_resolution_m: float, shadow_length_m: float, reach_m: float,
@@ -66,47 +68,50 @@ class ShadowTest:
         window = max(1, int(round(shadow_length_m / range_resolution_m)))
         self.reach = reach = max(0, int(round(reach_m / range_resolution_m)))
         self.lead = lead = 1 + guard_bins
-        # each stretch starting at bin k: its mean against the seabed's, where it can be judged
+        # each stretch starting at bin k: its mean against the seabed's, where it can be judged.
+        # A stretch is dark when its sum is at most `ratio` x its length x the seabed's level
+        # there: one comparison of integer sums against a limit per bin, no ratios divided out.
         start = np.arange(n_bins)
         stop = np.minimum(start + window, n_bins)
         level = seabed.mean(start, stop)
         judged = level >= seabed_min
-        # integer sums: exact, and a third of float64's time
-        sums = np.zeros((n_beams, n_bins + 1), np.int32)
-        np.cumsum(filtered, axis=1, dtype=np.int32, out=sums[:, 1:])
-        full = max(0, n_bins - window + 1)  # the stretches wholly inside the ping: slices, not gathers
-        totals = np.empty((n_beams, n_bins), np.float64)
-        totals[:, :full] = sums[:, window:window + full] - sums[:, :full]
-        totals[:, full:] = sums[:, n_bins:n_bins + 1] - sums[:, full:n_bins]
-        totals /= ((stop - start) * np.maximum(level, 1e-6))[None, :]
-        ratio = totals.astype(np.float32)
-        ratio[:, ~judged] = np.inf
+        # each stretch's sum (OpenCV's box filter, anchored at its first bin; past the ping's end
+        # it sums what is left), exact in float32 for 8-bit samples
+        totals = cv2.boxFilter(filtered, cv2.CV_32F, (window, 1), anchor=(0, 0), normalize=False,
+                               borderType=cv2.BORDER_CONSTANT)
+        seabed_sum = (stop - start) * level
+
+        def dark_under(ratio: float) -> np.ndarray:
+            return totals <= np.where(judged, ratio * seabed_sum, -1.0).astype(np.float32)[None, :]
+
         # a shadow's extent, to tell which pieces share one: looser than the test, since speckle
         # lightens parts of a shadow that are still one
-        self.shadow = (ratio <= ratio_max + SHADOW_EXTENT_SLACK).astype(np.uint8)
-        self._strict = ratio <= ratio_max
-        self._level, self._sums, self._ratio_max = seabed.level, sums, ratio_max
+        self.shadow = dark_under(ratio_max + SHADOW_EXTENT_SLACK).view(np.uint8)
+        self._strict = dark_under(ratio_max)
+        self._filtered, self._level = filtered, seabed.level
         self._level_sums = np.concatenate([[0.0], np.cumsum(seabed.level)])
         self._seabed_min, self._res = seabed_min, range_resolution_m
-        # the darkest stretch starting from `lead` to `lead + reach` bins behind each sample (an
-        # erosion anchored at its first cell takes the minimum over the cells after it)
-        darkest = cv2.erode(ratio, np.ones((1, reach + 1), np.uint8), anchor=(0, 0), borderType=cv2.BORDER_CONSTANT,
-                            borderValue=np.inf)
-        behind = np.full((n_beams, n_bins), np.inf, np.float32)
-        behind[:, :n_bins - lead] = darkest[:, lead:]
+        # a dark stretch starting from `lead` to `lead + reach` bins behind each sample (a
+        # dilation anchored at its first cell takes the maximum over the cells after it)
+        dark_ahead = cv2.dilate(self._strict.view(np.uint8), np.ones((1, reach + 1), np.uint8), anchor=(0, 0),
+                                borderType=cv2.BORDER_CONSTANT, borderValue=0)
+        behind = np.zeros((n_beams, n_bins), bool)
+        behind[:, :n_bins - lead] = dark_ahead[:, lead:]
         # nothing in reach can be judged: dark water behind, or the ping's end with dark water at it
         counts = np.concatenate([[0], np.cumsum(judged)])
         first, last = np.minimum(start + lead, n_bins), np.minimum(start + lead + reach + 1, n_bins)
         unjudged = (counts[last] == counts[first]) & ((first < n_bins) | ~judged)
-        self.stands_up = (behind <= ratio_max) | unjudged[None, :]
+        self.stands_up = behind | unjudged[None, :]
         self._shadow_labels: np.ndarray | None = None
 
-    def casters(self, min_length_m: float, front_m: float, min_beams: int = 2) -> list[tuple]:
+    def casters(self, min_length_m: float, front_m: float, echoed: frozenset = frozenset(),
+                min_beams: int = 2) -> list[tuple]:
         """What casts a shadow though its echo is lost in the seabed's (a weak echo over a bright
         seabed): each shadow at least `min_length_m` long that starts on lit seabed, and the
-        `front_m` in front of it on its beams, where the object stands. Returns (box, own, shadow):
-        the box b0:b1, j0:j1 of those samples in the ping, which of them are the caster's, and the
-        shadow's label (as `shadow_of` gives it)."""
+        `front_m` in front of it on its beams, where the object stands; but for the shadows
+        `echoed` (labels as `shadows_of` gives them), whose objects' echoes are found. Returns
+        (box, own, shadow): the box b0:b1, j0:j1 of those samples in the ping, which of them are
+        the caster's, and the shadow's label."""
         n_bins = self._strict.shape[1]
         # (BBDT: the same labels as the default, its statistics gathered three times faster)
         n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(self._strict.view(np.uint8), 8, cv2.CV_32S,
@@ -117,27 +122,33 @@ class ShadowTest:
                                  & (stats[1:, cv2.CC_STAT_WIDTH] >= least))[0] + 1
         if not len(long_enough):
             return []
-        if self._shadow_labels is None:
-            self._shadow_labels = cv2.connectedComponentsWithAlgorithm(self.shadow, 8, cv2.CV_32S, cv2.CCL_BBDT)[1]
+        shadow_labels = self._labels_of_shadows()
         found = []
         for i in long_enough:
             b0, j0 = int(stats[i, cv2.CC_STAT_TOP]), int(stats[i, cv2.CC_STAT_LEFT])
             b1, j1 = b0 + int(stats[i, cv2.CC_STAT_HEIGHT]), j0 + int(stats[i, cv2.CC_STAT_WIDTH])
-            own = labels[b0:b1, j0:j1] == i
-            has = own.any(axis=1)
+            # the looser shadow it lies in (the test's dark samples are the extent's too): the
+            # label at any of its samples, one on its first beam
+            shadow = int(shadow_labels[b0, j0 + int(np.argmax(labels[b0, j0:j1] == i))])
+            if shadow in echoed:
+                continue
+            own = labels[b0:b1, j0:j1] == i  # (on every beam of its box: 8-connected, its beams are contiguous)
             near = j0 + np.argmax(own, axis=1)  # each beam's first shadow sample
-            lit = has & (near - front >= 0)
+            lit = near - front >= 0
             if lit.sum() < min_beams:
                 continue
             beams = np.arange(b0, b1)[lit]
             starts = near[lit] - front
             # the shadow starts on lit seabed, not on the water before the seabed is seen
-            if float(self._level[starts].mean()) < self._seabed_min:
+            if float(np.add.reduce(self._level[starts])) < self._seabed_min * len(starts):
                 continue
             # lit seabed for LIT_BEFORE_M in front: not a dark patch, nor a piece of a longer shadow
             first = np.maximum(near[lit] - int(round(LIT_BEFORE_M / self._res)), 0)
             span = np.maximum(near[lit] - first, 1)
-            before = float(((self._sums[beams, near[lit]] - self._sums[beams, first]) / span).mean())
+            sums = np.zeros((len(beams), n_bins + 1), np.int32)
+            np.cumsum(self._filtered[beams], axis=1, dtype=np.int32, out=sums[:, 1:])
+            rows = np.arange(len(beams))
+            before = float(((sums[rows, near[lit]] - sums[rows, first]) / span).mean())
             level = float(((self._level_sums[near[lit]] - self._level_sums[first]) / span).mean())
             if before < LIT_MIN * level:
                 continue
@@ -145,27 +156,38 @@ class ShadowTest:
             mask = np.zeros((box[1] - box[0], box[3] - box[2]), bool)
             for b, k in zip(beams, starts):
                 mask[b - box[0], k - box[2]:k - box[2] + front] = True
-            shadow = int(np.bincount(self._shadow_labels[beams, np.minimum(near[lit], n_bins - 1)]).argmax())
             found.append((box, mask, shadow))
         return found
 
-    def shadow_of(self, labels: np.ndarray, label: int, box: tuple[int, int, int, int]) -> int:
-        """The shadow most of a component's beams meet within reach behind it (a label of the
-        ping's shadows), 0 for none. `box`: the component's beams b0:b1 and bins j0:j1."""
+    def shadows_of(self, labels: np.ndarray, n: int) -> np.ndarray:
+        """For each of `n` components (`labels`, as OpenCV's connected components give them),
+        the shadow most of its beams meet within reach behind it (a label of the ping's
+        shadows, ties to the lowest), 0 for none: the pieces of one object that speckle broke
+        apart share it. All at once, from the components' samples: a few in a thousand."""
+        shadow_labels = self._labels_of_shadows()
+        n_beams, n_bins = labels.shape
+        # (np.flatnonzero of bools: numpy's 2-d nonzero, or on labels, takes ten times as long)
+        at = np.flatnonzero(labels > 0)
+        beam, bin_ = np.divmod(at, n_bins)
+        # each component's farthest sample on each of its beams
+        far = np.full(n * n_beams, -1, np.int64)
+        np.maximum.at(far, labels.ravel()[at] * n_beams + beam, bin_)
+        met_at = np.flatnonzero(far >= 0)
+        component, beam = np.divmod(met_at, n_beams)
+        bins = np.minimum(far[met_at][:, None] + np.arange(self.lead, self.lead + self.reach + 1)[None, :],
+                          n_bins - 1)
+        met = shadow_labels[beam[:, None], bins]
+        first = met[np.arange(len(met)), np.argmax(met > 0, axis=1)]  # each beam's first shadow, or 0
+        # the votes of its beams: argmax takes the lowest of the most voted, and 0 where none is met
+        votes = np.zeros((n, int(first.max(initial=0)) + 1), np.int32)
+        np.add.at(votes, (component, first), 1)
+        votes[:, 0] = 0
+        return votes.argmax(axis=1)
+
+    def _labels_of_shadows(self) -> np.ndarray:
         if self._shadow_labels is None:
             self._shadow_labels = cv2.connectedComponentsWithAlgorithm(self.shadow, 8, cv2.CV_32S, cv2.CCL_BBDT)[1]
-        b0, b1, j0, j1 = box
-        n_bins = self.shadow.shape[1]
-        own = labels[b0:b1, j0:j1] == label
-        has = own.any(axis=1)
-        far = j0 + (own.shape[1] - 1 - np.argmax(own[:, ::-1], axis=1))[has]
-        beams = np.arange(b0, b1)[has]
-        reach = np.arange(self.lead, self.lead + self.reach + 1)
-        bins = np.minimum(far[:, None] + reach[None, :], n_bins - 1)
-        met = self._shadow_labels[beams[:, None], bins]
-        first = met[np.arange(len(beams)), np.argmax(met > 0, axis=1)]  # each beam's first shadow, or 0
-        first = first[first > 0]
-        return int(np.bincount(first).argmax()) if len(first) else 0
+        return self._shadow_labels
 
 
 def merge_groups(blobs: list[np.ndarray], gap_px: float, shadows: list[int] | None = None) -> list[list[int]]:
@@ -184,16 +206,17 @@ def merge_groups(blobs: list[np.ndarray], gap_px: float, shadows: list[int] | No
 
     if n > 1 and gap_px > 0:
         hulls = [cv2.convexHull(b.astype(np.float32)).reshape(-1, 2) for b in blobs]
-        lo = np.array([h.min(axis=0) for h in hulls]) - gap_px
-        hi = np.array([h.max(axis=0) for h in hulls]) + gap_px
-        for i in range(n):
-            near = np.nonzero(np.all(lo[i + 1:] <= hi[i], axis=1) & np.all(hi[i + 1:] >= lo[i], axis=1))[0] + i + 1
-            for j in near:
-                if root(i) == root(j):
-                    continue
-                d = hulls[i][:, None, :] - hulls[j][None, :, :]
-                if math.sqrt(float((d * d).sum(axis=-1).min())) <= gap_px + 1.0:
-                    parent[root(j)] = root(i)
+        # the pairs whose boxes, grown by the gap, overlap: the only ones that may be that near
+        x, y, w, h = np.array([cv2.boundingRect(hull) for hull in hulls], np.float64).T  # (x + w is past the last)
+        x0, y0, x1, y1 = x - gap_px, y - gap_px, x + w + gap_px, y + h + gap_px
+        overlap = (x0[:, None] <= x1[None, :]) & (x1[:, None] >= x0[None, :]) & (y0[:, None] <= y1[None, :]) \
+            & (y1[:, None] >= y0[None, :])
+        for i, j in zip(*(ix.tolist() for ix in np.nonzero(overlap))):
+            if i >= j or root(i) == root(j):
+                continue
+            d = hulls[i][:, None, :] - hulls[j][None, :, :]
+            if math.sqrt(float((d * d).sum(axis=-1).min())) <= gap_px + 1.0:
+                parent[root(j)] = root(i)
     if shadows is not None:
         first: dict[int, int] = {}
         for i, shadow in enumerate(shadows):

@@ -21,15 +21,17 @@ class FanGeometry:
     half_angle_rad: float = math.radians(60.0)
     resolution_m: float = 0.06
 
-    @property
+    # (cached: every blob's pixels are carried into metres with them, and each took a
+    # rounding and a sine)
+    @cached_property
     def rows(self) -> int:
         return int(round(self.max_range_m / self.resolution_m))
 
-    @property
+    @cached_property
     def cols(self) -> int:
         return int(2 * self.rows * math.sin(self.half_angle_rad))
 
-    @property
+    @cached_property
     def shape(self) -> tuple[int, int]:
         return (self.rows, self.cols)
 
@@ -43,6 +45,19 @@ class FanGeometry:
         x = (rc[..., 1] + 0.5 - self.cols / 2) * self.resolution_m
         y = (self.rows - rc[..., 0] - 0.5) * self.resolution_m
         return np.stack([x, y], axis=-1)
+
+    def points_to_vehicle(self, pts: np.ndarray) -> np.ndarray:
+        """`pixel_to_vehicle` of points given as OpenCV gives them, (x = col, y = row): one
+        multiply-add, for a blob's hundreds of pixels."""
+        res = self.resolution_m
+        return pts * np.array([res, -res]) + np.array([(0.5 - self.cols / 2) * res, (self.rows - 0.5) * res])
+
+    def points_box_m(self, pts: np.ndarray) -> tuple[float, float, float, float]:
+        """The vehicle-frame box (x0, x1, y0, y1) of whole pixels given as (x = col, y = row):
+        from OpenCV's bounding rectangle, a microsecond where numpy's four reductions take ten."""
+        c, r, w, h = cv2.boundingRect(pts)
+        res, half = self.resolution_m, self.cols / 2 - 0.5
+        return ((c - half) * res, (c + w - 1 - half) * res, (self.rows - r - h + 0.5) * res, (self.rows - r - 0.5) * res)
 
     def vehicle_to_pixel(self, xy: np.ndarray) -> np.ndarray:
         """Continuous (row, col) image coordinates of vehicle-frame points."""
