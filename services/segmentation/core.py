@@ -462,8 +462,7 @@ class Segmenter:
         # down the points' axis takes fifteen times OpenCV's)
         beta = math.atan2(mx, my)
         sb, cb = math.sin(beta), math.cos(beta)
-        along = xy[:, 0] * sb + xy[:, 1] * cb
-        across = xy[:, 0] * cb - xy[:, 1] * sb
+        along, across = (xy @ np.array([[sb, cb], [cb, -sb]])).T
         ordered = np.sort(along)  # its median and 2nd percentile, as np.median and np.percentile give them
         n = len(ordered)
         median = float(ordered[n // 2]) if n % 2 else float(ordered[n // 2 - 1] + ordered[n // 2]) / 2

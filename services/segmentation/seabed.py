@@ -89,7 +89,6 @@ class ShadowTest:
         self.shadow = dark_under(ratio_max + SHADOW_EXTENT_SLACK).view(np.uint8)
         self._strict = dark_under(ratio_max)
         self._filtered, self._level = filtered, seabed.level
-        self._level_sums = np.concatenate([[0.0], np.cumsum(seabed.level)])
         self._seabed_min, self._res = seabed_min, range_resolution_m
         # a dark stretch starting from `lead` to `lead + reach` bins behind each sample (a
         # dilation anchored at its first cell takes the maximum over the cells after it)
@@ -149,7 +148,8 @@ class ShadowTest:
             np.cumsum(self._filtered[beams], axis=1, dtype=np.int32, out=sums[:, 1:])
             rows = np.arange(len(beams))
             before = float(((sums[rows, near[lit]] - sums[rows, first]) / span).mean())
-            level = float(((self._level_sums[near[lit]] - self._level_sums[first]) / span).mean())
+            level_sums = np.concatenate([[0.0], np.cumsum(self._level)])
+            level = float(((level_sums[near[lit]] - level_sums[first]) / span).mean())
             if before < LIT_MIN * level:
                 continue
             box = (int(beams.min()), int(beams.max()) + 1, int(starts.min()), int(near[lit].max()))
@@ -205,16 +205,23 @@ def merge_groups(blobs: list[np.ndarray], gap_px: float, shadows: list[int] | No
         return i
 
     if n > 1 and gap_px > 0:
-        hulls = [cv2.convexHull(b.astype(np.float32)).reshape(-1, 2) for b in blobs]
+        points = [b.astype(np.float32) for b in blobs]
+        hulls: dict[int, np.ndarray] = {}  # (only of the blobs in a pair that may be near)
+
+        def hull(i: int) -> np.ndarray:
+            if i not in hulls:
+                hulls[i] = cv2.convexHull(points[i]).reshape(-1, 2)
+            return hulls[i]
+
         # the pairs whose boxes, grown by the gap, overlap: the only ones that may be that near
-        x, y, w, h = np.array([cv2.boundingRect(hull) for hull in hulls], np.float64).T  # (x + w is past the last)
+        x, y, w, h = np.array([cv2.boundingRect(b) for b in points], np.float64).T  # (x + w is past the last)
         x0, y0, x1, y1 = x - gap_px, y - gap_px, x + w + gap_px, y + h + gap_px
         overlap = (x0[:, None] <= x1[None, :]) & (x1[:, None] >= x0[None, :]) & (y0[:, None] <= y1[None, :]) \
             & (y1[:, None] >= y0[None, :])
         for i, j in zip(*(ix.tolist() for ix in np.nonzero(overlap))):
             if i >= j or root(i) == root(j):
                 continue
-            d = hulls[i][:, None, :] - hulls[j][None, :, :]
+            d = hull(i)[:, None, :] - hull(j)[None, :, :]
             if math.sqrt(float((d * d).sum(axis=-1).min())) <= gap_px + 1.0:
                 parent[root(j)] = root(i)
     if shadows is not None:
