@@ -275,6 +275,22 @@ def test_a_detection_touching_a_walls_piece_is_a_piece_of_that_wall():
     assert tr.moving(vessel, 0.05)
 
 
+def test_a_vessel_whose_echo_merged_with_a_walls_once_is_taken_for_moving_once_it_sails_off():
+    """Monte Carlo whole-space run 24: a crossing vessel's first echoes merged with the
+    clutter beside it into one long enough to be cut into pieces; its track, a wall's piece
+    for ever after, was never taken for moving, and the vessel ran the boat down. A track is a
+    wall's piece while its recent detections are, or near where one last was."""
+    tr = Tracker()
+    clutter = Measurement((10.0, -8.5), (0.5, 0.5), (3.0, 3.0), extended=True)
+    for k in range(40):
+        y = -8.5 + 0.08 * k  # north at 0.8 m/s
+        vessel = Measurement((11.0, y), (0.5, 0.5), (3.0, 3.0), extended=k in (3, 8))
+        tr.update([clutter, vessel], 0.1 * k, always)
+    wall, ship = tr.tracks
+    assert wall.extended and not ship.extended
+    assert tr.moving(ship, 0.1)
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_a_pile_cut_by_the_sectors_edge_is_not_taken_for_moving(seed):
     """Monte Carlo run 113's channel over Zenoh: a pile beside the boat, going out of the

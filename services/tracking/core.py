@@ -22,6 +22,16 @@ CHI2_2DOF_999 = 13.82  # the gate: a detection this unlikely under a track's pre
 # pose estimate's wander is slow, so a looser odds would be met by some pile every few runs
 CHI2_2DOF_PROOF = 27.63
 WALL_TOUCH_M = 0.1  # obstacles this near each other are one (a detection's fit is good to about this)
+# a track is a wall's piece while WALL_HITS of its last WALL_OF detections were (pieces of an
+# extended echo, or touching one): a wall's pieces are so on every ping, a vessel's echo merged
+# once with the clutter beside it is not (for ever after, a crossing vessel was taken for a
+# piece of a wall and never for moving, and ran the boat down)
+WALL_OF = 8
+WALL_HITS = 2
+# and while it is within this of where it last was one: a quay's end, seen in few beams, slides
+# about its place as the view changes (an echo is cut into pieces once twice the segmentation's
+# 1 m piece, so an uncut end slides up to about that), a vessel sails off
+WALL_NEAR_M = 2.0
 UNMEASURED_M = 100.0  # the standard deviation of what a detection does not measure
 SONAR_FRESH_S = 2.0  # a track the sonar saw this recently is where the sonar put it, within its noise
 
@@ -116,8 +126,11 @@ class Track:
     seen_velocity_P: np.ndarray | None = None
     # fed by a piece of an extended echo (a wall, a quay): as the view of a wall changes, its
     # pieces slide along it, and their tracks seem to move where nothing does (the aperture
-    # problem); such a track is never taken for a moving one
+    # problem); such a track is never taken for a moving one. Judged on its recent detections
+    # (`walled`, a bit each, the newest lowest: WALL_OF, WALL_HITS) and where it last was one
     extended: bool = False
+    walled: int = 0
+    walled_at: np.ndarray | None = None
     mmsi: int = 0  # fed by this vessel's AIS reports too; 0: by the sonar alone
     sonar_seen_s: float = -math.inf  # its latest detection by the sonar
     # Where it was first detected, and that detection's uncertainty with the pose estimate's:
@@ -312,7 +325,7 @@ class Tracker:
             track.hits += 1
             track.misses = 0
             track.seen_velocity_P = seen_velocity_P[k]
-            track.extended |= meas.extended
+            self._wall_piece(track, meas.extended)
             self._prove(track, Z[mi], R[mi], meas.edge_covariance, pose_var)
             self._remember(track, True)
             assigned[mi] = track
@@ -361,7 +374,7 @@ class Tracker:
         # piles in view at the start, beyond one_ping_within_m, would otherwise go unavoided
         # for the first pings of the persistence)
         track.persistent = self.params.persist_hits <= 1 or self.pings == 1
-        track.extended = meas.extended
+        self._wall_piece(track, meas.extended)
         track.sonar_seen_s = now
         self._born_at(track, track.position, R, meas.edge_covariance, pose_var)
         track.proven = self._beside_a_vessel(track)
@@ -420,11 +433,24 @@ class Tracker:
             return
         centres = np.array([t.seen_position for t in walls])
         reach = np.array([max(t.semi_axes_m) for t in walls])
+        ids = np.array([t.id for t in walls])
         for track in seen:
-            if track.extended or track.mmsi:
+            if track.walled & 1 or track.mmsi:
                 continue
             gap = np.hypot(*(centres - track.seen_position).T) - reach - max(track.semi_axes_m)
-            track.extended = bool((gap <= WALL_TOUCH_M).any())
+            if ((gap <= WALL_TOUCH_M) & (ids != track.id)).any():  # (a piece of another wall's)
+                track.walled >>= 1  # (this detection's bit, taken again)
+                self._wall_piece(track, True)
+
+    @staticmethod
+    def _wall_piece(track: Track, piece: bool) -> None:
+        """A detection of `track` that is (`piece`) or is not a wall's piece, and what the
+        track then is (WALL_HITS of the last WALL_OF; a new track: its one detection)."""
+        track.walled = ((track.walled << 1) | int(piece)) & ((1 << WALL_OF) - 1)
+        if piece:
+            track.walled_at = track.seen_position.copy()
+        track.extended = track.walled.bit_count() >= min(WALL_HITS, track.hits) or (
+            track.walled_at is not None and float(np.hypot(*(track.seen_position - track.walled_at))) <= WALL_NEAR_M)
 
     def report(self, r: Report) -> Track:
         """A vessel's own report: its track (by its identity; else a sonar track it gates
@@ -526,6 +552,7 @@ def tracker_record(tracker: Tracker) -> dict:
          "protection_semi_axes_m": list(t.protection_semi_axes_m), "orientation_w_rad": t.orientation_w_rad,
          "last_seen_s": t.last_seen_s, "seen_position": t.seen_position.tolist(), "hits": t.hits,
          "misses": t.misses, "recent": t.recent, "persistent": t.persistent, "extended": t.extended,
+         "walled": t.walled, **({"walled_at": t.walled_at.tolist()} if t.walled_at is not None else {}),
          "mmsi": t.mmsi, "proven": t.proven, "born_cut": t.born_cut,
          **({"born_position": t.born_position.tolist(), "born_covariance": t.born_covariance.tolist()}
             if t.born_position is not None else {})}
@@ -541,6 +568,8 @@ def restore_tracker(record: dict, tracker: Tracker) -> None:
                         float(d["last_seen_s"]), np.array(d["seen_position"], float).reshape(2), int(d["hits"]),
                         int(d["misses"]), int(d.get("recent", 1)), bool(d.get("persistent", True)),
                         extended=bool(d.get("extended", False)), mmsi=int(d.get("mmsi", 0)),
+                        walled=int(d.get("walled", (1 << WALL_OF) - 1 if d.get("extended") else 0)),
+                        walled_at=np.array(d["walled_at"], float).reshape(2) if "walled_at" in d else None,
                         born_position=np.array(d.get("born_position", d["seen_position"]), float).reshape(2),
                         born_covariance=np.array(d.get("born_covariance", np.array(d["P"])[:2, :2]), float
                                                  ).reshape(2, 2),
