@@ -54,6 +54,19 @@ def test_no_rule_without_a_risk_of_collision_or_for_something_drifting():
     assert classify((20.0, 20.0), (-0.8, 0.0), risk_tcpa_s=10.0).situation == ""  # 25 s away
 
 
+@pytest.mark.parametrize("centre, velocity, own_speed, crosses", [
+    # (vehicle frame: the vehicle at the origin, its bow up)
+    ((-0.2, 12.4), (0.2, -1.08), 0.26, False),  # whole-space run 43: 2 m to starboard of its course, 11 s off
+    ((-0.2, 12.4), (0.2, -1.08), 1.0, True),  # with the way to cross in time
+    ((2.0, 30.0), (0.0, -0.5), 0.5, True),  # far off and slow: time enough
+    ((-0.5, 10.0), (0.0, -1.0), 0.3, True),  # already on its port side (to the left of its way)
+    ((0.0, -10.0), (0.0, -1.0), 0.1, True),  # going away: not coming on
+    ((0.5, 6.0), (0.0, -1.5), 0.8, False),  # close and fast: across its bow is where it will be
+])
+def test_a_vessels_bow_is_crossed_for_the_rules_side_only_with_time_to_spare(centre, velocity, own_speed, crosses):
+    assert colregs.can_cross_ahead(centre, velocity, own_speed, 2.9) is crosses
+
+
 def test_the_rules_situations_are_the_track_messages_choices():
     assert m.Track.__dataclass_fields__["encounter"].metadata["spec"].choices == colregs.SITUATIONS
 
@@ -342,6 +355,37 @@ def test_no_step_abeam_where_the_side_of_a_far_vessels_course_is_in_doubt():
     step = abeam_step([], swept_zones(replace_centre(zone, near), v, 30.0), [(near, v)], [],
                            GEOM.resolution_m)
     assert step is not None and step[-1][0] > 1.3  # away from its course, to starboard of ours
+
+
+def test_on_the_course_of_a_vessel_coming_up_astern_the_step_is_to_starboard():
+    """Whole-space run 220: dead on the course of a vessel coming up from astern, with no
+    side to keep, the search in view led ahead along its course. The step is to starboard,
+    the same side from ping to ping."""
+    zone = Zone((0.2, -8.0), (2.5, 2.5), core_semi_axes_m=(1.2, 1.2))
+    v = np.array([0.0, 1.1])
+    step = abeam_step([], swept_zones(zone, v, 30.0), [], [(zone.center_m, v)], GEOM.resolution_m)
+    assert step is not None and step[-1][0] > 2.0 and abs(step[-1][1]) < 1e-9
+
+
+@pytest.mark.parametrize("own_speed, radius, least, most", [
+    (0.22, 2.9, 20.0, 25.0),  # whole-space run 220: longer than the 10 s horizon
+    (1.0, 2.9, 5.0, 10.0),  # a boat at speed: within it
+    (0.0, 2.9, 20.0, 30.0),  # just slowed: taken at 0.2 m/s
+])
+def test_a_slow_vehicle_needs_longer_to_step_out_of_a_vessels_way(own_speed, radius, least, most):
+    assert least <= colregs.time_to_step_clear(own_speed, radius) <= most
+
+
+@pytest.mark.parametrize("centre, velocity, astern", [
+    ((1.0, -10.0), (0.0, 1.0), True),  # dead astern, coming up
+    ((8.0, -6.0), (-0.7, 0.7), True),  # on the starboard quarter, closing
+    ((1.0, -10.0), (0.0, -1.0), False),  # astern, drawing away
+    ((8.0, 2.0), (-1.0, 0.0), False),  # abeam, forward of 22.5° abaft it: crossing
+])
+def test_a_vessel_coming_up_from_astern(centre, velocity, astern):
+    from sonarnav.services.planner.scene import _from_astern
+
+    assert _from_astern(centre, velocity) is astern
 
 
 def replace_centre(zone, centre):

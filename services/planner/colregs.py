@@ -185,6 +185,39 @@ def still_acting(previous: Encounter | None, now: Encounter, going_on: Encounter
     return Encounter(STAND_ON, now.cpa_m, now.tcpa_s, 0, True, previous.way_m_s)
 
 
+CROSSING_TURN_S = 3.0  # the turn before a vehicle crossing a vessel's course makes way across it
+CROSSING_MARGIN = 1.5  # and the way it must have to spare
+
+
+def can_cross_ahead(zone_center_v, velocity_v, own_speed_m_s: float, zone_radius_m: float) -> bool:
+    """Whether the vehicle can still get across a vessel's course to its port side, clear of
+    its zone, well before the vessel comes abeam of it (vehicle frame: the vehicle at the
+    origin); true where it is there already or the vessel is not coming on. Where it cannot,
+    crossing its bow to pass it as the rules ask is the immediate danger rule 2(b) departs
+    from: head-on at 1.1 m/s to a vehicle at 0.26 m/s, 2.6 m to starboard of its course, the
+    step to the vessel's port side went across its bow and was run down."""
+    c = np.asarray(zone_center_v, float)
+    v = np.asarray(velocity_v, float)
+    speed = float(np.hypot(*v))
+    if speed < 1e-6:
+        return True
+    along = float(-c @ v) / speed  # how far ahead of it the vehicle is
+    offset = float(v[1] * c[0] - v[0] * c[1]) / speed  # > 0: the vehicle on its port side (left of its way)
+    if along <= 0.0 or offset >= 0.0:
+        return True
+    made_good = own_speed_m_s * max(along / speed - CROSSING_TURN_S, 0.0)
+    return made_good >= CROSSING_MARGIN * (zone_radius_m - offset)
+
+
+def time_to_step_clear(own_speed_m_s: float, zone_radius_m: float, least_speed_m_s: float = 0.2) -> float:
+    """How long the vehicle takes to get off a vessel's course and out of its zone from on it:
+    a turn, and the zone's radius at its speed (no less than `least_speed_m_s`, its way
+    when it has just slowed) with the margin. A slow vehicle must begin this long before the
+    vessel comes: at 0.22 m/s, the ten seconds of a vessel's sweep at 1.1 m/s from astern left
+    it in the way."""
+    return CROSSING_TURN_S + CROSSING_MARGIN * zone_radius_m / max(own_speed_m_s, least_speed_m_s)
+
+
 def rule_barriers(zone_center_v, velocity_v, encounter: Encounter, length_m: float = 60.0,
                   bow_m: float = 0.0, start_clear_m: float = 1.5) -> list:
     """The vehicle-frame segments that a plan obeying `encounter` must not cross.

@@ -157,6 +157,8 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         return
     velocity_v = world_to_vehicle(track.velocity, np.zeros(2), pose.heading_rad)
     encounter = scene.encounters.get(track.id)
+    too_late = encounter is not None and encounter.side == colregs.PORT and not colregs.can_cross_ahead(
+        zone.center_m, velocity_v, float(np.hypot(*own_velocity_w)), max(zone.semi_axes_m))
     # standing on, course and speed are kept while the give-way vessel may still act (rule
     # 17(a)(i)): the plan keeps clear of where it is, not of where it is going (going round the
     # front of its way, the vehicle would chase it)
@@ -170,9 +172,15 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         # is its own report (a sonar track's motion may be the estimate's drift, and a barrier
         # across the way of a static quay's piece would hold the vehicle off its goal); not for
         # one we stand on for while it may still act (going round its bow, we would chase it)
-        ruled = encounter.situation == colregs.OVERTAKING or (bool(track.mmsi) and not keeping_on and (
+        # and for one coming up from astern with a risk of collision, which no rule has us act
+        # for: the plan to the goal went across its bow, ahead of it, and was run down
+        overtaking_us = not encounter.situation and 0.0 < encounter.tcpa_s <= params.colregs.risk_tcpa_s \
+            and encounter.cpa_m <= params.colregs.risk_cpa_m and _from_astern(zone.center_m, velocity_v)
+        ruled = encounter.situation == colregs.OVERTAKING or overtaking_us or (bool(track.mmsi) and not keeping_on and (
             encounter.situation or float(np.hypot(*zone.center_m)) < params.colregs.risk_cpa_m))
-        out.barriers.extend(colregs.rule_barriers(zone.center_m, velocity_v, encounter,
+        # too late to get to the side the rules ask for: not across its bow, whatever side
+        ruled_as = colregs.Encounter(colregs.GIVE_WAY, encounter.cpa_m, encounter.tcpa_s, 0) if too_late else encounter
+        out.barriers.extend(colregs.rule_barriers(zone.center_m, velocity_v, ruled_as,
                                                   bow_m=bow_clear_m(track, params) if ruled else 0.0))
         if encounter.situation == colregs.GIVE_WAY or encounter.acting:
             out.give_way.append((np.asarray(zone.center_m, float), velocity_v, max(zone.semi_axes_m)))
@@ -182,13 +190,23 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         closing = colregs.closest_approach(np.asarray(zone.center_m, float), velocity_v - own_v)[1] > 0
     else:  # a sonar track this slow may be a pile in the estimate's drift (dead reckoning's)
         closing = False
-    if closing and any(inside_zone(np.zeros(2), z) for z in swept_zones(zone, velocity_v, params.horizon_s)):
+    # in its way over the horizon, or over the time it takes to get out of it, if longer
+    horizon_s = max(params.horizon_s, colregs.time_to_step_clear(float(np.hypot(*own_velocity_w)),
+                                                                  max(zone.semi_axes_m)))
+    if closing and any(inside_zone(np.zeros(2), z) for z in swept_zones(zone, velocity_v, horizon_s)):
         # the vehicle is in its way, and it is closing (a vessel astern that we draw away from
         # is not): out of its way is off the line it sails (three horizons of it), not only
         # past the end of its sweep, where it would come on
-        out.way_zones.extend(swept_zones(zone, velocity_v, 3 * params.horizon_s))
-        port = encounter is not None and encounter.side == colregs.PORT
+        out.way_zones.extend(swept_zones(zone, velocity_v, 3 * horizon_s))
+        port = encounter is not None and encounter.side == colregs.PORT and not too_late
         (out.way_sides if port else out.way_stay_sides).append((np.asarray(zone.center_m, float), velocity_v))
+
+
+def _from_astern(center_v, velocity_v) -> bool:
+    """Whether a vessel comes up from abaft our beam by more than 22.5° (rule 13: it is the
+    one overtaking), vehicle frame."""
+    bearing_deg = math.degrees(math.atan2(center_v[0], center_v[1]))
+    return abs(bearing_deg) > colregs.SIDE_ARC_DEG and float(np.asarray(center_v) @ np.asarray(velocity_v)) < 0.0
 
 
 def measurements(obstacles: list, pose: Pose, range_sigma_m: float, beam_width_rad: float) -> list[Measurement]:

@@ -107,11 +107,18 @@ def abeam_step(path_zones: list[Zone], clear_of: list[Zone], sides, stay_sides, 
             if along <= 0.0:
                 continue  # not coming on: the vehicle is not ahead of it
             offset = float(_port_of(np.zeros(2), centre, velocity)) / speed  # > 0: on its port side
-            if abs(offset) < on_course_m + COURSE_SIGMA_RAD * along or (rule_side and offset < 0):
+            left = np.array([-velocity[1], velocity[0]]) / speed  # square to its course, to its port
+            on_course = abs(offset) < on_course_m + COURSE_SIGMA_RAD * along
+            if rule_side and (on_course or offset < 0):
                 # on its course, either side will do; or on the side the rules would have
                 # us leave, a step to the other crosses its bow: the search in view chooses
                 continue
-            port = np.sign(offset) * np.array([-velocity[1], velocity[0]]) / speed  # away from its course
+            if abs(offset) < on_course_m:
+                # no side to keep: to our starboard, the same side from ping to ping (the search in
+                # view, ahead of a vessel coming up from astern, led along its course: run down)
+                port = left if left[0] > 0 else -left
+            else:
+                port = np.sign(offset) * left  # away from its course
             for s in np.arange(resolution_m, longest_m + 1e-9, resolution_m):
                 end = port * s
                 if all(zone_depth(end[None], z)[0] > 1.0 for z in grown):
