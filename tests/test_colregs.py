@@ -388,6 +388,27 @@ def test_a_vessel_coming_up_from_astern(centre, velocity, astern):
     assert _from_astern(centre, velocity) is astern
 
 
+def test_the_side_a_vessel_is_passed_on_is_chosen_when_the_encounter_begins_and_kept():
+    """Whole-space run 43: met head-on 2 m to starboard of its course, 11 s off at 0.26 m/s,
+    the rules' side is out of reach across its bow: passed on the side the vehicle is on
+    (0), and so for as long as the encounter lasts; one that began with time to spare keeps
+    the rules' side as it comes on."""
+    from sonarnav.services.planner.scene import _side_kept
+    from sonarnav.services.tracking.core import Track
+
+    pose = Pose(0.0, 0.0, 0.0)
+    vessel = Track(1, np.array([-0.2, 12.4, 0.2, -1.08]), np.eye(4), 0.0, (0.6, 0.6), (2.9, 2.9), 0.0, 0.0,
+                   np.array([-0.2, 12.4]))
+    now = colregs.Encounter(colregs.HEAD_ON, 1.0, 11.0, colregs.PORT)
+    slow, fast = np.array([0.0, 0.26]), np.array([0.0, 1.0])
+    assert _side_kept(None, now, vessel, pose, slow).side == 0
+    assert _side_kept(None, now, vessel, pose, fast).side == colregs.PORT
+    began_in_time = colregs.Encounter(colregs.HEAD_ON, 1.0, 30.0, colregs.PORT)
+    assert _side_kept(began_in_time, now, vessel, pose, slow).side == colregs.PORT
+    began_late = colregs.Encounter(colregs.HEAD_ON, 1.0, 12.0, 0)
+    assert _side_kept(began_late, now, vessel, pose, fast).side == 0
+
+
 def replace_centre(zone, centre):
     from dataclasses import replace
 

@@ -5,7 +5,7 @@ zones, the barriers the rules put by vessels, and the vessels whose way the vehi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -92,12 +92,30 @@ def judge(tracker: Tracker, previous: Scene, pose: Pose, own_velocity_w: np.ndar
             now = colregs.classify(pose.position, pose.heading_rad, own_velocity_w, t.position, t.velocity,
                                    params.colregs)
             before = previous.encounters.get(t.id)
+            if now.side == colregs.PORT:
+                now = _side_kept(before, now, t, pose, own_velocity_w)
             if before is not None and before.acting:
                 way_on = before.way_m_s * np.array([math.sin(pose.heading_rad), math.cos(pose.heading_rad)])
                 now = colregs.still_acting(before, now, colregs.classify(
                     pose.position, pose.heading_rad, way_on, t.position, t.velocity, params.colregs))
             scene.encounters[t.id] = colregs.carried_on(before, now, bow_clear_m(t, params))
     return scene
+
+
+def _side_kept(before: colregs.Encounter | None, now: colregs.Encounter, track: Track, pose: Pose,
+               own_velocity_w: np.ndarray) -> colregs.Encounter:
+    """The side a vessel the rules have us pass on its port side is passed on, chosen when the
+    encounter begins and kept while it lasts: its port side, or, where that is already out
+    of reach across its bow (`colregs.can_cross_ahead`), either (0: the side the vehicle is
+    on; rule 2(b)). Judged afresh on every ping, the choice flipped as the vessel came on,
+    from crossing to its port side to turning back, and the vehicle passed it nearer."""
+    if before is not None and before.situation == now.situation:
+        return replace(now, side=before.side)
+    centre = world_to_vehicle(track.position, pose.position, pose.heading_rad)
+    velocity = world_to_vehicle(track.velocity, np.zeros(2), pose.heading_rad)
+    if colregs.can_cross_ahead(centre, velocity, float(np.hypot(*own_velocity_w)), max(track.protection_semi_axes_m)):
+        return now
+    return replace(now, side=0)
 
 
 def zone_of(center, semi_axes, protection, orientation_rad: float, vehicle_radius_m: float,
@@ -157,8 +175,9 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         return
     velocity_v = world_to_vehicle(track.velocity, np.zeros(2), pose.heading_rad)
     encounter = scene.encounters.get(track.id)
-    too_late = encounter is not None and encounter.side == colregs.PORT and not colregs.can_cross_ahead(
-        zone.center_m, velocity_v, float(np.hypot(*own_velocity_w)), max(zone.semi_axes_m))
+    # the rules' side out of reach when the encounter began (`_side_kept`)
+    too_late = encounter is not None and encounter.situation in (colregs.HEAD_ON, colregs.GIVE_WAY) \
+        and encounter.side != colregs.PORT
     # standing on, course and speed are kept while the give-way vessel may still act (rule
     # 17(a)(i)): the plan keeps clear of where it is, not of where it is going (going round the
     # front of its way, the vehicle would chase it)
