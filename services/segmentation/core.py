@@ -244,6 +244,9 @@ class Segmenter:
         if p.threshold_mode == "fixed":
             strong = (filtered > p.threshold - SEED_SLACK) & (smoothed > p.threshold - slack)
             weak = filtered > p.threshold - slack
+            if shadows is not None:
+                weak &= shadows.stands_up
+                strong &= shadows.stands_up
         else:
             background = tables.background(smoothed)
             # the background is looked up only where the floor is met and something may stand up
@@ -264,10 +267,7 @@ class Segmenter:
             seed = SEED_SLACK
             strong.ravel()[at] = (excess > p.adaptive_margin - seed) & (there > p.adaptive_floor - seed) \
                 & (there_smoothed > local + (p.adaptive_margin - slack)) & (there_smoothed > p.adaptive_floor - slack)
-            weak.ravel()[at] = excess > p.adaptive_margin - slack  # (the floor is met where it is looked up)
-        if shadows is not None:
-            weak &= shadows.stands_up
-            strong &= shadows.stands_up
+            weak.ravel()[at] = excess > p.adaptive_margin - slack  # (the floor is met, and it stands up, there)
         return strong, weak, background, shadows
 
     def _fan_blobs(self, i: int, box, intensities, tables: "PolarTables", background, labels_or_none,

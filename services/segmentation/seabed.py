@@ -88,7 +88,7 @@ class ShadowTest:
         # lightens parts of a shadow that are still one
         self.shadow = dark_under(ratio_max + SHADOW_EXTENT_SLACK).view(np.uint8)
         self._strict = dark_under(ratio_max)
-        self._filtered, self._level = filtered, seabed.level
+        self._filtered, self._seabed = filtered, seabed
         self._seabed_min, self._res = seabed_min, range_resolution_m
         # a dark stretch starting from `lead` to `lead + reach` bins behind each sample (a
         # dilation anchored at its first cell takes the maximum over the cells after it)
@@ -121,7 +121,7 @@ class ShadowTest:
                                  & (stats[1:, cv2.CC_STAT_WIDTH] >= least))[0] + 1
         if not len(long_enough):
             return []
-        shadow_labels = self._labels_of_shadows()
+        shadow_labels, seabed = self._labels_of_shadows(), self._seabed
         found = []
         for i in long_enough:
             b0, j0 = int(stats[i, cv2.CC_STAT_TOP]), int(stats[i, cv2.CC_STAT_LEFT])
@@ -139,7 +139,7 @@ class ShadowTest:
             beams = np.arange(b0, b1)[lit]
             starts = near[lit] - front
             # the shadow starts on lit seabed, not on the water before the seabed is seen
-            if float(np.add.reduce(self._level[starts])) < self._seabed_min * len(starts):
+            if float(np.add.reduce(seabed.level[starts])) < self._seabed_min * len(starts):
                 continue
             # lit seabed for LIT_BEFORE_M in front: not a dark patch, nor a piece of a longer shadow
             first = np.maximum(near[lit] - int(round(LIT_BEFORE_M / self._res)), 0)
@@ -148,8 +148,7 @@ class ShadowTest:
             np.cumsum(self._filtered[beams], axis=1, dtype=np.int32, out=sums[:, 1:])
             rows = np.arange(len(beams))
             before = float(((sums[rows, near[lit]] - sums[rows, first]) / span).mean())
-            level_sums = np.concatenate([[0.0], np.cumsum(self._level)])
-            level = float(((level_sums[near[lit]] - level_sums[first]) / span).mean())
+            level = float(seabed.mean(first, near[lit]).mean())  # (first < near: lit has front >= 1 before it)
             if before < LIT_MIN * level:
                 continue
             box = (int(beams.min()), int(beams.max()) + 1, int(starts.min()), int(near[lit].max()))
