@@ -503,6 +503,31 @@ def test_acting_goes_on_while_going_on_would_meet_the_vessel(previous, now, goin
         assert e == now
 
 
+@pytest.mark.parametrize("yet_to_cross, acting", [
+    # stopped for it, the vessel still on our port bow coming across: going on would put us
+    # abaft its beam, and the way round its stern would be a turn to port
+    (True, True),
+    # it has crossed our course: its stern is on our starboard bow, and the vehicle goes on
+    (False, False),
+])
+def test_acting_goes_on_while_a_vessel_we_would_come_up_astern_of_has_yet_to_cross(yet_to_cross, acting):
+    astern_of_it = colregs.Encounter(colregs.OVERTAKING, 5.4, 13.0, 0)
+    e = colregs.still_acting(ACTING, colregs.Encounter("", 7.3, 0.0, 0), astern_of_it, yet_to_cross=yet_to_cross)
+    assert e.acting == acting and e.situation == (colregs.STAND_ON if acting else "")
+
+
+@pytest.mark.parametrize("position, velocity, expected_s", [
+    ((-2.8, 6.9), (0.354, 0.354), 2.8 / 0.354),  # on our port bow, coming across: crosses 9.7 m ahead
+    ((2.8, 6.9), (0.354, 0.354), None),  # on our starboard side: it has crossed
+    ((-2.8, 6.9), (-0.354, 0.354), None),  # on our port side, going away to port
+    ((-2.8, 6.9), (0.0, -0.5), None),  # coming down our port side, not across
+    ((-8.0, 2.0), (0.5, -0.5), None),  # crossing our course astern of us
+])
+def test_when_a_vessel_on_our_port_side_crosses_our_course_ahead(position, velocity, expected_s):
+    t = colregs.crossing_ahead_s(position, velocity)
+    assert t == (None if expected_s is None else pytest.approx(expected_s))
+
+
 def test_acting_for_a_stand_on_vessel_bars_its_track_both_ahead_and_astern():
     """Not across its bow, nor round its stern: for a vessel on our port that is a turn to
     port (rule 17(c))."""

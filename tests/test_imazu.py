@@ -92,3 +92,12 @@ def test_problem_2_given_way_to_with_ais_passes_on_the_study_engine(tmp_path):
 def test_problem_3_overtaking_without_ais_passes_in_process():
     row = imazu.run_case(imazu.case(3, False))
     assert row["failures"] == [] and row["situations"] == ["overtaking"], row
+
+
+@pytest.mark.parametrize("ais", [True, False])
+def test_problem_4_stood_on_for_is_let_cross_ahead_with_no_turn_to_port(ais):
+    """A vessel from our port bow on a course 45° off ours: stopped for it, the vehicle waits
+    until it has crossed ahead, rather than going round its stern while it is still on our
+    port side (rule 17(c))."""
+    row = imazu.run_case(imazu.case(4, ais))
+    assert row["failures"] == [] and row["situations"] == ["crossing_stand_on"], row

@@ -174,15 +174,35 @@ def carried_on(previous: Encounter | None, now: Encounter, clear_m: float = math
     return now
 
 
-def still_acting(previous: Encounter | None, now: Encounter, going_on: Encounter) -> Encounter:
+def still_acting(previous: Encounter | None, now: Encounter, going_on: Encounter,
+                 yet_to_cross: bool = False) -> Encounter:
     """The encounter with a vessel that the vehicle, standing on, acted for last ping: it goes
     on acting while going on at its former way (`going_on`: the encounter judged with the
     vehicle at `previous.way_m_s` on its heading) would still be a risk from our port side.
     With the way off, a vessel crossing ahead is no risk to the stopped vehicle, and one
-    that has opened from it may not be; neither is past and clear of its way."""
-    if previous is None or not previous.acting or going_on.situation != STAND_ON:
+    that has opened from it may not be; neither is past and clear of its way.
+
+    Nor is one that has `yet_to_cross` our course ahead (`crossing_ahead_s`) though going on
+    would put us abaft its beam, overtaking it by the bearings: the way to the goal then goes
+    round its stern, which for a vessel still on our port side is the turn to port rule 17(c)
+    forbids; once it has crossed, its stern is on our starboard bow."""
+    if previous is None or not previous.acting:
+        return now
+    if going_on.situation != STAND_ON and not (going_on.situation == OVERTAKING and yet_to_cross):
         return now
     return Encounter(STAND_ON, now.cpa_m, now.tcpa_s, 0, True, previous.way_m_s)
+
+
+def crossing_ahead_s(rel_position_v, velocity_v) -> float | None:
+    """When a vessel on our port side (vehicle frame: the vehicle at the origin heading +y)
+    crosses our course line ahead of us, or None where it is not on our port side coming
+    across, or crosses astern of us."""
+    x, y = (float(c) for c in rel_position_v)
+    vx, vy = (float(c) for c in velocity_v)
+    if x >= 0.0 or vx <= 1e-6:
+        return None
+    t = -x / vx
+    return t if y + vy * t > 0.0 else None
 
 
 CROSSING_TURN_S = 3.0  # the turn before a vehicle crossing a vessel's course makes way across it

@@ -96,8 +96,11 @@ def judge(tracker: Tracker, previous: Scene, pose: Pose, own_velocity_w: np.ndar
                 now = _side_kept(before, now, t, pose, own_velocity_w)
             if before is not None and before.acting:
                 way_on = before.way_m_s * np.array([math.sin(pose.heading_rad), math.cos(pose.heading_rad)])
+                crossing_s = colregs.crossing_ahead_s(world_to_vehicle(t.position, pose.position, pose.heading_rad),
+                                                      world_to_vehicle(t.velocity, np.zeros(2), pose.heading_rad))
                 now = colregs.still_acting(before, now, colregs.classify(
-                    pose.position, pose.heading_rad, way_on, t.position, t.velocity, params.colregs))
+                    pose.position, pose.heading_rad, way_on, t.position, t.velocity, params.colregs),
+                    yet_to_cross=crossing_s is not None and crossing_s <= params.colregs.risk_tcpa_s)
             scene.encounters[t.id] = colregs.carried_on(before, now, bow_clear_m(t, params))
     return scene
 
