@@ -101,3 +101,11 @@ def test_problem_4_stood_on_for_is_let_cross_ahead_with_no_turn_to_port(ais):
     port side (rule 17(c))."""
     row = imazu.run_case(imazu.case(4, ais))
     assert row["failures"] == [] and row["situations"] == ["crossing_stand_on"], row
+
+
+def test_problem_10_a_vessel_converging_at_our_speed_is_dropped_astern_of_not_chased():
+    """Two vessels with AIS, one crossing from starboard and one from our port quarter on a
+    course 15° off ours at our own speed: going round the second's bow, the vehicle ran
+    alongside it past the goal; it now takes the way off, lets it draw ahead, and arrives."""
+    row = imazu.run_case(imazu.case(10, True))
+    assert row["failures"] == [] and row["outcome"] == "arrived", row

@@ -200,11 +200,17 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
             and encounter.cpa_m <= params.colregs.risk_cpa_m and _from_astern(zone.center_m, velocity_v)
         ruled = encounter.situation == colregs.OVERTAKING or overtaking_us or (bool(track.mmsi) and not keeping_on and (
             encounter.situation or float(np.hypot(*zone.center_m)) < params.colregs.risk_cpa_m))
+        # overtaking a vessel it does not gain on: no way round its bow, but astern of it,
+        # the way taken off where the rules leave no other (`can_draw_ahead`)
+        dropping_back = encounter.situation == colregs.OVERTAKING and not colregs.can_draw_ahead(
+            zone.center_m, velocity_v, float(np.hypot(*own_velocity_w)), bow_clear_m(track, params),
+            params.colregs.risk_tcpa_s)
         # too late to get to the side the rules ask for: not across its bow, whatever side
-        ruled_as = colregs.Encounter(colregs.GIVE_WAY, encounter.cpa_m, encounter.tcpa_s, 0) if too_late else encounter
+        ruled_as = colregs.Encounter(colregs.GIVE_WAY, encounter.cpa_m, encounter.tcpa_s, 0) \
+            if too_late or dropping_back else encounter
         out.barriers.extend(colregs.rule_barriers(zone.center_m, velocity_v, ruled_as,
                                                   bow_m=bow_clear_m(track, params) if ruled else 0.0))
-        if encounter.situation == colregs.GIVE_WAY or encounter.acting:
+        if encounter.situation == colregs.GIVE_WAY or encounter.acting or dropping_back:
             out.give_way.append((np.asarray(zone.center_m, float), velocity_v, max(zone.semi_axes_m)))
         closing = encounter.tcpa_s > 0
     elif track.mmsi:  # too slow for the rules, but coming on all the same by its own report
