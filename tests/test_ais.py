@@ -158,6 +158,23 @@ def test_a_sonar_twin_of_a_reporting_vessel_goes_once_the_sonar_has_lost_it(sona
     assert len(tr.tracks) == (1 if dropped else 2)
 
 
+def test_a_sonar_twin_coasting_off_the_vessel_on_a_biased_velocity_goes_once_lost():
+    """Monte Carlo run 116 with the seabed's shadow test on: beside a head-on vessel's own
+    track, a sonar track seen 14 times was proven to move, on a velocity half a metre a
+    second across the vessel's course (its echo split and sliding); lost by the sonar beside
+    the vessel, it coasted on that bias, out of the vessel's gate by its next report, and
+    32 m off any object 60 s on. Last seen beside where the vessel was then, it goes once lost."""
+    tr = Tracker()
+    vessel = tr.report(report(0.0, 0.0, 45.0, vx=0.0, vy=-1.49))
+    tr.update([Measurement((-2.3, 30.1), (0.6, 0.6), (2.5, 2.5))], 10.0, lambda xy: True)  # outside its gate
+    (twin,) = [t for t in tr.tracks if t is not vessel]
+    twin.x[2:], twin.P[2:, 2:], twin.proven = (-0.53, -1.34), 0.05 ** 2 * np.eye(2), True
+    tr.update([], 12.0, lambda xy: False)  # unseen for 2 s: it may still be the vessel's better fix
+    assert twin in tr.tracks
+    tr.update([], 12.3, lambda xy: False)  # lost: it goes, before it drifts off the vessel
+    assert twin not in tr.tracks and vessel in tr.tracks
+
+
 def test_the_world_sends_each_vessels_reports_at_its_interval_with_its_gnss_noise():
     vessel = ObstacleSpec(x_m=30.0, y_m=17.0, radius_m=0.8, vx_m_s=-1.0, ais_mmsi=235000006, ais_interval_s=10.0,
                           ais_noise_m=1.0)

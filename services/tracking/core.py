@@ -33,6 +33,9 @@ WALL_HITS = 2
 # 1 m piece, so an uncut end slides up to about that), a vessel sails off
 WALL_NEAR_M = 2.0
 UNMEASURED_M = 100.0  # the standard deviation of what a detection does not measure
+# a lost sonar track beside where a reporting vessel was when last seen is its twin if it goes
+# the vessel's way, its velocity off the report's by at most this share of the vessel's speed
+TWIN_SPEED_SHARE = 0.5
 SONAR_FRESH_S = 2.0  # a track the sonar saw this recently is where the sonar put it, within its noise
 
 
@@ -334,6 +337,7 @@ class Tracker:
             if assigned[mi] is None:
                 assigned[mi] = self._start(meas, R[mi], now, pose_var)
         self._join_walls([t for t in assigned if t is not None])
+        self._drop_lost_twins(now)
         return assigned
 
     def _unseen(self, used: set[int], Xp: np.ndarray, Pp: np.ndarray, now: float,
@@ -513,12 +517,12 @@ class Tracker:
         sonar's detection fell outside the gate), proven to move, as the report does, where
         the report is, and no longer seen by the sonar. Coasting on the bias of a sliding
         centroid, such a twin drifts off the vessel (0.1 m/s across its course, 7 m in 60 s);
-        the vessel's own track carries it."""
+        the vessel's own track carries it (and `_drop_lost_twins`)."""
         R = (r.position_sigma_m ** 2) * np.eye(2)
         Rv = (r.velocity_sigma_m_s ** 2) * np.eye(2)
         kept = []
         for t, (x, P) in zip(self.tracks, self.predict_all(r.stamp_s)):
-            twin = (not t.mmsi and not t.extended and t.proven and r.stamp_s - t.sonar_seen_s > SONAR_FRESH_S
+            twin = (self._lost(t, r.stamp_s)
                     and float(np.hypot(*(x[:2] - pos))) <= self.params.max_gate_m + r.radius_m)
             if twin:
                 dp, dv = x[:2] - pos, x[2:] - vel
@@ -527,6 +531,34 @@ class Tracker:
             if not twin:
                 kept.append(t)
         self.tracks = kept
+
+    @staticmethod
+    def _lost(t: Track, now: float) -> bool:
+        """A sonar track proven to move that the sonar no longer sees."""
+        return not t.mmsi and not t.extended and t.proven and now - t.sonar_seen_s > SONAR_FRESH_S
+
+    def _drop_lost_twins(self, now: float) -> None:
+        """Lost sonar tracks last seen beside where a reporting vessel's track was then, going
+        its way (their velocity off its own by at most TWIN_SPEED_SHARE of its speed): its
+        echo split and sliding, such a twin was proven to move half a metre a second across a
+        head-on vessel's course, and coasting on that, it was out of the vessel's gate by the
+        next report (`_drop_twins`) and 32 m off any object 60 s on."""
+        vessels = [(self.predict(t, now)[0], max(t.semi_axes_m)) for t in self.tracks if t.mmsi]
+        if not vessels:
+            return
+
+        def twin(t: Track) -> bool:
+            if not self._lost(t, now):
+                return False
+            x = self.predict(t, now)[0]
+            for xv, radius_m in vessels:
+                then = xv[:2] - xv[2:] * (now - t.sonar_seen_s)
+                if (float(np.hypot(*(t.seen_position - then))) <= self.params.max_gate_m + radius_m
+                        and float(np.hypot(*(x[2:] - xv[2:]))) <= TWIN_SPEED_SHARE * float(np.hypot(*xv[2:]))):
+                    return True
+            return False
+
+        self.tracks = [t for t in self.tracks if not twin(t)]
 
     def _remember(self, track: Track, seen: bool) -> None:
         p = self.params
