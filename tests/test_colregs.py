@@ -528,18 +528,15 @@ def test_when_a_vessel_on_our_port_side_crosses_our_course_ahead(position, veloc
     assert t == (None if expected_s is None else pytest.approx(expected_s))
 
 
-@pytest.mark.parametrize("center, velocity, own_m_s, expected", [
-    # overtaken at half our speed, 6 m ahead: 6 m + 3 m of bow at 0.25 m/s gained is 36 s
-    ((0.0, 6.0), (0.0, 0.25), 0.5, True),
-    # converging from our port at our own speed, 15° off our course: we never gain on it
-    ((-5.0, 1.0), (0.129, 0.483), 0.5, False),
-    # a little faster than it, but too little to get 3 m past its bow within a minute
-    ((0.0, 6.0), (0.0, 0.4), 0.5, False),
-    # stopped: no way at all
-    ((0.0, 6.0), (0.0, 0.25), 0.0, False),
+@pytest.mark.parametrize("velocity, own_m_s, expected", [
+    ((0.0, 0.25), 0.5, True),  # overtaken at half our speed
+    ((0.0, 0.167), 0.33, True),  # at half our speed, slowly: overtaken all the same
+    ((0.129, 0.483), 0.5, False),  # converging from our port at our own speed, 15° off our course
+    ((0.0, 0.47), 0.5, False),  # gaining 0.03 m/s: a chase
+    ((0.0, 0.25), 0.0, False),  # stopped: no way at all
 ])
-def test_whether_the_vehicle_gains_on_a_vessel_enough_to_cross_its_bow(center, velocity, own_m_s, expected):
-    assert colregs.can_draw_ahead(center, velocity, own_m_s, bow_m=3.0, within_s=60.0) is expected
+def test_whether_the_vehicle_gains_on_a_vessel_enough_to_go_round_its_bow(velocity, own_m_s, expected):
+    assert colregs.can_draw_ahead(velocity, own_m_s) is expected
 
 
 def test_acting_for_a_stand_on_vessel_bars_its_track_both_ahead_and_astern():

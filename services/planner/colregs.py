@@ -205,20 +205,22 @@ def crossing_ahead_s(rel_position_v, velocity_v) -> float | None:
     return t if y + vy * t > 0.0 else None
 
 
-def can_draw_ahead(zone_center_v, velocity_v, own_speed_m_s: float, bow_m: float, within_s: float) -> bool:
-    """Whether the vehicle, overtaking a vessel (vehicle frame: the vehicle at the origin
-    heading +y), gains on it fast enough to cross its bow `bow_m` ahead of it within
-    `within_s`. Where it cannot (a vessel converging on our course at our own speed), going
-    round its bow is a chase: the way round moved on as fast as the vehicle went, and the
-    vehicle ran alongside the vessel past its goal. It must drop astern of it instead."""
+DRAW_AHEAD_SHARE = 0.1  # overtaking, the vehicle makes at least this share of its speed on the vessel
+
+
+def can_draw_ahead(velocity_v, own_speed_m_s: float) -> bool:
+    """Whether the vehicle, overtaking a vessel (vehicle frame: heading +y), gains on it along
+    its course by at least DRAW_AHEAD_SHARE of its own speed. Where it does not (a vessel
+    converging on our course at our own speed), going round its bow is a chase: the way round
+    moved on as fast as the vehicle went, and the vehicle ran alongside the vessel past its
+    goal. It must drop astern of it instead. A slower vessel is overtaken however slowly the
+    vehicle gains: barred from its whole course ahead, the vehicle stopped and went beside one
+    at half its speed, ping by ping, never astern of it, and met it on the goal on its course."""
     v = np.asarray(velocity_v, float)
     speed = float(np.hypot(*v))
     course = v / max(speed, 1e-6)
     surplus = own_speed_m_s * float(course[1]) - speed  # our way along its course, beyond its own
-    if surplus <= 0.0:
-        return False
-    lead_m = float(np.asarray(zone_center_v, float) @ course)  # how far ahead of us along its course it is
-    return (lead_m + bow_m) / surplus <= within_s
+    return surplus > DRAW_AHEAD_SHARE * own_speed_m_s
 
 
 CROSSING_TURN_S = 3.0  # the turn before a vehicle crossing a vessel's course makes way across it

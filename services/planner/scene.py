@@ -203,8 +203,7 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         # overtaking a vessel it does not gain on: no way round its bow, but astern of it,
         # the way taken off where the rules leave no other (`can_draw_ahead`)
         dropping_back = encounter.situation == colregs.OVERTAKING and not colregs.can_draw_ahead(
-            zone.center_m, velocity_v, float(np.hypot(*own_velocity_w)), bow_clear_m(track, params),
-            params.colregs.risk_tcpa_s)
+            velocity_v, float(np.hypot(*own_velocity_w)))
         # too late to get to the side the rules ask for: not across its bow, whatever side
         ruled_as = colregs.Encounter(colregs.GIVE_WAY, encounter.cpa_m, encounter.tcpa_s, 0) \
             if too_late or dropping_back else encounter
