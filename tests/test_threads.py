@@ -11,11 +11,11 @@ RUN = ("import os, sys, sonarnav.tools.cli as cli; sys.stdout = open(os.devnull,
        "cli.main(['scenario', 'list']); sys.stdout = sys.__stdout__; ")
 PROBE = RUN + "import numpy; print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')))"
 CV_PROBE = RUN + "import cv2; print(cv2.getNumThreads())"
-OURS = ("OPENBLAS_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
 
 
 def run(code: str, **env) -> list[str]:
-    clean = {k: v for k, v in os.environ.items() if k not in OURS}
+    # none of the libraries' settings: a machine may set its own (OPENBLAS_CORETYPE, say)
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(("OPENBLAS", "OPENCV"))}
     return subprocess.run([sys.executable, "-c", code], env={**clean, **env}, capture_output=True, text=True,
                           timeout=60, check=True).stdout.split()
 
