@@ -177,6 +177,7 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         out.moving.append(False)
         return
     velocity_v = world_to_vehicle(track.velocity, np.zeros(2), pose.heading_rad)
+    own_speed_m_s = float(np.hypot(*own_velocity_w))
     encounter = scene.encounters.get(track.id)
     # the rules' side out of reach when the encounter began (`_side_kept`)
     too_late = encounter is not None and encounter.situation in (colregs.HEAD_ON, colregs.GIVE_WAY) \
@@ -203,7 +204,7 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
         # overtaking a vessel it does not gain on: no way round its bow, but astern of it,
         # the way taken off where the rules leave no other (`can_draw_ahead`)
         dropping_back = encounter.situation == colregs.OVERTAKING and not colregs.can_draw_ahead(
-            velocity_v, float(np.hypot(*own_velocity_w)))
+            velocity_v, own_speed_m_s)
         # too late to get to the side the rules ask for: not across its bow, whatever side
         ruled_as = colregs.Encounter(colregs.GIVE_WAY, encounter.cpa_m, encounter.tcpa_s, 0) \
             if too_late or dropping_back else encounter
@@ -218,8 +219,7 @@ def _add(out: Picture, zone: Zone, track: Track, tracker: Tracker, scene: Scene,
     else:  # a sonar track this slow may be a pile in the estimate's drift (dead reckoning's)
         closing = False
     # in its way over the horizon, or over the time it takes to get out of it, if longer
-    horizon_s = max(params.horizon_s, colregs.time_to_step_clear(float(np.hypot(*own_velocity_w)),
-                                                                  max(zone.semi_axes_m)))
+    horizon_s = max(params.horizon_s, colregs.time_to_step_clear(own_speed_m_s, max(zone.semi_axes_m)))
     if closing and any(inside_zone(np.zeros(2), z) for z in swept_zones(zone, velocity_v, horizon_s)):
         # the vehicle is in its way, and it is closing (a vessel astern that we draw away from
         # is not): out of its way is off the line it sails (three horizons of it), not only

@@ -550,11 +550,10 @@ class Tracker:
         def twin(t: Track) -> bool:
             if not self._lost(t, now):
                 return False
-            x = self.predict(t, now)[0]
             for xv, radius_m in vessels:
                 then = xv[:2] - xv[2:] * (now - t.sonar_seen_s)
                 if (float(np.hypot(*(t.seen_position - then))) <= self.params.max_gate_m + radius_m
-                        and float(np.hypot(*(x[2:] - xv[2:]))) <= TWIN_SPEED_SHARE * float(np.hypot(*xv[2:]))):
+                        and float(np.hypot(*(t.velocity - xv[2:]))) <= TWIN_SPEED_SHARE * float(np.hypot(*xv[2:]))):
                     return True
             return False
 
